@@ -1,0 +1,8 @@
+//! Adds an rpath to the MuJoCo library unpacked by scripts/setup.sh, so the binary, tests,
+//! benches and examples run without LD_LIBRARY_PATH.
+fn main() {
+    println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
+    }
+}

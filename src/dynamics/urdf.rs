@@ -1,0 +1,355 @@
+//! Reading a URDF into the kinematic tree the nominal dynamics needs.
+//!
+//! Fixed joints are merged away: a link attached by a fixed joint adds its mass and inertia
+//! to the nearest moving ancestor (MuJoCo does the same when it compiles a URDF). The moving
+//! joints must form a single serial chain; revolute, continuous and prismatic joints are
+//! accepted, floating, planar and spherical joints are refused with a message.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use crate::error::{Error, Result};
+
+/// Kind of a moving joint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JointKind {
+    Revolute,
+    Prismatic,
+}
+
+/// One moving body of the chain, with its joint (parameters only, no state).
+#[derive(Debug, Clone)]
+pub struct Body {
+    /// Link name in the URDF.
+    pub name: String,
+    /// Name of the joint that moves this body.
+    pub joint: String,
+    pub kind: JointKind,
+    /// Index of the moving parent body, `None` when the parent is fixed to the world.
+    pub parent: Option<usize>,
+    /// Pose of the joint frame in the parent body frame (or in the world), before motion.
+    pub origin: Isometry3<f64>,
+    /// Unit joint axis in the joint (= body) frame.
+    pub axis: Vector3<f64>,
+    /// Mass [kg] of the body with every fixed child merged in.
+    pub mass: f64,
+    /// Centre of mass in the body frame [m].
+    pub com: Vector3<f64>,
+    /// Rotational inertia about the centre of mass, body axes [kg m^2].
+    pub inertia: Matrix3<f64>,
+    /// Viscous joint damping [N m s/rad or N s/m].
+    pub damping: f64,
+    /// Coulomb friction of the joint (URDF `friction`; MuJoCo's frictionloss).
+    pub friction: f64,
+}
+
+/// A URDF's moving chain.
+#[derive(Debug, Clone)]
+pub struct ChainModel {
+    pub name: String,
+    pub bodies: Vec<Body>,
+}
+
+fn urdf_err(path: &Path, message: impl Into<String>) -> Error {
+    Error::Urdf {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
+    let [x, y, z] = p.xyz.0;
+    let [r, pi, ya] = p.rpy.0;
+    // URDF: R = Rz(yaw) Ry(pitch) Rx(roll).
+    let rot = Rotation3::from_euler_angles(r, pi, ya);
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
+}
+
+/// Checks a rotational inertia: finite, symmetric by construction, principal moments
+/// non-negative and obeying the triangle inequality (A + B >= C), as MuJoCo demands.
+pub fn check_inertia(what: &str, i: &Matrix3<f64>) -> std::result::Result<(), String> {
+    if i.iter().any(|v| !v.is_finite()) {
+        return Err(format!("{what}: inertia has a non-finite entry"));
+    }
+    let eig = i.symmetric_eigenvalues();
+    let mut m = [eig[0], eig[1], eig[2]];
+    m.sort_by(f64::total_cmp);
+    let scale = m[2].abs().max(1e-12);
+    if m[0] < -1e-12 * scale {
+        return Err(format!(
+            "{what}: inertia has a negative principal moment {:.6e} kg m^2",
+            m[0]
+        ));
+    }
+    if m[0] + m[1] < m[2] * (1.0 - 1e-9) {
+        return Err(format!(
+            "{what}: principal moments {:.6e}, {:.6e}, {:.6e} kg m^2 break the triangle inequality \
+             (A + B >= C)",
+            m[0], m[1], m[2]
+        ));
+    }
+    Ok(())
+}
+
+struct Inertial {
+    mass: f64,
+    com: Vector3<f64>,
+    inertia: Matrix3<f64>,
+}
+
+impl Inertial {
+    fn zero() -> Self {
+        Inertial {
+            mass: 0.0,
+            com: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+        }
+    }
+
+    /// Adds `other`, given in a frame whose pose in ours is `t`.
+    fn add(&mut self, other: &Inertial, t: &Isometry3<f64>) {
+        if other.mass == 0.0 {
+            return;
+        }
+        let r = t.rotation.to_rotation_matrix();
+        let c2 = t.transform_point(&other.com.into()).coords;
+        let i2 = r.matrix() * other.inertia * r.matrix().transpose();
+        let m = self.mass + other.mass;
+        let c = (self.com * self.mass + c2 * other.mass) / m;
+        let shift = |mass: f64, d: Vector3<f64>| {
+            mass * (Matrix3::identity() * d.dot(&d) - d * d.transpose())
+        };
+        self.inertia =
+            self.inertia + shift(self.mass, self.com - c) + i2 + shift(other.mass, c2 - c);
+        self.mass = m;
+        self.com = c;
+    }
+}
+
+fn link_inertial(path: &Path, link: &urdf_rs::Link) -> Result<Inertial> {
+    let inl = &link.inertial;
+    let m = inl.mass.value;
+    if !m.is_finite() || m < 0.0 {
+        return Err(urdf_err(
+            path,
+            format!(
+                "link '{}': mass {} kg is not a non-negative number",
+                link.name, m
+            ),
+        ));
+    }
+    let t = &inl.inertia;
+    let local = Matrix3::new(
+        t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+    );
+    check_inertia(&format!("link '{}'", link.name), &local).map_err(|m| urdf_err(path, m))?;
+    let o = pose(&inl.origin);
+    let r = o.rotation.to_rotation_matrix();
+    Ok(Inertial {
+        mass: m,
+        com: o.translation.vector,
+        inertia: r.matrix() * local * r.matrix().transpose(),
+    })
+}
+
+impl ChainModel {
+    /// Reads and checks a URDF file.
+    pub fn from_urdf_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_urdf_str(&text, path)
+    }
+
+    /// Parses URDF text; `path` only names the source in messages.
+    pub fn from_urdf_str(text: &str, path: &Path) -> Result<Self> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| urdf_err(path, e.to_string()))?;
+        Self::from_robot(&robot, path)
+    }
+
+    fn from_robot(robot: &urdf_rs::Robot, path: &Path) -> Result<Self> {
+        if robot.links.is_empty() {
+            return Err(urdf_err(path, "the robot has no links"));
+        }
+        let links: HashMap<&str, &urdf_rs::Link> =
+            robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+        let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+        let mut has_parent: HashMap<&str, &str> = HashMap::new();
+        for j in &robot.joints {
+            for end in [&j.parent.link, &j.child.link] {
+                if !links.contains_key(end.as_str()) {
+                    return Err(urdf_err(
+                        path,
+                        format!(
+                            "joint '{}' names link '{}', which does not exist",
+                            j.name, end
+                        ),
+                    ));
+                }
+            }
+            if let Some(prev) = has_parent.insert(j.child.link.as_str(), j.name.as_str()) {
+                return Err(urdf_err(
+                    path,
+                    format!(
+                        "link '{}' is the child of two joints ('{}' and '{}')",
+                        j.child.link, prev, j.name
+                    ),
+                ));
+            }
+            children.entry(j.parent.link.as_str()).or_default().push(j);
+        }
+        let roots: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !has_parent.contains_key(n))
+            .collect();
+        if roots.len() != 1 {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "expected exactly one root link, found {}: {:?}",
+                    roots.len(),
+                    roots
+                ),
+            ));
+        }
+
+        let mut bodies: Vec<Body> = Vec::new();
+        let mut inertials: Vec<Inertial> = Vec::new();
+        // (link, moving ancestor, pose of link frame in the ancestor's frame, depth)
+        let mut stack: Vec<(&str, Option<usize>, Isometry3<f64>, usize)> =
+            vec![(roots[0], None, Isometry3::identity(), 0)];
+        while let Some((name, anc, t, depth)) = stack.pop() {
+            if depth > robot.links.len() {
+                return Err(urdf_err(path, "the joints form a cycle"));
+            }
+            let link = links[name];
+            let inl = link_inertial(path, link)?;
+            if let Some(a) = anc {
+                inertials[a].add(&inl, &t);
+            }
+            for j in children
+                .get(name)
+                .map(|v| v.as_slice())
+                .unwrap_or(&[])
+                .iter()
+                .rev()
+            {
+                let origin = t * pose(&j.origin);
+                let kind = match j.joint_type {
+                    urdf_rs::JointType::Fixed => {
+                        stack.push((j.child.link.as_str(), anc, origin, depth + 1));
+                        continue;
+                    }
+                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                        JointKind::Revolute
+                    }
+                    urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                    ref other => {
+                        return Err(urdf_err(
+                            path,
+                            format!(
+                                "joint '{}' has type {:?}, which is not supported",
+                                j.name, other
+                            ),
+                        ))
+                    }
+                };
+                let a = Vector3::from(j.axis.xyz.0);
+                let norm = a.norm();
+                if !norm.is_finite() || norm < 1e-12 {
+                    return Err(urdf_err(
+                        path,
+                        format!("joint '{}' has a zero or non-finite axis", j.name),
+                    ));
+                }
+                if j.mimic.is_some() {
+                    return Err(urdf_err(
+                        path,
+                        format!("joint '{}': mimic joints are not supported", j.name),
+                    ));
+                }
+                let (damping, friction) = j
+                    .dynamics
+                    .as_ref()
+                    .map(|d| (d.damping, d.friction))
+                    .unwrap_or((0.0, 0.0));
+                for (key, v) in [("damping", damping), ("friction", friction)] {
+                    if !v.is_finite() || v < 0.0 {
+                        return Err(urdf_err(
+                            path,
+                            format!(
+                                "joint '{}': {key} {v} must be a non-negative number",
+                                j.name
+                            ),
+                        ));
+                    }
+                }
+                let serial_ok = match anc {
+                    None => bodies.is_empty(),
+                    Some(p) => p + 1 == bodies.len(),
+                };
+                if !serial_ok {
+                    return Err(urdf_err(
+                        path,
+                        format!(
+                            "joint '{}' branches the chain: the moving joints must form one serial chain",
+                            j.name
+                        ),
+                    ));
+                }
+                bodies.push(Body {
+                    name: j.child.link.clone(),
+                    joint: j.name.clone(),
+                    kind,
+                    parent: anc,
+                    origin,
+                    axis: a / norm,
+                    mass: 0.0,
+                    com: Vector3::zeros(),
+                    inertia: Matrix3::zeros(),
+                    damping,
+                    friction,
+                });
+                inertials.push(Inertial::zero());
+                stack.push((
+                    j.child.link.as_str(),
+                    Some(bodies.len() - 1),
+                    Isometry3::identity(),
+                    depth + 1,
+                ));
+            }
+        }
+        if bodies.is_empty() {
+            return Err(urdf_err(path, "the robot has no moving joints"));
+        }
+        for (b, inl) in bodies.iter_mut().zip(inertials) {
+            if inl.mass <= 0.0 {
+                return Err(urdf_err(
+                    path,
+                    format!(
+                        "link '{}' (moved by joint '{}') has non-positive mass {} kg",
+                        b.name, b.joint, inl.mass
+                    ),
+                ));
+            }
+            b.mass = inl.mass;
+            b.com = inl.com;
+            b.inertia = inl.inertia;
+        }
+        Ok(ChainModel {
+            name: robot.name.clone(),
+            bodies,
+        })
+    }
+
+    /// Number of joints (degrees of freedom).
+    pub fn dof(&self) -> usize {
+        self.bodies.len()
+    }
+}

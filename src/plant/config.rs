@@ -1,0 +1,221 @@
+//! Declared perturbations of the simulated plant (TOML/serde, unknown keys rejected).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// MuJoCo integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    Euler,
+    Rk4,
+    Implicit,
+    Implicitfast,
+}
+
+impl Integrator {
+    pub(crate) fn to_mj(self) -> i32 {
+        match self {
+            Integrator::Euler => 0,
+            Integrator::Rk4 => 1,
+            Integrator::Implicit => 2,
+            Integrator::Implicitfast => 3,
+        }
+    }
+
+    pub(crate) fn from_mj(v: i32) -> Option<Self> {
+        Some(match v {
+            0 => Integrator::Euler,
+            1 => Integrator::Rk4,
+            2 => Integrator::Implicit,
+            3 => Integrator::Implicitfast,
+            _ => return None,
+        })
+    }
+
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Euler => "euler",
+            Integrator::Rk4 => "rk4",
+            Integrator::Implicit => "implicit",
+            Integrator::Implicitfast => "implicitfast",
+        }
+    }
+}
+
+/// The simulated plant: a MuJoCo model file plus declared perturbations.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantConfig {
+    /// MJCF (.xml) or URDF (.urdf) file, relative to the scenario file.
+    pub model: PathBuf,
+    /// Seed of every random stream of the plant (sensor noise, noise disturbances).
+    #[serde(default)]
+    pub seed: u64,
+    /// Physics timestep [s]; default: the model file's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestep: Option<f64>,
+    /// Integrator; default: the model file's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub integrator: Option<Integrator>,
+    /// Control period [s], a whole multiple of the timestep (zero-order hold); default: one
+    /// timestep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_period: Option<f64>,
+    #[serde(default)]
+    pub perturbation: PerturbationConfig,
+}
+
+/// Everything by which the plant differs from its model file.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerturbationConfig {
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bodies: Vec<BodyPerturbation>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joints: Vec<JointPerturbation>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub payload: Option<PayloadConfig>,
+    /// External disturbance torques Xi(t), entering as in the paper's Eq. 6:
+    /// `H qdd + C qd + G + D qd + Xi(t) = tau`. Terms on the same joint add up.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub disturbance: Vec<DisturbanceConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_noise: Option<SensorNoiseConfig>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Perturbation of one body's inertial parameters.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyPerturbation {
+    /// Body name in the model (URDF link name).
+    pub body: String,
+    /// Multiplies the mass only; the rotational inertia is scaled by `inertia_scale`.
+    #[serde(default = "one")]
+    pub mass_scale: f64,
+    /// Multiplies the rotational inertia about the centre of mass.
+    #[serde(default = "one")]
+    pub inertia_scale: f64,
+    /// Added to the centre of mass, body frame [m].
+    #[serde(default)]
+    pub com_shift: [f64; 3],
+}
+
+/// Perturbation of one joint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointPerturbation {
+    pub joint: String,
+    /// Viscous damping [N m s/rad], replacing the model file's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<f64>,
+    /// Multiplies the model file's damping (not together with `damping`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_scale: Option<f64>,
+    /// Coulomb friction (MuJoCo frictionloss) [N m].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frictionloss: Option<f64>,
+    /// Rotor inertia added to the joint (MuJoCo armature) [kg m^2].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub armature: Option<f64>,
+    /// Symmetric torque limit [N m]; commanded torques are clipped to it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque_limit: Option<f64>,
+}
+
+/// A payload rigidly fixed to a body (by default the last one, the tip link).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadConfig {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub body: Option<String>,
+    /// Mass [kg].
+    pub mass: f64,
+    /// Position of the payload's centre of mass in the body frame [m].
+    pub offset: [f64; 3],
+    /// Principal inertia of the payload about its own centre, body axes [kg m^2]; default a
+    /// point mass.
+    #[serde(default)]
+    pub inertia: [f64; 3],
+}
+
+/// One term of the disturbance torque on one joint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum DisturbanceConfig {
+    /// `Xi = value`.
+    Constant { joint: String, value: f64 },
+    /// `Xi = amplitude sin(frequency t + phase)`, frequency in rad/s.
+    Sine {
+        joint: String,
+        amplitude: f64,
+        frequency: f64,
+        #[serde(default)]
+        phase: f64,
+    },
+    /// Band-limited noise with standard deviation `std`: a sum of `components` sines with
+    /// frequencies uniform in (0, cutoff_hz] and random phases, drawn from the plant seed.
+    Noise {
+        joint: String,
+        std: f64,
+        cutoff_hz: f64,
+        #[serde(default = "default_components")]
+        components: usize,
+    },
+}
+
+fn default_components() -> usize {
+    32
+}
+
+impl DisturbanceConfig {
+    pub fn joint(&self) -> &str {
+        match self {
+            DisturbanceConfig::Constant { joint, .. }
+            | DisturbanceConfig::Sine { joint, .. }
+            | DisturbanceConfig::Noise { joint, .. } => joint,
+        }
+    }
+}
+
+/// Gaussian measurement noise on q and qd (standard deviations per joint).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorNoiseConfig {
+    #[serde(default)]
+    pub q_std: Vec<f64>,
+    #[serde(default)]
+    pub qd_std: Vec<f64>,
+}
+
+pub(crate) fn cfg_err(msg: impl Into<String>) -> Error {
+    Error::Config(msg.into())
+}
+
+/// Checks `v` is finite and `>= min` (or `> min` when `strict`).
+pub(crate) fn check_num(key: &str, v: f64, min: f64, strict: bool) -> Result<()> {
+    let ok = v.is_finite() && if strict { v > min } else { v >= min };
+    if ok {
+        Ok(())
+    } else {
+        let rel = if strict { ">" } else { ">=" };
+        Err(cfg_err(format!(
+            "{key} = {v}: must be a finite number {rel} {min}"
+        )))
+    }
+}
+
+impl PlantConfig {
+    /// The model path resolved against the folder of the file that declared it.
+    pub fn model_path(&self, base: &Path) -> PathBuf {
+        base.join(&self.model)
+    }
+}

@@ -1,0 +1,224 @@
+//! Inventory of every difference between the controller's nominal model and the plant.
+//!
+//! It compares the nominal chain (from the URDF the controller knows) with the compiled,
+//! perturbed MuJoCo model, and says for each difference whether it comes from the model file
+//! itself (armature, friction loss or damping that users otherwise trip over) or from the
+//! declared perturbation.
+
+use std::fmt;
+
+use mujoco_rs::wrappers::mj_model::MjtObjBase;
+use nalgebra::Matrix3;
+use serde::Serialize;
+
+use super::mujoco::{body_inertia_matrix, MujocoPlant};
+use super::Plant;
+use crate::dynamics::{ChainModel, GRAVITY};
+
+/// One difference.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Entry {
+    /// What differs, e.g. `link2.mass [kg]`.
+    pub item: String,
+    pub nominal: String,
+    pub plant: String,
+    /// `model file` or `perturbation`.
+    pub source: String,
+}
+
+/// All differences, plus the simulation settings for the record.
+#[derive(Debug, Clone, Serialize)]
+pub struct Inventory {
+    pub model_file: String,
+    pub timestep: f64,
+    pub integrator: String,
+    pub control_period: f64,
+    pub notices: Vec<String>,
+    pub differences: Vec<Entry>,
+}
+
+const REL: f64 = 1e-9;
+
+fn differs(a: f64, b: f64) -> bool {
+    (a - b).abs() > REL * a.abs().max(b.abs()).max(1e-12)
+}
+
+fn fmt_v(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+fn fmt_m(m: &Matrix3<f64>) -> String {
+    let rows: Vec<String> = (0..3)
+        .map(|r| fmt_v(&[m[(r, 0)], m[(r, 1)], m[(r, 2)]]))
+        .collect();
+    format!("[{}]", rows.join(", "))
+}
+
+/// Builds the inventory of `plant` against the nominal `chain`.
+pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
+    let m = plant.model();
+    let file = plant.file_values();
+    let mut out = Vec::new();
+    let mut push = |item: String, nominal: String, plant: String, from_file: bool| {
+        out.push(Entry {
+            item,
+            nominal,
+            plant,
+            source: if from_file {
+                "model file"
+            } else {
+                "perturbation"
+            }
+            .into(),
+        })
+    };
+
+    let g = m.opt().gravity;
+    let g_nom = [0.0, 0.0, -GRAVITY];
+    if (0..3).any(|a| differs(g[a], g_nom[a])) {
+        push("gravity [m/s^2]".into(), fmt_v(&g_nom), fmt_v(&g), true);
+    }
+
+    for b in &chain.bodies {
+        let Some(id) = m.name_to_id(MjtObjBase::mjOBJ_BODY, &b.name) else {
+            push(b.name.clone(), "body".into(), "missing".into(), true);
+            continue;
+        };
+        let mass = m.body_mass()[id];
+        if differs(b.mass, mass) {
+            push(
+                format!("{}.mass [kg]", b.name),
+                format!("{:.6}", b.mass),
+                format!("{mass:.6}"),
+                !differs(mass, file.body_mass[id]),
+            );
+        }
+        let com = m.body_ipos()[id];
+        if (0..3).any(|a| (com[a] - b.com[a]).abs() > 1e-9) {
+            push(
+                format!("{}.com [m]", b.name),
+                fmt_v(b.com.as_slice()),
+                fmt_v(&com),
+                (0..3).all(|a| com[a] == file.body_ipos[id][a]),
+            );
+        }
+        let i = body_inertia_matrix(m, id);
+        if (i - b.inertia).abs().max() > 1e-9 * b.inertia.abs().max().max(1e-12) {
+            push(
+                format!("{}.inertia about COM [kg m^2]", b.name),
+                fmt_m(&b.inertia),
+                fmt_m(&i),
+                (i - file.body_inertia[id]).abs().max() <= 1e-12,
+            );
+        }
+    }
+
+    let limits = plant.torque_limits();
+    let xi = plant.disturbance().bound(plant.dof());
+    let (q_std, qd_std) = plant.sensor_noise();
+    for b in &chain.bodies {
+        let Some(j) = plant.joint_names().iter().position(|n| n == &b.joint) else {
+            push(b.joint.clone(), "joint".into(), "missing".into(), true);
+            continue;
+        };
+        let d = plant.dof_addresses()[j];
+        let rows = [
+            (
+                "damping [N m s/rad]",
+                b.damping,
+                m.dof_damping()[d],
+                file.dof_damping[d],
+            ),
+            (
+                "frictionloss [N m]",
+                b.friction,
+                m.dof_frictionloss()[d],
+                file.dof_frictionloss[d],
+            ),
+            (
+                "armature [kg m^2]",
+                0.0,
+                m.dof_armature()[d],
+                file.dof_armature[d],
+            ),
+        ];
+        for (what, nom, val, in_file) in rows {
+            if differs(nom, val) {
+                push(
+                    format!("{}.{what}", b.joint),
+                    format!("{nom:.6}"),
+                    format!("{val:.6}"),
+                    !differs(val, in_file),
+                );
+            }
+        }
+        if limits[j].is_finite() {
+            push(
+                format!("{}.torque_limit [N m]", b.joint),
+                "none".into(),
+                format!("{:.6}", limits[j]),
+                false,
+            );
+        }
+        if xi[j] > 0.0 {
+            push(
+                format!("{}.disturbance bound |Xi| [N m]", b.joint),
+                "0".into(),
+                format!("{:.6}", xi[j]),
+                false,
+            );
+        }
+        if q_std[j] > 0.0 || qd_std[j] > 0.0 {
+            push(
+                format!("{}.sensor noise std (q [rad], qd [rad/s])", b.joint),
+                "0, 0".into(),
+                format!("{}, {}", q_std[j], qd_std[j]),
+                false,
+            );
+        }
+    }
+    for j in plant.joint_names() {
+        if !chain.bodies.iter().any(|b| &b.joint == j) {
+            push(j.clone(), "missing".into(), "joint".into(), true);
+        }
+    }
+    let integ = super::Integrator::from_mj(m.opt().integrator).map_or("unknown", |i| i.name());
+    Inventory {
+        model_file: plant.path().display().to_string(),
+        timestep: plant.timestep(),
+        integrator: integ.into(),
+        control_period: plant.control_period(),
+        notices: plant.notices().to_vec(),
+        differences: out,
+    }
+}
+
+impl fmt::Display for Inventory {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "plant {} (timestep {} s, {}, control period {} s)",
+            self.model_file, self.timestep, self.integrator, self.control_period
+        )?;
+        for n in &self.notices {
+            writeln!(f, "notice: {n}")?;
+        }
+        if self.differences.is_empty() {
+            return writeln!(f, "no differences between the nominal model and the plant");
+        }
+        writeln!(
+            f,
+            "{} differences between the nominal model and the plant:",
+            self.differences.len()
+        )?;
+        for e in &self.differences {
+            writeln!(
+                f,
+                "  {:<44} nominal {:<24} plant {:<24} ({})",
+                e.item, e.nominal, e.plant, e.source
+            )?;
+        }
+        Ok(())
+    }
+}

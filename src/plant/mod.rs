@@ -1,0 +1,38 @@
+//! The simulated plant the controllers are tested against.
+
+pub mod config;
+pub mod disturbance;
+pub mod inventory;
+mod mujoco;
+
+pub use config::{Integrator, PerturbationConfig, PlantConfig};
+pub use mujoco::{joint_addresses, load_model, mass_and_bias, MujocoPlant};
+
+use crate::error::Result;
+
+/// Joint positions and velocities.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+}
+
+/// A plant driven by joint torques, stepped one control period at a time (zero-order hold).
+pub trait Plant {
+    fn dof(&self) -> usize;
+    fn joint_names(&self) -> &[String];
+    /// Control period [s].
+    fn control_period(&self) -> f64;
+    /// Simulated time [s].
+    fn time(&self) -> f64;
+    /// Resets to a state at t = 0 and restarts every random stream from the seed.
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<()>;
+    /// The true state.
+    fn true_state(&self) -> State;
+    /// What the controller's sensors read (the true state plus any declared noise).
+    fn measure(&mut self) -> State;
+    /// Holds `tau` for one control period; writes the torque actually applied (after the
+    /// torque limits) into `applied`. Fails with `Error::Diverged` on a non-finite state or a
+    /// MuJoCo instability warning.
+    fn apply(&mut self, tau: &[f64], applied: &mut [f64]) -> Result<()>;
+}

@@ -1,0 +1,667 @@
+//! The true plant: MuJoCo running a (perturbed) model. This module and the renderer are the
+//! only places that touch MuJoCo.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Once};
+
+use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtJoint, mjtWarning};
+use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_model::MjtObjBase;
+use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use rand_chacha::ChaCha8Rng;
+
+use super::config::{cfg_err, check_num, PlantConfig};
+use super::disturbance::{normal, rng, Disturbance, STREAM_SENSOR};
+use super::{Plant, State};
+use crate::dynamics::urdf::check_inertia;
+use crate::error::{Error, Result};
+
+static QUIET: Once = Once::new();
+
+/// MuJoCo prints warnings to the console and to MUJOCO_LOG.TXT in the working directory;
+/// the plant reads the warning counters itself and reports them, so both are switched off.
+fn quiet_mujoco_log() {
+    QUIET.call_once(|| {
+        let cfg = mujoco_rs::wrappers::mj_logging::log_config()
+            .with_logto_console(false)
+            .with_logto_file(false);
+        // SAFETY: called once, before any simulation of this process runs.
+        unsafe { mujoco_rs::wrappers::mj_logging::set_log_config(cfg) };
+    });
+}
+
+/// Values of the model file before any perturbation, for the inventory.
+#[derive(Debug, Clone)]
+pub struct FileValues {
+    pub body_mass: Vec<f64>,
+    pub body_ipos: Vec<[f64; 3]>,
+    pub body_inertia: Vec<Matrix3<f64>>,
+    pub dof_damping: Vec<f64>,
+    pub dof_frictionloss: Vec<f64>,
+    pub dof_armature: Vec<f64>,
+    pub timestep: f64,
+    pub integrator: i32,
+}
+
+/// Loads a MuJoCo model (MJCF or URDF) from a file, with errors that name the file.
+pub fn load_model(path: &Path) -> Result<MjModel> {
+    quiet_mujoco_log();
+    if let Err(e) = std::fs::metadata(path) {
+        return Err(Error::io(path, e));
+    }
+    MjModel::from_xml(path).map_err(|e| Error::MujocoLoad {
+        path: path.to_path_buf(),
+        message: match e {
+            mujoco_rs::error::MjModelError::LoadFailed(m) => m.trim().to_string(),
+            other => other.to_string(),
+        },
+    })
+}
+
+/// Full rotational inertia of body `b` about its COM in body axes.
+pub(crate) fn body_inertia_matrix(m: &MjModel, b: usize) -> Matrix3<f64> {
+    let q = m.body_iquat()[b];
+    let r = UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]));
+    let rm = r.to_rotation_matrix();
+    let d = m.body_inertia()[b];
+    rm.matrix() * Matrix3::from_diagonal(&Vector3::new(d[0], d[1], d[2])) * rm.matrix().transpose()
+}
+
+/// Writes a full inertia matrix into body `b` as principal moments and orientation.
+fn set_body_inertia(m: &mut MjModel, b: usize, i: &Matrix3<f64>) {
+    let eig = i.symmetric_eigen();
+    let mut axes = eig.eigenvectors;
+    if axes.determinant() < 0.0 {
+        let c = -axes.column(2);
+        axes.set_column(2, &c);
+    }
+    let rot = Rotation3::from_matrix_unchecked(axes);
+    let q = UnitQuaternion::from_rotation_matrix(&rot);
+    m.body_inertia_mut()[b] = [eig.eigenvalues[0], eig.eigenvalues[1], eig.eigenvalues[2]];
+    m.body_iquat_mut()[b] = [q.w, q.i, q.j, q.k];
+}
+
+pub(crate) fn name_of(m: &MjModel, ty: MjtObjBase, id: usize) -> String {
+    m.id_to_name(ty, id).unwrap_or("").to_string()
+}
+
+fn find(m: &MjModel, ty: MjtObjBase, key: &str, name: &str, count: usize) -> Result<usize> {
+    m.name_to_id(ty, name)
+        .filter(|_| !name.contains('\0'))
+        .ok_or_else(|| {
+            let names: Vec<String> = (0..count)
+                .map(|i| name_of(m, ty, i))
+                .filter(|s| !s.is_empty())
+                .collect();
+            cfg_err(format!(
+                "{key} = '{name}': no such name in the model (it has: {})",
+                names.join(", ")
+            ))
+        })
+}
+
+/// MuJoCo plant with declared perturbations, sensor noise, torque limits and zero-order hold.
+pub struct MujocoPlant {
+    data: MjData<Arc<MjModel>>,
+    model: Arc<MjModel>,
+    path: PathBuf,
+    config: PlantConfig,
+    joints: Vec<String>,
+    qpos_adr: Vec<usize>,
+    dof_adr: Vec<usize>,
+    substeps: usize,
+    disturbance: Disturbance,
+    torque_limit: Vec<f64>,
+    q_std: Vec<f64>,
+    qd_std: Vec<f64>,
+    noise: ChaCha8Rng,
+    notices: Vec<String>,
+    file: FileValues,
+    xi: Vec<f64>,
+    warnings_seen: [i32; 7],
+}
+
+const WATCHED: [(mjtWarning, &str); 4] = [
+    (
+        mjtWarning::mjWARN_BADQACC,
+        "unstable accelerations (NaN, Inf or huge value in qacc)",
+    ),
+    (
+        mjtWarning::mjWARN_BADQVEL,
+        "unstable velocities (NaN, Inf or huge value in qvel)",
+    ),
+    (
+        mjtWarning::mjWARN_BADQPOS,
+        "unstable positions (NaN, Inf or huge value in qpos)",
+    ),
+    (
+        mjtWarning::mjWARN_INERTIA,
+        "a body's inertia is not positive definite",
+    ),
+];
+
+impl PlantConfig {
+    /// Builds the plant; `base` is the folder the model path is relative to.
+    pub fn build(&self, base: &Path) -> Result<MujocoPlant> {
+        MujocoPlant::new(self.clone(), base)
+    }
+}
+
+impl MujocoPlant {
+    fn new(config: PlantConfig, base: &Path) -> Result<Self> {
+        let path = config.model_path(base);
+        let mut m = load_model(&path)?;
+        let mut notices = Vec::new();
+
+        // Joints: 1-dof hinges and slides only.
+        let njnt = m.njnt() as usize;
+        if njnt == 0 {
+            return Err(Error::Model(format!("{} has no joints", path.display())));
+        }
+        let mut joints = Vec::new();
+        let (mut qpos_adr, mut dof_adr) = (Vec::new(), Vec::new());
+        for j in 0..njnt {
+            let name = name_of(&m, MjtObjBase::mjOBJ_JOINT, j);
+            match m.jnt_type()[j] {
+                mjtJoint::mjJNT_HINGE | mjtJoint::mjJNT_SLIDE => {}
+                other => {
+                    return Err(Error::Model(format!(
+                        "{}: joint '{name}' is of type {other:?}; only hinge and slide joints are supported",
+                        path.display()
+                    )))
+                }
+            }
+            joints.push(if name.is_empty() {
+                format!("joint{j}")
+            } else {
+                name
+            });
+            qpos_adr.push(m.jnt_qposadr()[j] as usize);
+            dof_adr.push(m.jnt_dofadr()[j] as usize);
+        }
+
+        // Actuators: the plant drives the joints by torque. Servos are switched off.
+        let servos: Vec<String> = (0..m.nactuator() as usize)
+            .filter(|&a| m.actuator_biastype()[a] != mjtBias::mjBIAS_NONE)
+            .map(|a| name_of(&m, MjtObjBase::mjOBJ_ACTUATOR, a))
+            .collect();
+        if !servos.is_empty() {
+            notices.push(format!(
+                "the model's position/velocity servo actuators ({}) were switched off; the joints are \
+                 driven by torque",
+                servos.join(", ")
+            ));
+        }
+        m.opt_mut().disableflags |= mjtDisableBit::mjDSBL_ACTUATION as i32;
+
+        let file = FileValues {
+            body_mass: m.body_mass().to_vec(),
+            body_ipos: m.body_ipos().to_vec(),
+            body_inertia: (0..m.nbody() as usize)
+                .map(|b| body_inertia_matrix(&m, b))
+                .collect(),
+            dof_damping: m.dof_damping().to_vec(),
+            dof_frictionloss: m.dof_frictionloss().to_vec(),
+            dof_armature: m.dof_armature().to_vec(),
+            timestep: m.opt().timestep,
+            integrator: m.opt().integrator,
+        };
+
+        // Timestep, integrator, control period.
+        if let Some(dt) = config.timestep {
+            check_num("plant.timestep", dt, 0.0, true)?;
+            m.opt_mut().timestep = dt;
+        }
+        if let Some(i) = config.integrator {
+            m.opt_mut().integrator = i.to_mj();
+        }
+        let dt = m.opt().timestep;
+        let cp = config.control_period.unwrap_or(dt);
+        check_num("plant.control_period", cp, 0.0, true)?;
+        let k = (cp / dt).round();
+        if k < 1.0 || (k * dt - cp).abs() > 1e-9 * cp {
+            return Err(cfg_err(format!(
+                "plant.control_period = {cp}: must be a whole multiple of the timestep {dt} s"
+            )));
+        }
+        let substeps = k as usize;
+
+        let p = &config.perturbation;
+        let nbody = m.nbody() as usize;
+        for (i, bp) in p.bodies.iter().enumerate() {
+            let key = format!("plant.perturbation.bodies[{i}]");
+            let b = find(
+                &m,
+                MjtObjBase::mjOBJ_BODY,
+                &format!("{key}.body"),
+                &bp.body,
+                nbody,
+            )?;
+            check_num(&format!("{key}.mass_scale"), bp.mass_scale, 0.0, true)?;
+            check_num(&format!("{key}.inertia_scale"), bp.inertia_scale, 0.0, true)?;
+            for (a, v) in bp.com_shift.iter().enumerate() {
+                check_num(
+                    &format!("{key}.com_shift[{a}]"),
+                    *v,
+                    f64::NEG_INFINITY,
+                    false,
+                )?;
+            }
+            m.body_mass_mut()[b] *= bp.mass_scale;
+            let inert = m.body_inertia()[b];
+            m.body_inertia_mut()[b] = inert.map(|x| x * bp.inertia_scale);
+            let ipos = m.body_ipos()[b];
+            m.body_ipos_mut()[b] = [0, 1, 2].map(|a| ipos[a] + bp.com_shift[a]);
+        }
+        let mut torque_limit = vec![f64::INFINITY; joints.len()];
+        for (i, jp) in p.joints.iter().enumerate() {
+            let key = format!("plant.perturbation.joints[{i}]");
+            let j = find(
+                &m,
+                MjtObjBase::mjOBJ_JOINT,
+                &format!("{key}.joint"),
+                &jp.joint,
+                njnt,
+            )?;
+            let d = dof_adr[j];
+            if jp.damping.is_some() && jp.damping_scale.is_some() {
+                return Err(cfg_err(format!(
+                    "{key}: give damping or damping_scale, not both"
+                )));
+            }
+            if let Some(v) = jp.damping {
+                check_num(&format!("{key}.damping"), v, 0.0, false)?;
+                m.dof_damping_mut()[d] = v;
+            }
+            if let Some(v) = jp.damping_scale {
+                check_num(&format!("{key}.damping_scale"), v, 0.0, false)?;
+                m.dof_damping_mut()[d] *= v;
+            }
+            if let Some(v) = jp.frictionloss {
+                check_num(&format!("{key}.frictionloss"), v, 0.0, false)?;
+                m.dof_frictionloss_mut()[d] = v;
+            }
+            if let Some(v) = jp.armature {
+                check_num(&format!("{key}.armature"), v, 0.0, false)?;
+                m.dof_armature_mut()[d] = v;
+            }
+            if let Some(v) = jp.torque_limit {
+                check_num(&format!("{key}.torque_limit"), v, 0.0, true)?;
+                torque_limit[j] = v;
+            }
+        }
+        if let Some(pl) = &p.payload {
+            let key = "plant.perturbation.payload";
+            let b = match &pl.body {
+                Some(name) => find(
+                    &m,
+                    MjtObjBase::mjOBJ_BODY,
+                    &format!("{key}.body"),
+                    name,
+                    nbody,
+                )?,
+                None => m.jnt_bodyid()[njnt - 1] as usize,
+            };
+            check_num(&format!("{key}.mass"), pl.mass, 0.0, false)?;
+            for a in 0..3 {
+                check_num(
+                    &format!("{key}.offset[{a}]"),
+                    pl.offset[a],
+                    f64::NEG_INFINITY,
+                    false,
+                )?;
+                check_num(&format!("{key}.inertia[{a}]"), pl.inertia[a], 0.0, false)?;
+            }
+            let pi = Matrix3::from_diagonal(&Vector3::from(pl.inertia));
+            check_inertia(&format!("{key}.inertia"), &pi).map_err(cfg_err)?;
+            let m0 = m.body_mass()[b];
+            let c0 = Vector3::from(m.body_ipos()[b]);
+            let i0 = body_inertia_matrix(&m, b);
+            let c1 = Vector3::from(pl.offset);
+            let mt = m0 + pl.mass;
+            let c = (c0 * m0 + c1 * pl.mass) / mt;
+            let shift = |mass: f64, d: Vector3<f64>| {
+                mass * (Matrix3::identity() * d.dot(&d) - d * d.transpose())
+            };
+            let it = i0 + shift(m0, c0 - c) + pi + shift(pl.mass, c1 - c);
+            m.body_mass_mut()[b] = mt;
+            m.body_ipos_mut()[b] = [c.x, c.y, c.z];
+            set_body_inertia(&mut m, b, &it);
+        }
+        // Every moving body must keep a positive mass and a physical inertia.
+        for j in 0..njnt {
+            let b = m.jnt_bodyid()[j] as usize;
+            let name = name_of(&m, MjtObjBase::mjOBJ_BODY, b);
+            if m.body_mass()[b] <= 0.0 {
+                return Err(Error::Model(format!("body '{name}' has non-positive mass")));
+            }
+            check_inertia(&format!("body '{name}'"), &body_inertia_matrix(&m, b))
+                .map_err(Error::Model)?;
+        }
+
+        let n = joints.len();
+        let index = |name: &str| joints.iter().position(|j| j == name);
+        for (i, d) in p.disturbance.iter().enumerate() {
+            let key = format!("plant.perturbation.disturbance[{i}]");
+            if index(d.joint()).is_none() {
+                return Err(cfg_err(format!(
+                    "{key}.joint = '{}': no such joint (the model has: {})",
+                    d.joint(),
+                    joints.join(", ")
+                )));
+            }
+            use super::config::DisturbanceConfig as D;
+            match *d {
+                D::Constant { value, .. } => {
+                    check_num(&format!("{key}.value"), value, f64::NEG_INFINITY, false)?
+                }
+                D::Sine {
+                    amplitude,
+                    frequency,
+                    phase,
+                    ..
+                } => {
+                    check_num(
+                        &format!("{key}.amplitude"),
+                        amplitude,
+                        f64::NEG_INFINITY,
+                        false,
+                    )?;
+                    check_num(&format!("{key}.frequency"), frequency, 0.0, false)?;
+                    check_num(&format!("{key}.phase"), phase, f64::NEG_INFINITY, false)?;
+                }
+                D::Noise {
+                    std,
+                    cutoff_hz,
+                    components,
+                    ..
+                } => {
+                    check_num(&format!("{key}.std"), std, 0.0, false)?;
+                    check_num(&format!("{key}.cutoff_hz"), cutoff_hz, 0.0, true)?;
+                    if components == 0 || components > 10_000 {
+                        return Err(cfg_err(format!(
+                            "{key}.components = {components}: must be in 1..=10000"
+                        )));
+                    }
+                }
+            }
+        }
+        let disturbance =
+            Disturbance::new(&p.disturbance, |name| index(name).unwrap_or(0), config.seed);
+        let (q_std, qd_std) = match &p.sensor_noise {
+            None => (vec![0.0; n], vec![0.0; n]),
+            Some(s) => {
+                let mut out = Vec::new();
+                for (key, v) in [("q_std", &s.q_std), ("qd_std", &s.qd_std)] {
+                    let full = format!("plant.perturbation.sensor_noise.{key}");
+                    let v = if v.is_empty() {
+                        vec![0.0; n]
+                    } else {
+                        v.clone()
+                    };
+                    if v.len() != n {
+                        return Err(cfg_err(format!(
+                            "{full} has {} entries but the model has {n} joints",
+                            v.len()
+                        )));
+                    }
+                    for (i, x) in v.iter().enumerate() {
+                        check_num(&format!("{full}[{i}]"), *x, 0.0, false)?;
+                    }
+                    out.push(v);
+                }
+                (out[0].clone(), out[1].clone())
+            }
+        };
+
+        // Derived constants (subtree masses, invweights, ...) after the changes.
+        {
+            let mut tmp = MjData::new(&mut m);
+            tmp.set_const();
+        }
+        let model = Arc::new(m);
+        let data = MjData::new(model.clone());
+        let seed = config.seed;
+        let mut plant = MujocoPlant {
+            data,
+            model,
+            path,
+            config,
+            joints,
+            qpos_adr,
+            dof_adr,
+            substeps,
+            disturbance,
+            torque_limit,
+            q_std,
+            qd_std,
+            noise: rng(seed, STREAM_SENSOR),
+            notices,
+            file,
+            xi: vec![0.0; n],
+            warnings_seen: [0; 7],
+        };
+        let q0: Vec<f64> = plant
+            .qpos_adr
+            .iter()
+            .map(|&a| plant.model.qpos0()[a])
+            .collect();
+        plant.reset(&q0, &vec![0.0; n])?;
+        Ok(plant)
+    }
+
+    /// The compiled (perturbed) MuJoCo model.
+    pub fn model(&self) -> &MjModel {
+        &self.model
+    }
+
+    /// The model file the plant was loaded from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    pub fn config(&self) -> &PlantConfig {
+        &self.config
+    }
+
+    /// The model file's values before perturbation.
+    pub fn file_values(&self) -> &FileValues {
+        &self.file
+    }
+
+    /// Notices raised while loading (e.g. servos switched off).
+    pub fn notices(&self) -> &[String] {
+        &self.notices
+    }
+
+    /// Torque limit per joint (infinite where none is declared).
+    pub fn torque_limits(&self) -> &[f64] {
+        &self.torque_limit
+    }
+
+    /// Physics timestep [s].
+    pub fn timestep(&self) -> f64 {
+        self.model.opt().timestep
+    }
+
+    /// Physics steps per control period.
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    pub fn disturbance(&self) -> &Disturbance {
+        &self.disturbance
+    }
+
+    pub fn sensor_noise(&self) -> (&[f64], &[f64]) {
+        (&self.q_std, &self.qd_std)
+    }
+
+    /// Restarts the plant's random streams from another seed (e.g. per Monte-Carlo sample).
+    pub fn reseed(&mut self, seed: u64) {
+        self.config.seed = seed;
+        self.disturbance = Disturbance::new(
+            &self.config.perturbation.disturbance,
+            |name| self.joints.iter().position(|j| j == name).unwrap_or(0),
+            seed,
+        );
+        self.noise = rng(seed, STREAM_SENSOR);
+    }
+
+    /// Index of the MuJoCo dof of each arm joint.
+    pub fn dof_addresses(&self) -> &[usize] {
+        &self.dof_adr
+    }
+
+    /// MuJoCo's joint-space inertia and bias (qfrc_bias = C qd + G) at a state, on the
+    /// plant's compiled model. Uses a scratch MjData; the plant's state is untouched.
+    pub fn mass_and_bias(&self, q: &[f64], qd: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        crate::error::ensure_len("q", q, self.dof())?;
+        crate::error::ensure_len("qd", qd, self.dof())?;
+        mass_and_bias(&self.model, &self.qpos_adr, &self.dof_adr, q, qd)
+    }
+
+    fn check_health(&mut self) -> Result<()> {
+        let t = self.data.time();
+        let w = self.data.warning();
+        for (kind, what) in WATCHED {
+            let k = kind as usize;
+            if w[k].number > self.warnings_seen[k] {
+                self.warnings_seen[k] = w[k].number;
+                return Err(Error::Diverged {
+                    time: t,
+                    reason: format!("MuJoCo warning: {what}"),
+                });
+            }
+        }
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        if qpos.iter().chain(qvel.iter()).any(|v| !v.is_finite()) {
+            return Err(Error::Diverged {
+                time: t,
+                reason: "non-finite state".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// M (row-major, n x n over the arm joints) and qfrc_bias of `model` at a state.
+pub fn mass_and_bias(
+    model: &MjModel,
+    qpos_adr: &[usize],
+    dof_adr: &[usize],
+    q: &[f64],
+    qd: &[f64],
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    crate::error::ensure_finite("q", q)?;
+    crate::error::ensure_finite("qd", qd)?;
+    let mut d = MjData::new(model);
+    for (i, &a) in qpos_adr.iter().enumerate() {
+        d.qpos_mut()[a] = q[i];
+    }
+    for (i, &a) in dof_adr.iter().enumerate() {
+        d.qvel_mut()[a] = qd[i];
+    }
+    d.forward();
+    let nv = model.nv() as usize;
+    let mut full = vec![0.0; nv * nv];
+    d.full_m(&mut full)
+        .map_err(|e| Error::Model(e.to_string()))?;
+    let n = dof_adr.len();
+    let mut m = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            m[i * n + j] = full[dof_adr[i] * nv + dof_adr[j]];
+        }
+    }
+    let bias = dof_adr.iter().map(|&a| d.qfrc_bias()[a]).collect();
+    Ok((m, bias))
+}
+
+/// Joint qpos/dof addresses of a model with only hinge and slide joints.
+pub fn joint_addresses(model: &MjModel) -> (Vec<usize>, Vec<usize>) {
+    let n = model.njnt() as usize;
+    (
+        (0..n).map(|j| model.jnt_qposadr()[j] as usize).collect(),
+        (0..n).map(|j| model.jnt_dofadr()[j] as usize).collect(),
+    )
+}
+
+impl Plant for MujocoPlant {
+    fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    fn joint_names(&self) -> &[String] {
+        &self.joints
+    }
+
+    fn control_period(&self) -> f64 {
+        self.timestep() * self.substeps as f64
+    }
+
+    fn time(&self) -> f64 {
+        self.data.time()
+    }
+
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<()> {
+        crate::error::ensure_len("q0", q0, self.dof())?;
+        crate::error::ensure_len("qd0", qd0, self.dof())?;
+        crate::error::ensure_finite("q0", q0)?;
+        crate::error::ensure_finite("qd0", qd0)?;
+        self.data.reset();
+        for (i, &a) in self.qpos_adr.iter().enumerate() {
+            self.data.qpos_mut()[a] = q0[i];
+        }
+        for (i, &a) in self.dof_adr.iter().enumerate() {
+            self.data.qvel_mut()[a] = qd0[i];
+        }
+        self.data.forward();
+        self.warnings_seen = [0; 7];
+        self.noise = rng(self.config.seed, STREAM_SENSOR);
+        Ok(())
+    }
+
+    fn true_state(&self) -> State {
+        State {
+            q: self.qpos_adr.iter().map(|&a| self.data.qpos()[a]).collect(),
+            qd: self.dof_adr.iter().map(|&a| self.data.qvel()[a]).collect(),
+        }
+    }
+
+    fn measure(&mut self) -> State {
+        let mut s = self.true_state();
+        for i in 0..s.q.len() {
+            if self.q_std[i] > 0.0 {
+                s.q[i] += self.q_std[i] * normal(&mut self.noise);
+            }
+            if self.qd_std[i] > 0.0 {
+                s.qd[i] += self.qd_std[i] * normal(&mut self.noise);
+            }
+        }
+        s
+    }
+
+    fn apply(&mut self, tau: &[f64], applied: &mut [f64]) -> Result<()> {
+        if let Some(i) = tau.iter().position(|v| !v.is_finite()) {
+            return Err(Error::Diverged {
+                time: self.data.time(),
+                reason: format!("the controller commanded a non-finite torque on joint {i}"),
+            });
+        }
+        for i in 0..tau.len() {
+            let lim = self.torque_limit[i];
+            applied[i] = tau[i].clamp(-lim, lim);
+        }
+        for _ in 0..self.substeps {
+            let t = self.data.time();
+            self.disturbance.eval(t, &mut self.xi);
+            for (i, &a) in self.dof_adr.iter().enumerate() {
+                self.data.qfrc_applied_mut()[a] = applied[i] - self.xi[i];
+            }
+            self.data.step();
+        }
+        self.check_health()
+    }
+}

@@ -1,0 +1,291 @@
+//! The MuJoCo plant: declared perturbations read back from the compiled model, servo models
+//! driven by torque, zero-order hold, noise and limits.
+
+mod common;
+
+use cobot_track::dynamics::SerialChain;
+use cobot_track::plant::config::*;
+use cobot_track::plant::inventory::inventory;
+use cobot_track::plant::{Integrator, MujocoPlant, Plant, PlantConfig};
+use common::root;
+use mujoco_rs::wrappers::mj_model::MjtObjBase;
+
+fn plant_config(model: &str) -> PlantConfig {
+    PlantConfig {
+        model: model.into(),
+        seed: 11,
+        timestep: None,
+        integrator: None,
+        control_period: None,
+        perturbation: PerturbationConfig::default(),
+    }
+}
+
+fn build(cfg: &PlantConfig) -> MujocoPlant {
+    cfg.build(&root("models")).unwrap()
+}
+
+fn perturbed() -> PlantConfig {
+    let mut cfg = plant_config("two_link.xml");
+    cfg.timestep = Some(0.0005);
+    cfg.integrator = Some(Integrator::Euler);
+    cfg.control_period = Some(0.002);
+    cfg.perturbation = PerturbationConfig {
+        bodies: vec![BodyPerturbation {
+            body: "link1".into(),
+            mass_scale: 1.2,
+            inertia_scale: 0.9,
+            com_shift: [0.01, 0.0, -0.002],
+        }],
+        joints: vec![
+            JointPerturbation {
+                joint: "joint1".into(),
+                damping: Some(0.45),
+                damping_scale: None,
+                frictionloss: Some(0.05),
+                armature: Some(0.02),
+                torque_limit: Some(40.0),
+            },
+            JointPerturbation {
+                joint: "joint2".into(),
+                damping: None,
+                damping_scale: Some(3.0),
+                frictionloss: None,
+                armature: None,
+                torque_limit: None,
+            },
+        ],
+        payload: Some(PayloadConfig {
+            body: None,
+            mass: 0.5,
+            offset: [0.278, 0.0, 0.0],
+            inertia: [0.0; 3],
+        }),
+        disturbance: vec![],
+        sensor_noise: None,
+    };
+    cfg
+}
+
+#[test]
+fn every_declared_perturbation_reads_back_from_the_compiled_model() {
+    let p = build(&perturbed());
+    let m = p.model();
+    let b1 = m.name_to_id(MjtObjBase::mjOBJ_BODY, "link1").unwrap();
+    let b2 = m.name_to_id(MjtObjBase::mjOBJ_BODY, "link2").unwrap();
+    assert!((m.body_mass()[b1] - 4.8152 * 1.2).abs() < 1e-12);
+    let i1 = m.body_inertia()[b1];
+    let mut sorted = i1;
+    sorted.sort_by(f64::total_cmp);
+    assert!(
+        (sorted[0] - 0.0009).abs() < 1e-12 && (sorted[2] - 7.561 * 0.9).abs() < 1e-9,
+        "{i1:?}"
+    );
+    let c1 = m.body_ipos()[b1];
+    assert!((c1[0] - 0.142).abs() < 1e-12 && (c1[2] + 0.002).abs() < 1e-12);
+    // Payload of 0.5 kg at the tip of link 2: mass, COM and parallel-axis inertia.
+    let m2 = 0.7134 + 0.5;
+    assert!((m.body_mass()[b2] - m2).abs() < 1e-12);
+    let c2 = (0.7134 * 0.118 + 0.5 * 0.278) / m2;
+    assert!((m.body_ipos()[b2][0] - c2).abs() < 1e-12);
+    let iyy = 0.116 + 0.7134 * (0.118 - c2).powi(2) + 0.5 * (0.278 - c2).powi(2);
+    let mut i2 = m.body_inertia()[b2];
+    i2.sort_by(f64::total_cmp);
+    assert!((i2[2] - iyy).abs() < 1e-12, "{i2:?} vs {iyy}");
+    let d = p.dof_addresses();
+    assert_eq!(m.dof_damping()[d[0]], 0.45);
+    assert!((m.dof_damping()[d[1]] - 0.3).abs() < 1e-15);
+    assert_eq!(m.dof_frictionloss()[d[0]], 0.05);
+    assert_eq!(m.dof_armature()[d[0]], 0.02);
+    assert_eq!(p.torque_limits(), &[40.0, f64::INFINITY]);
+    assert_eq!(m.opt().timestep, 0.0005);
+    assert_eq!(m.opt().integrator, 0);
+    assert_eq!(p.substeps(), 4);
+    assert!((p.control_period() - 0.002).abs() < 1e-15);
+}
+
+#[test]
+fn inventory_names_each_difference_and_its_source() {
+    let chain = SerialChain::from_urdf(&root("models/two_link.urdf")).unwrap();
+    let inv = inventory(chain.model(), &build(&perturbed()));
+    let items: Vec<(&str, &str)> = inv
+        .differences
+        .iter()
+        .map(|e| (e.item.as_str(), e.source.as_str()))
+        .collect();
+    for want in [
+        "link1.mass [kg]",
+        "link1.com [m]",
+        "link1.inertia about COM [kg m^2]",
+        "link2.mass [kg]",
+        "joint1.damping [N m s/rad]",
+        "joint2.damping [N m s/rad]",
+        "joint1.frictionloss [N m]",
+        "joint1.armature [kg m^2]",
+        "joint1.torque_limit [N m]",
+    ] {
+        assert!(
+            items
+                .iter()
+                .any(|(i, s)| *i == want && *s == "perturbation"),
+            "missing {want}: {items:?}"
+        );
+    }
+    // The unperturbed MJCF matches the nominal URDF exactly.
+    let clean = inventory(chain.model(), &build(&plant_config("two_link.xml")));
+    assert!(clean.differences.is_empty(), "{clean}");
+}
+
+#[test]
+fn inventory_reports_values_already_in_the_model_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root("models/two_link.xml"))
+        .unwrap()
+        .replace(
+            r#"<joint name="joint2" damping="0.1"/>"#,
+            r#"<joint name="joint2" damping="0.1" armature="0.05" frictionloss="0.2"/>"#,
+        );
+    std::fs::write(dir.path().join("arm.xml"), text).unwrap();
+    let chain = SerialChain::from_urdf(&root("models/two_link.urdf")).unwrap();
+    let plant = plant_config("arm.xml").build(dir.path()).unwrap();
+    let inv = inventory(chain.model(), &plant);
+    let found: Vec<_> = inv
+        .differences
+        .iter()
+        .filter(|e| e.source == "model file")
+        .map(|e| e.item.clone())
+        .collect();
+    assert_eq!(
+        found,
+        vec!["joint2.frictionloss [N m]", "joint2.armature [kg m^2]"]
+    );
+}
+
+fn run_open_loop(p: &mut MujocoPlant, tau: &[f64], steps: usize) -> Vec<f64> {
+    let mut applied = vec![0.0; p.dof()];
+    for _ in 0..steps {
+        p.apply(tau, &mut applied).unwrap();
+    }
+    let s = p.true_state();
+    s.q.into_iter().chain(s.qd).collect()
+}
+
+#[test]
+fn servo_model_is_driven_by_torque() {
+    let mut servo = plant_config("../tests/models/two_link_servo.xml")
+        .build(&root("models"))
+        .unwrap();
+    assert!(servo
+        .notices()
+        .iter()
+        .any(|n| n.contains("servo1") && n.contains("switched off")));
+    let mut motor = build(&plant_config("two_link.xml"));
+    let a = run_open_loop(&mut servo, &[9.0, 0.5], 500);
+    let b = run_open_loop(&mut motor, &[9.0, 0.5], 500);
+    assert_eq!(
+        a, b,
+        "a servo model must move exactly like the torque-driven one"
+    );
+    // And it really moved (a servo holding q = 0 would not).
+    assert!(a[0].abs() > 1e-3);
+}
+
+#[test]
+fn disturbance_enters_as_in_eq_6() {
+    // Xi on the left-hand side: a constant Xi = 2 N m is the same as commanding tau - 2.
+    let mut cfg = plant_config("two_link.xml");
+    cfg.perturbation.disturbance = vec![DisturbanceConfig::Constant {
+        joint: "joint1".into(),
+        value: 2.0,
+    }];
+    let mut with = build(&cfg);
+    let mut without = build(&plant_config("two_link.xml"));
+    let a = run_open_loop(&mut with, &[10.0, 0.0], 300);
+    let b = run_open_loop(&mut without, &[8.0, 0.0], 300);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn torque_limit_clips_the_applied_torque() {
+    let mut p = build(&perturbed());
+    let mut applied = [0.0; 2];
+    p.apply(&[100.0, -3.0], &mut applied).unwrap();
+    assert_eq!(applied, [40.0, -3.0]);
+    p.apply(&[-100.0, 0.0], &mut applied).unwrap();
+    assert_eq!(applied[0], -40.0);
+}
+
+#[test]
+fn sensor_noise_is_seeded_and_has_the_declared_spread() {
+    let mut cfg = plant_config("two_link.xml");
+    cfg.perturbation.sensor_noise = Some(SensorNoiseConfig {
+        q_std: vec![0.01, 0.0],
+        qd_std: vec![0.0, 0.1],
+    });
+    let mut p = build(&cfg);
+    let mut again = build(&cfg);
+    let truth = p.true_state();
+    let n = 4000;
+    let (mut s0, mut s1) = (0.0, 0.0);
+    for _ in 0..n {
+        let m = p.measure();
+        assert_eq!(m, again.measure());
+        assert_eq!(m.q[1], truth.q[1]);
+        assert_eq!(m.qd[0], truth.qd[0]);
+        s0 += (m.q[0] - truth.q[0]).powi(2);
+        s1 += (m.qd[1] - truth.qd[1]).powi(2);
+    }
+    let (sd0, sd1) = ((s0 / n as f64).sqrt(), (s1 / n as f64).sqrt());
+    assert!((sd0 - 0.01).abs() < 0.001, "{sd0}");
+    assert!((sd1 - 0.1).abs() < 0.01, "{sd1}");
+}
+
+#[test]
+fn control_period_holds_the_torque_over_whole_physics_steps() {
+    let mut cfg = plant_config("two_link.xml");
+    cfg.control_period = Some(0.005);
+    let mut p = build(&cfg);
+    let mut applied = [0.0; 2];
+    p.apply(&[1.0, 1.0], &mut applied).unwrap();
+    assert!((p.time() - 0.005).abs() < 1e-12);
+    cfg.control_period = Some(0.0015);
+    let e = cfg
+        .build(&root("models"))
+        .err()
+        .expect("0.0015 s is not a multiple of 1 ms");
+    assert!(e.to_string().contains("plant.control_period"), "{e}");
+}
+
+#[test]
+fn reset_restarts_the_same_realisation() {
+    let mut cfg = perturbed();
+    cfg.perturbation.disturbance = vec![DisturbanceConfig::Noise {
+        joint: "joint2".into(),
+        std: 0.2,
+        cutoff_hz: 4.0,
+        components: 16,
+    }];
+    let mut p = build(&cfg);
+    let a = run_open_loop(&mut p, &[8.0, 0.3], 200);
+    p.reset(&[0.0, 0.0], &[0.0, 0.0]).unwrap();
+    let b = run_open_loop(&mut p, &[8.0, 0.3], 200);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn divergence_is_reported_not_panicked() {
+    let mut p = build(&plant_config("two_link.xml"));
+    let mut applied = [0.0; 2];
+    let e = p.apply(&[f64::NAN, 0.0], &mut applied).unwrap_err();
+    assert!(e.to_string().contains("non-finite torque"), "{e}");
+    let mut p = build(&plant_config("two_link.xml"));
+    let mut res = Ok(());
+    for _ in 0..2000 {
+        res = p.apply(&[1e12, -1e12], &mut applied);
+        if res.is_err() {
+            break;
+        }
+    }
+    let e = res.unwrap_err();
+    assert!(e.to_string().contains("diverged"), "{e}");
+}
