@@ -19,6 +19,14 @@ pub enum Error {
     #[error("MuJoCo could not load {}: {message}", path.display())]
     MujocoLoad { path: PathBuf, message: String },
 
+    #[error("{}:{line}:{column}: {message}", path.display())]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+
     #[error("invalid model: {0}")]
     Model(String),
 
@@ -47,6 +55,40 @@ impl Error {
         Error::Io {
             path: path.into(),
             source,
+        }
+    }
+
+    /// A TOML error as one line: file, line, column, message and the offending line's text.
+    pub fn from_toml(path: &std::path::Path, text: &str, e: &toml::de::Error) -> Self {
+        let (line, column, snippet) = match e.span() {
+            Some(span) => {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
+                let column = before[start..].chars().count() + 1;
+                let end = text[start..]
+                    .find('\n')
+                    .map(|i| start + i)
+                    .unwrap_or(text.len());
+                let code = text[start..end]
+                    .split('#')
+                    .next()
+                    .unwrap_or("")
+                    .trim()
+                    .to_string();
+                (line, column, code)
+            }
+            None => (0, 0, String::new()),
+        };
+        let mut message = e.message().replace('\n', " ").trim().to_string();
+        if !snippet.is_empty() {
+            message = format!("{message} (at `{snippet}`)");
+        }
+        Error::Parse {
+            path: path.to_path_buf(),
+            line,
+            column,
+            message,
         }
     }
 }

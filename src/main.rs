@@ -9,7 +9,10 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
 use cobot_track::dynamics::{check_state, Dynamics, SerialChain};
+use cobot_track::output::Staging;
+use cobot_track::plant::inventory::inventory;
 use cobot_track::plant::{joint_addresses, load_model};
+use cobot_track::scenario::{comparison_table, metrics_document, Scenario};
 
 #[derive(Parser)]
 #[command(
@@ -26,6 +29,31 @@ struct Cli {
 enum Command {
     /// Print the nominal dynamics (H, C, G, bias) at a state as JSON, optionally beside MuJoCo's.
     Model(ModelArgs),
+    /// Run every controller of a scenario on its plant; write metrics, logs and the resolved scenario.
+    Run(RunArgs),
+    /// Print (and optionally write as JSON) every difference between a scenario's nominal model and its plant.
+    Inventory(InventoryArgs),
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(clap::Args)]
+struct InventoryArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Also write the inventory as JSON to this file.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -95,13 +123,62 @@ fn cmd_model(a: &ModelArgs) -> Result<()> {
     Ok(())
 }
 
+fn load_scenario(path: &Path) -> Result<Scenario> {
+    Scenario::from_file(path).context("loading the scenario")
+}
+
+fn cmd_run(a: &RunArgs) -> Result<ExitCode> {
+    let mut sc = load_scenario(&a.scenario)?;
+    let staging = Staging::new(&a.out, a.force)?;
+    let inv = inventory(&sc.chain, &sc.plant);
+    print!("{inv}");
+    let runs = sc.run_all().context("running the scenario")?;
+    staging.write(
+        "metrics.json",
+        serde_json::to_string_pretty(&metrics_document(&sc, &runs))? + "\n",
+    )?;
+    for r in &runs {
+        staging.write(&format!("{}.csv", r.name), r.log.to_csv())?;
+    }
+    staging.write("scenario.resolved.toml", sc.resolved_toml()?)?;
+    staging.write("inventory.json", serde_json::to_string_pretty(&inv)? + "\n")?;
+    let dir = staging.commit()?;
+    print!("{}", comparison_table(&runs));
+    println!("wrote {}", dir.display());
+    let diverged: Vec<&str> = runs
+        .iter()
+        .filter(|r| r.diverged.is_some())
+        .map(|r| r.name.as_str())
+        .collect();
+    if !diverged.is_empty() {
+        eprintln!("error: diverged: {}", diverged.join(", "));
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_inventory(a: &InventoryArgs) -> Result<()> {
+    let sc = load_scenario(&a.scenario)?;
+    let inv = inventory(&sc.chain, &sc.plant);
+    print!("{inv}");
+    if let Some(out) = &a.out {
+        let tmp = out.with_extension("json.partial");
+        std::fs::write(&tmp, serde_json::to_string_pretty(&inv)? + "\n")
+            .with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match &cli.command {
-        Command::Model(a) => cmd_model(a),
+        Command::Model(a) => cmd_model(a).map(|()| ExitCode::SUCCESS),
+        Command::Run(a) => cmd_run(a),
+        Command::Inventory(a) => cmd_inventory(a).map(|()| ExitCode::SUCCESS),
     };
     match res {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE

@@ -1,0 +1,305 @@
+//! The control laws.
+
+use std::sync::Arc;
+
+use nalgebra::{DMatrix, DVector};
+
+use super::{Controller, FeedbackGains, Sample};
+use crate::dynamics::Dynamics;
+use crate::error::Result;
+
+fn diag(v: &[f64]) -> DMatrix<f64> {
+    DMatrix::from_diagonal(&DVector::from_column_slice(v))
+}
+
+/// Traditional PD, the paper's baseline:
+///
+/// `tau = -Kp e - Kd e_dot  (+ G^(q) with gravity compensation)`
+///
+/// The paper's comparison runs it without gravity compensation.
+pub struct Pd {
+    gains: FeedbackGains,
+    gravity: Option<Arc<dyn Dynamics>>,
+}
+
+impl Pd {
+    /// `nominal` is used only for gravity compensation.
+    pub fn new(
+        gains: FeedbackGains,
+        gravity_compensation: Option<Arc<dyn Dynamics>>,
+    ) -> Result<Self> {
+        let n = gains.kp.len();
+        gains.check("pd", n)?;
+        Ok(Pd {
+            gains,
+            gravity: gravity_compensation,
+        })
+    }
+}
+
+impl Controller for Pd {
+    fn torque(&mut self, x: &Sample) -> DVector<f64> {
+        let e = x.e();
+        let ed = x.e_dot();
+        let mut tau = DVector::from_fn(e.len(), |i, _| {
+            -self.gains.kp[i] * e[i] - self.gains.kd[i] * ed[i]
+        });
+        if let Some(d) = &self.gravity {
+            tau += d.gravity(&x.q);
+        }
+        tau
+    }
+
+    fn gains(&self) -> FeedbackGains {
+        self.gains.clone()
+    }
+
+    fn set_gains(&mut self, g: FeedbackGains) -> Result<()> {
+        g.check("pd", self.gains.kp.len())?;
+        self.gains = g;
+        Ok(())
+    }
+}
+
+/// Scalar uncertainty bound `d(q, qd, t) = d0 + d1 |qd| + d2 |qd|^2 >= |Xi|` (paper Eq. 19-20),
+/// `|qd|` the Euclidean norm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UncertaintyBound {
+    pub d0: f64,
+    pub d1: f64,
+    pub d2: f64,
+}
+
+impl UncertaintyBound {
+    pub fn eval(&self, qd: &DVector<f64>) -> f64 {
+        let v = qd.norm();
+        self.d0 + self.d1 * v + self.d2 * v * v
+    }
+}
+
+/// The paper's robust PD (PDR), Eq. 22:
+///
+/// `tau = H^(q) qdd_r + C^(q, qd) qd_r + G^(q) + D^ qd - Kp e - Kd e_dot - kappa s d^2`
+///
+/// with `qd_r = qd_d - S e`, `qdd_r = qdd_d - S e_dot`, `s = e_dot + S e` and the scalar bound
+/// `d = d(q, qd, t)`. With learned gains (extremum seeking) the same law is the paper's PDRF.
+pub struct Pdr {
+    nominal: Arc<dyn Dynamics>,
+    gains: FeedbackGains,
+    s: Vec<f64>,
+    kappa: f64,
+    bound: UncertaintyBound,
+}
+
+impl Pdr {
+    pub fn new(
+        nominal: Arc<dyn Dynamics>,
+        gains: FeedbackGains,
+        s: Vec<f64>,
+        kappa: f64,
+        bound: UncertaintyBound,
+    ) -> Result<Self> {
+        gains.check("pdr", nominal.dof())?;
+        Ok(Pdr {
+            nominal,
+            gains,
+            s,
+            kappa,
+            bound,
+        })
+    }
+
+    /// `s = e_dot + S e`.
+    fn sliding(&self, e: &DVector<f64>, ed: &DVector<f64>) -> DVector<f64> {
+        DVector::from_fn(e.len(), |i, _| ed[i] + self.s[i] * e[i])
+    }
+}
+
+impl Controller for Pdr {
+    fn torque(&mut self, x: &Sample) -> DVector<f64> {
+        let e = x.e();
+        let ed = x.e_dot();
+        let sv = diag(&self.s);
+        let qd_r = &x.qd_d - &sv * &e;
+        let qdd_r = &x.qdd_d - &sv * &ed;
+        let s = self.sliding(&e, &ed);
+        let d = self.bound.eval(&x.qd);
+        let n = &self.nominal;
+        let mut tau = n.mass_matrix(&x.q) * qdd_r
+            + n.coriolis_matrix(&x.q, &x.qd) * qd_r
+            + n.gravity(&x.q)
+            + n.damping() * &x.qd;
+        for i in 0..tau.len() {
+            tau[i] -=
+                self.gains.kp[i] * e[i] + self.gains.kd[i] * ed[i] + self.kappa * s[i] * d * d;
+        }
+        tau
+    }
+
+    fn lyapunov(&self, x: &Sample) -> Option<f64> {
+        let e = x.e();
+        let s = self.sliding(&e, &x.e_dot());
+        let h = self.nominal.mass_matrix(&x.q);
+        let kin = 0.5 * s.dot(&(h * &s));
+        let pot: f64 = (0..e.len())
+            .map(|i| 0.5 * (self.gains.kp[i] + self.s[i] * self.gains.kd[i]) * e[i] * e[i])
+            .sum();
+        Some(kin + pot)
+    }
+
+    fn gains(&self) -> FeedbackGains {
+        self.gains.clone()
+    }
+
+    fn set_gains(&mut self, g: FeedbackGains) -> Result<()> {
+        g.check("pdr", self.nominal.dof())?;
+        self.gains = g;
+        Ok(())
+    }
+}
+
+/// Computed torque (paper Eq. 11, 14-15 without the robust term), the model-based baseline:
+///
+/// `tau = H^(q) (qdd_d - Kd e_dot - Kp e) + C^(q, qd) qd + G^(q) + D^ qd`
+pub struct ComputedTorque {
+    nominal: Arc<dyn Dynamics>,
+    gains: FeedbackGains,
+}
+
+impl ComputedTorque {
+    pub fn new(nominal: Arc<dyn Dynamics>, gains: FeedbackGains) -> Result<Self> {
+        gains.check("computed_torque", nominal.dof())?;
+        Ok(ComputedTorque { nominal, gains })
+    }
+}
+
+impl Controller for ComputedTorque {
+    fn torque(&mut self, x: &Sample) -> DVector<f64> {
+        let e = x.e();
+        let ed = x.e_dot();
+        let v = DVector::from_fn(e.len(), |i, _| {
+            x.qdd_d[i] - self.gains.kd[i] * ed[i] - self.gains.kp[i] * e[i]
+        });
+        let n = &self.nominal;
+        n.mass_matrix(&x.q) * v + n.bias(&x.q, &x.qd) + n.damping() * &x.qd
+    }
+
+    fn gains(&self) -> FeedbackGains {
+        self.gains.clone()
+    }
+
+    fn set_gains(&mut self, g: FeedbackGains) -> Result<()> {
+        g.check("computed_torque", self.nominal.dof())?;
+        self.gains = g;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::{TwoLink, TwoLinkParams};
+
+    fn nominal() -> Arc<dyn Dynamics> {
+        Arc::new(TwoLink::new(TwoLinkParams::paper()))
+    }
+
+    fn sample() -> Sample {
+        let mut x = Sample::zeros(2);
+        x.q = DVector::from_vec(vec![0.3, -0.2]);
+        x.qd = DVector::from_vec(vec![0.5, 0.1]);
+        x.q_d = DVector::from_vec(vec![0.25, -0.1]);
+        x.qd_d = DVector::from_vec(vec![0.4, 0.3]);
+        x.qdd_d = DVector::from_vec(vec![-0.2, 0.6]);
+        x
+    }
+
+    fn gains() -> FeedbackGains {
+        FeedbackGains {
+            kp: vec![10.0, 20.0],
+            kd: vec![5.0, 3.0],
+        }
+    }
+
+    #[test]
+    fn pd_is_minus_kp_e_minus_kd_edot() {
+        let mut c = Pd::new(gains(), None).unwrap();
+        let t = c.torque(&sample());
+        assert!((t[0] - (-10.0 * 0.05 - 5.0 * 0.1)).abs() < 1e-15);
+        assert!((t[1] - (-20.0 * -0.1 - 3.0 * -0.2)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn pdr_closed_loop_identity() {
+        // On the nominal model, PDR makes H s_dot + C s = -Kp e - Kd e_dot - kappa s d^2:
+        // check the law term by term at one state.
+        let n = nominal();
+        let bound = UncertaintyBound {
+            d0: 1.0,
+            d1: 0.5,
+            d2: 0.0,
+        };
+        let mut c = Pdr::new(n.clone(), gains(), vec![5.0, 4.0], 0.7, bound).unwrap();
+        let x = sample();
+        let tau = c.torque(&x);
+        let e = x.e();
+        let ed = x.e_dot();
+        let s = DVector::from_vec(vec![ed[0] + 5.0 * e[0], ed[1] + 4.0 * e[1]]);
+        let qd_r = &x.qd_d - DVector::from_vec(vec![5.0 * e[0], 4.0 * e[1]]);
+        let qdd_r = &x.qdd_d - DVector::from_vec(vec![5.0 * ed[0], 4.0 * ed[1]]);
+        let d = 1.0 + 0.5 * x.qd.norm();
+        let want = n.mass_matrix(&x.q) * qdd_r
+            + n.coriolis_matrix(&x.q, &x.qd) * qd_r
+            + n.gravity(&x.q)
+            + n.damping() * &x.qd
+            - DVector::from_vec(vec![10.0 * e[0] + 5.0 * ed[0], 20.0 * e[1] + 3.0 * ed[1]])
+            - s * (0.7 * d * d);
+        assert!((tau - want).amax() < 1e-12);
+        assert!(c.lyapunov(&x).unwrap() > 0.0);
+    }
+
+    #[test]
+    fn computed_torque_cancels_the_nominal_dynamics() {
+        let n = nominal();
+        let mut c = ComputedTorque::new(n.clone(), gains()).unwrap();
+        let x = sample();
+        let tau = c.torque(&x);
+        // Resulting acceleration on the nominal model: qdd = qdd_d - Kd e_dot - Kp e.
+        let qdd = n
+            .mass_matrix(&x.q)
+            .lu()
+            .solve(&(tau - n.bias(&x.q, &x.qd) - n.damping() * &x.qd))
+            .unwrap();
+        let e = x.e();
+        let ed = x.e_dot();
+        assert!((qdd[0] - (x.qdd_d[0] - 5.0 * ed[0] - 10.0 * e[0])).abs() < 1e-12);
+        assert!((qdd[1] - (x.qdd_d[1] - 3.0 * ed[1] - 20.0 * e[1])).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gains_must_be_positive_definite() {
+        let bad = FeedbackGains {
+            kp: vec![10.0, -1.0],
+            kd: vec![5.0, 5.0],
+        };
+        let e = Pd::new(bad, None).err().unwrap();
+        assert!(e.to_string().contains("pd.kp[1] = -1"), "{e}");
+        let nan = FeedbackGains {
+            kp: vec![10.0, 1.0],
+            kd: vec![f64::NAN, 5.0],
+        };
+        assert!(ComputedTorque::new(nominal(), nan).is_err());
+        let short = FeedbackGains {
+            kp: vec![10.0],
+            kd: vec![5.0],
+        };
+        assert!(ComputedTorque::new(nominal(), short).is_err());
+    }
+
+    #[test]
+    fn flat_gain_order_round_trips() {
+        let g = gains();
+        assert_eq!(g.to_flat(), vec![10.0, 5.0, 20.0, 3.0]);
+        assert_eq!(FeedbackGains::from_flat(&g.to_flat()), g);
+    }
+}

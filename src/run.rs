@@ -1,0 +1,232 @@
+//! The closed loop: every control period the controller reads the (noisy) measurement and the
+//! reference, and its torque is held on the plant for one period (zero-order hold).
+
+use nalgebra::DVector;
+use serde::{Deserialize, Serialize};
+
+use crate::control::{Controller, Sample};
+use crate::error::{Error, Result};
+use crate::plant::Plant;
+use crate::reference::Trajectory;
+
+/// What one control step did. `q`, `qd` are the true state at `t`; `tau_cmd` is what the
+/// controller asked for, `tau` what the plant applied over [t, t + period).
+#[derive(Debug)]
+pub struct StepRecord<'a> {
+    pub t: f64,
+    pub q: &'a [f64],
+    pub qd: &'a [f64],
+    pub q_d: &'a [f64],
+    pub qd_d: &'a [f64],
+    pub tau_cmd: &'a [f64],
+    pub tau: &'a [f64],
+    /// Lyapunov function of paper Eq. 30, for controllers that define it.
+    pub v: Option<f64>,
+}
+
+/// Receives every control step (a log, a cost accumulator, ...).
+pub trait Observer {
+    fn record(&mut self, r: &StepRecord);
+}
+
+/// Run settings.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub duration: f64,
+    pub q0: Vec<f64>,
+    pub qd0: Vec<f64>,
+    /// A joint position beyond this magnitude counts as divergence [rad or m].
+    pub angle_limit: f64,
+}
+
+/// Where and why a run stopped early.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Divergence {
+    pub time: f64,
+    pub reason: String,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub steps: usize,
+    pub diverged: Option<Divergence>,
+}
+
+/// Number of control steps in `duration`.
+pub fn step_count(duration: f64, period: f64) -> usize {
+    (duration / period).round() as usize
+}
+
+/// Runs one closed loop from the initial state for `opts.duration`. Divergence ends the run
+/// early and is reported in the outcome; other failures are errors.
+pub fn simulate(
+    plant: &mut dyn Plant,
+    ctrl: &mut dyn Controller,
+    reference: &dyn Trajectory,
+    opts: &RunOptions,
+    obs: &mut dyn Observer,
+) -> Result<Outcome> {
+    let n = plant.dof();
+    if reference.dof() != n {
+        return Err(Error::Config(format!(
+            "the reference has {} joints but the plant has {n}",
+            reference.dof()
+        )));
+    }
+    plant.reset(&opts.q0, &opts.qd0)?;
+    let period = plant.control_period();
+    let steps = step_count(opts.duration, period);
+    let mut x = Sample::zeros(n);
+    let (mut qr, mut qdr, mut qddr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut applied = vec![0.0; n];
+    for k in 0..steps {
+        let t = k as f64 * period;
+        let truth = plant.true_state();
+        if let Some(j) = truth.q.iter().position(|q| q.abs() > opts.angle_limit) {
+            return Ok(Outcome {
+                steps: k,
+                diverged: Some(Divergence {
+                    time: t,
+                    reason: format!(
+                        "joint {} reached {:.3} (beyond the angle limit {})",
+                        j + 1,
+                        truth.q[j],
+                        opts.angle_limit
+                    ),
+                }),
+            });
+        }
+        let m = plant.measure();
+        reference.eval(t, &mut qr, &mut qdr, &mut qddr);
+        x.t = t;
+        x.q = DVector::from_vec(m.q);
+        x.qd = DVector::from_vec(m.qd);
+        x.q_d.copy_from_slice(&qr);
+        x.qd_d.copy_from_slice(&qdr);
+        x.qdd_d.copy_from_slice(&qddr);
+        let tau = ctrl.torque(&x);
+        let v = ctrl.lyapunov(&x);
+        if let Err(e) = plant.apply(tau.as_slice(), &mut applied) {
+            return match e {
+                Error::Diverged { time, reason } => Ok(Outcome {
+                    steps: k,
+                    diverged: Some(Divergence { time, reason }),
+                }),
+                other => Err(other),
+            };
+        }
+        obs.record(&StepRecord {
+            t,
+            q: &truth.q,
+            qd: &truth.qd,
+            q_d: &qr,
+            qd_d: &qdr,
+            tau_cmd: tau.as_slice(),
+            tau: &applied,
+            v,
+        });
+    }
+    Ok(Outcome {
+        steps,
+        diverged: None,
+    })
+}
+
+/// The whole record of a run, one row per control step.
+#[derive(Debug, Clone, Default)]
+pub struct RunLog {
+    pub n: usize,
+    pub t: Vec<f64>,
+    /// Row-major per step: n entries each.
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub q_d: Vec<f64>,
+    pub qd_d: Vec<f64>,
+    pub tau_cmd: Vec<f64>,
+    pub tau: Vec<f64>,
+    pub v: Vec<Option<f64>>,
+}
+
+impl RunLog {
+    pub fn new(n: usize) -> Self {
+        RunLog {
+            n,
+            ..Default::default()
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// Joint `j`'s channel of a row-major signal.
+    pub fn joint<'a>(&self, sig: &'a [f64], j: usize) -> impl Iterator<Item = f64> + 'a {
+        let n = self.n;
+        sig.iter().skip(j).step_by(n).copied()
+    }
+
+    /// Tracking error of joint j at each step.
+    pub fn error(&self, j: usize) -> Vec<f64> {
+        self.joint(&self.q, j)
+            .zip(self.joint(&self.q_d, j))
+            .map(|(a, b)| a - b)
+            .collect()
+    }
+
+    /// CSV with a header row naming SI units.
+    pub fn to_csv(&self) -> String {
+        let n = self.n;
+        let mut cols = vec!["t_s".to_string()];
+        for (sig, unit) in [
+            ("q", "rad"),
+            ("qd", "rad_per_s"),
+            ("q_ref", "rad"),
+            ("qd_ref", "rad_per_s"),
+            ("e", "rad"),
+            ("tau_cmd", "N_m"),
+            ("tau", "N_m"),
+        ] {
+            for j in 1..=n {
+                cols.push(format!("{sig}{j}_{unit}"));
+            }
+        }
+        cols.push("V_J".into());
+        let mut out = cols.join(",");
+        out.push('\n');
+        let mut row = Vec::with_capacity(cols.len());
+        for k in 0..self.len() {
+            row.clear();
+            row.push(self.t[k].to_string());
+            let r = k * n..(k + 1) * n;
+            for sig in [&self.q, &self.qd, &self.q_d, &self.qd_d] {
+                row.extend(sig[r.clone()].iter().map(|v| v.to_string()));
+            }
+            row.extend((0..n).map(|j| (self.q[k * n + j] - self.q_d[k * n + j]).to_string()));
+            for sig in [&self.tau_cmd, &self.tau] {
+                row.extend(sig[r.clone()].iter().map(|v| v.to_string()));
+            }
+            row.push(self.v[k].map(|v| v.to_string()).unwrap_or_default());
+            out.push_str(&row.join(","));
+            out.push('\n');
+        }
+        out
+    }
+}
+
+impl Observer for RunLog {
+    fn record(&mut self, r: &StepRecord) {
+        self.t.push(r.t);
+        self.q.extend_from_slice(r.q);
+        self.qd.extend_from_slice(r.qd);
+        self.q_d.extend_from_slice(r.q_d);
+        self.qd_d.extend_from_slice(r.qd_d);
+        self.tau_cmd.extend_from_slice(r.tau_cmd);
+        self.tau.extend_from_slice(r.tau);
+        self.v.push(r.v);
+    }
+}

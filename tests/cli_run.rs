@@ -1,0 +1,283 @@
+//! `cobot-track run`: the files it writes, determinism, divergence, and clean failures on
+//! bad scenarios.
+
+mod common;
+
+use std::path::Path;
+
+use common::{assert_clean_failure, root, run_in};
+
+fn paper(name: &str) -> String {
+    root(&format!("scenarios/{name}"))
+        .to_string_lossy()
+        .into_owned()
+}
+
+#[test]
+fn paper_scenarios_write_every_output_from_any_working_directory() {
+    for sc in ["paper_sine.toml", "paper_step.toml"] {
+        let cwd = tempfile::tempdir().unwrap();
+        let r = run_in(cwd.path(), &["run", &paper(sc), "--out", "res"]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let out = cwd.path().join("res");
+        for f in [
+            "metrics.json",
+            "PD.csv",
+            "PDR.csv",
+            "CT.csv",
+            "scenario.resolved.toml",
+            "inventory.json",
+        ] {
+            assert!(out.join(f).is_file(), "{sc}: missing {f}");
+        }
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
+                .unwrap();
+        for c in ["PD", "PDR", "CT"] {
+            let joints = m["controllers"][c]["joints"].as_array().unwrap();
+            assert_eq!(joints.len(), 2);
+            for key in [
+                "rmse_deg",
+                "max_abs_deg",
+                "ss_mean_abs_deg",
+                "ss_max_abs_deg",
+                "settling_time_s",
+                "overshoot_pct",
+                "effort",
+                "peak_torque",
+            ] {
+                assert!(joints[0].get(key).is_some(), "{sc} {c}: no {key}");
+            }
+            assert!(m["controllers"][c]["diverged"].is_null());
+        }
+        let csv = std::fs::read_to_string(out.join("PDR.csv")).unwrap();
+        let header = csv.lines().next().unwrap();
+        assert!(
+            header.starts_with("t_s,q1_rad,q2_rad,qd1_rad_per_s"),
+            "{header}"
+        );
+        assert!(header.ends_with("tau1_N_m,tau2_N_m,V_J"), "{header}");
+        assert!(csv.lines().count() > 1000);
+        let resolved = std::fs::read_to_string(out.join("scenario.resolved.toml")).unwrap();
+        for key in [
+            "timestep = 0.001",
+            "integrator = \"rk4\"",
+            "control_period = 0.001",
+            "seed = 1",
+            "mujoco_version = \"3.17.0\"",
+            "crate_version",
+        ] {
+            assert!(
+                resolved.contains(key),
+                "{sc}: resolved scenario lacks {key}:\n{resolved}"
+            );
+        }
+        // The comparison table names every controller.
+        for c in ["PD ", "PDR ", "CT "] {
+            assert!(r.stdout.contains(c), "{}", r.stdout);
+        }
+    }
+}
+
+const NOISY: &str = r#"
+duration = 1.5
+[nominal]
+urdf = "MODELS/two_link.urdf"
+[plant]
+model = "MODELS/two_link.xml"
+seed = 42
+control_period = 0.002
+[[plant.perturbation.disturbance]]
+kind = "noise"
+joint = "joint1"
+std = 0.2
+cutoff_hz = 8.0
+[plant.perturbation.sensor_noise]
+q_std = [0.001, 0.001]
+qd_std = [0.01, 0.01]
+[reference]
+type = "sine"
+amplitude = [0.3, 0.2]
+frequency = [1.0, 2.0]
+[[controllers]]
+name = "PDR"
+type = "pdr"
+kp = [50.0, 20.0]
+kd = [10.0, 4.0]
+s = [5.0, 5.0]
+kappa = 0.5
+bound = { d0 = 1.0 }
+[[controllers]]
+name = "CT"
+type = "computed_torque"
+kp = [100.0, 100.0]
+kd = [20.0, 20.0]
+"#;
+
+fn write_scenario(dir: &Path, text: &str) -> String {
+    let models = root("models").to_string_lossy().into_owned();
+    let p = dir.join("s.toml");
+    std::fs::write(&p, text.replace("MODELS", &models)).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+#[test]
+fn same_scenario_and_seed_give_byte_identical_csvs() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = write_scenario(dir.path(), NOISY);
+    let a = run_in(dir.path(), &["run", &sc, "--out", "a"]);
+    let b = run_in(dir.path(), &["run", &sc, "--out", "b"]);
+    assert_eq!((a.code, b.code), (0, 0), "{} {}", a.stderr, b.stderr);
+    for f in ["PDR.csv", "CT.csv", "metrics.json"] {
+        let x = std::fs::read(dir.path().join("a").join(f)).unwrap();
+        let y = std::fs::read(dir.path().join("b").join(f)).unwrap();
+        assert!(x == y, "{f} differs between two runs");
+    }
+    // Another seed gives another realisation.
+    let sc2 = write_scenario(dir.path(), &NOISY.replace("seed = 42", "seed = 43"));
+    let c = run_in(dir.path(), &["run", &sc2, "--out", "c"]);
+    assert_eq!(c.code, 0);
+    assert_ne!(
+        std::fs::read(dir.path().join("a/PDR.csv")).unwrap(),
+        std::fs::read(dir.path().join("c/PDR.csv")).unwrap()
+    );
+}
+
+#[test]
+fn a_diverging_controller_is_recorded_and_the_others_still_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = NOISY.replace(
+        "[[controllers]]\nname = \"PDR\"",
+        "[[controllers]]\nname = \"WILD\"\ntype = \"pd\"\nkp = [1e9, 1e9]\nkd = [1e7, 1e7]\n[[controllers]]\nname = \"PDR\"",
+    );
+    let sc = write_scenario(dir.path(), &text);
+    let r = run_in(dir.path(), &["run", &sc, "--out", "res"]);
+    assert_ne!(r.code, 0);
+    assert!(r.stderr.contains("diverged: WILD"), "{}", r.stderr);
+    assert!(
+        r.stdout.contains("WILD         DIVERGED at t ="),
+        "{}",
+        r.stdout
+    );
+    let m: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("res/metrics.json")).unwrap(),
+    )
+    .unwrap();
+    let t = m["controllers"]["WILD"]["diverged"]["time"]
+        .as_f64()
+        .unwrap();
+    assert!(t < 1.5);
+    assert!(m["controllers"]["PDR"]["diverged"].is_null());
+    assert_eq!(m["controllers"]["CT"]["steps"].as_u64().unwrap(), 750);
+}
+
+/// Each case: a replacement in the valid scenario and what the message must name.
+fn bad(from: &str, to: &str, needle: &str) {
+    assert!(NOISY.contains(from), "test case does not apply: {from}");
+    let dir = tempfile::tempdir().unwrap();
+    let sc = write_scenario(dir.path(), &NOISY.replacen(from, to, 1));
+    let r = run_in(dir.path(), &["run", &sc, "--out", "res"]);
+    assert_clean_failure(&r, needle);
+    assert!(
+        !dir.path().join("res").exists(),
+        "no output folder after a failure"
+    );
+    let stray: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(stray.len(), 1, "only the scenario file remains: {stray:?}");
+}
+
+#[test]
+fn unknown_key() {
+    bad("seed = 42", "seed = 42\nsed = 1", "unknown field `sed`");
+}
+
+#[test]
+fn wrong_type() {
+    bad("duration = 1.5", "duration = \"long\"", "duration");
+}
+
+#[test]
+fn missing_model_file() {
+    bad("two_link.xml", "no_such.xml", "no_such.xml");
+}
+
+#[test]
+fn negative_and_zero_duration() {
+    bad("duration = 1.5", "duration = -1.0", "duration = -1");
+    bad("duration = 1.5", "duration = 0.0", "duration = 0");
+}
+
+#[test]
+fn control_period_not_a_multiple_of_the_timestep() {
+    bad(
+        "control_period = 0.002",
+        "control_period = 0.0025",
+        "plant.control_period = 0.0025",
+    );
+}
+
+#[test]
+fn nan_and_negative_gains() {
+    bad(
+        "kp = [50.0, 20.0]",
+        "kp = [nan, 20.0]",
+        "controllers[0] (PDR).kp[0] = NaN",
+    );
+    bad(
+        "kd = [10.0, 4.0]",
+        "kd = [10.0, -4.0]",
+        "controllers[0] (PDR).kd[1] = -4",
+    );
+    bad("kappa = 0.5", "kappa = 0.0", "kappa = 0");
+}
+
+#[test]
+fn vector_lengths_that_do_not_match_the_arm() {
+    bad(
+        "kp = [50.0, 20.0]",
+        "kp = [50.0, 20.0, 1.0]",
+        "controllers[0] (PDR).kp has 3 entries but the arm has 2",
+    );
+    bad(
+        "amplitude = [0.3, 0.2]",
+        "amplitude = [0.3]",
+        "reference.amplitude has 1 entries",
+    );
+    bad(
+        "q_std = [0.001, 0.001]",
+        "q_std = [0.001]",
+        "sensor_noise.q_std has 1 entries",
+    );
+}
+
+#[test]
+fn unknown_joint_and_body_names() {
+    bad("joint = \"joint1\"", "joint = \"elbow\"", "'elbow'");
+}
+
+#[test]
+fn malformed_toml_and_missing_scenario() {
+    bad("[reference]", "[reference", "s.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let r = run_in(dir.path(), &["run", "nope.toml", "--out", "res"]);
+    assert_clean_failure(&r, "cannot read nope.toml");
+}
+
+#[test]
+fn non_empty_output_folder_is_refused_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = write_scenario(dir.path(), NOISY);
+    std::fs::create_dir(dir.path().join("res")).unwrap();
+    std::fs::write(dir.path().join("res/keep.txt"), "old").unwrap();
+    let r = run_in(dir.path(), &["run", &sc, "--out", "res"]);
+    assert_clean_failure(&r, "--force");
+    assert!(dir.path().join("res/keep.txt").exists());
+    let r = run_in(dir.path(), &["run", &sc, "--out", "res", "--force"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(
+        !dir.path().join("res/keep.txt").exists() && dir.path().join("res/metrics.json").exists()
+    );
+}
