@@ -5,14 +5,17 @@
 //! MuJoCo. A [`scenario`] file declares the plant, the nominal model, the [`reference`] and
 //! the controllers; [`run`] closes the loop and [`metrics`] scores it.
 
+pub mod claims;
 pub mod control;
 pub mod dynamics;
 pub mod error;
+pub mod learn;
 pub mod metrics;
 pub mod output;
 pub mod plant;
 pub mod reference;
 pub mod run;
 pub mod scenario;
+pub mod tune;
 
 pub use error::{Error, Result};

@@ -9,10 +9,17 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
 use cobot_track::dynamics::{check_state, Dynamics, SerialChain};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use cobot_track::control::ControllerConfig;
+use cobot_track::learn::{checkpoint_path, read_checkpoint, write_checkpoint, Learner};
 use cobot_track::output::Staging;
 use cobot_track::plant::inventory::inventory;
 use cobot_track::plant::{joint_addresses, load_model};
-use cobot_track::scenario::{comparison_table, metrics_document, Scenario};
+use cobot_track::scenario::{
+    comparison_table, metrics_document, ControllerRun, Scenario, ScenarioConfig,
+};
+use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Parser)]
 #[command(
@@ -31,6 +38,11 @@ enum Command {
     Model(ModelArgs),
     /// Run every controller of a scenario on its plant; write metrics, logs and the resolved scenario.
     Run(RunArgs),
+    /// Learn a PDR controller's gains by extremum seeking (the paper's PDRF).
+    Learn(LearnArgs),
+    /// The paper reproduction: learn PDRF's gains, run the step and sine comparisons of PD,
+    /// PDR, PDRF and computed torque, and check the paper's claims.
+    Reproduce(ReproduceArgs),
     /// Print (and optionally write as JSON) every difference between a scenario's nominal model and its plant.
     Inventory(InventoryArgs),
 }
@@ -45,6 +57,41 @@ struct RunArgs {
     /// Replace a non-empty output folder.
     #[arg(long)]
     force: bool,
+}
+
+#[derive(clap::Args)]
+struct LearnArgs {
+    /// Scenario file with a [learning] table.
+    scenario: PathBuf,
+    /// Output folder (learning.csv, gains.toml); the checkpoint is kept beside it as
+    /// DIR.checkpoint.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue from DIR.checkpoint.json.
+    #[arg(long)]
+    resume: bool,
+    /// Replace a non-empty output folder (and ignore an old checkpoint).
+    #[arg(long)]
+    force: bool,
+    /// Override learning.iterations.
+    #[arg(long)]
+    iterations: Option<u64>,
+}
+
+#[derive(clap::Args)]
+struct ReproduceArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out/paper")]
+    out: PathBuf,
+    /// Folder holding paper_learn.toml, paper_step.toml and paper_sine.toml.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
+    /// Continue an interrupted learning phase from DIR.checkpoint.json.
+    #[arg(long)]
+    resume: bool,
 }
 
 #[derive(clap::Args)]
@@ -127,34 +174,209 @@ fn load_scenario(path: &Path) -> Result<Scenario> {
     Scenario::from_file(path).context("loading the scenario")
 }
 
-fn cmd_run(a: &RunArgs) -> Result<ExitCode> {
-    let mut sc = load_scenario(&a.scenario)?;
-    let staging = Staging::new(&a.out, a.force)?;
+/// Runs a built scenario and writes its outputs under `prefix` in the staging folder.
+fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<Vec<ControllerRun>> {
     let inv = inventory(&sc.chain, &sc.plant);
     print!("{inv}");
     let runs = sc.run_all().context("running the scenario")?;
-    staging.write(
-        "metrics.json",
-        serde_json::to_string_pretty(&metrics_document(&sc, &runs))? + "\n",
-    )?;
+    let metrics = serde_json::to_string_pretty(&metrics_document(&sc, &runs))? + "\n";
+    staging.write(&format!("{prefix}metrics.json"), metrics)?;
     for r in &runs {
-        staging.write(&format!("{}.csv", r.name), r.log.to_csv())?;
+        staging.write(&format!("{prefix}{}.csv", r.name), r.log.to_csv())?;
     }
-    staging.write("scenario.resolved.toml", sc.resolved_toml()?)?;
-    staging.write("inventory.json", serde_json::to_string_pretty(&inv)? + "\n")?;
-    let dir = staging.commit()?;
+    staging.write(
+        &format!("{prefix}scenario.resolved.toml"),
+        sc.resolved_toml()?,
+    )?;
+    staging.write(
+        &format!("{prefix}inventory.json"),
+        serde_json::to_string_pretty(&inv)? + "\n",
+    )?;
     print!("{}", comparison_table(&runs));
-    println!("wrote {}", dir.display());
-    let diverged: Vec<&str> = runs
-        .iter()
+    Ok(runs)
+}
+
+fn diverged_names(runs: &[ControllerRun]) -> Vec<&str> {
+    runs.iter()
         .filter(|r| r.diverged.is_some())
         .map(|r| r.name.as_str())
-        .collect();
+        .collect()
+}
+
+fn cmd_run(a: &RunArgs) -> Result<ExitCode> {
+    let sc = load_scenario(&a.scenario)?;
+    let staging = Staging::new(&a.out, a.force)?;
+    let runs = run_into(sc, &staging, "")?;
+    let dir = staging.commit()?;
+    println!("wrote {}", dir.display());
+    let diverged = diverged_names(&runs);
     if !diverged.is_empty() {
         eprintln!("error: diverged: {}", diverged.join(", "));
         return Ok(ExitCode::FAILURE);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Loads a bundled scenario and points its PDRF controllers at freshly learned gains.
+fn with_learned_gains(path: &Path, gains: &Path) -> Result<Scenario> {
+    let (mut cfg, dir) = ScenarioConfig::load(path).context("loading the scenario")?;
+    for c in cfg.controllers.iter_mut() {
+        if let ControllerConfig::Pdrf { gains: g, .. } = c {
+            *g = gains.to_path_buf();
+        }
+    }
+    cfg.build(&dir)
+        .with_context(|| format!("loading scenario {}", path.display()))
+}
+
+fn cmd_reproduce(a: &ReproduceArgs) -> Result<ExitCode> {
+    let started = std::time::Instant::now();
+    let checkpoint = checkpoint_path(&a.out);
+    let staging = Staging::new(&a.out, a.force)?;
+    let learn_sc = a.scenarios.join("paper_learn.toml");
+    println!("== learning PDRF's gains ({})", learn_sc.display());
+    let Some(learner) = learn_into(&learn_sc, &staging, "learn/", &checkpoint, a.resume, None)?
+    else {
+        return Ok(ExitCode::from(130));
+    };
+    print_learning(&learner);
+    let gains = std::path::absolute(staging.path().join("learn/gains.toml"))?;
+    let mut all = Vec::new();
+    for (name, file) in [("step", "paper_step.toml"), ("sine", "paper_sine.toml")] {
+        let path = a.scenarios.join(file);
+        println!("== {name} comparison ({})", path.display());
+        let sc = with_learned_gains(&path, &gains)?;
+        all.push(run_into(sc, &staging, &format!("{name}/"))?);
+    }
+    let claims = cobot_track::claims::evaluate(learner.rows(), &all[0], &all[1]);
+    staging.write("claims.json", serde_json::to_string_pretty(&claims)? + "\n")?;
+    staging.write("claims.md", cobot_track::claims::markdown(&claims))?;
+    let dir = staging.commit()?;
+    let _ = std::fs::remove_file(&checkpoint);
+    println!("== claims");
+    for c in &claims {
+        let verdict = if c.holds { "holds" } else { "DOES NOT HOLD" };
+        println!("  {} {verdict:<13} {}", c.id, c.paper);
+    }
+    println!(
+        "wrote {} in {:.2} s",
+        dir.display(),
+        started.elapsed().as_secs_f64()
+    );
+    let diverged: Vec<&str> = all.iter().flat_map(|r| diverged_names(r)).collect();
+    if !diverged.is_empty() {
+        eprintln!("error: diverged: {}", diverged.join(", "));
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Set by SIGINT / SIGTERM; long loops check it between iterations.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+fn install_interrupt_handler() {
+    // A second call (several commands in one process) is harmless: the first handler stays.
+    let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
+}
+
+/// Learns on `scenario`; writes learning.csv and gains.toml into `staging_dir` (relative name
+/// `prefix`). Returns `None` when interrupted (after writing a checkpoint).
+fn learn_into(
+    scenario: &Path,
+    staging: &Staging,
+    prefix: &str,
+    checkpoint: &Path,
+    resume: bool,
+    iterations: Option<u64>,
+) -> Result<Option<Learner>> {
+    let sc = load_scenario(scenario)?;
+    let mut learner = Learner::new(sc).context("setting up the learning")?;
+    if resume {
+        let cp = read_checkpoint(checkpoint).context("resuming")?;
+        learner
+            .restore(cp)
+            .with_context(|| format!("resuming from {}", checkpoint.display()))?;
+        eprintln!("resuming at iteration {}", learner.done());
+    }
+    let total = iterations.unwrap_or(learner.config().iterations);
+    let every = learner.config().checkpoint_every;
+    install_interrupt_handler();
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("learning {pos}/{len} [{bar:30}] {msg} eta {eta}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_position(learner.done());
+    while learner.done() < total {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            bar.abandon();
+            write_checkpoint(checkpoint, &learner.checkpoint())?;
+            eprintln!(
+                "interrupted at iteration {}; checkpoint written to {} (continue with --resume)",
+                learner.done(),
+                checkpoint.display()
+            );
+            return Ok(None);
+        }
+        let row = learner.step()?;
+        bar.set_message(format!("Q = {:.4}", row.cost));
+        bar.inc(1);
+        if every > 0 && learner.done() % every == 0 && learner.done() < total {
+            write_checkpoint(checkpoint, &learner.checkpoint())?;
+        }
+    }
+    bar.finish_and_clear();
+    let g = learner.gains_file();
+    staging.write(&format!("{prefix}learning.csv"), learner.csv())?;
+    staging.write(&format!("{prefix}gains.toml"), toml::to_string(&g)?)?;
+    staging.write(
+        &format!("{prefix}scenario.resolved.toml"),
+        learner.scenario().resolved_toml()?,
+    )?;
+    Ok(Some(learner))
+}
+
+fn print_learning(l: &Learner) {
+    let g = l.gains_file();
+    println!(
+        "learned over {} iterations: Q {:.4} -> {:.4} ({:.1} % of the first); final Kp = {:?}, Kd = {:?}; best Q {:.4}",
+        g.iterations,
+        g.first_cost,
+        g.last_cost,
+        100.0 * g.last_cost / g.first_cost,
+        g.final_gains.kp,
+        g.final_gains.kd,
+        g.best_cost
+    );
+}
+
+fn cmd_learn(a: &LearnArgs) -> Result<ExitCode> {
+    let checkpoint = checkpoint_path(&a.out);
+    if checkpoint.exists() && !a.resume && !a.force {
+        bail!(
+            "a checkpoint {} exists: pass --resume to continue it or --force to start over",
+            checkpoint.display()
+        );
+    }
+    let staging = Staging::new(&a.out, a.force)?;
+    match learn_into(
+        &a.scenario,
+        &staging,
+        "",
+        &checkpoint,
+        a.resume,
+        a.iterations,
+    )? {
+        None => Ok(ExitCode::from(130)),
+        Some(l) => {
+            let dir = staging.commit()?;
+            let _ = std::fs::remove_file(&checkpoint);
+            print_learning(&l);
+            println!("wrote {}", dir.display());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
 }
 
 fn cmd_inventory(a: &InventoryArgs) -> Result<()> {
@@ -175,6 +397,8 @@ fn main() -> ExitCode {
     let res = match &cli.command {
         Command::Model(a) => cmd_model(a).map(|()| ExitCode::SUCCESS),
         Command::Run(a) => cmd_run(a),
+        Command::Learn(a) => cmd_learn(a),
+        Command::Reproduce(a) => cmd_reproduce(a),
         Command::Inventory(a) => cmd_inventory(a).map(|()| ExitCode::SUCCESS),
     };
     match res {

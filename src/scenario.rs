@@ -85,6 +85,9 @@ pub struct ScenarioConfig {
     #[serde(default)]
     pub metrics: MetricsConfig,
     pub controllers: Vec<ControllerConfig>,
+    /// Gain learning (`cobot-track learn`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learning: Option<crate::learn::LearningConfig>,
     /// Filled in by `resolved()`; ignored on input.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
@@ -221,7 +224,16 @@ impl ScenarioConfig {
             controllers.push((name, built));
         }
 
+        // The resolved scenario records absolute paths, so it reruns from anywhere.
+        let abs = |p: &Path| std::path::absolute(dir.join(p)).unwrap_or_else(|_| dir.join(p));
         let mut resolved = self.clone();
+        resolved.nominal.urdf = abs(&self.nominal.urdf);
+        resolved.plant.model = abs(&self.plant.model);
+        for c in resolved.controllers.iter_mut() {
+            if let ControllerConfig::Pdrf { gains, .. } = c {
+                *gains = abs(gains);
+            }
+        }
         resolved.angle_limit = Some(angle_limit);
         resolved.plant.timestep = Some(plant.timestep());
         resolved.plant.integrator =

@@ -1,6 +1,6 @@
 //! Controller declarations in scenario files (`[[controllers]]`, `type = ...`).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
@@ -9,6 +9,35 @@ use super::laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 use super::{check_positive_vec, Controller, FeedbackGains};
 use crate::dynamics::Dynamics;
 use crate::error::{Error, Result};
+use crate::learn::GainsFile;
+
+/// Checks the robust part of PDR / PDRF: S, kappa and the bound coefficients.
+fn robust_terms(
+    key: &str,
+    s: &[f64],
+    kappa: f64,
+    bound: &BoundConfig,
+    n: usize,
+) -> Result<UncertaintyBound> {
+    check_positive_vec(&format!("{key}.s"), s, n)?;
+    if !(kappa.is_finite() && kappa > 0.0) {
+        return Err(Error::Config(format!(
+            "{key}.kappa = {kappa}: must be a finite number > 0"
+        )));
+    }
+    for (k, v) in [("d0", bound.d0), ("d1", bound.d1), ("d2", bound.d2)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(Error::Config(format!(
+                "{key}.bound.{k} = {v}: must be a finite number >= 0"
+            )));
+        }
+    }
+    Ok(UncertaintyBound {
+        d0: bound.d0,
+        d1: bound.d1,
+        d2: bound.d2,
+    })
+}
 
 /// Coefficients of `d = d0 + d1 |qd| + d2 |qd|^2`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -19,6 +48,15 @@ pub struct BoundConfig {
     pub d1: f64,
     #[serde(default)]
     pub d2: f64,
+}
+
+/// Which gains of a gains file a PDRF controller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum WhichGains {
+    #[default]
+    Final,
+    Best,
 }
 
 /// One controller of a scenario. Gains are diagonals, one entry per joint.
@@ -44,6 +82,20 @@ pub enum ControllerConfig {
         kappa: f64,
         bound: BoundConfig,
     },
+    /// The paper's PDRF: the robust PD law of Eq. 22 with gains learned by extremum seeking,
+    /// read from a gains file written by `cobot-track learn`.
+    Pdrf {
+        name: String,
+        /// Gains file, relative to the scenario file.
+        gains: PathBuf,
+        /// Which gains of the file: the learned estimate (`final`, default) or the cheapest
+        /// iteration's (`best`).
+        #[serde(default, rename = "use")]
+        which: WhichGains,
+        s: Vec<f64>,
+        kappa: f64,
+        bound: BoundConfig,
+    },
     /// Computed torque (paper Eq. 11, 14-15 without the robust term).
     ComputedTorque {
         name: String,
@@ -57,6 +109,7 @@ impl ControllerConfig {
         match self {
             ControllerConfig::Pd { name, .. }
             | ControllerConfig::Pdr { name, .. }
+            | ControllerConfig::Pdrf { name, .. }
             | ControllerConfig::ComputedTorque { name, .. } => name,
         }
     }
@@ -67,7 +120,7 @@ impl ControllerConfig {
         &self,
         nominal: Arc<dyn Dynamics>,
         key: &str,
-        _base: &Path,
+        base: &Path,
     ) -> Result<Box<dyn Controller>> {
         let n = nominal.dof();
         let name = self.name();
@@ -108,25 +161,24 @@ impl ControllerConfig {
                 ..
             } => {
                 let g = gains(kp, kd)?;
-                check_positive_vec(&format!("{key}.s"), s, n)?;
-                if !(kappa.is_finite() && *kappa > 0.0) {
-                    return Err(Error::Config(format!(
-                        "{key}.kappa = {kappa}: must be a finite number > 0"
-                    )));
-                }
-                for (k, v) in [("d0", bound.d0), ("d1", bound.d1), ("d2", bound.d2)] {
-                    if !(v.is_finite() && v >= 0.0) {
-                        return Err(Error::Config(format!(
-                            "{key}.bound.{k} = {v}: must be a finite number >= 0"
-                        )));
-                    }
-                }
-                let b = UncertaintyBound {
-                    d0: bound.d0,
-                    d1: bound.d1,
-                    d2: bound.d2,
-                };
+                let b = robust_terms(&key, s, *kappa, bound, n)?;
                 Box::new(Pdr::new(nominal, g, s.clone(), *kappa, b)?)
+            }
+            ControllerConfig::Pdrf {
+                gains: file,
+                which,
+                s,
+                kappa,
+                bound,
+                ..
+            } => {
+                let b = robust_terms(&key, s, *kappa, bound, n)?;
+                let g = GainsFile::load(&base.join(file), &nominal.joint_names())?;
+                let chosen = match which {
+                    WhichGains::Final => g.final_gains,
+                    WhichGains::Best => g.best,
+                };
+                Box::new(Pdr::new(nominal, chosen, s.clone(), *kappa, b)?)
             }
             ControllerConfig::ComputedTorque { kp, kd, .. } => {
                 Box::new(ComputedTorque::new(nominal, gains(kp, kd)?)?)

@@ -8,7 +8,7 @@
 mod config;
 mod laws;
 
-pub use config::{BoundConfig, ControllerConfig};
+pub use config::{BoundConfig, ControllerConfig, WhichGains};
 pub use laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 
 use nalgebra::DVector;

@@ -1,0 +1,368 @@
+//! Iteration-by-iteration gain learning on a scenario (the paper's PDRF): each iteration
+//! resets the plant, tracks the reference for the scenario's duration (t_f) with the gains
+//! held, and feeds the cost to the extremum seeker.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::FeedbackGains;
+use crate::error::{Error, Result};
+use crate::plant::Plant;
+use crate::run::{simulate, Observer, StepRecord};
+use crate::scenario::Scenario;
+use crate::tune::{EsConfig, EsState, ExtremumSeeking};
+
+/// `[learning]` of a scenario.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearningConfig {
+    /// Name of the scenario's `pdr` controller whose Kp, Kd are learned; its gains are the
+    /// nominal (starting) gains.
+    pub controller: String,
+    pub iterations: u64,
+    /// Write a checkpoint every this many iterations (0: only on interruption).
+    #[serde(default = "default_checkpoint")]
+    pub checkpoint_every: u64,
+    /// Cost weights: `Q = integral of e^T C1 e + e_dot^T C2 e_dot dt`, diagonals.
+    pub c1: Vec<f64>,
+    pub c2: Vec<f64>,
+    pub es: EsConfig,
+}
+
+fn default_checkpoint() -> u64 {
+    50
+}
+
+/// Accumulates the iteration cost; keeps nothing per step.
+pub struct CostObserver {
+    c1: Vec<f64>,
+    c2: Vec<f64>,
+    dt: f64,
+    pub q: f64,
+}
+
+impl Observer for CostObserver {
+    fn record(&mut self, r: &StepRecord) {
+        let mut acc = 0.0;
+        for j in 0..r.q.len() {
+            let e = r.q[j] - r.q_d[j];
+            let ed = r.qd[j] - r.qd_d[j];
+            acc += self.c1[j] * e * e + self.c2[j] * ed * ed;
+        }
+        self.q += acc * self.dt;
+    }
+}
+
+/// One row of `learning.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnRow {
+    pub iteration: u64,
+    /// Cost of the iteration (the penalty when it diverged).
+    pub cost: f64,
+    pub diverged: bool,
+    /// Gains used in the iteration (estimate plus dither), flat kp1, kd1, kp2, kd2, ...
+    pub gains: Vec<f64>,
+    /// ES internals after the update: the cost signal, its high-passed value, theta.
+    pub signal: f64,
+    pub highpass: f64,
+    pub theta: Vec<f64>,
+}
+
+/// Everything needed to continue a learning run exactly where it stopped.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Checkpoint {
+    /// Fingerprint of the resolved scenario; resuming another scenario is refused.
+    pub fingerprint: String,
+    pub state: EsState,
+    pub rows: Vec<LearnRow>,
+}
+
+/// `gains.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsFile {
+    /// Joint names of the arm the gains were learned on.
+    pub joints: Vec<String>,
+    pub scenario: String,
+    pub iterations: u64,
+    pub first_cost: f64,
+    pub last_cost: f64,
+    /// The learned estimate (without dither) after the last iteration.
+    #[serde(rename = "final")]
+    pub final_gains: FeedbackGains,
+    /// The gains of the cheapest iteration.
+    pub best: FeedbackGains,
+    pub best_cost: f64,
+}
+
+impl GainsFile {
+    /// Reads a gains file and checks it belongs to an arm with these joints.
+    pub fn load(path: &Path, joints: &[String]) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let g: GainsFile = toml::from_str(&text).map_err(|e| Error::from_toml(path, &text, &e))?;
+        if g.joints != joints {
+            return Err(Error::Config(format!(
+                "{}: the gains are for joints {:?}, but the arm has {:?}",
+                path.display(),
+                g.joints,
+                joints
+            )));
+        }
+        for (k, v) in [("final", &g.final_gains), ("best", &g.best)] {
+            v.check(&format!("{}: {k}", path.display()), joints.len())?;
+        }
+        Ok(g)
+    }
+}
+
+/// FNV-1a, for scenario fingerprints.
+fn fnv(text: &str) -> String {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x}")
+}
+
+/// A learning run in progress.
+pub struct Learner {
+    sc: Scenario,
+    cfg: LearningConfig,
+    ctrl: usize,
+    es: ExtremumSeeking,
+    rows: Vec<LearnRow>,
+    fingerprint: String,
+}
+
+impl Learner {
+    /// Builds the learner from a scenario with a `[learning]` table.
+    pub fn new(sc: Scenario) -> Result<Self> {
+        let cfg = sc
+            .config
+            .learning
+            .clone()
+            .ok_or_else(|| Error::Config("the scenario has no [learning] table".into()))?;
+        let n = sc.plant.dof();
+        let ctrl = sc
+            .controllers
+            .iter()
+            .position(|(name, _)| name == &cfg.controller)
+            .ok_or_else(|| {
+                Error::Config(format!(
+                    "learning.controller = '{}': no controller of that name in the scenario",
+                    cfg.controller
+                ))
+            })?;
+        if !matches!(
+            sc.config.controllers[ctrl],
+            crate::control::ControllerConfig::Pdr { .. }
+        ) {
+            return Err(Error::Config(format!(
+                "learning.controller = '{}': gains are learned for a controller of type \"pdr\"",
+                cfg.controller
+            )));
+        }
+        for (k, v) in [("learning.c1", &cfg.c1), ("learning.c2", &cfg.c2)] {
+            if v.len() != n {
+                return Err(Error::Config(format!(
+                    "{k} has {} entries but the arm has {n} joints",
+                    v.len()
+                )));
+            }
+            if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(Error::Config(format!(
+                    "{k}[{i}] = {}: must be a finite number >= 0",
+                    v[i]
+                )));
+            }
+        }
+        if cfg.iterations == 0 {
+            return Err(Error::Config(
+                "learning.iterations = 0: must be at least 1".into(),
+            ));
+        }
+        let nominal = sc.controllers[ctrl].1.gains().to_flat();
+        let names: Vec<String> = (1..=n)
+            .flat_map(|j| [format!("kp{j}"), format!("kd{j}")])
+            .collect();
+        let es = ExtremumSeeking::new(cfg.es.clone(), nominal, &names)?;
+        let mut fp_cfg = sc.config.clone();
+        fp_cfg.provenance = None;
+        let fingerprint = fnv(&toml::to_string(&fp_cfg).unwrap_or_default());
+        Ok(Learner {
+            sc,
+            cfg,
+            ctrl,
+            es,
+            rows: Vec::new(),
+            fingerprint,
+        })
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.sc
+    }
+
+    pub fn config(&self) -> &LearningConfig {
+        &self.cfg
+    }
+
+    pub fn tuner(&self) -> &ExtremumSeeking {
+        &self.es
+    }
+
+    /// Iterations done.
+    pub fn done(&self) -> u64 {
+        self.es.state().iteration
+    }
+
+    pub fn rows(&self) -> &[LearnRow] {
+        &self.rows
+    }
+
+    /// Runs the closed loop once with `gains` and returns its cost, `None` if it diverged.
+    pub fn evaluate(&mut self, gains: &FeedbackGains) -> Result<Option<f64>> {
+        let (_, ctrl) = &mut self.sc.controllers[self.ctrl];
+        ctrl.set_gains(gains.clone())?;
+        let mut obs = CostObserver {
+            c1: self.cfg.c1.clone(),
+            c2: self.cfg.c2.clone(),
+            dt: self.sc.plant.control_period(),
+            q: 0.0,
+        };
+        let out = simulate(
+            &mut self.sc.plant,
+            ctrl.as_mut(),
+            self.sc.reference.as_ref(),
+            &self.sc.options,
+            &mut obs,
+        )?;
+        Ok(if out.diverged.is_some() {
+            None
+        } else {
+            Some(obs.q)
+        })
+    }
+
+    /// One learning iteration.
+    pub fn step(&mut self) -> Result<&LearnRow> {
+        let gains = self.es.probe();
+        let cost = self.evaluate(&FeedbackGains::from_flat(&gains))?;
+        let it = self.es.state().iteration;
+        let s = self.es.update(cost);
+        self.rows.push(LearnRow {
+            iteration: it + 1,
+            cost: s.cost,
+            diverged: cost.is_none(),
+            gains,
+            signal: s.signal,
+            highpass: s.highpass,
+            theta: self.es.state().theta.clone(),
+        });
+        Ok(self.rows.last().expect("just pushed"))
+    }
+
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            fingerprint: self.fingerprint.clone(),
+            state: self.es.state().clone(),
+            rows: self.rows.clone(),
+        }
+    }
+
+    /// Continues from a checkpoint of the same scenario.
+    pub fn restore(&mut self, cp: Checkpoint) -> Result<()> {
+        if cp.fingerprint != self.fingerprint {
+            return Err(Error::Config(
+                "the checkpoint was written for a different scenario (or different settings)"
+                    .into(),
+            ));
+        }
+        if cp.rows.len() as u64 != cp.state.iteration {
+            return Err(Error::Config(
+                "the checkpoint is inconsistent (rows vs iterations)".into(),
+            ));
+        }
+        self.es.restore(cp.state)?;
+        self.rows = cp.rows;
+        Ok(())
+    }
+
+    /// The gains file for what has been learned so far.
+    pub fn gains_file(&self) -> GainsFile {
+        let st = self.es.state();
+        let best = st.best_gains.clone().unwrap_or_else(|| self.es.estimate());
+        GainsFile {
+            joints: self.sc.nominal.joint_names(),
+            scenario: self.sc.config.name.clone(),
+            iterations: st.iteration,
+            first_cost: st.first_cost.unwrap_or(f64::NAN),
+            last_cost: self.rows.last().map(|r| r.cost).unwrap_or(f64::NAN),
+            final_gains: FeedbackGains::from_flat(&self.es.estimate()),
+            best: FeedbackGains::from_flat(&best),
+            best_cost: st.best_cost.unwrap_or(f64::NAN),
+        }
+    }
+
+    /// `learning.csv`.
+    pub fn csv(&self) -> String {
+        let n = self.sc.plant.dof();
+        let mut cols = vec!["iteration".to_string(), "cost".into(), "diverged".into()];
+        for j in 1..=n {
+            cols.push(format!("kp{j}"));
+            cols.push(format!("kd{j}"));
+        }
+        cols.push("es_signal".into());
+        cols.push("es_highpass".into());
+        for j in 1..=n {
+            cols.push(format!("theta_kp{j}"));
+            cols.push(format!("theta_kd{j}"));
+        }
+        let mut out = cols.join(",") + "\n";
+        for r in &self.rows {
+            let mut row = vec![
+                r.iteration.to_string(),
+                r.cost.to_string(),
+                (r.diverged as u8).to_string(),
+            ];
+            row.extend(r.gains.iter().map(|v| v.to_string()));
+            row.push(r.signal.to_string());
+            row.push(r.highpass.to_string());
+            row.extend(r.theta.iter().map(|v| v.to_string()));
+            out.push_str(&row.join(","));
+            out.push('\n');
+        }
+        out
+    }
+}
+
+/// Where `learn --out DIR` keeps its checkpoint: `DIR.checkpoint.json`, beside the folder.
+pub fn checkpoint_path(out: &Path) -> PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(".checkpoint.json");
+    PathBuf::from(s)
+}
+
+/// Writes a checkpoint atomically.
+pub fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<()> {
+    let text = serde_json::to_string(cp).map_err(|e| Error::Config(e.to_string()))?;
+    let tmp = path.with_extension("json.partial");
+    std::fs::write(&tmp, text).map_err(|e| Error::Write {
+        path: tmp.clone(),
+        source: e,
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::Write {
+        path: path.to_path_buf(),
+        source: e,
+    })
+}
+
+/// Reads a checkpoint.
+pub fn read_checkpoint(path: &Path) -> Result<Checkpoint> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_str(&text)
+        .map_err(|e| Error::Config(format!("{}: not a checkpoint: {e}", path.display())))
+}
