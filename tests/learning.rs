@@ -112,7 +112,7 @@ fn learning_killed_midway_and_resumed_matches_an_uninterrupted_run() {
     let r = run_in(dir.path(), &["learn", &sc, "--out", "straight"]);
     assert_eq!(r.code, 0, "{}", r.stderr);
 
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cobot-track"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_cobot-track"))
         .args(["learn", &sc, "--out", "cut"])
         .current_dir(dir.path())
         .stdout(std::process::Stdio::piped())
