@@ -178,12 +178,13 @@ pub fn evaluate(
 /// `claims.md`: a table and the measured values.
 pub fn markdown(claims: &[Claim]) -> String {
     let mut s = String::from("# Paper claims on the MuJoCo plant\n\n| # | paper | criterion | holds |\n|---|---|---|---|\n");
+    let cell = |t: &str| t.replace('|', "\\|");
     for c in claims {
         s.push_str(&format!(
             "| {} | {} | {} | {} |\n",
             c.id,
-            c.paper,
-            c.criterion,
+            cell(&c.paper),
+            cell(&c.criterion),
             if c.holds { "yes" } else { "**no**" }
         ));
     }

@@ -52,6 +52,10 @@ impl Observer for CostObserver {
         }
         self.q += acc * self.dt;
     }
+
+    fn wants_lyapunov(&self) -> bool {
+        false
+    }
 }
 
 /// One row of `learning.csv`.

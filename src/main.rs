@@ -43,6 +43,8 @@ enum Command {
     /// The paper reproduction: learn PDRF's gains, run the step and sine comparisons of PD,
     /// PDR, PDRF and computed torque, and check the paper's claims.
     Reproduce(ReproduceArgs),
+    /// Measure speed: bare mj_step against the closed loop, learning throughput, reproduction wall time.
+    Bench(BenchArgs),
     /// Print (and optionally write as JSON) every difference between a scenario's nominal model and its plant.
     Inventory(InventoryArgs),
 }
@@ -92,6 +94,19 @@ struct ReproduceArgs {
     /// Continue an interrupted learning phase from DIR.checkpoint.json.
     #[arg(long)]
     resume: bool,
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Folder holding the paper scenarios.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// Repetitions of each timing (the best is reported).
+    #[arg(long, default_value_t = 3)]
+    repeat: usize,
+    /// Skip the whole-reproduction timing.
+    #[arg(long)]
+    no_reproduce: bool,
 }
 
 #[derive(clap::Args)]
@@ -379,6 +394,78 @@ fn cmd_learn(a: &LearnArgs) -> Result<ExitCode> {
     }
 }
 
+/// Best of `repeat` timings of `f`, in seconds.
+fn best_of(repeat: usize, mut f: impl FnMut() -> Result<f64>) -> Result<f64> {
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat.max(1) {
+        best = best.min(f()?);
+    }
+    Ok(best)
+}
+
+fn cmd_bench(a: &BenchArgs) -> Result<()> {
+    use cobot_track::plant::Plant;
+    use cobot_track::run::{simulate, RunLog};
+    let sine = a.scenarios.join("paper_sine.toml");
+    let mut sc = load_scenario(&sine)?;
+    let steps = cobot_track::run::step_count(sc.options.duration, sc.plant.control_period()) * sc.plant.substeps();
+    println!(
+        "plant {} ({}, timestep {} s), {} physics steps per run",
+        sc.plant.path().display(),
+        sc.config.plant.integrator.map_or("?", |i| i.name()),
+        sc.plant.timestep(),
+        steps
+    );
+    let bare = best_of(a.repeat, || Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64()))? / steps as f64;
+    println!("bare mj_step:                     {:>8.3} us/step", bare * 1e6);
+    let pdr = sc
+        .controllers
+        .iter()
+        .position(|(n, _)| n == "PDR")
+        .context("paper_sine.toml has no controller named PDR")?;
+    let closed = best_of(a.repeat, || {
+        let (_, ctrl) = &mut sc.controllers[pdr];
+        let mut log = RunLog::new(sc.plant.dof());
+        let t0 = std::time::Instant::now();
+        simulate(&mut sc.plant, ctrl.as_mut(), sc.reference.as_ref(), &sc.options, &mut log)?;
+        Ok(t0.elapsed().as_secs_f64())
+    })? / steps as f64;
+    println!("closed loop, PDR + full log:      {:>8.3} us/step", closed * 1e6);
+    println!("closed loop / bare:               {:>8.3}", closed / bare);
+
+    let mut learner = Learner::new(load_scenario(&a.scenarios.join("paper_learn.toml"))?)?;
+    let iters = 25;
+    let per_iter = cobot_track::run::step_count(learner.scenario().options.duration, learner.scenario().plant.control_period())
+        * learner.scenario().plant.substeps();
+    let t0 = std::time::Instant::now();
+    for _ in 0..iters {
+        learner.step()?;
+    }
+    let rate = (iters * per_iter) as f64 / t0.elapsed().as_secs_f64();
+    println!("ES learning:                      {:>8.3} M simulated steps/s", rate / 1e6);
+    if !a.no_reproduce {
+        let exe = std::env::current_exe()?;
+        let tmp = std::env::temp_dir().join(format!("cobot-track-bench-{}", std::process::id()));
+        let wall = best_of(a.repeat.min(2), || {
+            let t0 = std::time::Instant::now();
+            let st = std::process::Command::new(&exe)
+                .args(["reproduce", "--force", "--out"])
+                .arg(&tmp)
+                .arg("--scenarios")
+                .arg(&a.scenarios)
+                .stdout(std::process::Stdio::null())
+                .status()?;
+            if !st.success() {
+                bail!("the reproduction failed");
+            }
+            Ok(t0.elapsed().as_secs_f64())
+        });
+        let _ = std::fs::remove_dir_all(&tmp);
+        println!("whole reproduction (wall):        {:>8.3} s", wall?);
+    }
+    Ok(())
+}
+
 fn cmd_inventory(a: &InventoryArgs) -> Result<()> {
     let sc = load_scenario(&a.scenario)?;
     let inv = inventory(&sc.chain, &sc.plant);
@@ -399,6 +486,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd_run(a),
         Command::Learn(a) => cmd_learn(a),
         Command::Reproduce(a) => cmd_reproduce(a),
+        Command::Bench(a) => cmd_bench(a).map(|()| ExitCode::SUCCESS),
         Command::Inventory(a) => cmd_inventory(a).map(|()| ExitCode::SUCCESS),
     };
     match res {

@@ -1,12 +1,11 @@
 //! The closed loop: every control period the controller reads the (noisy) measurement and the
 //! reference, and its torque is held on the plant for one period (zero-order hold).
 
-use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
 use crate::control::{Controller, Sample};
 use crate::error::{Error, Result};
-use crate::plant::Plant;
+use crate::plant::{Plant, State};
 use crate::reference::Trajectory;
 
 /// What one control step did. `q`, `qd` are the true state at `t`; `tau_cmd` is what the
@@ -27,6 +26,10 @@ pub struct StepRecord<'a> {
 /// Receives every control step (a log, a cost accumulator, ...).
 pub trait Observer {
     fn record(&mut self, r: &StepRecord);
+    /// Whether the records need the Lyapunov function (it costs a mass-matrix evaluation).
+    fn wants_lyapunov(&self) -> bool {
+        true
+    }
 }
 
 /// Run settings.
@@ -80,9 +83,15 @@ pub fn simulate(
     let mut x = Sample::zeros(n);
     let (mut qr, mut qdr, mut qddr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut applied = vec![0.0; n];
+    let zero = State {
+        q: vec![0.0; n],
+        qd: vec![0.0; n],
+    };
+    let (mut truth, mut m) = (zero.clone(), zero);
+    let want_v = obs.wants_lyapunov();
     for k in 0..steps {
         let t = k as f64 * period;
-        let truth = plant.true_state();
+        plant.sense(&mut truth, &mut m);
         if let Some(j) = truth.q.iter().position(|q| q.abs() > opts.angle_limit) {
             return Ok(Outcome {
                 steps: k,
@@ -97,16 +106,15 @@ pub fn simulate(
                 }),
             });
         }
-        let m = plant.measure();
         reference.eval(t, &mut qr, &mut qdr, &mut qddr);
         x.t = t;
-        x.q = DVector::from_vec(m.q);
-        x.qd = DVector::from_vec(m.qd);
+        x.q.copy_from_slice(&m.q);
+        x.qd.copy_from_slice(&m.qd);
         x.q_d.copy_from_slice(&qr);
         x.qd_d.copy_from_slice(&qdr);
         x.qdd_d.copy_from_slice(&qddr);
         let tau = ctrl.torque(&x);
-        let v = ctrl.lyapunov(&x);
+        let v = if want_v { ctrl.lyapunov(&x) } else { None };
         if let Err(e) = plant.apply(tau.as_slice(), &mut applied) {
             return match e {
                 Error::Diverged { time, reason } => Ok(Outcome {

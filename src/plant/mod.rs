@@ -30,7 +30,15 @@ pub trait Plant {
     /// The true state.
     fn true_state(&self) -> State;
     /// What the controller's sensors read (the true state plus any declared noise).
-    fn measure(&mut self) -> State;
+    fn measure(&mut self) -> State {
+        let mut t = self.true_state();
+        let mut m = t.clone();
+        self.sense(&mut t, &mut m);
+        m
+    }
+    /// Writes the true state and the measurement into `truth` and `measured` (sized to the
+    /// arm), without allocating; advances the sensor-noise stream like `measure`.
+    fn sense(&mut self, truth: &mut State, measured: &mut State);
     /// Holds `tau` for one control period; writes the torque actually applied (after the
     /// torque limits) into `applied`. Fails with `Error::Diverged` on a non-finite state or a
     /// MuJoCo instability warning.

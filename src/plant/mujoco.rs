@@ -508,6 +508,25 @@ impl MujocoPlant {
         self.noise = rng(seed, STREAM_SENSOR);
     }
 
+    /// Wall time of `steps` bare `mj_step` calls on the plant's model (same integrator and
+    /// timestep, constant applied torque, no controller, no logging), for benchmarks. The
+    /// plant is reset afterwards.
+    pub fn time_bare_steps(&mut self, steps: usize) -> Result<std::time::Duration> {
+        let n = self.dof();
+        let q0 = vec![0.0; n];
+        self.reset(&q0, &q0)?;
+        for &a in &self.dof_adr {
+            self.data.qfrc_applied_mut()[a] = 1.0;
+        }
+        let t0 = std::time::Instant::now();
+        for _ in 0..steps {
+            self.data.step();
+        }
+        let dt = t0.elapsed();
+        self.reset(&q0, &q0)?;
+        Ok(dt)
+    }
+
     /// Index of the MuJoCo dof of each arm joint.
     pub fn dof_addresses(&self) -> &[usize] {
         &self.dof_adr
@@ -630,17 +649,20 @@ impl Plant for MujocoPlant {
         }
     }
 
-    fn measure(&mut self) -> State {
-        let mut s = self.true_state();
-        for i in 0..s.q.len() {
+    fn sense(&mut self, truth: &mut State, measured: &mut State) {
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
+        for i in 0..self.qpos_adr.len() {
+            truth.q[i] = qpos[self.qpos_adr[i]];
+            truth.qd[i] = qvel[self.dof_adr[i]];
+            measured.q[i] = truth.q[i];
+            measured.qd[i] = truth.qd[i];
             if self.q_std[i] > 0.0 {
-                s.q[i] += self.q_std[i] * normal(&mut self.noise);
+                measured.q[i] += self.q_std[i] * normal(&mut self.noise);
             }
             if self.qd_std[i] > 0.0 {
-                s.qd[i] += self.qd_std[i] * normal(&mut self.noise);
+                measured.qd[i] += self.qd_std[i] * normal(&mut self.noise);
             }
         }
-        s
     }
 
     fn apply(&mut self, tau: &[f64], applied: &mut [f64]) -> Result<()> {
