@@ -408,7 +408,8 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
     use cobot_track::run::{simulate, RunLog};
     let sine = a.scenarios.join("paper_sine.toml");
     let mut sc = load_scenario(&sine)?;
-    let steps = cobot_track::run::step_count(sc.options.duration, sc.plant.control_period()) * sc.plant.substeps();
+    let steps = cobot_track::run::step_count(sc.options.duration, sc.plant.control_period())
+        * sc.plant.substeps();
     println!(
         "plant {} ({}, timestep {} s), {} physics steps per run",
         sc.plant.path().display(),
@@ -416,8 +417,13 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
         sc.plant.timestep(),
         steps
     );
-    let bare = best_of(a.repeat, || Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64()))? / steps as f64;
-    println!("bare mj_step:                     {:>8.3} us/step", bare * 1e6);
+    let bare = best_of(a.repeat, || {
+        Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64())
+    })? / steps as f64;
+    println!(
+        "bare mj_step:                     {:>8.3} us/step",
+        bare * 1e6
+    );
     let pdr = sc
         .controllers
         .iter()
@@ -427,22 +433,36 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
         let (_, ctrl) = &mut sc.controllers[pdr];
         let mut log = RunLog::new(sc.plant.dof());
         let t0 = std::time::Instant::now();
-        simulate(&mut sc.plant, ctrl.as_mut(), sc.reference.as_ref(), &sc.options, &mut log)?;
+        simulate(
+            &mut sc.plant,
+            ctrl.as_mut(),
+            sc.reference.as_ref(),
+            &sc.options,
+            &mut log,
+        )?;
         Ok(t0.elapsed().as_secs_f64())
     })? / steps as f64;
-    println!("closed loop, PDR + full log:      {:>8.3} us/step", closed * 1e6);
+    println!(
+        "closed loop, PDR + full log:      {:>8.3} us/step",
+        closed * 1e6
+    );
     println!("closed loop / bare:               {:>8.3}", closed / bare);
 
     let mut learner = Learner::new(load_scenario(&a.scenarios.join("paper_learn.toml"))?)?;
     let iters = 25;
-    let per_iter = cobot_track::run::step_count(learner.scenario().options.duration, learner.scenario().plant.control_period())
-        * learner.scenario().plant.substeps();
+    let per_iter = cobot_track::run::step_count(
+        learner.scenario().options.duration,
+        learner.scenario().plant.control_period(),
+    ) * learner.scenario().plant.substeps();
     let t0 = std::time::Instant::now();
     for _ in 0..iters {
         learner.step()?;
     }
     let rate = (iters * per_iter) as f64 / t0.elapsed().as_secs_f64();
-    println!("ES learning:                      {:>8.3} M simulated steps/s", rate / 1e6);
+    println!(
+        "ES learning:                      {:>8.3} M simulated steps/s",
+        rate / 1e6
+    );
     if !a.no_reproduce {
         let exe = std::env::current_exe()?;
         let tmp = std::env::temp_dir().join(format!("cobot-track-bench-{}", std::process::id()));
