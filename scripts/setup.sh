@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs, idempotently and only where missing, what cobot-track needs to build and run:
-#   - Debian's libosmesa6-dev (offscreen rendering without a display),
+#   - Debian's libosmesa6-dev (offscreen rendering without a display) and
+#     fonts-dejavu-core (the font of the figures),
 #   - MuJoCo 3.17.0's shared library and headers, taken from PyPI's mujoco==3.17.0 wheel,
 #     into the git-ignored folder .deps/mujoco of this repository.
 # Nothing is downloaded from anywhere but the package registries.
@@ -12,13 +13,19 @@ version="3.17.0"
 
 log() { printf 'setup: %s\n' "$*" >&2; }
 
-# --- OSMesa -----------------------------------------------------------------
-if ! dpkg-query -W -f='${Status}' libosmesa6-dev 2>/dev/null | grep -q 'install ok installed'; then
-    log "installing libosmesa6-dev"
+# --- Debian packages: OSMesa (renders), DejaVu Sans (text in figures) ---------
+missing=()
+for pkg in libosmesa6-dev fonts-dejavu-core; do
+    if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'install ok installed'; then
+        missing+=("$pkg")
+    fi
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+    log "installing ${missing[*]}"
     sudo_cmd=""
     if [ "$(id -u)" -ne 0 ]; then sudo_cmd="sudo"; fi
     $sudo_cmd apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq libosmesa6-dev >/dev/null
+    DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 
 # --- MuJoCo -----------------------------------------------------------------
@@ -46,4 +53,4 @@ PY
     rm -rf "$dest"
     mv "$dest.partial" "$dest"
 fi
-log "MuJoCo $version in .deps/mujoco, OSMesa present"
+log "MuJoCo $version in .deps/mujoco; OSMesa and DejaVu fonts present"

@@ -5,15 +5,18 @@
 //! MuJoCo. A [`scenario`] file declares the plant, the nominal model, the [`reference`] and
 //! the controllers; [`run`] closes the loop and [`metrics`] scores it.
 
+pub mod check;
 pub mod claims;
 pub mod control;
 pub mod dynamics;
 pub mod error;
+pub mod figures;
 pub mod learn;
 pub mod metrics;
 pub mod output;
 pub mod plant;
 pub mod reference;
+pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod tune;

@@ -12,10 +12,12 @@ use cobot_track::dynamics::{check_state, Dynamics, SerialChain};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use cobot_track::control::ControllerConfig;
+use cobot_track::figures;
 use cobot_track::learn::{checkpoint_path, read_checkpoint, write_checkpoint, Learner};
 use cobot_track::output::Staging;
 use cobot_track::plant::inventory::inventory;
-use cobot_track::plant::{joint_addresses, load_model};
+use cobot_track::plant::{joint_addresses, load_model, Plant};
+use cobot_track::report::{self, Block, Report};
 use cobot_track::scenario::{
     comparison_table, metrics_document, ControllerRun, Scenario, ScenarioConfig,
 };
@@ -45,6 +47,8 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Measure speed: bare mj_step against the closed loop, learning throughput, reproduction wall time.
     Bench(BenchArgs),
+    /// Compare scenario runs' metrics with golden files; exit 1 when any moved beyond tolerance.
+    Check(CheckArgs),
     /// Print (and optionally write as JSON) every difference between a scenario's nominal model and its plant.
     Inventory(InventoryArgs),
 }
@@ -107,6 +111,22 @@ struct BenchArgs {
     /// Skip the whole-reproduction timing.
     #[arg(long)]
     no_reproduce: bool,
+}
+
+#[derive(clap::Args)]
+struct CheckArgs {
+    /// Scenario files to run and compare.
+    #[arg(required = true)]
+    scenarios: Vec<PathBuf>,
+    /// Folder of golden files (<scenario name>.json, optional tolerances.toml).
+    #[arg(long)]
+    baseline: PathBuf,
+    /// Write the current metrics as the new golden files instead of comparing.
+    #[arg(long)]
+    update: bool,
+    /// Also write the comparison as JUnit XML.
+    #[arg(long)]
+    junit: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -189,8 +209,42 @@ fn load_scenario(path: &Path) -> Result<Scenario> {
     Scenario::from_file(path).context("loading the scenario")
 }
 
-/// Runs a built scenario and writes its outputs under `prefix` in the staging folder.
-fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<Vec<ControllerRun>> {
+/// What one scenario run left behind, for reports and renders.
+struct RunOutput {
+    sc: Scenario,
+    runs: Vec<ControllerRun>,
+    inv: cobot_track::plant::inventory::Inventory,
+}
+
+/// Writes figures as PNG and SVG under `prefix`figures/ and returns their PNG bytes.
+fn write_figures(
+    staging: &Staging,
+    prefix: &str,
+    figs: Vec<(String, figures::Figure)>,
+) -> Result<Vec<(String, Vec<u8>)>> {
+    let mut out = Vec::new();
+    for (name, fig) in figs {
+        let (png, svg) = figures::render(&fig)?;
+        staging.write(&format!("{prefix}figures/{name}.png"), &png)?;
+        staging.write(&format!("{prefix}figures/{name}.svg"), svg)?;
+        out.push((name, png));
+    }
+    Ok(out)
+}
+
+fn image_blocks(figs: &[(String, Vec<u8>)], dir: &str) -> Vec<Block> {
+    figs.iter()
+        .map(|(name, png)| Block::Image {
+            caption: name.replace('_', " "),
+            path: format!("{dir}{name}.png"),
+            png: png.clone(),
+        })
+        .collect()
+}
+
+/// Runs a built scenario and writes its outputs under `prefix` in the staging folder: metrics,
+/// logs, the resolved scenario, the inventory, figures and a report.
+fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<RunOutput> {
     let inv = inventory(&sc.chain, &sc.plant);
     print!("{inv}");
     let runs = sc.run_all().context("running the scenario")?;
@@ -207,8 +261,22 @@ fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<Vec<Con
         &format!("{prefix}inventory.json"),
         serde_json::to_string_pretty(&inv)? + "\n",
     )?;
+    let is_step = sc.reference.step_info().is_some();
+    let figs = write_figures(
+        staging,
+        prefix,
+        figures::run_figures(&runs, is_step, sc.ss_window),
+    )?;
+    let mut rep = Report::new(format!("cobot-track run: {}", sc.config.name));
+    rep.extend(report::scenario_blocks(&sc));
+    rep.extend(report::inventory_blocks(&inv));
+    rep.extend(report::metrics_blocks(&runs));
+    rep.push(Block::Heading(2, "Figures".into()));
+    rep.extend(image_blocks(&figs, "figures/"));
+    staging.write(&format!("{prefix}report.md"), rep.to_markdown())?;
+    staging.write(&format!("{prefix}report.html"), rep.to_html())?;
     print!("{}", comparison_table(&runs));
-    Ok(runs)
+    Ok(RunOutput { sc, runs, inv })
 }
 
 fn diverged_names(runs: &[ControllerRun]) -> Vec<&str> {
@@ -221,7 +289,7 @@ fn diverged_names(runs: &[ControllerRun]) -> Vec<&str> {
 fn cmd_run(a: &RunArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let staging = Staging::new(&a.out, a.force)?;
-    let runs = run_into(sc, &staging, "")?;
+    let runs = run_into(sc, &staging, "")?.runs;
     let dir = staging.commit()?;
     println!("wrote {}", dir.display());
     let diverged = diverged_names(&runs);
@@ -263,9 +331,56 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<ExitCode> {
         let sc = with_learned_gains(&path, &gains)?;
         all.push(run_into(sc, &staging, &format!("{name}/"))?);
     }
-    let claims = cobot_track::claims::evaluate(learner.rows(), &all[0], &all[1]);
+    let (step, sine) = (&all[0], &all[1]);
+    let claims = cobot_track::claims::evaluate(learner.rows(), &step.runs, &sine.runs);
     staging.write("claims.json", serde_json::to_string_pretty(&claims)? + "\n")?;
     staging.write("claims.md", cobot_track::claims::markdown(&claims))?;
+    // The paper's figures under their numbers.
+    let mut paper_figs: Vec<(String, figures::Figure)> = vec![(
+        "fig01_learning_cost".into(),
+        figures::learning_cost(learner.rows(), true),
+    )];
+    for j in 0..step.sc.plant.dof() {
+        paper_figs.push((
+            format!("fig{:02}_step_joint{}", 2 + j, j + 1),
+            figures::step_response(&step.runs, j),
+        ));
+    }
+    for j in 0..sine.sc.plant.dof() {
+        paper_figs.push((
+            format!("fig{:02}_sine_joint{}", 4 + j, j + 1),
+            figures::tracking_with_zoom(&sine.runs, j, sine.sc.ss_window),
+        ));
+    }
+    for j in 0..sine.sc.plant.dof() {
+        paper_figs.push((
+            format!("fig{:02}_sine_panels_joint{}", 9 + j, j + 1),
+            figures::tracking_error_input(&sine.runs, j),
+        ));
+    }
+    paper_figs.push(("gains_vs_iteration".into(), figures::gains(learner.rows())));
+    if let Some(f) = figures::lyapunov(&sine.runs) {
+        paper_figs.push(("lyapunov_sine".into(), f));
+    }
+    let figs = write_figures(&staging, "", paper_figs)?;
+    let mut rep = Report::new("cobot-track: reproduction of Liu and Chen (2023) on a MuJoCo plant");
+    rep.extend(report::claims_blocks(&claims));
+    rep.push(Block::Heading(1, "Figures".into()));
+    rep.extend(image_blocks(&figs, "figures/"));
+    rep.push(Block::Heading(1, "Learning".into()));
+    let g = learner.gains_file();
+    rep.push(Block::Para(format!(
+        "{} iterations: Q {:.4} -> {:.4}; final Kp = {:?}, Kd = {:?}.",
+        g.iterations, g.first_cost, g.last_cost, g.final_gains.kp, g.final_gains.kd
+    )));
+    for (title, out) in [("Step comparison", step), ("Sine comparison", sine)] {
+        rep.push(Block::Heading(1, title.into()));
+        rep.extend(report::scenario_blocks(&out.sc));
+        rep.extend(report::inventory_blocks(&out.inv));
+        rep.extend(report::metrics_blocks(&out.runs));
+    }
+    staging.write("report.md", rep.to_markdown())?;
+    staging.write("report.html", rep.to_html())?;
     let dir = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);
     println!("== claims");
@@ -278,7 +393,7 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<ExitCode> {
         dir.display(),
         started.elapsed().as_secs_f64()
     );
-    let diverged: Vec<&str> = all.iter().flat_map(|r| diverged_names(r)).collect();
+    let diverged: Vec<&str> = all.iter().flat_map(|r| diverged_names(&r.runs)).collect();
     if !diverged.is_empty() {
         eprintln!("error: diverged: {}", diverged.join(", "));
         return Ok(ExitCode::FAILURE);
@@ -349,7 +464,16 @@ fn learn_into(
         &format!("{prefix}scenario.resolved.toml"),
         learner.scenario().resolved_toml()?,
     )?;
+    write_figures(staging, prefix, learning_figures(learner.rows()))?;
     Ok(Some(learner))
+}
+
+fn learning_figures(rows: &[cobot_track::learn::LearnRow]) -> Vec<(String, figures::Figure)> {
+    vec![
+        ("cost".into(), figures::learning_cost(rows, true)),
+        ("cost_linear".into(), figures::learning_cost(rows, false)),
+        ("gains".into(), figures::gains(rows)),
+    ]
 }
 
 fn print_learning(l: &Learner) {
@@ -394,6 +518,70 @@ fn cmd_learn(a: &LearnArgs) -> Result<ExitCode> {
     }
 }
 
+/// Writes `text` to `path` through a temporary file in the same folder.
+fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+}
+
+fn cmd_check(a: &CheckArgs) -> Result<ExitCode> {
+    use cobot_track::check::{compare, junit, table, Tolerances};
+    let tol = Tolerances::load(&a.baseline)?;
+    let mut rows = Vec::new();
+    let mut docs = Vec::new();
+    for path in &a.scenarios {
+        let mut sc = load_scenario(path)?;
+        let runs = sc.run_all().context("running the scenario")?;
+        let doc = metrics_document(&sc, &runs);
+        let golden = a.baseline.join(format!("{}.json", sc.config.name));
+        if a.update {
+            docs.push((golden, serde_json::to_string_pretty(&doc)? + "\n"));
+            continue;
+        }
+        let text = std::fs::read_to_string(&golden).with_context(|| {
+            format!(
+                "reading golden file {} (create it with --update)",
+                golden.display()
+            )
+        })?;
+        let g: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not valid JSON", golden.display()))?;
+        rows.extend(compare(&sc.config.name, &g, &doc, &tol));
+    }
+    if a.update {
+        std::fs::create_dir_all(&a.baseline)
+            .with_context(|| format!("creating {}", a.baseline.display()))?;
+        for (p, text) in &docs {
+            write_atomic(p, text)?;
+            println!("updated {}", p.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    print!("{}", table(&rows));
+    if let Some(j) = &a.junit {
+        write_atomic(j, &junit(&rows))?;
+    }
+    let failed: Vec<String> = rows
+        .iter()
+        .filter(|r| !r.passed)
+        .map(|r| format!("{}/{}/{}", r.scenario, r.controller, r.metric))
+        .collect();
+    if failed.is_empty() {
+        println!("check passed");
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "error: {} values outside tolerance: {}",
+            failed.len(),
+            failed.join(", ")
+        );
+        Ok(ExitCode::FAILURE)
+    }
+}
+
 /// Best of `repeat` timings of `f`, in seconds.
 fn best_of(repeat: usize, mut f: impl FnMut() -> Result<f64>) -> Result<f64> {
     let mut best = f64::INFINITY;
@@ -404,7 +592,6 @@ fn best_of(repeat: usize, mut f: impl FnMut() -> Result<f64>) -> Result<f64> {
 }
 
 fn cmd_bench(a: &BenchArgs) -> Result<()> {
-    use cobot_track::plant::Plant;
     use cobot_track::run::{simulate, RunLog};
     let sine = a.scenarios.join("paper_sine.toml");
     let mut sc = load_scenario(&sine)?;
@@ -491,10 +678,7 @@ fn cmd_inventory(a: &InventoryArgs) -> Result<()> {
     let inv = inventory(&sc.chain, &sc.plant);
     print!("{inv}");
     if let Some(out) = &a.out {
-        let tmp = out.with_extension("json.partial");
-        std::fs::write(&tmp, serde_json::to_string_pretty(&inv)? + "\n")
-            .with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
+        write_atomic(out, &(serde_json::to_string_pretty(&inv)? + "\n"))?;
     }
     Ok(())
 }
@@ -507,6 +691,7 @@ fn main() -> ExitCode {
         Command::Learn(a) => cmd_learn(a),
         Command::Reproduce(a) => cmd_reproduce(a),
         Command::Bench(a) => cmd_bench(a).map(|()| ExitCode::SUCCESS),
+        Command::Check(a) => cmd_check(a),
         Command::Inventory(a) => cmd_inventory(a).map(|()| ExitCode::SUCCESS),
     };
     match res {

@@ -455,6 +455,16 @@ impl MujocoPlant {
         &self.model
     }
 
+    /// A shared handle on the compiled model, for the renderer.
+    pub fn model_handle(&self) -> Arc<MjModel> {
+        self.model.clone()
+    }
+
+    /// qpos address of each arm joint.
+    pub fn qpos_addresses(&self) -> &[usize] {
+        &self.qpos_adr
+    }
+
     /// The model file the plant was loaded from.
     pub fn path(&self) -> &Path {
         &self.path

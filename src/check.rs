@@ -1,0 +1,313 @@
+//! Regression check of tracking metrics against golden files.
+//!
+//! A golden file is the `metrics.json` of a run (`DIR/<scenario name>.json`). Every metric of
+//! every controller and joint is compared under a per-metric tolerance
+//! `|now - golden| <= abs + rel |golden|`; metrics that are `null` (a step that never settled)
+//! must stay `null`, and a controller's divergence status must not change. Tolerances have
+//! defaults ([`Tolerances::default`]) and can be overridden by `DIR/tolerances.toml`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::error::{Error, Result};
+
+/// Relative and absolute tolerance of one metric.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerance {
+    pub rel: f64,
+    pub abs: f64,
+}
+
+/// Tolerance per metric name; metrics not listed use `default`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerances {
+    pub default: Tolerance,
+    #[serde(default)]
+    pub metrics: BTreeMap<String, Tolerance>,
+}
+
+impl Default for Tolerances {
+    /// 1 % relative on every metric, with absolute floors that fit each unit: 1e-4 deg
+    /// (1.7e-6 rad) on errors, 2 ms on times, 0.1 point on overshoot.
+    fn default() -> Self {
+        let t = |rel, abs| Tolerance { rel, abs };
+        let mut m = BTreeMap::new();
+        for k in [
+            "rmse_deg",
+            "max_abs_deg",
+            "ss_mean_abs_deg",
+            "ss_max_abs_deg",
+        ] {
+            m.insert(k.to_string(), t(0.01, 1e-4));
+        }
+        for k in [
+            "rmse_rad",
+            "max_abs_rad",
+            "ss_mean_abs_rad",
+            "ss_max_abs_rad",
+        ] {
+            m.insert(k.to_string(), t(0.01, 1.7e-6));
+        }
+        for k in ["settling_time_s", "rise_time_s", "saturation_time_s"] {
+            m.insert(k.to_string(), t(0.01, 0.002));
+        }
+        m.insert("overshoot_pct".into(), t(0.01, 0.1));
+        m.insert("iae".into(), t(0.01, 1e-6));
+        m.insert("itae".into(), t(0.01, 1e-6));
+        m.insert("effort".into(), t(0.01, 1e-6));
+        m.insert("peak_torque".into(), t(0.01, 1e-6));
+        Tolerances {
+            default: t(0.01, 1e-9),
+            metrics: m,
+        }
+    }
+}
+
+impl Tolerances {
+    /// `DIR/tolerances.toml` if present, else the defaults.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let p = dir.join("tolerances.toml");
+        match std::fs::read_to_string(&p) {
+            Ok(text) => toml::from_str(&text).map_err(|e| Error::from_toml(&p, &text, &e)),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
+            Err(e) => Err(Error::io(&p, e)),
+        }
+    }
+
+    fn get(&self, metric: &str) -> Tolerance {
+        self.metrics.get(metric).copied().unwrap_or(self.default)
+    }
+}
+
+/// One compared value.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    pub scenario: String,
+    pub controller: String,
+    /// `joint1.rmse_deg`, or `diverged`, `missing`.
+    pub metric: String,
+    pub golden: Option<f64>,
+    pub now: Option<f64>,
+    pub allowed: f64,
+    pub passed: bool,
+    pub note: String,
+}
+
+fn num(v: &Value) -> Option<f64> {
+    v.as_f64()
+}
+
+/// Compares a run's metrics document with its golden one.
+pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) -> Vec<Comparison> {
+    let mut out = Vec::new();
+    let empty = serde_json::Map::new();
+    let g = golden["controllers"].as_object().unwrap_or(&empty);
+    let n = now["controllers"].as_object().unwrap_or(&empty);
+    let row =
+        |controller: &str, metric: String, golden, now, allowed, passed, note: &str| Comparison {
+            scenario: scenario.to_string(),
+            controller: controller.to_string(),
+            metric,
+            golden,
+            now,
+            allowed,
+            passed,
+            note: note.to_string(),
+        };
+    for (name, gc) in g {
+        let Some(nc) = n.get(name) else {
+            out.push(row(
+                name,
+                "missing".into(),
+                None,
+                None,
+                0.0,
+                false,
+                "controller no longer in the run",
+            ));
+            continue;
+        };
+        let (gd, nd) = (!gc["diverged"].is_null(), !nc["diverged"].is_null());
+        if gd != nd {
+            let note = if nd {
+                "now diverges"
+            } else {
+                "no longer diverges"
+            };
+            out.push(row(name, "diverged".into(), None, None, 0.0, false, note));
+        }
+        let gj = gc["joints"].as_array().map(Vec::as_slice).unwrap_or(&[]);
+        let nj = nc["joints"].as_array().map(Vec::as_slice).unwrap_or(&[]);
+        if gj.len() != nj.len() {
+            out.push(row(
+                name,
+                "joints".into(),
+                Some(gj.len() as f64),
+                Some(nj.len() as f64),
+                0.0,
+                false,
+                "joint count changed",
+            ));
+            continue;
+        }
+        for (j, (ga, na)) in gj.iter().zip(nj).enumerate() {
+            let Some(ga) = ga.as_object() else { continue };
+            for (metric, gv) in ga {
+                let key = format!("joint{}.{metric}", j + 1);
+                let nv = &na[metric.as_str()];
+                let t = tol.get(metric);
+                match (num(gv), num(nv)) {
+                    (Some(a), Some(b)) => {
+                        let allowed = t.abs + t.rel * a.abs();
+                        let d = (b - a).abs();
+                        out.push(row(name, key, Some(a), Some(b), allowed, d <= allowed, ""));
+                    }
+                    (None, None) => out.push(row(name, key, None, None, 0.0, true, "")),
+                    (a, b) => out.push(row(name, key, a, b, 0.0, false, "null on one side")),
+                }
+            }
+        }
+    }
+    for name in n.keys().filter(|k| !g.contains_key(*k)) {
+        out.push(row(
+            name,
+            "new".into(),
+            None,
+            None,
+            0.0,
+            false,
+            "controller not in the golden file",
+        ));
+    }
+    out
+}
+
+fn fmt(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.6e}"))
+        .unwrap_or_else(|| "null".into())
+}
+
+/// A table of what moved (every failing value, and passing ones that changed at all).
+pub fn table(rows: &[Comparison]) -> String {
+    let moved: Vec<&Comparison> = rows
+        .iter()
+        .filter(|r| !r.passed || matches!((r.golden, r.now), (Some(a), Some(b)) if a != b))
+        .collect();
+    let mut s = format!(
+        "{:<14} {:<10} {:<26} {:>14} {:>14} {:>11} {:>11}  {}\n",
+        "scenario", "controller", "metric", "golden", "now", "|delta|", "allowed", "status"
+    );
+    for r in &moved {
+        let delta = match (r.golden, r.now) {
+            (Some(a), Some(b)) => format!("{:.3e}", (b - a).abs()),
+            _ => "-".into(),
+        };
+        s.push_str(&format!(
+            "{:<14} {:<10} {:<26} {:>14} {:>14} {:>11} {:>11.3e}  {}{}\n",
+            r.scenario,
+            r.controller,
+            r.metric,
+            fmt(r.golden),
+            fmt(r.now),
+            delta,
+            r.allowed,
+            if r.passed { "ok" } else { "FAIL" },
+            if r.note.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", r.note)
+            }
+        ));
+    }
+    let failed = rows.iter().filter(|r| !r.passed).count();
+    s.push_str(&format!(
+        "{} values compared, {} moved, {} outside tolerance\n",
+        rows.len(),
+        moved.len(),
+        failed
+    ));
+    s
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// JUnit XML: one test case per compared value.
+pub fn junit(rows: &[Comparison]) -> String {
+    let failures = rows.iter().filter(|r| !r.passed).count();
+    let mut s = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"cobot-track check\" tests=\"{}\" failures=\"{failures}\" errors=\"0\">\n",
+        rows.len()
+    );
+    for r in rows {
+        let class = xml_escape(&format!("{}.{}", r.scenario, r.controller));
+        let name = xml_escape(&r.metric);
+        if r.passed {
+            s.push_str(&format!(
+                "    <testcase classname=\"{class}\" name=\"{name}\"/>\n"
+            ));
+        } else {
+            let msg = xml_escape(&format!(
+                "golden {} now {} allowed {:.3e} {}",
+                fmt(r.golden),
+                fmt(r.now),
+                r.allowed,
+                r.note
+            ));
+            s.push_str(&format!(
+                "    <testcase classname=\"{class}\" name=\"{name}\">\n      <failure message=\"{msg}\"/>\n    </testcase>\n"
+            ));
+        }
+    }
+    s.push_str("  </testsuite>\n</testsuites>\n");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn doc(rmse: f64, settle: Option<f64>, diverged: bool) -> Value {
+        json!({"controllers": {"PD": {"diverged": if diverged { json!({"time": 1.0, "reason": "x"}) } else { Value::Null },
+            "joints": [{"rmse_deg": rmse, "settling_time_s": settle}]}}})
+    }
+
+    #[test]
+    fn values_within_tolerance_pass_and_others_fail_by_name() {
+        let tol = Tolerances::default();
+        let rows = compare(
+            "s",
+            &doc(1.0, Some(0.5), false),
+            &doc(1.005, Some(0.501), false),
+            &tol,
+        );
+        assert!(rows.iter().all(|r| r.passed), "{rows:?}");
+        let rows = compare(
+            "s",
+            &doc(1.0, Some(0.5), false),
+            &doc(1.2, None, false),
+            &tol,
+        );
+        let failed: Vec<&str> = rows
+            .iter()
+            .filter(|r| !r.passed)
+            .map(|r| r.metric.as_str())
+            .collect();
+        assert_eq!(failed, vec!["joint1.rmse_deg", "joint1.settling_time_s"]);
+        let rows = compare("s", &doc(1.0, None, false), &doc(1.0, None, true), &tol);
+        assert!(rows.iter().any(|r| r.metric == "diverged" && !r.passed));
+        assert!(table(&rows).contains("now diverges"));
+        let x = junit(&rows);
+        assert!(x.contains("failures=\"1\"") && x.contains("<failure"));
+    }
+}

@@ -1,0 +1,599 @@
+//! Figures (PNG and SVG) of runs and of learning: the counterparts of the paper's Figs. 1-5
+//! and 9-10, plus gains vs iteration and the Lyapunov function V(t).
+//!
+//! A [`Figure`] is a stack of [`Panel`]s sharing the x axis; every panel has units on both
+//! axes and a legend. Each controller keeps one colour in every figure ([`colour`]).
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use crate::error::{Error, Result};
+use crate::learn::LearnRow;
+use crate::output::Staging;
+use crate::scenario::ControllerRun;
+
+/// One curve.
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub label: String,
+    pub colour: RGBColor,
+    pub dashed: bool,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// One set of axes.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub log_y: bool,
+    /// Shown x range (default: the data's).
+    pub x_range: Option<(f64, f64)>,
+    pub series: Vec<Series>,
+}
+
+/// Panels stacked vertically.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    pub title: String,
+    pub panels: Vec<Panel>,
+}
+
+/// The fixed colour of a controller (the reference is black).
+pub fn colour(name: &str) -> RGBColor {
+    match name {
+        "reference" => RGBColor(0, 0, 0),
+        "PD" => RGBColor(214, 39, 40),
+        "PDR" => RGBColor(31, 119, 180),
+        "PDRF" => RGBColor(44, 160, 44),
+        "CT" => RGBColor(148, 103, 189),
+        other => {
+            const MORE: [RGBColor; 6] = [
+                RGBColor(255, 127, 14),
+                RGBColor(140, 86, 75),
+                RGBColor(227, 119, 194),
+                RGBColor(127, 127, 127),
+                RGBColor(188, 189, 34),
+                RGBColor(23, 190, 207),
+            ];
+            let h = other
+                .bytes()
+                .fold(7u32, |h, b| h.wrapping_mul(31).wrapping_add(b as u32));
+            MORE[h as usize % MORE.len()]
+        }
+    }
+}
+
+const FONT_PATHS: [&str; 3] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+];
+
+/// Registers the system's DejaVu Sans for bitmap text once (Debian: fonts-dejavu-core).
+fn ensure_font() -> Result<()> {
+    static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let bytes = FONT_PATHS
+            .iter()
+            .find_map(|p| std::fs::read(p).ok())
+            .ok_or_else(|| {
+                format!(
+                    "no DejaVu Sans font found (looked in {}); install fonts-dejavu-core",
+                    FONT_PATHS.join(", ")
+                )
+            })?;
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| "the DejaVu Sans font could not be read".to_string())
+    })
+    .clone()
+    .map_err(Error::Model)
+}
+
+/// Keeps at most `max` points (evenly spaced, the last one always kept).
+fn decimate(p: &[(f64, f64)], max: usize) -> Vec<(f64, f64)> {
+    if p.len() <= max {
+        return p.to_vec();
+    }
+    let stride = p.len().div_ceil(max);
+    let mut out: Vec<(f64, f64)> = p.iter().step_by(stride).copied().collect();
+    if let Some(last) = p.last() {
+        if out.last() != Some(last) {
+            out.push(*last);
+        }
+    }
+    out
+}
+
+fn plot_err<E: std::fmt::Display>(e: E) -> Error {
+    Error::Model(format!("drawing a figure: {e}"))
+}
+
+fn bounds(panel: &Panel) -> ((f64, f64), (f64, f64)) {
+    let pts = panel.series.iter().flat_map(|s| s.points.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    let xr = panel.x_range;
+    for &(x, y) in pts {
+        if !(x.is_finite() && y.is_finite()) || (panel.log_y && y <= 0.0) {
+            continue;
+        }
+        if let Some((a, b)) = xr {
+            if x < a || x > b {
+                continue;
+            }
+        }
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if !x0.is_finite() {
+        return (
+            (0.0, 1.0),
+            if panel.log_y { (0.1, 1.0) } else { (0.0, 1.0) },
+        );
+    }
+    let (x0, x1) = xr.unwrap_or((x0, x1));
+    let (x0, x1) = if x1 > x0 {
+        (x0, x1)
+    } else {
+        (x0 - 0.5, x0 + 0.5)
+    };
+    if panel.log_y {
+        let (a, b) = if y1 > y0 {
+            (y0, y1)
+        } else {
+            (y0 * 0.5, y0 * 2.0)
+        };
+        ((x0, x1), (a / 1.5, b * 1.5))
+    } else {
+        let pad = if y1 > y0 {
+            0.06 * (y1 - y0)
+        } else {
+            y0.abs().max(1e-9) * 0.1
+        };
+        ((x0, x1), (y0 - pad, y1 + pad))
+    }
+}
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let ((x0, x1), (y0, y1)) = bounds(panel);
+    let mut builder = ChartBuilder::on(area);
+    builder
+        .caption(&panel.title, ("sans-serif", 18))
+        .margin(8)
+        .x_label_area_size(40)
+        .y_label_area_size(70);
+    macro_rules! finish {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            chart
+                .configure_mesh()
+                .x_desc(panel.x_label.as_str())
+                .y_desc(panel.y_label.as_str())
+                .label_style(("sans-serif", 13))
+                .axis_desc_style(("sans-serif", 14))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(plot_err)?;
+            for s in &panel.series {
+                let pts: Vec<(f64, f64)> = decimate(&s.points, 2500)
+                    .into_iter()
+                    .filter(|(x, y)| x.is_finite() && y.is_finite() && (!panel.log_y || *y > 0.0))
+                    .collect();
+                let style = ShapeStyle::from(s.colour).stroke_width(2);
+                let c = s.colour;
+                let anno = if s.dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(pts, 8, 5, style))
+                        .map_err(plot_err)?
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(pts, style))
+                        .map_err(plot_err)?
+                };
+                anno.label(s.label.as_str()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(180, 180, 180))
+                .label_font(("sans-serif", 13))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(plot_err)?;
+        }};
+    }
+    if panel.log_y {
+        finish!(builder
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+            .map_err(plot_err)?);
+    } else {
+        finish!(builder
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(plot_err)?);
+    }
+    Ok(())
+}
+
+fn draw_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(plot_err)?;
+    let area = root
+        .titled(&fig.title, ("sans-serif", 22))
+        .map_err(plot_err)?;
+    let rows = area.split_evenly((fig.panels.len().max(1), 1));
+    for (panel, a) in fig.panels.iter().zip(rows.iter()) {
+        draw_panel(a, panel)?;
+    }
+    root.present().map_err(plot_err)
+}
+
+/// Pixel size of a figure with `panels` stacked panels.
+fn size(panels: usize) -> (u32, u32) {
+    (1000, 60 + 340 * panels.max(1) as u32)
+}
+
+/// Renders a figure to PNG bytes and SVG text.
+pub fn render(fig: &Figure) -> Result<(Vec<u8>, String)> {
+    ensure_font()?;
+    let (w, h) = size(fig.panels.len());
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    draw_figure(
+        BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area(),
+        fig,
+    )?;
+    let mut png_bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut png_bytes, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().map_err(plot_err)?;
+        wr.write_image_data(&rgb).map_err(plot_err)?;
+    }
+    let mut svg = String::new();
+    draw_figure(
+        SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area(),
+        fig,
+    )?;
+    Ok((png_bytes, svg))
+}
+
+/// Writes `name.png` and `name.svg` into the staging folder (under `prefix`).
+pub fn write(staging: &Staging, prefix: &str, name: &str, fig: &Figure) -> Result<()> {
+    let (png_bytes, svg) = render(fig)?;
+    staging.write(&format!("{prefix}{name}.png"), png_bytes)?;
+    staging.write(&format!("{prefix}{name}.svg"), svg)
+}
+
+/// Writes a figure next to other files (outside a staging folder), e.g. for tests.
+pub fn write_to(dir: &Path, name: &str, fig: &Figure) -> Result<()> {
+    let (png_bytes, svg) = render(fig)?;
+    for (ext, bytes) in [("png", png_bytes), ("svg", svg.into_bytes())] {
+        let p = dir.join(format!("{name}.{ext}"));
+        std::fs::write(&p, bytes).map_err(|e| Error::Write {
+            path: p.clone(),
+            source: e,
+        })?;
+    }
+    Ok(())
+}
+
+fn series(name: &str, pts: Vec<(f64, f64)>) -> Series {
+    Series {
+        label: name.to_string(),
+        colour: colour(name),
+        dashed: false,
+        points: pts,
+    }
+}
+
+fn deg(x: f64) -> f64 {
+    x.to_degrees()
+}
+
+fn reference_series(r: &ControllerRun, j: usize) -> Series {
+    let mut s = series(
+        "reference",
+        r.log
+            .t
+            .iter()
+            .zip(r.log.joint(&r.log.q_d, j))
+            .map(|(t, q)| (*t, deg(q)))
+            .collect(),
+    );
+    s.dashed = true;
+    s
+}
+
+fn tracking_panel(
+    runs: &[ControllerRun],
+    j: usize,
+    title: String,
+    x_range: Option<(f64, f64)>,
+) -> Panel {
+    let mut s: Vec<Series> = Vec::new();
+    if let Some(first) = runs.first() {
+        s.push(reference_series(first, j));
+    }
+    for r in runs {
+        s.push(series(
+            &r.name,
+            r.log
+                .t
+                .iter()
+                .zip(r.log.joint(&r.log.q, j))
+                .map(|(t, q)| (*t, deg(q)))
+                .collect(),
+        ));
+    }
+    Panel {
+        title,
+        x_label: "time [s]".into(),
+        y_label: format!("q{} [deg]", j + 1),
+        log_y: false,
+        x_range,
+        series: s,
+    }
+}
+
+/// Step response of joint `j`, every controller with the reference (paper Figs. 2-3).
+pub fn step_response(runs: &[ControllerRun], j: usize) -> Figure {
+    Figure {
+        title: format!("Step response, joint {}", j + 1),
+        panels: vec![tracking_panel(
+            runs,
+            j,
+            format!("joint {} angle", j + 1),
+            None,
+        )],
+    }
+}
+
+/// Tracking of joint `j` with an enlarged steady-state window (paper Figs. 4-5): the whole
+/// run, and the tracking error over the last `window` seconds.
+pub fn tracking_with_zoom(runs: &[ControllerRun], j: usize, window: f64) -> Figure {
+    let t_end = runs
+        .iter()
+        .filter_map(|r| r.log.t.last())
+        .fold(0.0f64, |a, b| a.max(*b));
+    let zoom = Some((t_end - window, t_end));
+    let t0 = t_end - window;
+    let err = Panel {
+        title: format!("enlarged: the last {window} s, |tracking error| on a log scale"),
+        x_label: "time [s]".into(),
+        y_label: format!("|e{}| [deg]", j + 1),
+        log_y: true,
+        x_range: zoom,
+        series: runs
+            .iter()
+            .map(|r| {
+                let pts = r
+                    .log
+                    .t
+                    .iter()
+                    .zip(r.log.error(j))
+                    .filter(|(t, _)| **t >= t0);
+                series(&r.name, pts.map(|(t, e)| (*t, deg(e).abs())).collect())
+            })
+            .collect(),
+    };
+    Figure {
+        title: format!("Tracking, joint {}", j + 1),
+        panels: vec![
+            tracking_panel(runs, j, format!("joint {} angle", j + 1), None),
+            err,
+        ],
+    }
+}
+
+/// Tracking, error and control input of joint `j` in stacked panels (paper Figs. 9-10).
+pub fn tracking_error_input(runs: &[ControllerRun], j: usize) -> Figure {
+    let err = Panel {
+        title: "tracking error".into(),
+        x_label: "time [s]".into(),
+        y_label: format!("e{} [deg]", j + 1),
+        log_y: false,
+        x_range: None,
+        series: runs
+            .iter()
+            .map(|r| {
+                series(
+                    &r.name,
+                    r.log
+                        .t
+                        .iter()
+                        .zip(r.log.error(j))
+                        .map(|(t, e)| (*t, deg(e)))
+                        .collect(),
+                )
+            })
+            .collect(),
+    };
+    let input = Panel {
+        title: "control input (applied torque)".into(),
+        x_label: "time [s]".into(),
+        y_label: format!("tau{} [N m]", j + 1),
+        log_y: false,
+        x_range: None,
+        series: runs
+            .iter()
+            .map(|r| {
+                series(
+                    &r.name,
+                    r.log
+                        .t
+                        .iter()
+                        .zip(r.log.joint(&r.log.tau, j))
+                        .map(|(t, u)| (*t, u))
+                        .collect(),
+                )
+            })
+            .collect(),
+    };
+    Figure {
+        title: format!("Joint {}: tracking, error, control input", j + 1),
+        panels: vec![tracking_panel(runs, j, "tracking".into(), None), err, input],
+    }
+}
+
+/// The Lyapunov function V(t) of paper Eq. 30 for the controllers that define it.
+pub fn lyapunov(runs: &[ControllerRun]) -> Option<Figure> {
+    let s: Vec<Series> = runs
+        .iter()
+        .filter(|r| r.log.v.iter().any(|v| v.is_some()))
+        .map(|r| {
+            series(
+                &r.name,
+                r.log
+                    .t
+                    .iter()
+                    .zip(&r.log.v)
+                    .filter_map(|(t, v)| v.map(|v| (*t, v)))
+                    .collect(),
+            )
+        })
+        .collect();
+    (!s.is_empty()).then(|| Figure {
+        title: "Lyapunov function V = 1/2 s^T H s + 1/2 e^T (Kp + S Kd) e".into(),
+        panels: vec![Panel {
+            title: "V along the run".into(),
+            x_label: "time [s]".into(),
+            y_label: "V [J]".into(),
+            log_y: true,
+            x_range: None,
+            series: s,
+        }],
+    })
+}
+
+/// Learning cost vs iteration (paper Fig. 1).
+pub fn learning_cost(rows: &[LearnRow], log_y: bool) -> Figure {
+    Figure {
+        title: "Learning cost".into(),
+        panels: vec![Panel {
+            title: "cost Q per iteration".into(),
+            x_label: "iteration".into(),
+            y_label: "Q [rad^2 s]".into(),
+            log_y,
+            x_range: None,
+            series: vec![series(
+                "PDRF",
+                rows.iter().map(|r| (r.iteration as f64, r.cost)).collect(),
+            )],
+        }],
+    }
+}
+
+/// Every learned gain vs iteration (log axis).
+pub fn gains(rows: &[LearnRow]) -> Figure {
+    let n = rows.first().map(|r| r.gains.len()).unwrap_or(0);
+    let names: Vec<String> = (0..n)
+        .map(|i| format!("{}{}", if i % 2 == 0 { "kp" } else { "kd" }, i / 2 + 1))
+        .collect();
+    let palette = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+    ];
+    let s = (0..n)
+        .map(|i| Series {
+            label: names[i].clone(),
+            colour: palette[i % palette.len()],
+            dashed: i % 2 == 1,
+            points: rows
+                .iter()
+                .map(|r| (r.iteration as f64, r.gains[i]))
+                .collect(),
+        })
+        .collect();
+    Figure {
+        title: "Gains during learning (with dither)".into(),
+        panels: vec![Panel {
+            title: "gains per iteration".into(),
+            x_label: "iteration".into(),
+            y_label: "gain [N m/rad, N m s/rad]".into(),
+            log_y: true,
+            x_range: None,
+            series: s,
+        }],
+    }
+}
+
+/// The figures of one scenario run: `(file name, figure)`.
+pub fn run_figures(runs: &[ControllerRun], is_step: bool, window: f64) -> Vec<(String, Figure)> {
+    let n = runs.first().map(|r| r.log.n).unwrap_or(0);
+    let mut out = Vec::new();
+    for j in 0..n {
+        if is_step {
+            out.push((format!("step_joint{}", j + 1), step_response(runs, j)));
+        } else {
+            out.push((
+                format!("tracking_joint{}", j + 1),
+                tracking_with_zoom(runs, j, window),
+            ));
+        }
+        out.push((
+            format!("panels_joint{}", j + 1),
+            tracking_error_input(runs, j),
+        ));
+    }
+    if let Some(f) = lyapunov(runs) {
+        out.push(("lyapunov".into(), f));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn controllers_keep_their_colours_and_decimation_keeps_the_ends() {
+        assert_eq!(colour("PDRF"), colour("PDRF"));
+        assert_ne!(colour("PD"), colour("PDR"));
+        let p: Vec<(f64, f64)> = (0..10001).map(|k| (k as f64, 0.0)).collect();
+        let d = decimate(&p, 2500);
+        assert!(d.len() <= 2501 && d[0] == p[0] && d.last() == p.last());
+    }
+
+    #[test]
+    fn a_figure_renders_to_png_and_svg() {
+        let fig = Figure {
+            title: "t".into(),
+            panels: vec![Panel {
+                title: "p".into(),
+                x_label: "x [s]".into(),
+                y_label: "y [m]".into(),
+                log_y: true,
+                x_range: None,
+                series: vec![series(
+                    "PD",
+                    (1..100).map(|k| (k as f64, 1.0 / k as f64)).collect(),
+                )],
+            }],
+        };
+        let (png_bytes, svg) = render(&fig).unwrap();
+        assert_eq!(&png_bytes[1..4], b"PNG");
+        assert!(svg.contains("<svg") && svg.contains("x [s]") && svg.contains("PD"));
+    }
+}
