@@ -618,7 +618,7 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
         .context("paper_sine.toml has no controller named PDR")?;
     let closed = best_of(a.repeat, || {
         let (_, ctrl) = &mut sc.controllers[pdr];
-        let mut log = RunLog::new(sc.plant.dof());
+        let mut log = RunLog::with_capacity(sc.plant.dof(), steps / sc.plant.substeps());
         let t0 = std::time::Instant::now();
         simulate(
             &mut sc.plant,

@@ -164,6 +164,22 @@ impl RunLog {
         }
     }
 
+    /// A log with room for `steps` rows, so that recording never reallocates.
+    pub fn with_capacity(n: usize, steps: usize) -> Self {
+        let v = || Vec::with_capacity(n * steps);
+        RunLog {
+            n,
+            t: Vec::with_capacity(steps),
+            q: v(),
+            qd: v(),
+            q_d: v(),
+            qd_d: v(),
+            tau_cmd: v(),
+            tau: v(),
+            v: Vec::with_capacity(steps),
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.t.len()
     }

@@ -285,7 +285,8 @@ impl Scenario {
         let mut out = Vec::new();
         let step = self.reference.step_info();
         for (name, ctrl) in self.controllers.iter_mut() {
-            let mut log = RunLog::new(self.plant.dof());
+            let steps = crate::run::step_count(self.options.duration, self.plant.control_period());
+            let mut log = RunLog::with_capacity(self.plant.dof(), steps);
             let outcome = simulate(
                 &mut self.plant,
                 ctrl.as_mut(),

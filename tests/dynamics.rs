@@ -128,6 +128,12 @@ proptest! {
         prop_assert!((chain.gravity(&q) - closed.gravity(&q)).amax() <= 1e-12);
         prop_assert!((chain.bias(&q, &qd) - closed.bias(&q, &qd)).amax() <= 1e-12);
         prop_assert!(max_abs(&(chain.damping() - closed.damping())) <= 1e-12);
+        // The fused model torque of the closed form equals the matrix form of the chain.
+        let v = DVector::from_vec(vec![qd[1] * 0.5, -qd[0]]);
+        let a = DVector::from_vec(vec![q[0] - q[1], 0.3]);
+        let fused = closed.model_torque(&q, &qd, &v, &a);
+        let matrices = chain.mass_matrix(&q) * &a + chain.coriolis_matrix(&q, &qd) * &v + chain.gravity(&q) + chain.damping() * &qd;
+        prop_assert!((fused - matrices).amax() <= 1e-12);
     }
 
     #[test]

@@ -2,15 +2,11 @@
 
 use std::sync::Arc;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use super::{Controller, FeedbackGains, Sample};
 use crate::dynamics::Dynamics;
 use crate::error::Result;
-
-fn diag(v: &[f64]) -> DMatrix<f64> {
-    DMatrix::from_diagonal(&DVector::from_column_slice(v))
-}
 
 /// Traditional PD, the paper's baseline:
 ///
@@ -117,21 +113,16 @@ impl Pdr {
 
 impl Controller for Pdr {
     fn torque(&mut self, x: &Sample) -> DVector<f64> {
+        let n = x.q.len();
         let e = x.e();
         let ed = x.e_dot();
-        let sv = diag(&self.s);
-        let qd_r = &x.qd_d - &sv * &e;
-        let qdd_r = &x.qdd_d - &sv * &ed;
-        let s = self.sliding(&e, &ed);
+        let qd_r = DVector::from_fn(n, |i, _| x.qd_d[i] - self.s[i] * e[i]);
+        let qdd_r = DVector::from_fn(n, |i, _| x.qdd_d[i] - self.s[i] * ed[i]);
         let d = self.bound.eval(&x.qd);
-        let n = &self.nominal;
-        let mut tau = n.mass_matrix(&x.q) * qdd_r
-            + n.coriolis_matrix(&x.q, &x.qd) * qd_r
-            + n.gravity(&x.q)
-            + n.damping() * &x.qd;
-        for i in 0..tau.len() {
-            tau[i] -=
-                self.gains.kp[i] * e[i] + self.gains.kd[i] * ed[i] + self.kappa * s[i] * d * d;
+        let mut tau = self.nominal.model_torque(&x.q, &x.qd, &qd_r, &qdd_r);
+        for i in 0..n {
+            let s = ed[i] + self.s[i] * e[i];
+            tau[i] -= self.gains.kp[i] * e[i] + self.gains.kd[i] * ed[i] + self.kappa * s * d * d;
         }
         tau
     }
@@ -180,8 +171,7 @@ impl Controller for ComputedTorque {
         let v = DVector::from_fn(e.len(), |i, _| {
             x.qdd_d[i] - self.gains.kd[i] * ed[i] - self.gains.kp[i] * e[i]
         });
-        let n = &self.nominal;
-        n.mass_matrix(&x.q) * v + n.bias(&x.q, &x.qd) + n.damping() * &x.qd
+        self.nominal.model_torque(&x.q, &x.qd, &x.qd, &v)
     }
 
     fn gains(&self) -> FeedbackGains {

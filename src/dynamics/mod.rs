@@ -44,6 +44,21 @@ pub trait Dynamics: Send + Sync {
     fn bias(&self, q: &DVector<f64>, qd: &DVector<f64>) -> DVector<f64> {
         self.coriolis_matrix(q, qd) * qd + self.gravity(q)
     }
+    /// `H(q) a + C(q, qd) v + G(q) + D qd`: the model torque of the robust and computed-torque
+    /// laws (with `v = qd_r, a = qdd_r` for PDR, `v = qd, a = qdd_d - Kd e_dot - Kp e` for
+    /// computed torque). Implementations may fuse the terms for speed.
+    fn model_torque(
+        &self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        v: &DVector<f64>,
+        a: &DVector<f64>,
+    ) -> DVector<f64> {
+        self.mass_matrix(q) * a
+            + self.coriolis_matrix(q, qd) * v
+            + self.gravity(q)
+            + self.damping() * qd
+    }
 }
 
 /// Checks a user-supplied state against the arm: lengths and finiteness.

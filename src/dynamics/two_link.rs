@@ -233,4 +233,19 @@ impl Dynamics for TwoLink {
     fn damping(&self) -> DMatrix<f64> {
         DMatrix::from_diagonal(&DVector::from_vec(vec![self.p.s1, self.p.s2]))
     }
+
+    fn model_torque(
+        &self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        v: &DVector<f64>,
+        a: &DVector<f64>,
+    ) -> DVector<f64> {
+        let (q2, qd2) = (v2(q), v2(qd));
+        let t = self.h2(&q2) * v2(a)
+            + self.c2(&q2, &qd2) * v2(v)
+            + self.g2(&q2)
+            + Vector2::new(self.p.s1 * qd2[0], self.p.s2 * qd2[1]);
+        DVector::from_column_slice(t.as_slice())
+    }
 }
