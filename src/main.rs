@@ -684,7 +684,25 @@ fn cmd_inventory(a: &InventoryArgs) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            // One line, like every other error of the tool.
+            let text = e.to_string();
+            let para: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.trim().is_empty())
+                .map(str::trim)
+                .collect();
+            let first = para.join(" ");
+            eprintln!(
+                "error: {} (see cobot-track --help)",
+                first.trim_start_matches("error: ")
+            );
+            return ExitCode::from(2);
+        }
+    };
     let res = match &cli.command {
         Command::Model(a) => cmd_model(a).map(|()| ExitCode::SUCCESS),
         Command::Run(a) => cmd_run(a),

@@ -81,7 +81,8 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
     }
 
     for b in &chain.bodies {
-        let Some(id) = m.name_to_id(MjtObjBase::mjOBJ_BODY, &b.name) else {
+        let found = (!b.name.contains('\0')).then(|| m.name_to_id(MjtObjBase::mjOBJ_BODY, &b.name));
+        let Some(id) = found.flatten() else {
             push(b.name.clone(), "body".into(), "missing".into(), true);
             continue;
         };

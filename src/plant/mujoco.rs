@@ -49,10 +49,21 @@ pub fn load_model(path: &Path) -> Result<MjModel> {
     if let Err(e) = std::fs::metadata(path) {
         return Err(Error::io(path, e));
     }
+    if path.as_os_str().as_encoded_bytes().contains(&0) {
+        return Err(Error::Config(format!(
+            "model path {path:?} contains a NUL character"
+        )));
+    }
     MjModel::from_xml(path).map_err(|e| Error::MujocoLoad {
         path: path.to_path_buf(),
+        // MuJoCo's messages span lines; keep the error on one.
         message: match e {
-            mujoco_rs::error::MjModelError::LoadFailed(m) => m.trim().to_string(),
+            mujoco_rs::error::MjModelError::LoadFailed(m) => m
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect::<Vec<_>>()
+                .join("; "),
             other => other.to_string(),
         },
     })
@@ -86,18 +97,22 @@ pub(crate) fn name_of(m: &MjModel, ty: MjtObjBase, id: usize) -> String {
 }
 
 fn find(m: &MjModel, ty: MjtObjBase, key: &str, name: &str, count: usize) -> Result<usize> {
-    m.name_to_id(ty, name)
-        .filter(|_| !name.contains('\0'))
-        .ok_or_else(|| {
-            let names: Vec<String> = (0..count)
-                .map(|i| name_of(m, ty, i))
-                .filter(|s| !s.is_empty())
-                .collect();
-            cfg_err(format!(
-                "{key} = '{name}': no such name in the model (it has: {})",
-                names.join(", ")
-            ))
-        })
+    // name_to_id panics on a NUL byte, which a TOML string can carry.
+    let id = if name.contains('\0') {
+        None
+    } else {
+        m.name_to_id(ty, name)
+    };
+    id.ok_or_else(|| {
+        let names: Vec<String> = (0..count)
+            .map(|i| name_of(m, ty, i))
+            .filter(|s| !s.is_empty())
+            .collect();
+        cfg_err(format!(
+            "{key} = '{name}': no such name in the model (it has: {})",
+            names.join(", ")
+        ))
+    })
 }
 
 /// MuJoCo plant with declared perturbations, sensor noise, torque limits and zero-order hold.

@@ -1,0 +1,495 @@
+//! The bad-input suite: every case drives the binary and must exit non-zero with a one-line
+//! message that names the file, key or value, show no panic, and leave no output behind.
+
+mod common;
+
+use std::path::Path;
+
+use common::{root, run_in, Run};
+
+/// A valid scenario exercising every part of the format; cases edit one thing in it.
+fn base() -> String {
+    format!(
+        r#"name = "base"
+duration = 1.0
+[metrics]
+steady_state_window = 0.5
+[nominal]
+urdf = "{m}/two_link.urdf"
+dynamics = "closed_form"
+[plant]
+model = "{m}/two_link.xml"
+seed = 3
+timestep = 0.001
+integrator = "rk4"
+control_period = 0.002
+[[plant.perturbation.bodies]]
+body = "link2"
+mass_scale = 1.3
+[[plant.perturbation.joints]]
+joint = "joint1"
+damping = 0.4
+[plant.perturbation.payload]
+mass = 0.2
+offset = [0.278, 0.0, 0.0]
+[[plant.perturbation.disturbance]]
+kind = "sine"
+joint = "joint1"
+amplitude = 0.3
+frequency = 3.0
+[plant.perturbation.sensor_noise]
+q_std = [0.0001, 0.0001]
+qd_std = [0.001, 0.001]
+[reference]
+type = "waypoints"
+points = [{{ time = 0.0, q = [0.0, 0.0] }}, {{ time = 0.5, q = [0.2, -0.1] }}]
+[initial]
+q = [0.0, 0.0]
+[[controllers]]
+name = "PD"
+type = "pd"
+kp = [10.0, 10.0]
+kd = [5.0, 5.0]
+[[controllers]]
+name = "PDR"
+type = "pdr"
+kp = [10.0, 10.0]
+kd = [5.0, 5.0]
+s = [5.0, 5.0]
+kappa = 0.5
+bound = {{ d0 = 1.0, d1 = 0.5 }}
+[[controllers]]
+name = "PDRF"
+type = "pdrf"
+gains = "{g}"
+s = [5.0, 5.0]
+kappa = 0.5
+bound = {{ d0 = 1.0 }}
+"#,
+        m = root("models").display(),
+        g = root("scenarios/paper_gains.toml").display()
+    )
+}
+
+struct Case {
+    what: &'static str,
+    /// Files to write into the working folder (name, contents).
+    files: Vec<(&'static str, String)>,
+    args: Vec<String>,
+    /// Must appear in the message.
+    needle: String,
+}
+
+fn edit(from: &str, to: &str) -> String {
+    let b = base();
+    assert!(b.contains(from), "case does not apply: {from}");
+    b.replacen(from, to, 1)
+}
+
+fn scenario_case(what: &'static str, text: String, needle: &str) -> Case {
+    Case {
+        what,
+        files: vec![("s.toml", text)],
+        args: vec!["run".into(), "s.toml".into(), "--out".into(), "res".into()],
+        needle: needle.into(),
+    }
+}
+
+fn args(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+fn cases() -> Vec<Case> {
+    let two_link = std::fs::read_to_string(root("models/two_link.urdf")).unwrap();
+    let mjcf = std::fs::read_to_string(root("models/two_link.xml")).unwrap();
+    let gains = std::fs::read_to_string(root("scenarios/paper_gains.toml")).unwrap();
+    let m = root("models").display().to_string();
+    let g = root("scenarios/paper_gains.toml").display().to_string();
+    let mut v = vec![
+        scenario_case(
+            "TOML syntax error",
+            edit("[reference]", "[reference"),
+            "s.toml:",
+        ),
+        scenario_case(
+            "unknown top-level key",
+            edit("duration = 1.0", "duration = 1.0\ndurtion = 2.0"),
+            "unknown field `durtion`",
+        ),
+        scenario_case(
+            "unknown plant key",
+            edit("seed = 3", "seed = 3\nsead = 4"),
+            "unknown field `sead`",
+        ),
+        scenario_case(
+            "wrong type",
+            edit("duration = 1.0", "duration = \"1 s\""),
+            "duration = \"1 s\"",
+        ),
+        scenario_case(
+            "negative duration",
+            edit("duration = 1.0", "duration = -1.0"),
+            "duration = -1",
+        ),
+        scenario_case(
+            "zero duration",
+            edit("duration = 1.0", "duration = 0.0"),
+            "duration = 0",
+        ),
+        scenario_case(
+            "NaN duration",
+            edit("duration = 1.0", "duration = nan"),
+            "duration = NaN",
+        ),
+        scenario_case(
+            "infinite duration",
+            edit("duration = 1.0", "duration = inf"),
+            "duration = inf",
+        ),
+        scenario_case(
+            "missing model file",
+            edit("two_link.xml", "missing.xml"),
+            "missing.xml",
+        ),
+        scenario_case(
+            "missing nominal URDF",
+            edit("two_link.urdf", "missing.urdf"),
+            "missing.urdf",
+        ),
+        scenario_case(
+            "control period not a multiple",
+            edit("control_period = 0.002", "control_period = 0.0025"),
+            "plant.control_period = 0.0025",
+        ),
+        scenario_case(
+            "negative timestep",
+            edit("timestep = 0.001", "timestep = -0.001"),
+            "plant.timestep = -0.001",
+        ),
+        scenario_case(
+            "unknown integrator",
+            edit("integrator = \"rk4\"", "integrator = \"rk5\""),
+            "rk5",
+        ),
+        scenario_case(
+            "NaN gain",
+            edit(
+                "kp = [10.0, 10.0]\nkd = [5.0, 5.0]\ns",
+                "kp = [nan, 10.0]\nkd = [5.0, 5.0]\ns",
+            ),
+            "controllers[1] (PDR).kp[0] = NaN",
+        ),
+        scenario_case(
+            "negative gain",
+            edit("kd = [5.0, 5.0]", "kd = [5.0, -5.0]"),
+            "controllers[0] (PD).kd[1] = -5",
+        ),
+        scenario_case(
+            "zero kappa",
+            edit("kappa = 0.5", "kappa = 0.0"),
+            "kappa = 0",
+        ),
+        scenario_case(
+            "gain vector too long",
+            edit("kp = [10.0, 10.0]", "kp = [10.0, 10.0, 10.0]"),
+            "kp has 3 entries but the arm has 2",
+        ),
+        scenario_case(
+            "reference of the wrong length",
+            edit("q = [0.2, -0.1]", "q = [0.2]"),
+            "reference.points[1].q has 1 entries",
+        ),
+        scenario_case(
+            "sensor noise of the wrong length",
+            edit("qd_std = [0.001, 0.001]", "qd_std = [0.001]"),
+            "sensor_noise.qd_std has 1 entries",
+        ),
+        scenario_case(
+            "negative mass scale",
+            edit("mass_scale = 1.3", "mass_scale = -1.3"),
+            "mass_scale = -1.3",
+        ),
+        scenario_case(
+            "unknown body",
+            edit("body = \"link2\"", "body = \"forearm\""),
+            "'forearm'",
+        ),
+        scenario_case(
+            "unknown joint",
+            edit("joint = \"joint1\"\ndamping", "joint = \"wrist\"\ndamping"),
+            "'wrist'",
+        ),
+        scenario_case(
+            "damping and damping_scale",
+            edit("damping = 0.4", "damping = 0.4\ndamping_scale = 2.0"),
+            "damping or damping_scale",
+        ),
+        scenario_case(
+            "negative payload mass",
+            edit("mass = 0.2", "mass = -0.2"),
+            "payload.mass = -0.2",
+        ),
+        scenario_case(
+            "unknown disturbance kind",
+            edit("kind = \"sine\"", "kind = \"square\""),
+            "square",
+        ),
+        scenario_case(
+            "waypoints out of order",
+            edit("time = 0.5", "time = 0.0"),
+            "waypoint times must increase",
+        ),
+        scenario_case(
+            "duplicate controller names",
+            edit("name = \"PDR\"", "name = \"PD\""),
+            "'PD' is used twice",
+        ),
+        scenario_case(
+            "controller name with a slash",
+            edit("name = \"PDR\"", "name = \"a/b\""),
+            "'a/b'",
+        ),
+        scenario_case(
+            "steady-state window longer than the run",
+            edit("steady_state_window = 0.5", "steady_state_window = 5.0"),
+            "metrics.steady_state_window = 5",
+        ),
+        scenario_case(
+            "initial state of the wrong length",
+            edit("[initial]\nq = [0.0, 0.0]", "[initial]\nq = [0.0]"),
+            "initial.q has 1 entries",
+        ),
+        scenario_case(
+            "no controllers",
+            base().split("[[controllers]]").next().unwrap().replacen(
+                "duration = 1.0",
+                "duration = 1.0\ncontrollers = []",
+                1,
+            ),
+            "no controller",
+        ),
+        scenario_case(
+            "NUL in a body name",
+            edit("body = \"link2\"", "body = \"li\\u0000nk2\""),
+            "plant.perturbation.bodies[0].body",
+        ),
+        scenario_case(
+            "nominal and plant of different arms",
+            edit(
+                &format!("{m}/two_link.urdf"),
+                &root("tests/models/spatial4.urdf").display().to_string(),
+            )
+            .replace("dynamics = \"closed_form\"", "dynamics = \"chain\""),
+            "has 4 joints but plant.model",
+        ),
+        scenario_case(
+            "closed form on a spatial arm",
+            edit(
+                &format!("{m}/two_link.urdf"),
+                &root("tests/models/spatial4.urdf").display().to_string(),
+            ),
+            "not the planar 2-link arm",
+        ),
+        Case {
+            what: "gains file from another arm",
+            files: vec![
+                (
+                    "g.toml",
+                    gains.replace(
+                        "joints = [\"joint1\", \"joint2\"]",
+                        "joints = [\"a\", \"b\", \"c\"]",
+                    ),
+                ),
+                ("s.toml", edit(&g, "g.toml")),
+            ],
+            args: args(&["run", "s.toml", "--out", "res"]),
+            needle: "g.toml: the gains are for joints".into(),
+        },
+        scenario_case(
+            "missing gains file",
+            edit(&g, "nope_gains.toml"),
+            "nope_gains.toml",
+        ),
+        Case {
+            what: "malformed gains file",
+            files: vec![
+                ("g.toml", "kp = [1, 2".into()),
+                ("s.toml", edit(&g, "g.toml")),
+            ],
+            args: args(&["run", "s.toml", "--out", "res"]),
+            needle: "g.toml:".into(),
+        },
+        Case {
+            what: "model that does not compile",
+            files: vec![
+                (
+                    "arm.xml",
+                    mjcf.replace(
+                        "diaginertia=\"0.001 0.116 0.116\"",
+                        "diaginertia=\"0.001 0.116 0.5\"",
+                    ),
+                ),
+                ("s.toml", edit(&format!("{m}/two_link.xml"), "arm.xml")),
+            ],
+            args: args(&["run", "s.toml", "--out", "res"]),
+            needle: "MuJoCo could not load arm.xml".into(),
+        },
+        Case {
+            what: "malformed MJCF",
+            files: vec![
+                ("arm.xml", "<mujoco><worldbody>".into()),
+                ("s.toml", edit(&format!("{m}/two_link.xml"), "arm.xml")),
+            ],
+            args: args(&["run", "s.toml", "--out", "res"]),
+            needle: "arm.xml".into(),
+        },
+        Case {
+            what: "negative mass in the nominal URDF",
+            files: vec![
+                (
+                    "arm.urdf",
+                    two_link.replace("<mass value=\"4.8152\"/>", "<mass value=\"-4.8152\"/>"),
+                ),
+                ("s.toml", edit(&format!("{m}/two_link.urdf"), "arm.urdf")),
+            ],
+            args: args(&["run", "s.toml", "--out", "res"]),
+            needle: "link 'link1': mass -4.8152".into(),
+        },
+        Case {
+            what: "unreadable scenario (a folder)",
+            files: vec![("s.toml/keep", String::new())],
+            args: args(&["run", "s.toml", "--out", "res"]),
+            needle: "cannot read s.toml".into(),
+        },
+        Case {
+            what: "output path is a file",
+            files: vec![("s.toml", base()), ("res", "not a folder".into())],
+            args: args(&["run", "s.toml", "--out", "res"]),
+            needle: "res exists and is not a folder".into(),
+        },
+        Case {
+            what: "learn on a scenario without [learning]",
+            files: vec![("s.toml", base())],
+            args: args(&["learn", "s.toml", "--out", "res"]),
+            needle: "no [learning] table".into(),
+        },
+        Case {
+            what: "unknown subcommand",
+            files: vec![],
+            args: args(&["frobnicate"]),
+            needle: "unrecognized subcommand 'frobnicate'".into(),
+        },
+        Case {
+            what: "missing --out",
+            files: vec![("s.toml", base())],
+            args: args(&["run", "s.toml"]),
+            needle: "--out".into(),
+        },
+        Case {
+            what: "non-numeric state",
+            files: vec![],
+            args: vec![
+                "model".into(),
+                "--urdf".into(),
+                root("models/two_link.urdf").display().to_string(),
+                "--q".into(),
+                "a,b".into(),
+                "--qd".into(),
+                "0,0".into(),
+            ],
+            needle: "invalid value 'a' for '--q".into(),
+        },
+        Case {
+            what: "check without golden files",
+            files: vec![("s.toml", base())],
+            args: args(&["check", "s.toml", "--baseline", "golden"]),
+            needle: "golden/base.json".into(),
+        },
+    ];
+    v.retain(|c| !c.needle.is_empty());
+    v
+}
+
+fn entries(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = walk(dir);
+    v.sort();
+    v
+}
+
+fn walk(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let p = e.path();
+        out.push(p.strip_prefix(dir).unwrap().display().to_string());
+        if p.is_dir() {
+            out.extend(
+                walk(&p)
+                    .into_iter()
+                    .map(|s| format!("{}/{s}", e.file_name().to_string_lossy())),
+            );
+        }
+    }
+    out
+}
+
+fn check(c: &Case, r: &Run, before: &[String], after: &[String]) -> Result<(), String> {
+    if r.code == 0 {
+        return Err("exited 0".into());
+    }
+    if r.stderr.contains("panicked") {
+        return Err(format!("panicked: {}", r.stderr));
+    }
+    let lines: Vec<&str> = r.stderr.lines().collect();
+    if lines.len() != 1 || !lines[0].starts_with("error: ") {
+        return Err(format!("not one error line: {:?}", r.stderr));
+    }
+    if !lines[0].contains(&c.needle) {
+        return Err(format!("message lacks '{}': {}", c.needle, lines[0]));
+    }
+    if before != after {
+        return Err(format!("left output behind: {before:?} -> {after:?}"));
+    }
+    Ok(())
+}
+
+#[test]
+fn every_bad_input_fails_cleanly() {
+    let cases = cases();
+    let mut failures = Vec::new();
+    for c in &cases {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, text) in &c.files {
+            let p = dir.path().join(name);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            if !name.ends_with("/keep") {
+                std::fs::write(&p, text).unwrap();
+            }
+        }
+        let before = entries(dir.path());
+        let a: Vec<&str> = c.args.iter().map(String::as_str).collect();
+        let r = run_in(dir.path(), &a);
+        let after = entries(dir.path());
+        if let Err(why) = check(c, &r, &before, &after) {
+            failures.push(format!("{}: {why}", c.what));
+        }
+    }
+    let passed = cases.len() - failures.len();
+    println!("bad inputs tried: {}, passed: {passed}", cases.len());
+    assert!(cases.len() >= 30);
+    assert!(
+        failures.is_empty(),
+        "{} failed:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn the_base_scenario_of_the_suite_is_valid() {
+    // Otherwise the cases would fail for the wrong reason.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), base()).unwrap();
+    let r = run_in(dir.path(), &["run", "s.toml", "--out", "res"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+}
