@@ -14,6 +14,11 @@ use crate::plant::{MujocoPlant, Plant, PlantConfig};
 use crate::reference::{ReferenceConfig, Trajectory};
 use crate::run::{simulate, Divergence, RunLog, RunOptions};
 
+/// Most control steps in one run (a log row each).
+pub const MAX_CONTROL_STEPS: u64 = 10_000_000;
+/// Most physics steps in one run.
+pub const MAX_PHYSICS_STEPS: u64 = 1_000_000_000;
+
 /// Which implementation of the nominal dynamics the controllers use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -172,6 +177,18 @@ impl ScenarioConfig {
                 urdf.display(),
                 nominal.dof(),
                 plant.path().display()
+            )));
+        }
+        let steps = self.duration / plant.control_period();
+        if steps > MAX_CONTROL_STEPS as f64 {
+            return Err(cfg(format!(
+                "duration / plant.control_period = {steps:.3e} control steps; at most {MAX_CONTROL_STEPS} per run"
+            )));
+        }
+        if steps * plant.substeps() as f64 > MAX_PHYSICS_STEPS as f64 {
+            return Err(cfg(format!(
+                "duration / plant.timestep = {:.3e} physics steps; at most {MAX_PHYSICS_STEPS} per run",
+                steps * plant.substeps() as f64
             )));
         }
         let reference = self.reference.build(n)?;

@@ -18,6 +18,9 @@ use crate::error::{Error, Result};
 
 static QUIET: Once = Once::new();
 
+/// Smallest mass and principal inertia of a moving body (MuJoCo's mjMINVAL).
+const MIN_MASS: f64 = 1e-15;
+
 /// MuJoCo prints warnings to the console and to MUJOCO_LOG.TXT in the working directory;
 /// the plant reads the warning counters itself and reports them, so both are switched off.
 fn quiet_mujoco_log() {
@@ -239,6 +242,11 @@ impl MujocoPlant {
                 "plant.control_period = {cp}: must be a whole multiple of the timestep {dt} s"
             )));
         }
+        if k > 1e6 {
+            return Err(cfg_err(format!(
+                "plant.control_period = {cp}: more than 1e6 physics steps of {dt} s per control period"
+            )));
+        }
         let substeps = k as usize;
 
         let p = &config.perturbation;
@@ -347,8 +355,18 @@ impl MujocoPlant {
         for j in 0..njnt {
             let b = m.jnt_bodyid()[j] as usize;
             let name = name_of(&m, MjtObjBase::mjOBJ_BODY, b);
-            if m.body_mass()[b] <= 0.0 {
-                return Err(Error::Model(format!("body '{name}' has non-positive mass")));
+            // MuJoCo's own floor for moving bodies (mjMINVAL).
+            if m.body_mass()[b] < MIN_MASS {
+                return Err(Error::Model(format!(
+                    "body '{name}' has mass {:e} kg; a moving body needs at least {MIN_MASS:e} kg",
+                    m.body_mass()[b]
+                )));
+            }
+            if let Some(i) = m.body_inertia()[b].iter().position(|v| *v < MIN_MASS) {
+                return Err(Error::Model(format!(
+                    "body '{name}' has principal inertia {:e} kg m^2 on axis {i}; a moving body needs at least {MIN_MASS:e}",
+                    m.body_inertia()[b][i]
+                )));
             }
             check_inertia(&format!("body '{name}'"), &body_inertia_matrix(&m, b))
                 .map_err(Error::Model)?;
