@@ -5,6 +5,8 @@ fn main() {
     if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
         println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
     }
+    // The offscreen renderer (src/render.rs) draws on a software OpenGL context (OSMesa).
+    println!("cargo:rustc-link-lib=OSMesa");
     println!("cargo:rerun-if-changed=.git/HEAD");
     println!("cargo:rerun-if-changed=.git/refs/heads");
     let commit = std::process::Command::new("git")

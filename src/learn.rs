@@ -121,16 +121,6 @@ impl GainsFile {
     }
 }
 
-/// FNV-1a, for scenario fingerprints.
-fn fnv(text: &str) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    format!("{h:016x}")
-}
-
 /// A learning run in progress.
 pub struct Learner {
     sc: Scenario,
@@ -193,9 +183,7 @@ impl Learner {
             .flat_map(|j| [format!("kp{j}"), format!("kd{j}")])
             .collect();
         let es = ExtremumSeeking::new(cfg.es.clone(), nominal, &names)?;
-        let mut fp_cfg = sc.config.clone();
-        fp_cfg.provenance = None;
-        let fingerprint = fnv(&toml::to_string(&fp_cfg).unwrap_or_default());
+        let fingerprint = sc.config.fingerprint();
         Ok(Learner {
             sc,
             cfg,

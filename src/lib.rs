@@ -16,9 +16,11 @@ pub mod metrics;
 pub mod output;
 pub mod plant;
 pub mod reference;
+pub mod render;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod sweep;
 pub mod tune;
 
 pub use error::{Error, Result};

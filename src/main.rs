@@ -17,6 +17,7 @@ use cobot_track::learn::{checkpoint_path, read_checkpoint, write_checkpoint, Lea
 use cobot_track::output::Staging;
 use cobot_track::plant::inventory::inventory;
 use cobot_track::plant::{joint_addresses, load_model, Plant};
+use cobot_track::render::{render_run, RenderOptions};
 use cobot_track::report::{self, Block, Report};
 use cobot_track::scenario::{
     comparison_table, metrics_document, ControllerRun, Scenario, ScenarioConfig,
@@ -47,6 +48,12 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Measure speed: bare mj_step against the closed loop, learning throughput, reproduction wall time.
     Bench(BenchArgs),
+    /// Render a controller's run offscreen (OSMesa): PNG frames, an animated GIF, and an MP4 when ffmpeg is on PATH.
+    Render(RenderArgs),
+    /// Monte-Carlo robustness sweep: every controller on sampled plants, in parallel.
+    Sweep(SweepArgs),
+    /// Combine the shards of a sweep into one result.
+    SweepMerge(SweepMergeArgs),
     /// Compare scenario runs' metrics with golden files; exit 1 when any moved beyond tolerance.
     Check(CheckArgs),
     /// Print (and optionally write as JSON) every difference between a scenario's nominal model and its plant.
@@ -98,6 +105,9 @@ struct ReproduceArgs {
     /// Continue an interrupted learning phase from DIR.checkpoint.json.
     #[arg(long)]
     resume: bool,
+    /// Skip the rendering of the PDRF sine run.
+    #[arg(long)]
+    no_video: bool,
 }
 
 #[derive(clap::Args)]
@@ -111,6 +121,65 @@ struct BenchArgs {
     /// Skip the whole-reproduction timing.
     #[arg(long)]
     no_reproduce: bool,
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Scenario file.
+    scenario: PathBuf,
+    /// Name of the controller whose run is rendered.
+    #[arg(long)]
+    controller: String,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames per second of simulated time.
+    #[arg(long, default_value_t = 25.0)]
+    fps: f64,
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    #[arg(long, default_value_t = 480)]
+    height: u32,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// Scenario file with a [sweep] table.
+    scenario: PathBuf,
+    /// Number of sampled plants (over all shards).
+    #[arg(long)]
+    samples: usize,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run only shard I of K (samples with index % K == I), e.g. from a Slurm array task.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Replace a non-empty output folder (and ignore an old checkpoint).
+    #[arg(long)]
+    force: bool,
+    /// Continue from DIR.checkpoint.json.
+    #[arg(long)]
+    resume: bool,
+}
+
+#[derive(clap::Args)]
+struct SweepMergeArgs {
+    /// Output folders of the shards.
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
+    /// Output folder of the merged result.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -381,6 +450,20 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<ExitCode> {
     }
     staging.write("report.md", rep.to_markdown())?;
     staging.write("report.html", rep.to_html())?;
+    if !a.no_video {
+        if let Some(pdrf) = sine.runs.iter().find(|r| r.name == "PDRF") {
+            println!("== rendering the PDRF sine run");
+            let render_dir = staging.path().join("render");
+            let s = render_run(
+                &sine.sc.plant,
+                &pdrf.log,
+                &render_opts(10.0, 480, 360)?,
+                &render_dir,
+            )
+            .context("rendering the PDRF sine run")?;
+            println!("rendered {} frames into render/", s.frames);
+        }
+    }
     let dir = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);
     println!("== claims");
@@ -516,6 +599,307 @@ fn cmd_learn(a: &LearnArgs) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+fn render_opts(fps: f64, width: u32, height: u32) -> Result<RenderOptions> {
+    if !(fps.is_finite() && fps > 0.0) {
+        bail!("--fps {fps}: must be a positive number");
+    }
+    Ok(RenderOptions { width, height, fps })
+}
+
+fn cmd_render(a: &RenderArgs) -> Result<()> {
+    let opts = render_opts(a.fps, a.width, a.height)?;
+    let mut sc = load_scenario(&a.scenario)?;
+    let names: Vec<String> = sc.controllers.iter().map(|(n, _)| n.clone()).collect();
+    let Some(k) = names.iter().position(|n| n == &a.controller) else {
+        bail!(
+            "--controller {}: the scenario has {}",
+            a.controller,
+            names.join(", ")
+        );
+    };
+    let staging = Staging::new(&a.out, a.force)?;
+    let (_, ctrl) = &mut sc.controllers[k];
+    let steps = cobot_track::run::step_count(sc.options.duration, sc.plant.control_period());
+    let mut log = cobot_track::run::RunLog::with_capacity(sc.plant.dof(), steps);
+    let out = cobot_track::run::simulate(
+        &mut sc.plant,
+        ctrl.as_mut(),
+        sc.reference.as_ref(),
+        &sc.options,
+        &mut log,
+    )
+    .context("running the scenario")?;
+    if let Some(d) = &out.diverged {
+        eprintln!(
+            "note: {} diverged at t = {:.4} s ({}); rendering up to there",
+            a.controller, d.time, d.reason
+        );
+    }
+    let summary = render_run(&sc.plant, &log, &opts, staging.path()).context("rendering")?;
+    let dir = staging.commit()?;
+    println!(
+        "rendered {} frames of {} ({}x{} at {} fps) into {}{}",
+        summary.frames,
+        a.controller,
+        opts.width,
+        opts.height,
+        opts.fps,
+        dir.display(),
+        if summary.mp4.is_some() {
+            " (PNG, GIF, MP4)"
+        } else {
+            " (PNG, GIF; no ffmpeg on PATH for an MP4)"
+        }
+    );
+    Ok(())
+}
+
+/// What a sweep shard records beside its samples, for merging and resuming.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SweepMeta {
+    scenario: String,
+    fingerprint: String,
+    samples: usize,
+    shard: cobot_track::sweep::Shard,
+    parameters: usize,
+    joints: usize,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SweepCheckpoint {
+    meta: SweepMeta,
+    rows: Vec<cobot_track::sweep::SampleRow>,
+}
+
+fn write_sweep(
+    staging: &Staging,
+    meta: &SweepMeta,
+    sw: &cobot_track::sweep::SweepConfig,
+    rows: &[cobot_track::sweep::SampleRow],
+) -> Result<()> {
+    use cobot_track::sweep;
+    staging.write("samples.csv", sweep::to_csv(sw, meta.joints, rows))?;
+    staging.write(
+        "summary.json",
+        serde_json::to_string_pretty(&sweep::summary(rows))? + "\n",
+    )?;
+    staging.write("shard.json", serde_json::to_string_pretty(meta)? + "\n")?;
+    staging.write("sweep.toml", toml::to_string(sw)?)?;
+    write_figures(
+        staging,
+        "",
+        vec![("sweep_ss_error".into(), sweep::figure(rows))],
+    )?;
+    Ok(())
+}
+
+fn print_sweep_summary(rows: &[cobot_track::sweep::SampleRow]) {
+    let s = cobot_track::sweep::summary(rows);
+    println!(
+        "{:<12} {:>8} {:>10} {:>12} {:>12} {:>12}",
+        "controller", "samples", "diverged", "median ss1", "p95 ss1", "max ss1"
+    );
+    if let Some(obj) = s["controllers"].as_object() {
+        for (name, m) in obj {
+            let f = |k: &str| {
+                m["ss_max_abs_deg_1"][k]
+                    .as_f64()
+                    .map(|v| format!("{v:.4}"))
+                    .unwrap_or_else(|| "-".into())
+            };
+            println!(
+                "{:<12} {:>8} {:>9.1}% {:>12} {:>12} {:>12}",
+                name,
+                m["samples"],
+                100.0 * m["fraction_diverged"].as_f64().unwrap_or(0.0),
+                f("median"),
+                f("p95"),
+                f("max")
+            );
+        }
+    }
+}
+
+fn cmd_sweep(a: &SweepArgs) -> Result<ExitCode> {
+    use cobot_track::sweep::{run_samples, Shard};
+    let (cfg, dir) = ScenarioConfig::load(&a.scenario).context("loading the scenario")?;
+    let sw = cfg
+        .sweep
+        .clone()
+        .context("the scenario has no [sweep] table")?;
+    sw.check(&cfg.plant).context("checking [sweep]")?;
+    if a.samples == 0 {
+        bail!("--samples 0: at least one sample is needed");
+    }
+    // Build once up front: a scenario that does not build fails here, not in a worker.
+    let probe = cfg.build(&dir).context("loading the scenario")?;
+    let shard = match &a.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard { index: 0, count: 1 },
+    };
+    let meta = SweepMeta {
+        scenario: cfg.name.clone(),
+        fingerprint: cfg.fingerprint(),
+        samples: a.samples,
+        shard,
+        parameters: sw.parameters.len(),
+        joints: probe.plant.dof(),
+    };
+    let steps_per_sample =
+        cobot_track::run::step_count(probe.options.duration, probe.plant.control_period())
+            * probe.plant.substeps()
+            * probe.controllers.len();
+    drop(probe);
+    let checkpoint = checkpoint_path(&a.out);
+    if checkpoint.exists() && !a.resume && !a.force {
+        bail!(
+            "a checkpoint {} exists: pass --resume to continue it or --force to start over",
+            checkpoint.display()
+        );
+    }
+    let staging = Staging::new(&a.out, a.force)?;
+    let mut rows: Vec<cobot_track::sweep::SampleRow> = Vec::new();
+    if a.resume {
+        let text = std::fs::read_to_string(&checkpoint)
+            .with_context(|| format!("reading {}", checkpoint.display()))?;
+        let cp: SweepCheckpoint = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a sweep checkpoint", checkpoint.display()))?;
+        if cp.meta.fingerprint != meta.fingerprint
+            || cp.meta.samples != meta.samples
+            || cp.meta.shard != meta.shard
+        {
+            bail!(
+                "the checkpoint {} belongs to another sweep (scenario, samples or shard differ)",
+                checkpoint.display()
+            );
+        }
+        rows = cp.rows;
+        eprintln!(
+            "resuming with {} samples done",
+            rows.iter()
+                .map(|r| r.sample)
+                .collect::<std::collections::BTreeSet<_>>()
+                .len()
+        );
+    }
+    let done: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.sample).collect();
+    let todo: Vec<usize> = shard
+        .samples(a.samples)
+        .into_iter()
+        .filter(|i| !done.contains(i))
+        .collect();
+    install_interrupt_handler();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .context("starting the worker threads")?;
+    let bar = ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("sweep {pos}/{len} [{bar:30}] eta {eta}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    let t0 = std::time::Instant::now();
+    let results =
+        pool.install(|| run_samples(&cfg, &dir, &sw, &todo, &INTERRUPTED, &|| bar.inc(1)))?;
+    bar.finish_and_clear();
+    let elapsed = t0.elapsed().as_secs_f64();
+    let ran = results.iter().filter(|r| r.is_some()).count();
+    for r in results.into_iter().flatten() {
+        rows.extend(r);
+    }
+    rows.sort_by_key(|r| r.sample);
+    if INTERRUPTED.load(Ordering::SeqCst) {
+        write_atomic(
+            &checkpoint,
+            &serde_json::to_string(&SweepCheckpoint { meta, rows })?,
+        )?;
+        eprintln!(
+            "interrupted; checkpoint written to {} (continue with --resume)",
+            checkpoint.display()
+        );
+        return Ok(ExitCode::from(130));
+    }
+    write_sweep(&staging, &meta, &sw, &rows)?;
+    let out = staging.commit()?;
+    let _ = std::fs::remove_file(&checkpoint);
+    print_sweep_summary(&rows);
+    println!(
+        "{ran} samples in {elapsed:.2} s on {} threads: {:.3} M simulated steps/s; wrote {}",
+        pool.current_num_threads(),
+        (ran * steps_per_sample) as f64 / elapsed.max(1e-9) / 1e6,
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_sweep_merge(a: &SweepMergeArgs) -> Result<()> {
+    use cobot_track::sweep::{from_csv, SweepConfig};
+    let mut first: Option<(SweepMeta, SweepConfig)> = None;
+    let mut rows = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
+    for d in &a.shards {
+        let meta_path = d.join("shard.json");
+        let text = std::fs::read_to_string(&meta_path)
+            .with_context(|| format!("reading {}", meta_path.display()))?;
+        let meta: SweepMeta = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a sweep shard record", meta_path.display()))?;
+        let sw_path = d.join("sweep.toml");
+        let sw_text = std::fs::read_to_string(&sw_path)
+            .with_context(|| format!("reading {}", sw_path.display()))?;
+        let sw: SweepConfig = toml::from_str(&sw_text)
+            .with_context(|| format!("{} is not a sweep table", sw_path.display()))?;
+        if let Some((m0, _)) = &first {
+            if m0.fingerprint != meta.fingerprint
+                || m0.samples != meta.samples
+                || m0.shard.count != meta.shard.count
+            {
+                bail!(
+                    "{} belongs to another sweep than {}",
+                    d.display(),
+                    a.shards[0].display()
+                );
+            }
+        }
+        if !seen.insert(meta.shard.index) {
+            bail!(
+                "shard {}/{} given twice",
+                meta.shard.index,
+                meta.shard.count
+            );
+        }
+        let csv_path = d.join("samples.csv");
+        let csv = std::fs::read_to_string(&csv_path)
+            .with_context(|| format!("reading {}", csv_path.display()))?;
+        rows.extend(
+            from_csv(&csv, meta.parameters, meta.joints)
+                .with_context(|| format!("reading {}", csv_path.display()))?,
+        );
+        if first.is_none() {
+            first = Some((meta, sw));
+        }
+    }
+    let (meta, sw) = first.context("no shard given")?;
+    if seen.len() != meta.shard.count {
+        let missing: Vec<String> = (0..meta.shard.count)
+            .filter(|i| !seen.contains(i))
+            .map(|i| format!("{i}/{}", meta.shard.count))
+            .collect();
+        bail!("shards missing: {}", missing.join(", "));
+    }
+    rows.sort_by_key(|r| r.sample);
+    let staging = Staging::new(&a.out, a.force)?;
+    let merged = SweepMeta {
+        shard: cobot_track::sweep::Shard { index: 0, count: 1 },
+        ..meta
+    };
+    write_sweep(&staging, &merged, &sw, &rows)?;
+    let out = staging.commit()?;
+    print_sweep_summary(&rows);
+    println!("merged {} shards into {}", seen.len(), out.display());
+    Ok(())
 }
 
 /// Writes `text` to `path` through a temporary file in the same folder.
@@ -656,7 +1040,7 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
         let wall = best_of(a.repeat.min(2), || {
             let t0 = std::time::Instant::now();
             let st = std::process::Command::new(&exe)
-                .args(["reproduce", "--force", "--out"])
+                .args(["reproduce", "--no-video", "--force", "--out"])
                 .arg(&tmp)
                 .arg("--scenarios")
                 .arg(&a.scenarios)
@@ -710,6 +1094,9 @@ fn main() -> ExitCode {
         Command::Reproduce(a) => cmd_reproduce(a),
         Command::Bench(a) => cmd_bench(a).map(|()| ExitCode::SUCCESS),
         Command::Check(a) => cmd_check(a),
+        Command::Render(a) => cmd_render(a).map(|()| ExitCode::SUCCESS),
+        Command::Sweep(a) => cmd_sweep(a),
+        Command::SweepMerge(a) => cmd_sweep_merge(a).map(|()| ExitCode::SUCCESS),
         Command::Inventory(a) => cmd_inventory(a).map(|()| ExitCode::SUCCESS),
     };
     match res {

@@ -90,6 +90,9 @@ pub struct ScenarioConfig {
     #[serde(default)]
     pub metrics: MetricsConfig,
     pub controllers: Vec<ControllerConfig>,
+    /// Monte-Carlo ranges (`cobot-track sweep`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<crate::sweep::SweepConfig>,
     /// Gain learning (`cobot-track learn`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub learning: Option<crate::learn::LearningConfig>,
@@ -134,6 +137,20 @@ fn cfg(msg: String) -> Error {
 }
 
 impl ScenarioConfig {
+    /// A fingerprint of the settings (FNV-1a of the TOML without provenance), to refuse
+    /// resuming or merging work of a different scenario.
+    pub fn fingerprint(&self) -> String {
+        let mut c = self.clone();
+        c.provenance = None;
+        let text = toml::to_string(&c).unwrap_or_default();
+        let mut h: u64 = 0xcbf29ce484222325;
+        for b in text.bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x100000001b3);
+        }
+        format!("{h:016x}")
+    }
+
     /// Reads a scenario file. Returns the configuration and the folder it lives in.
     pub fn load(path: &Path) -> Result<(Self, PathBuf)> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;

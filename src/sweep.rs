@@ -1,0 +1,549 @@
+//! Monte-Carlo robustness sweeps: every controller of a scenario on many sampled plants.
+//!
+//! `[sweep]` in a scenario declares perturbation ranges; sample i draws its values from a
+//! random stream seeded by (sweep seed, i) alone, and its plant's own random streams
+//! (noise disturbances, sensor noise) from a seed derived the same way. Samples are
+//! independent, so results are identical for any thread count and any sharding: shard I of K
+//! runs the samples with `index % K == I`, and `merge` puts shards back together.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rand::Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::plant::config::{BodyPerturbation, DisturbanceConfig, JointPerturbation, PlantConfig};
+use crate::scenario::ScenarioConfig;
+
+/// Distribution of a swept parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Distribution {
+    /// Uniform on [low, high].
+    Uniform,
+    /// Normal(mean, std), clipped to [min, max] when given.
+    Normal,
+}
+
+/// One swept parameter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepParameter {
+    /// What is drawn: `body.<name>.mass_scale | inertia_scale | com_shift_x | com_shift_y |
+    /// com_shift_z`, `joint.<name>.damping | damping_scale | frictionloss | armature |
+    /// torque_limit`, `payload.mass`, `disturbance.<index>.amplitude | value | std | frequency`.
+    pub target: String,
+    pub distribution: Distribution,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub low: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub high: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub std: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+}
+
+/// `[sweep]` of a scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepConfig {
+    #[serde(default)]
+    pub seed: u64,
+    pub parameters: Vec<SweepParameter>,
+}
+
+/// One sample's metrics for one controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleRow {
+    pub sample: usize,
+    pub controller: String,
+    /// Drawn parameter values, in declaration order.
+    pub values: Vec<f64>,
+    pub diverged: bool,
+    /// Per joint: steady-state max |e| [deg], RMSE [deg]; then total effort.
+    pub ss_max_abs_deg: Vec<f64>,
+    pub rmse_deg: Vec<f64>,
+    pub effort: f64,
+}
+
+/// Summary statistics of one metric.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Stats {
+    pub mean: f64,
+    pub median: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+fn stats(v: &mut [f64]) -> Option<Stats> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        // Linear interpolation between order statistics (numpy's default).
+        let x = p * (v.len() - 1) as f64;
+        let (i, f) = (x.floor() as usize, x.fract());
+        if i + 1 < v.len() {
+            v[i] + f * (v[i + 1] - v[i])
+        } else {
+            v[i]
+        }
+    };
+    Some(Stats {
+        mean: v.iter().sum::<f64>() / v.len() as f64,
+        median: q(0.5),
+        p95: q(0.95),
+        max: v[v.len() - 1],
+    })
+}
+
+fn err(m: String) -> Error {
+    Error::Config(m)
+}
+
+/// splitmix64, to derive independent per-sample seeds.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e3779b97f4a7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+    z ^ (z >> 31)
+}
+
+/// Seed of sample `i`'s plant streams.
+pub fn sample_seed(sweep_seed: u64, i: usize) -> u64 {
+    mix(mix(sweep_seed) ^ (i as u64).wrapping_mul(0xd1b54a32d192ed03))
+}
+
+impl SweepConfig {
+    /// Checks the declaration: every distribution sane, every target understood.
+    pub fn check(&self, plant: &PlantConfig) -> Result<()> {
+        if self.parameters.is_empty() {
+            return Err(err("sweep.parameters is empty".into()));
+        }
+        for (i, p) in self.parameters.iter().enumerate() {
+            let key = format!("sweep.parameters[{i}]");
+            let fin = |v: Option<f64>| v.is_some_and(f64::is_finite);
+            match p.distribution {
+                Distribution::Uniform => {
+                    let ordered = matches!((p.low, p.high), (Some(a), Some(b)) if a <= b);
+                    if !(fin(p.low) && fin(p.high) && ordered) {
+                        return Err(err(format!(
+                            "{key}: uniform needs finite low <= high (got {:?}, {:?})",
+                            p.low, p.high
+                        )));
+                    }
+                    if p.mean.is_some() || p.std.is_some() || p.min.is_some() || p.max.is_some() {
+                        return Err(err(format!("{key}: uniform takes low and high only")));
+                    }
+                }
+                Distribution::Normal => {
+                    let spread = p.std.is_some_and(|s| s >= 0.0);
+                    if !(fin(p.mean) && fin(p.std) && spread) {
+                        return Err(err(format!(
+                            "{key}: normal needs a finite mean and std >= 0 (got {:?}, {:?})",
+                            p.mean, p.std
+                        )));
+                    }
+                    if p.low.is_some() || p.high.is_some() {
+                        return Err(err(format!(
+                            "{key}: normal takes mean, std, min and max (not low, high)"
+                        )));
+                    }
+                    for (k, v) in [("min", p.min), ("max", p.max)] {
+                        if v.is_some_and(|x| !x.is_finite()) {
+                            return Err(err(format!("{key}.{k} must be finite")));
+                        }
+                    }
+                    if let (Some(a), Some(b)) = (p.min, p.max) {
+                        if a > b {
+                            return Err(err(format!("{key}: min {a} must not exceed max {b}")));
+                        }
+                    }
+                }
+            }
+            let mut probe = plant.clone();
+            apply(&mut probe, &p.target, 1.0)
+                .map_err(|m| err(format!("{key}.target = '{}': {m}", p.target)))?;
+        }
+        Ok(())
+    }
+
+    /// The values of sample `i`.
+    pub fn draw(&self, i: usize) -> Vec<f64> {
+        let mut r = crate::plant::disturbance::rng(self.seed, 1000 + i as u64);
+        self.parameters
+            .iter()
+            .map(|p| match p.distribution {
+                Distribution::Uniform => {
+                    let (low, high) = (p.low.unwrap_or(0.0), p.high.unwrap_or(0.0));
+                    low + (high - low) * r.gen::<f64>()
+                }
+                Distribution::Normal => {
+                    let x = p.mean.unwrap_or(0.0)
+                        + p.std.unwrap_or(0.0) * crate::plant::disturbance::normal(&mut r);
+                    x.clamp(
+                        p.min.unwrap_or(f64::NEG_INFINITY),
+                        p.max.unwrap_or(f64::INFINITY),
+                    )
+                }
+            })
+            .collect()
+    }
+}
+
+/// Sets one target of a plant configuration.
+fn apply(plant: &mut PlantConfig, target: &str, v: f64) -> std::result::Result<(), String> {
+    let parts: Vec<&str> = target.split('.').collect();
+    let p = &mut plant.perturbation;
+    match parts.as_slice() {
+        ["body", name, field] => {
+            let idx = match p.bodies.iter().position(|b| b.body == *name) {
+                Some(i) => i,
+                None => {
+                    p.bodies.push(BodyPerturbation {
+                        body: name.to_string(),
+                        mass_scale: 1.0,
+                        inertia_scale: 1.0,
+                        com_shift: [0.0; 3],
+                    });
+                    p.bodies.len() - 1
+                }
+            };
+            let b = &mut p.bodies[idx];
+            match *field {
+                "mass_scale" => b.mass_scale = v,
+                "inertia_scale" => b.inertia_scale = v,
+                "com_shift_x" => b.com_shift[0] = v,
+                "com_shift_y" => b.com_shift[1] = v,
+                "com_shift_z" => b.com_shift[2] = v,
+                other => return Err(format!("unknown body field '{other}'")),
+            }
+        }
+        ["joint", name, field] => {
+            let idx = match p.joints.iter().position(|j| j.joint == *name) {
+                Some(i) => i,
+                None => {
+                    p.joints.push(JointPerturbation {
+                        joint: name.to_string(),
+                        damping: None,
+                        damping_scale: None,
+                        frictionloss: None,
+                        armature: None,
+                        torque_limit: None,
+                    });
+                    p.joints.len() - 1
+                }
+            };
+            let j = &mut p.joints[idx];
+            match *field {
+                "damping" => {
+                    j.damping = Some(v);
+                    j.damping_scale = None;
+                }
+                "damping_scale" => {
+                    j.damping_scale = Some(v);
+                    j.damping = None;
+                }
+                "frictionloss" => j.frictionloss = Some(v),
+                "armature" => j.armature = Some(v),
+                "torque_limit" => j.torque_limit = Some(v),
+                other => return Err(format!("unknown joint field '{other}'")),
+            }
+        }
+        ["payload", "mass"] => match &mut p.payload {
+            Some(pl) => pl.mass = v,
+            None => {
+                return Err(
+                    "declare [plant.perturbation.payload] (its offset) to sweep its mass".into(),
+                );
+            }
+        },
+        ["disturbance", idx, field] => {
+            let i: usize = idx
+                .parse()
+                .map_err(|_| format!("'{idx}' is not an index"))?;
+            let count = p.disturbance.len();
+            let d = p
+                .disturbance
+                .get_mut(i)
+                .ok_or_else(|| format!("the plant declares {count} disturbance terms"))?;
+            match (d, *field) {
+                (DisturbanceConfig::Constant { value, .. }, "value") => *value = v,
+                (DisturbanceConfig::Sine { amplitude, .. }, "amplitude") => *amplitude = v,
+                (DisturbanceConfig::Sine { frequency, .. }, "frequency") => *frequency = v,
+                (DisturbanceConfig::Noise { std, .. }, "std") => *std = v,
+                (_, other) => return Err(format!("disturbance {i} has no field '{other}'")),
+            }
+        }
+        _ => return Err("not a known target (see the sweep documentation)".into()),
+    }
+    Ok(())
+}
+
+/// Which samples a shard runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// Parses `I/K`.
+    pub fn parse(s: &str) -> Result<Self> {
+        let bad = || err(format!("--shard {s}: expected I/K with 0 <= I < K"));
+        let (a, b) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) = (
+            a.trim().parse().map_err(|_| bad())?,
+            b.trim().parse().map_err(|_| bad())?,
+        );
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    pub fn samples(&self, total: usize) -> Vec<usize> {
+        (self.index..total).step_by(self.count).collect()
+    }
+}
+
+/// Runs samples (in parallel on the current rayon pool); `None` for a sample means it was
+/// skipped because `stop` was raised.
+pub fn run_samples(
+    cfg: &ScenarioConfig,
+    dir: &std::path::Path,
+    sweep: &SweepConfig,
+    samples: &[usize],
+    stop: &AtomicBool,
+    done: &(dyn Fn() + Sync),
+) -> Result<Vec<Option<Vec<SampleRow>>>> {
+    samples
+        .par_iter()
+        .map(|&i| {
+            if stop.load(Ordering::SeqCst) {
+                return Ok(None);
+            }
+            let values = sweep.draw(i);
+            let mut c = cfg.clone();
+            for (p, v) in sweep.parameters.iter().zip(&values) {
+                apply(&mut c.plant, &p.target, *v).map_err(err)?;
+            }
+            c.plant.seed = sample_seed(sweep.seed, i);
+            let mut sc = c
+                .build(dir)
+                .map_err(|e| err(format!("sample {i} (values {values:?}): {e}")))?;
+            let runs = sc.run_all()?;
+            let rows = runs
+                .into_iter()
+                .map(|r| SampleRow {
+                    sample: i,
+                    controller: r.name,
+                    values: values.clone(),
+                    diverged: r.diverged.is_some(),
+                    ss_max_abs_deg: r.metrics.iter().map(|m| m.ss_max_abs_deg).collect(),
+                    rmse_deg: r.metrics.iter().map(|m| m.rmse_deg).collect(),
+                    effort: r.metrics.iter().map(|m| m.effort).sum(),
+                })
+                .collect();
+            done();
+            Ok(Some(rows))
+        })
+        .collect()
+}
+
+/// `samples.csv`: one row per sample and controller.
+pub fn to_csv(sweep: &SweepConfig, joints: usize, rows: &[SampleRow]) -> String {
+    let mut cols = vec!["sample".to_string(), "controller".into()];
+    cols.extend(sweep.parameters.iter().map(|p| p.target.clone()));
+    cols.push("diverged".into());
+    for j in 1..=joints {
+        cols.push(format!("ss_max_abs_deg_{j}"));
+    }
+    for j in 1..=joints {
+        cols.push(format!("rmse_deg_{j}"));
+    }
+    cols.push("effort".into());
+    let mut s = cols.join(",") + "\n";
+    for r in rows {
+        let mut v = vec![r.sample.to_string(), r.controller.clone()];
+        v.extend(r.values.iter().map(|x| x.to_string()));
+        v.push((r.diverged as u8).to_string());
+        v.extend(r.ss_max_abs_deg.iter().map(|x| x.to_string()));
+        v.extend(r.rmse_deg.iter().map(|x| x.to_string()));
+        v.push(r.effort.to_string());
+        s.push_str(&v.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+/// Parses a `samples.csv` written by [`to_csv`].
+pub fn from_csv(text: &str, params: usize, joints: usize) -> Result<Vec<SampleRow>> {
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let want = 2 + params + 1 + 2 * joints + 1;
+        if f.len() != want {
+            return Err(err(format!(
+                "samples.csv line {}: {} fields, expected {want}",
+                n + 1,
+                f.len()
+            )));
+        }
+        let num = |s: &str| -> Result<f64> {
+            s.parse::<f64>()
+                .map_err(|_| err(format!("samples.csv line {}: '{s}' is not a number", n + 1)))
+        };
+        let nums =
+            |a: usize, b: usize| -> Result<Vec<f64>> { f[a..b].iter().map(|s| num(s)).collect() };
+        out.push(SampleRow {
+            sample: f[0]
+                .parse()
+                .map_err(|_| err(format!("samples.csv line {}: bad sample index", n + 1)))?,
+            controller: f[1].to_string(),
+            values: nums(2, 2 + params)?,
+            diverged: f[2 + params] == "1",
+            ss_max_abs_deg: nums(3 + params, 3 + params + joints)?,
+            rmse_deg: nums(3 + params + joints, 3 + params + 2 * joints)?,
+            effort: num(f[want - 1])?,
+        });
+    }
+    Ok(out)
+}
+
+/// Per controller: statistics of each metric over the samples that did not diverge, and the
+/// fraction that diverged. Deterministic: rows are taken in (sample, controller) order.
+pub fn summary(rows: &[SampleRow]) -> serde_json::Value {
+    let mut by: BTreeMap<&str, Vec<&SampleRow>> = BTreeMap::new();
+    for r in rows {
+        by.entry(r.controller.as_str()).or_default().push(r);
+    }
+    let mut out = serde_json::Map::new();
+    for (name, mut rs) in by {
+        rs.sort_by_key(|r| r.sample);
+        let ok: Vec<&&SampleRow> = rs.iter().filter(|r| !r.diverged).collect();
+        let joints = rs.first().map(|r| r.ss_max_abs_deg.len()).unwrap_or(0);
+        let mut m = serde_json::Map::new();
+        for j in 0..joints {
+            let mut v: Vec<f64> = ok.iter().map(|r| r.ss_max_abs_deg[j]).collect();
+            m.insert(
+                format!("ss_max_abs_deg_{}", j + 1),
+                serde_json::json!(stats(&mut v)),
+            );
+            let mut v: Vec<f64> = ok.iter().map(|r| r.rmse_deg[j]).collect();
+            m.insert(
+                format!("rmse_deg_{}", j + 1),
+                serde_json::json!(stats(&mut v)),
+            );
+        }
+        let mut v: Vec<f64> = ok.iter().map(|r| r.effort).collect();
+        m.insert("effort".into(), serde_json::json!(stats(&mut v)));
+        m.insert("samples".into(), serde_json::json!(rs.len()));
+        m.insert(
+            "fraction_diverged".into(),
+            serde_json::json!(
+                rs.iter().filter(|r| r.diverged).count() as f64 / rs.len().max(1) as f64
+            ),
+        );
+        out.insert(name.to_string(), serde_json::Value::Object(m));
+    }
+    serde_json::json!({ "controllers": out })
+}
+
+/// Quantile plot of the worst steady-state error over joints, one curve per controller.
+pub fn figure(rows: &[SampleRow]) -> crate::figures::Figure {
+    use crate::figures::{colour, Figure, Panel, Series};
+    let mut by: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    for r in rows.iter().filter(|r| !r.diverged) {
+        let worst = r.ss_max_abs_deg.iter().fold(0.0f64, |a, b| a.max(*b));
+        by.entry(r.controller.as_str()).or_default().push(worst);
+    }
+    let series = by
+        .into_iter()
+        .map(|(name, mut v)| {
+            v.sort_by(f64::total_cmp);
+            let n = v.len().max(1) as f64;
+            Series {
+                label: name.to_string(),
+                colour: colour(name),
+                dashed: false,
+                points: v
+                    .iter()
+                    .enumerate()
+                    .map(|(k, x)| ((k as f64 + 0.5) / n, *x))
+                    .collect(),
+            }
+        })
+        .collect();
+    Figure {
+        title: "Monte-Carlo robustness: steady-state error over sampled plants".into(),
+        panels: vec![Panel {
+            title: "quantile plot (diverged samples left out)".into(),
+            x_label: "fraction of sampled plants".into(),
+            y_label: "worst steady-state max |e| over joints [deg]".into(),
+            log_y: true,
+            x_range: Some((0.0, 1.0)),
+            series,
+        }],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_match_numpy_conventions() {
+        let mut v = vec![4.0, 1.0, 3.0, 2.0, 5.0];
+        let s = stats(&mut v).unwrap();
+        assert_eq!((s.mean, s.median, s.max), (3.0, 3.0, 5.0));
+        assert!((s.p95 - 4.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn shards_partition_the_samples() {
+        let s: Vec<Vec<usize>> = (0..3)
+            .map(|i| Shard { index: i, count: 3 }.samples(8))
+            .collect();
+        let mut all: Vec<usize> = s.concat();
+        all.sort();
+        assert_eq!(all, (0..8).collect::<Vec<_>>());
+        assert!(Shard::parse("3/3").is_err() && Shard::parse("x").is_err());
+        assert_eq!(Shard::parse("1/4").unwrap(), Shard { index: 1, count: 4 });
+    }
+
+    #[test]
+    fn csv_round_trips_exactly() {
+        let sw = SweepConfig {
+            seed: 1,
+            parameters: vec![SweepParameter {
+                target: "payload.mass".into(),
+                distribution: Distribution::Uniform,
+                low: Some(0.0),
+                high: Some(1.0),
+                mean: None,
+                std: None,
+                min: None,
+                max: None,
+            }],
+        };
+        let rows = vec![SampleRow {
+            sample: 3,
+            controller: "PD".into(),
+            values: vec![0.1 + 0.2],
+            diverged: false,
+            ss_max_abs_deg: vec![1.0 / 3.0, 2.0f64.sqrt()],
+            rmse_deg: vec![1e-300, 7.0],
+            effort: std::f64::consts::PI,
+        }];
+        assert_eq!(from_csv(&to_csv(&sw, 2, &rows), 1, 2).unwrap(), rows);
+    }
+}

@@ -1,0 +1,153 @@
+//! Monte-Carlo sweeps: identical results for any thread count and any sharding.
+
+mod common;
+
+use common::{assert_clean_failure, root, run_in};
+
+fn short_sweep(dir: &std::path::Path) -> String {
+    let text = std::fs::read_to_string(root("scenarios/paper_sweep.toml"))
+        .unwrap()
+        .replace("../models/", &format!("{}/", root("models").display()))
+        .replace(
+            "\"paper_gains.toml\"",
+            &format!("\"{}\"", root("scenarios/paper_gains.toml").display()),
+        )
+        .replace("duration = 10.0 ", "duration = 1.0 ")
+        .replace("steady_state_window = 2.0", "steady_state_window = 0.5");
+    let p = dir.join("sweep.toml");
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+fn read(dir: &std::path::Path, f: &str) -> String {
+    std::fs::read_to_string(dir.join(f)).unwrap()
+}
+
+#[test]
+fn same_results_at_one_and_two_threads_and_across_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short_sweep(dir.path());
+    let d = dir.path();
+    for (out, threads) in [("t1", "1"), ("t2", "2")] {
+        let r = run_in(
+            d,
+            &[
+                "sweep",
+                &sc,
+                "--samples",
+                "10",
+                "--out",
+                out,
+                "--threads",
+                threads,
+            ],
+        );
+        assert_eq!(r.code, 0, "{}", r.stderr);
+    }
+    assert_eq!(
+        read(&d.join("t1"), "samples.csv"),
+        read(&d.join("t2"), "samples.csv")
+    );
+    assert_eq!(
+        read(&d.join("t1"), "summary.json"),
+        read(&d.join("t2"), "summary.json")
+    );
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        let r = run_in(
+            d,
+            &[
+                "sweep",
+                &sc,
+                "--samples",
+                "10",
+                "--out",
+                &format!("s{i}"),
+                "--shard",
+                &shard,
+                "--threads",
+                "2",
+            ],
+        );
+        assert_eq!(r.code, 0, "{}", r.stderr);
+    }
+    // Merge in a shuffled order.
+    let r = run_in(d, &["sweep-merge", "s2", "s0", "s1", "--out", "merged"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(
+        read(&d.join("t1"), "samples.csv"),
+        read(&d.join("merged"), "samples.csv")
+    );
+    assert_eq!(
+        read(&d.join("t1"), "summary.json"),
+        read(&d.join("merged"), "summary.json")
+    );
+    // Every controller on every sample, with statistics.
+    let s: serde_json::Value = serde_json::from_str(&read(&d.join("t1"), "summary.json")).unwrap();
+    for c in ["PD", "PDR", "PDRF", "CT"] {
+        assert_eq!(s["controllers"][c]["samples"], 10, "{c}");
+        for k in ["mean", "median", "p95", "max"] {
+            assert!(s["controllers"][c]["ss_max_abs_deg_1"][k]
+                .as_f64()
+                .unwrap()
+                .is_finite());
+        }
+    }
+    assert!(d.join("t1/figures/sweep_ss_error.png").is_file());
+    // Sampled plants differ from each other.
+    let csv = read(&d.join("t1"), "samples.csv");
+    let masses: std::collections::BTreeSet<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap())
+        .collect();
+    assert_eq!(masses.len(), 10);
+}
+
+#[test]
+fn merging_incomplete_or_foreign_shards_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short_sweep(dir.path());
+    let d = dir.path();
+    for i in 0..2 {
+        let r = run_in(
+            d,
+            &[
+                "sweep",
+                &sc,
+                "--samples",
+                "4",
+                "--out",
+                &format!("s{i}"),
+                "--shard",
+                &format!("{i}/3"),
+            ],
+        );
+        assert_eq!(r.code, 0, "{}", r.stderr);
+    }
+    let r = run_in(d, &["sweep-merge", "s0", "s1", "--out", "m"]);
+    assert_clean_failure(&r, "shards missing: 2/3");
+    let r = run_in(d, &["sweep-merge", "s0", "s0", "--out", "m"]);
+    assert_clean_failure(&r, "given twice");
+    let r = run_in(
+        d,
+        &[
+            "sweep",
+            &sc,
+            "--samples",
+            "4",
+            "--out",
+            "x",
+            "--shard",
+            "3/3",
+        ],
+    );
+    assert_clean_failure(&r, "--shard 3/3");
+    let bad = std::fs::read_to_string(&sc).unwrap().replace(
+        "target = \"body.link2.mass_scale\"",
+        "target = \"body.link9.mass_scale\"",
+    );
+    std::fs::write(&sc, bad).unwrap();
+    let r = run_in(d, &["sweep", &sc, "--samples", "4", "--out", "y"]);
+    assert_clean_failure(&r, "'link9'");
+}
