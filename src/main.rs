@@ -121,6 +121,9 @@ struct BenchArgs {
     /// Skip the whole-reproduction timing.
     #[arg(long)]
     no_reproduce: bool,
+    /// Print the figures as one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -823,6 +826,10 @@ fn cmd_sweep(a: &SweepArgs) -> Result<ExitCode> {
         return Ok(ExitCode::from(130));
     }
     write_sweep(&staging, &meta, &sw, &rows)?;
+    let rate = (ran * steps_per_sample) as f64 / elapsed.max(1e-9);
+    let timing = serde_json::json!({"samples_run": ran, "seconds": elapsed, "threads": pool.current_num_threads(),
+        "simulated_steps": ran * steps_per_sample, "msteps_per_s": rate / 1e6});
+    staging.write("timing.json", serde_json::to_string_pretty(&timing)? + "\n")?;
     let out = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);
     print_sweep_summary(&rows);
@@ -981,20 +988,32 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
     let mut sc = load_scenario(&sine)?;
     let steps = cobot_track::run::step_count(sc.options.duration, sc.plant.control_period())
         * sc.plant.substeps();
-    println!(
+    let mut out = serde_json::json!({
+        "plant": sc.plant.path().display().to_string(),
+        "integrator": sc.config.plant.integrator.map_or("?", |i| i.name()),
+        "timestep_s": sc.plant.timestep(),
+        "steps_per_run": steps,
+    });
+    let say = |line: String| {
+        if !a.json {
+            println!("{line}");
+        }
+    };
+    say(format!(
         "plant {} ({}, timestep {} s), {} physics steps per run",
         sc.plant.path().display(),
         sc.config.plant.integrator.map_or("?", |i| i.name()),
         sc.plant.timestep(),
         steps
-    );
+    ));
     let bare = best_of(a.repeat, || {
         Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64())
     })? / steps as f64;
-    println!(
+    say(format!(
         "bare mj_step:                     {:>8.3} us/step",
         bare * 1e6
-    );
+    ));
+    out["bare_us_per_step"] = serde_json::json!(bare * 1e6);
     let pdr = sc
         .controllers
         .iter()
@@ -1013,11 +1032,16 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
         )?;
         Ok(t0.elapsed().as_secs_f64())
     })? / steps as f64;
-    println!(
+    say(format!(
         "closed loop, PDR + full log:      {:>8.3} us/step",
         closed * 1e6
-    );
-    println!("closed loop / bare:               {:>8.3}", closed / bare);
+    ));
+    say(format!(
+        "closed loop / bare:               {:>8.3}",
+        closed / bare
+    ));
+    out["closed_loop_us_per_step"] = serde_json::json!(closed * 1e6);
+    out["closed_over_bare"] = serde_json::json!(closed / bare);
 
     let mut learner = Learner::new(load_scenario(&a.scenarios.join("paper_learn.toml"))?)?;
     let iters = 25;
@@ -1030,10 +1054,11 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
         learner.step()?;
     }
     let rate = (iters * per_iter) as f64 / t0.elapsed().as_secs_f64();
-    println!(
+    say(format!(
         "ES learning:                      {:>8.3} M simulated steps/s",
         rate / 1e6
-    );
+    ));
+    out["learning_msteps_per_s"] = serde_json::json!(rate / 1e6);
     if !a.no_reproduce {
         let exe = std::env::current_exe()?;
         let tmp = std::env::temp_dir().join(format!("cobot-track-bench-{}", std::process::id()));
@@ -1052,7 +1077,12 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
             Ok(t0.elapsed().as_secs_f64())
         });
         let _ = std::fs::remove_dir_all(&tmp);
-        println!("whole reproduction (wall):        {:>8.3} s", wall?);
+        let wall = wall?;
+        say(format!("whole reproduction (wall):        {:>8.3} s", wall));
+        out["reproduce_wall_s"] = serde_json::json!(wall);
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
     }
     Ok(())
 }
