@@ -24,6 +24,11 @@ pub struct LearningConfig {
     /// Write a checkpoint every this many iterations (0: only on interruption).
     #[serde(default = "default_checkpoint")]
     pub checkpoint_every: u64,
+    /// Give each iteration its own realisation of the plant's random streams (noise
+    /// disturbances, sensor noise): iteration I uses a seed derived from the plant seed and I.
+    /// Off (the default), every iteration sees the same realisation.
+    #[serde(default)]
+    pub vary_seed: bool,
     /// Cost weights: `Q = integral of e^T C1 e + e_dot^T C2 e_dot dt`, diagonals.
     pub c1: Vec<f64>,
     pub c2: Vec<f64>,
@@ -241,6 +246,13 @@ impl Learner {
 
     /// One learning iteration.
     pub fn step(&mut self) -> Result<&LearnRow> {
+        if self.cfg.vary_seed {
+            let seed = crate::sweep::sample_seed(
+                self.sc.config.plant.seed,
+                self.es.state().iteration as usize,
+            );
+            self.sc.plant.reseed(seed);
+        }
         let gains = self.es.probe();
         let cost = self.evaluate(&FeedbackGains::from_flat(&gains))?;
         let it = self.es.state().iteration;

@@ -49,11 +49,19 @@ pub struct Divergence {
     pub reason: String,
 }
 
+/// A simulator warning that did not stop the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimWarning {
+    pub time: f64,
+    pub warning: String,
+}
+
 /// How a run ended.
 #[derive(Debug, Clone)]
 pub struct Outcome {
     pub steps: usize,
     pub diverged: Option<Divergence>,
+    pub warnings: Vec<SimWarning>,
 }
 
 /// Number of control steps in `duration`.
@@ -95,6 +103,7 @@ pub fn simulate(
         if let Some(j) = truth.q.iter().position(|q| q.abs() > opts.angle_limit) {
             return Ok(Outcome {
                 steps: k,
+                warnings: warnings(plant),
                 diverged: Some(Divergence {
                     time: t,
                     reason: format!(
@@ -119,6 +128,7 @@ pub fn simulate(
             return match e {
                 Error::Diverged { time, reason } => Ok(Outcome {
                     steps: k,
+                    warnings: warnings(plant),
                     diverged: Some(Divergence { time, reason }),
                 }),
                 other => Err(other),
@@ -138,7 +148,16 @@ pub fn simulate(
     Ok(Outcome {
         steps,
         diverged: None,
+        warnings: warnings(plant),
     })
+}
+
+fn warnings(plant: &mut dyn Plant) -> Vec<SimWarning> {
+    plant
+        .take_warnings()
+        .into_iter()
+        .map(|(time, warning)| SimWarning { time, warning })
+        .collect()
 }
 
 /// The whole record of a run, one row per control step.

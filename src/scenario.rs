@@ -121,6 +121,8 @@ pub struct ControllerRun {
     pub name: String,
     pub log: RunLog,
     pub diverged: Option<Divergence>,
+    /// MuJoCo warnings that did not stop the run, with their times.
+    pub warnings: Vec<crate::run::SimWarning>,
     pub metrics: Vec<JointMetrics>,
 }
 
@@ -338,6 +340,7 @@ impl Scenario {
                 name: name.clone(),
                 log,
                 diverged: outcome.diverged,
+                warnings: outcome.warnings,
                 metrics,
             });
         }
@@ -370,6 +373,7 @@ pub fn metrics_document(sc: &Scenario, runs: &[ControllerRun]) -> serde_json::Va
             serde_json::json!({
                 "joints": r.metrics,
                 "diverged": r.diverged,
+                "mujoco_warnings": r.warnings,
                 "steps": r.log.len(),
                 "simulated_time_s": r.log.len() as f64 * sc.plant.control_period(),
                 "lyapunov": lyap,

@@ -11,7 +11,8 @@ fn reproduce_writes_claims_figures_report_and_render() {
     let out = dir.path().join("paper");
     let r = run(&["reproduce", "--out", out.to_str().unwrap()]);
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
-    let claims: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("claims.json")).unwrap()).unwrap();
+    let claims: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("claims.json")).unwrap()).unwrap();
     let claims = claims.as_array().unwrap();
     assert_eq!(claims.len(), 5);
     for (i, c) in claims.iter().enumerate() {
@@ -22,7 +23,9 @@ fn reproduce_writes_claims_figures_report_and_render() {
     // Claim 1 is the learning acceptance: the cost falls below a fifth of the first.
     let m1 = &claims[0]["measured"];
     assert!(m1["last_over_first"].as_f64().unwrap() <= 0.2, "{m1}");
-    assert!(std::fs::read_to_string(out.join("claims.md")).unwrap().contains("| 3 |"));
+    assert!(std::fs::read_to_string(out.join("claims.md"))
+        .unwrap()
+        .contains("| 3 |"));
     for f in [
         "fig01_learning_cost",
         "fig02_step_joint1",
@@ -34,8 +37,14 @@ fn reproduce_writes_claims_figures_report_and_render() {
         "gains_vs_iteration",
         "lyapunov_sine",
     ] {
-        assert!(out.join(format!("figures/{f}.png")).is_file(), "missing {f}");
-        assert!(out.join(format!("figures/{f}.svg")).is_file(), "missing {f}");
+        assert!(
+            out.join(format!("figures/{f}.png")).is_file(),
+            "missing {f}"
+        );
+        assert!(
+            out.join(format!("figures/{f}.svg")).is_file(),
+            "missing {f}"
+        );
     }
     let gif = std::fs::read(out.join("render/animation.gif")).unwrap();
     assert_eq!(&gif[..6], b"GIF89a");
@@ -43,7 +52,13 @@ fn reproduce_writes_claims_figures_report_and_render() {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("The paper&#39;s claims") || html.contains("The paper's claims"));
     assert!(html.matches("data:image/png;base64,").count() >= 9);
-    for sub in ["learn/gains.toml", "learn/learning.csv", "step/metrics.json", "sine/PDRF.csv", "sine/report.html"] {
+    for sub in [
+        "learn/gains.toml",
+        "learn/learning.csv",
+        "step/metrics.json",
+        "sine/PDRF.csv",
+        "sine/report.html",
+    ] {
         assert!(out.join(sub).is_file(), "missing {sub}");
     }
     assert!(!dir.path().join("paper.checkpoint.json").exists());
@@ -55,15 +70,53 @@ fn render_command_writes_frames_and_a_gif() {
     let sc = root("scenarios/ci/ci_step.toml");
     let r = run_in(
         dir.path(),
-        &["render", sc.to_str().unwrap(), "--controller", "PDRF", "--out", "v", "--fps", "4", "--width", "160", "--height", "120"],
+        &[
+            "render",
+            sc.to_str().unwrap(),
+            "--controller",
+            "PDRF",
+            "--out",
+            "v",
+            "--fps",
+            "4",
+            "--width",
+            "160",
+            "--height",
+            "120",
+        ],
     );
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert!(r.stdout.contains("rendered 8 frames"), "{}", r.stdout);
-    assert_eq!(&std::fs::read(dir.path().join("v/animation.gif")).unwrap()[..6], b"GIF89a");
-    let r = run_in(dir.path(), &["render", sc.to_str().unwrap(), "--controller", "XX", "--out", "w"]);
+    assert_eq!(
+        &std::fs::read(dir.path().join("v/animation.gif")).unwrap()[..6],
+        b"GIF89a"
+    );
+    let r = run_in(
+        dir.path(),
+        &[
+            "render",
+            sc.to_str().unwrap(),
+            "--controller",
+            "XX",
+            "--out",
+            "w",
+        ],
+    );
     assert_clean_failure(&r, "--controller XX: the scenario has PD, PDR, CT, PDRF");
     assert!(!dir.path().join("w").exists());
-    let r = run_in(dir.path(), &["render", sc.to_str().unwrap(), "--controller", "PD", "--out", "w", "--width", "5000"]);
+    let r = run_in(
+        dir.path(),
+        &[
+            "render",
+            sc.to_str().unwrap(),
+            "--controller",
+            "PD",
+            "--out",
+            "w",
+            "--width",
+            "5000",
+        ],
+    );
     assert_clean_failure(&r, "exceeds the offscreen buffer");
     assert!(!dir.path().join("w").exists());
 }

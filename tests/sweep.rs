@@ -151,3 +151,84 @@ fn merging_incomplete_or_foreign_shards_is_refused() {
     let r = run_in(d, &["sweep", &sc, "--samples", "4", "--out", "y"]);
     assert_clean_failure(&r, "'link9'");
 }
+
+#[test]
+fn a_sweep_stopped_by_sigterm_resumes_to_the_same_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short_sweep(dir.path());
+    let d = dir.path();
+    let r = run_in(
+        d,
+        &[
+            "sweep",
+            &sc,
+            "--samples",
+            "160",
+            "--out",
+            "full",
+            "--threads",
+            "2",
+        ],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_cobot-track"))
+        .args([
+            "sweep",
+            &sc,
+            "--samples",
+            "160",
+            "--out",
+            "cut",
+            "--threads",
+            "1",
+        ])
+        .current_dir(d)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let st = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "the sweep ended before the signal; stderr: {stderr}"
+    );
+    assert!(
+        stderr.contains("checkpoint written") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    assert!(!d.join("cut").exists(), "no half-written output");
+    assert!(d.join("cut.checkpoint.json").is_file());
+    let r = run_in(
+        d,
+        &[
+            "sweep",
+            &sc,
+            "--samples",
+            "160",
+            "--out",
+            "cut",
+            "--threads",
+            "2",
+            "--resume",
+        ],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(r.stderr.contains("resuming with"), "{}", r.stderr);
+    assert_eq!(
+        read(&d.join("full"), "samples.csv"),
+        read(&d.join("cut"), "samples.csv")
+    );
+    assert_eq!(
+        read(&d.join("full"), "summary.json"),
+        read(&d.join("cut"), "summary.json")
+    );
+    assert!(!d.join("cut.checkpoint.json").exists());
+}

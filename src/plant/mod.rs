@@ -43,4 +43,8 @@ pub trait Plant {
     /// torque limits) into `applied`. Fails with `Error::Diverged` on a non-finite state or a
     /// MuJoCo instability warning.
     fn apply(&mut self, tau: &[f64], applied: &mut [f64]) -> Result<()>;
+    /// Non-fatal simulator warnings raised since the last reset, with their times [s].
+    fn take_warnings(&mut self) -> Vec<(f64, String)> {
+        Vec::new()
+    }
 }

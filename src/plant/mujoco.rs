@@ -137,7 +137,16 @@ pub struct MujocoPlant {
     file: FileValues,
     xi: Vec<f64>,
     warnings_seen: [i32; 7],
+    /// Non-fatal MuJoCo warnings since the last reset: (time, what).
+    noted: Vec<(f64, String)>,
 }
+
+/// Warnings that do not stop a run but are reported with the time they were raised.
+const NOTED: [(mjtWarning, &str); 3] = [
+    (mjtWarning::mjWARN_CONTACTFULL, "contact buffer full"),
+    (mjtWarning::mjWARN_CNSTRFULL, "constraint buffer full"),
+    (mjtWarning::mjWARN_BADCTRL, "invalid control"),
+];
 
 const WATCHED: [(mjtWarning, &str); 4] = [
     (
@@ -473,6 +482,7 @@ impl MujocoPlant {
             file,
             xi: vec![0.0; n],
             warnings_seen: [0; 7],
+            noted: Vec::new(),
         };
         let q0: Vec<f64> = plant
             .qpos_adr
@@ -586,6 +596,14 @@ impl MujocoPlant {
     fn check_health(&mut self) -> Result<()> {
         let t = self.data.time();
         let w = self.data.warning();
+        for (kind, what) in NOTED {
+            let k = kind as usize;
+            if w[k].number > self.warnings_seen[k] {
+                self.warnings_seen[k] = w[k].number;
+                self.noted.push((t, format!("MuJoCo warning: {what}")));
+            }
+        }
+        let w = self.data.warning();
         for (kind, what) in WATCHED {
             let k = kind as usize;
             if w[k].number > self.warnings_seen[k] {
@@ -681,6 +699,7 @@ impl Plant for MujocoPlant {
         }
         self.data.forward();
         self.warnings_seen = [0; 7];
+        self.noted.clear();
         self.noise = rng(self.config.seed, STREAM_SENSOR);
         Ok(())
     }
@@ -726,7 +745,12 @@ impl Plant for MujocoPlant {
                 self.data.qfrc_applied_mut()[a] = applied[i] - self.xi[i];
             }
             self.data.step();
+            self.check_health()?;
         }
-        self.check_health()
+        Ok(())
+    }
+
+    fn take_warnings(&mut self) -> Vec<(f64, String)> {
+        std::mem::take(&mut self.noted)
     }
 }
