@@ -310,6 +310,13 @@ fn deg(x: f64) -> f64 {
     x.to_degrees()
 }
 
+/// One series per run: `f` gives a run's y values, plotted against its time.
+fn per_run(runs: &[ControllerRun], f: impl Fn(&ControllerRun) -> Vec<f64>) -> Vec<Series> {
+    runs.iter()
+        .map(|r| series(&r.name, r.log.t.iter().copied().zip(f(r)).collect()))
+        .collect()
+}
+
 fn reference_series(r: &ControllerRun, j: usize) -> Series {
     let mut s = series(
         "reference",
@@ -334,17 +341,9 @@ fn tracking_panel(
     if let Some(first) = runs.first() {
         s.push(reference_series(first, j));
     }
-    for r in runs {
-        s.push(series(
-            &r.name,
-            r.log
-                .t
-                .iter()
-                .zip(r.log.joint(&r.log.q, j))
-                .map(|(t, q)| (*t, deg(q)))
-                .collect(),
-        ));
-    }
+    s.extend(per_run(runs, |r| {
+        r.log.joint(&r.log.q, j).map(deg).collect()
+    }));
     Panel {
         title,
         x_label: "time [s]".into(),
@@ -413,20 +412,7 @@ pub fn tracking_error_input(runs: &[ControllerRun], j: usize) -> Figure {
         y_label: format!("e{} [deg]", j + 1),
         log_y: false,
         x_range: None,
-        series: runs
-            .iter()
-            .map(|r| {
-                series(
-                    &r.name,
-                    r.log
-                        .t
-                        .iter()
-                        .zip(r.log.error(j))
-                        .map(|(t, e)| (*t, deg(e)))
-                        .collect(),
-                )
-            })
-            .collect(),
+        series: per_run(runs, |r| r.log.error(j).into_iter().map(deg).collect()),
     };
     let input = Panel {
         title: "control input (applied torque)".into(),
@@ -434,20 +420,7 @@ pub fn tracking_error_input(runs: &[ControllerRun], j: usize) -> Figure {
         y_label: format!("tau{} [N m]", j + 1),
         log_y: false,
         x_range: None,
-        series: runs
-            .iter()
-            .map(|r| {
-                series(
-                    &r.name,
-                    r.log
-                        .t
-                        .iter()
-                        .zip(r.log.joint(&r.log.tau, j))
-                        .map(|(t, u)| (*t, u))
-                        .collect(),
-                )
-            })
-            .collect(),
+        series: per_run(runs, |r| r.log.joint(&r.log.tau, j).collect()),
     };
     Figure {
         title: format!("Joint {}: tracking, error, control input", j + 1),

@@ -576,15 +576,21 @@ fn print_learning(l: &Learner) {
     );
 }
 
-fn cmd_learn(a: &LearnArgs) -> Result<ExitCode> {
-    let checkpoint = checkpoint_path(&a.out);
-    if checkpoint.exists() && !a.resume && !a.force {
+/// The checkpoint path and staging folder of a resumable command; refuses to silently start
+/// over when a checkpoint exists.
+fn resumable_output(out: &Path, resume: bool, force: bool) -> Result<(PathBuf, Staging)> {
+    let checkpoint = checkpoint_path(out);
+    if checkpoint.exists() && !resume && !force {
         bail!(
             "a checkpoint {} exists: pass --resume to continue it or --force to start over",
             checkpoint.display()
         );
     }
-    let staging = Staging::new(&a.out, a.force)?;
+    Ok((checkpoint, Staging::new(out, force)?))
+}
+
+fn cmd_learn(a: &LearnArgs) -> Result<ExitCode> {
+    let (checkpoint, staging) = resumable_output(&a.out, a.resume, a.force)?;
     match learn_into(
         &a.scenario,
         &staging,
@@ -755,14 +761,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<ExitCode> {
             * probe.plant.substeps()
             * probe.controllers.len();
     drop(probe);
-    let checkpoint = checkpoint_path(&a.out);
-    if checkpoint.exists() && !a.resume && !a.force {
-        bail!(
-            "a checkpoint {} exists: pass --resume to continue it or --force to start over",
-            checkpoint.display()
-        );
-    }
-    let staging = Staging::new(&a.out, a.force)?;
+    let (checkpoint, staging) = resumable_output(&a.out, a.resume, a.force)?;
     let mut rows: Vec<cobot_track::sweep::SampleRow> = Vec::new();
     if a.resume {
         let text = std::fs::read_to_string(&checkpoint)
