@@ -289,3 +289,20 @@ fn divergence_is_reported_not_panicked() {
     let e = res.unwrap_err();
     assert!(e.to_string().contains("diverged"), "{e}");
 }
+
+#[test]
+fn urdf_and_mjcf_plants_of_the_same_arm_move_alike() {
+    // MuJoCo loads the URDF too; with the same integrator and timestep both files are one arm.
+    let mut urdf_cfg = plant_config("two_link.urdf");
+    urdf_cfg.timestep = Some(0.001);
+    urdf_cfg.integrator = Some(Integrator::Rk4);
+    let mut urdf = build(&urdf_cfg);
+    let mut mjcf = build(&plant_config("two_link.xml"));
+    assert_eq!(urdf.joint_names(), mjcf.joint_names());
+    let a = run_open_loop(&mut urdf, &[9.5, 0.4], 800);
+    let b = run_open_loop(&mut mjcf, &[9.5, 0.4], 800);
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() < 1e-9, "{a:?} vs {b:?}");
+    }
+    assert!(a[0].abs() > 1e-2, "the arm moved");
+}
