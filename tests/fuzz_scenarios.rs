@@ -175,13 +175,18 @@ fn exercise(text: &str) {
 
 #[test]
 fn scenario_loader_never_panics() {
-    use proptest::test_runner::{Config, TestRunner};
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    // A fixed seed: the same documents on every run, so a failure can be replayed.
+    let rng = || TestRng::deterministic_rng(RngAlgorithm::ChaCha);
     let srcs = sources();
-    let mut runner = TestRunner::new(Config {
-        cases: 3000,
-        failure_persistence: None,
-        ..Config::default()
-    });
+    let mut runner = TestRunner::new_with_rng(
+        Config {
+            cases: 3000,
+            failure_persistence: None,
+            ..Config::default()
+        },
+        rng(),
+    );
     let strategy = (0usize..srcs.len(), prop::collection::vec(mutation(), 1..4));
     runner
         .run(&strategy, |(src, muts)| {
@@ -194,11 +199,14 @@ fn scenario_loader_never_panics() {
         })
         .unwrap();
     let mutated = CASES.load(Ordering::Relaxed);
-    let mut runner = TestRunner::new(Config {
-        cases: 2000,
-        failure_persistence: None,
-        ..Config::default()
-    });
+    let mut runner = TestRunner::new_with_rng(
+        Config {
+            cases: 2000,
+            failure_persistence: None,
+            ..Config::default()
+        },
+        rng(),
+    );
     runner
         .run(&"[a-z_\\[\\]=\" .0-9\\n{}#,-]{0,300}", |doc| {
             exercise(&doc);
