@@ -134,6 +134,8 @@ proptest! {
         let fused = closed.model_torque(&q, &qd, &v, &a);
         let matrices = chain.mass_matrix(&q) * &a + chain.coriolis_matrix(&q, &qd) * &v + chain.gravity(&q) + chain.damping() * &qd;
         prop_assert!((fused - matrices).amax() <= 1e-12);
+        let form = closed.inertia_form(&q, &v);
+        prop_assert!((form - v.dot(&(chain.mass_matrix(&q) * &v))).abs() <= 1e-12 * form.abs().max(1.0));
     }
 
     #[test]

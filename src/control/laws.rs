@@ -114,15 +114,15 @@ impl Pdr {
 impl Controller for Pdr {
     fn torque(&mut self, x: &Sample) -> DVector<f64> {
         let n = x.q.len();
-        let e = x.e();
-        let ed = x.e_dot();
-        let qd_r = DVector::from_fn(n, |i, _| x.qd_d[i] - self.s[i] * e[i]);
-        let qdd_r = DVector::from_fn(n, |i, _| x.qdd_d[i] - self.s[i] * ed[i]);
+        let e = |i: usize| x.q[i] - x.q_d[i];
+        let ed = |i: usize| x.qd[i] - x.qd_d[i];
+        let qd_r = DVector::from_fn(n, |i, _| x.qd_d[i] - self.s[i] * e(i));
+        let qdd_r = DVector::from_fn(n, |i, _| x.qdd_d[i] - self.s[i] * ed(i));
         let d = self.bound.eval(&x.qd);
         let mut tau = self.nominal.model_torque(&x.q, &x.qd, &qd_r, &qdd_r);
         for i in 0..n {
-            let s = ed[i] + self.s[i] * e[i];
-            tau[i] -= self.gains.kp[i] * e[i] + self.gains.kd[i] * ed[i] + self.kappa * s * d * d;
+            let s = ed(i) + self.s[i] * e(i);
+            tau[i] -= self.gains.kp[i] * e(i) + self.gains.kd[i] * ed(i) + self.kappa * s * d * d;
         }
         tau
     }
@@ -130,8 +130,7 @@ impl Controller for Pdr {
     fn lyapunov(&self, x: &Sample) -> Option<f64> {
         let e = x.e();
         let s = self.sliding(&e, &x.e_dot());
-        let h = self.nominal.mass_matrix(&x.q);
-        let kin = 0.5 * s.dot(&(h * &s));
+        let kin = 0.5 * self.nominal.inertia_form(&x.q, &s);
         let pot: f64 = (0..e.len())
             .map(|i| 0.5 * (self.gains.kp[i] + self.s[i] * self.gains.kd[i]) * e[i] * e[i])
             .sum();

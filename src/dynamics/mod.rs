@@ -44,6 +44,10 @@ pub trait Dynamics: Send + Sync {
     fn bias(&self, q: &DVector<f64>, qd: &DVector<f64>) -> DVector<f64> {
         self.coriolis_matrix(q, qd) * qd + self.gravity(q)
     }
+    /// `s^T H(q) s` (twice the kinetic energy of velocity `s`).
+    fn inertia_form(&self, q: &DVector<f64>, s: &DVector<f64>) -> f64 {
+        s.dot(&(self.mass_matrix(q) * s))
+    }
     /// `H(q) a + C(q, qd) v + G(q) + D qd`: the model torque of the robust and computed-torque
     /// laws (with `v = qd_r, a = qdd_r` for PDR, `v = qd, a = qdd_d - Kd e_dot - Kp e` for
     /// computed torque). Implementations may fuse the terms for speed.

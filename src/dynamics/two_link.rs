@@ -234,6 +234,11 @@ impl Dynamics for TwoLink {
         DMatrix::from_diagonal(&DVector::from_vec(vec![self.p.s1, self.p.s2]))
     }
 
+    fn inertia_form(&self, q: &DVector<f64>, s: &DVector<f64>) -> f64 {
+        let s2 = v2(s);
+        s2.dot(&(self.h2(&v2(q)) * s2))
+    }
+
     fn model_torque(
         &self,
         q: &DVector<f64>,
