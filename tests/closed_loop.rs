@@ -193,3 +193,68 @@ fn lyapunov_function_decreases_on_the_exact_model_for_a_set_point() {
         v[v.len() - 1]
     );
 }
+
+#[test]
+fn a_four_dof_spatial_arm_runs_through_the_same_pipeline() {
+    // Vectors are sized at run time: the general chain as nominal model, MuJoCo loading the
+    // URDF as plant, computed torque and PDR tracking a sum of sines on all four joints.
+    let urdf = root("tests/models/spatial4.urdf").display().to_string();
+    let text = format!(
+        r#"duration = 3.0
+[metrics]
+steady_state_window = 1.0
+[nominal]
+urdf = "{urdf}"
+[plant]
+model = "{urdf}"
+timestep = 0.001
+integrator = "rk4"
+[reference]
+type = "sum_of_sines"
+components = [{{ amplitude = [0.3, 0.2, 0.05, 0.4], frequency = [1.0, 1.5, 2.0, 2.5] }},
+              {{ amplitude = [0.1, 0.1, 0.02, 0.1], frequency = [3.0, 0.5, 1.0, 4.0], phase = [0.0, 1.0, 2.0, 3.0] }}]
+[[controllers]]
+name = "CT"
+type = "computed_torque"
+kp = [100.0, 100.0, 100.0, 100.0]
+kd = [20.0, 20.0, 20.0, 20.0]
+# Joint-space gains scaled to each joint's inertia (H_ii = 0.26, 0.11, 1.85, 0.0035 at
+# q = 0), wn = 20 rad/s: a uniform Kd = 10 would put joint 4 (kd dt / H44 = 2.8) past the
+# stability limit of the 1 ms hold.
+[[controllers]]
+name = "PDR"
+type = "pdr"
+kp = [103.0, 42.0, 740.0, 1.4]
+kd = [10.3, 4.2, 74.0, 0.14]
+s = [5.0, 5.0, 5.0, 5.0]
+kappa = 0.5
+bound = {{ d0 = 1.0 }}
+[[controllers]]
+name = "PD"
+type = "pd"
+kp = [103.0, 42.0, 740.0, 1.4]
+kd = [10.3, 4.2, 74.0, 0.14]
+"#
+    );
+    let cfg: ScenarioConfig = toml::from_str(&text).unwrap();
+    let (sc, runs) = run(&cfg, &root("scenarios"));
+    assert_eq!(sc.plant.dof(), 4);
+    for r in &runs {
+        assert!(
+            r.diverged.is_none(),
+            "{} diverged: {:?}",
+            r.name,
+            r.diverged
+        );
+        assert_eq!(r.metrics.len(), 4);
+    }
+    let (ct, pdr, pd) = (
+        ss_max_rad(&runs[0]),
+        ss_max_rad(&runs[1]),
+        ss_max_rad(&runs[2]),
+    );
+    println!("4-DOF ss max |e| [rad]: CT {ct:.2e}, PDR {pdr:.2e}, PD {pd:.2e}");
+    // Model-based controllers on an exact model track to within hold-level errors.
+    assert!(ct < 1e-3 && pdr < 1e-3, "CT {ct}, PDR {pdr}");
+    assert!(pd > 10.0 * ct.max(pdr));
+}
