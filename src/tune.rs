@@ -324,17 +324,30 @@ impl ExtremumSeeking {
     }
 
     /// Feeds the cost of the iteration run with `probe()`; `None` means it diverged.
+    ///
+    /// A diverged iteration scores `divergence_penalty * Q_1`. Until a first finite cost
+    /// `Q_1` exists there is nothing to scale a penalty by: such an iteration is recorded with
+    /// an infinite cost and leaves the estimate alone (the dither still moves on).
     pub fn update(&mut self, cost: Option<f64>) -> EsStep {
         let probe = self.probe();
-        let q = match (cost, self.state.first_cost) {
-            (Some(q), _) if q.is_finite() => q,
-            (_, Some(q1)) => self.cfg.divergence_penalty * q1,
-            (_, None) => f64::MAX / 4.0,
+        let finite = cost.filter(|q| q.is_finite() && *q >= 0.0);
+        let q = match (finite, self.state.first_cost) {
+            (Some(q), _) => q,
+            (None, Some(q1)) => self.cfg.divergence_penalty * q1,
+            (None, None) => {
+                self.state.iteration += 1;
+                return EsStep {
+                    cost: f64::INFINITY,
+                    signal: f64::NAN,
+                    highpass: 0.0,
+                    gradient: vec![0.0; self.nominal.len()],
+                };
+            }
         };
         if self.state.first_cost.is_none() {
             self.state.first_cost = Some(q);
         }
-        if cost.is_some() && self.state.best_cost.is_none_or(|b| q < b) {
+        if finite.is_some() && self.state.best_cost.is_none_or(|b| q < b) {
             self.state.best_cost = Some(q);
             self.state.best_gains = Some(probe);
         }
@@ -500,6 +513,26 @@ mod tests {
         let again = es.update(Some(3.0));
         assert_eq!(again.cost, 3.0);
         assert!(es.estimate().iter().all(|k| k.is_finite()));
+    }
+
+    #[test]
+    fn divergence_before_any_finite_cost_leaves_the_estimate_alone() {
+        let mut es =
+            ExtremumSeeking::new(cfg(Parametrization::Log, 2), vec![1.0, 1.0], &names(2)).unwrap();
+        let before = es.estimate();
+        let s = es.update(None);
+        assert!(s.cost.is_infinite());
+        assert_eq!(es.estimate(), before);
+        assert_eq!(es.state().first_cost, None);
+        es.update(Some(f64::NAN));
+        es.update(Some(2.0));
+        assert_eq!(es.state().first_cost, Some(2.0));
+        assert_eq!(es.update(None).cost, 20.0);
+        assert!(es
+            .estimate()
+            .iter()
+            .chain(es.probe().iter())
+            .all(|k| k.is_finite()));
     }
 
     #[test]

@@ -226,3 +226,44 @@ fn pdrf_gains_file_from_another_arm_is_refused() {
     let r = run_in(dir.path(), &["run", "s.toml", "--out", "res"]);
     assert_clean_failure(&r, "the gains are for joints [\"j1\", \"j2\", \"j3\"]");
 }
+
+#[test]
+fn diverging_iterations_on_the_plant_are_penalised_and_learning_carries_on() {
+    // Start kd2 at the edge of the 1 ms hold's stability on this plant (between 250 and 280
+    // N m s/rad): the +-10 % dither pushes some iterations over it.
+    let (mut cfg, dir) = short(40, 0.5);
+    if let cobot_track::control::ControllerConfig::Pdr { kd, .. } = &mut cfg.controllers[0] {
+        *kd = vec![5.0, 262.0];
+    }
+    cfg.learning.as_mut().unwrap().es.max = vec![2000.0, 200.0, 500.0, 2000.0];
+    let mut l = learner_from(&cfg, &dir);
+    while l.done() < 40 {
+        l.step().unwrap();
+    }
+    let rows = l.rows();
+    let diverged: Vec<&cobot_track::learn::LearnRow> = rows.iter().filter(|r| r.diverged).collect();
+    assert!(
+        !diverged.is_empty(),
+        "no iteration diverged; the test needs a harsher start"
+    );
+    assert!(
+        diverged.len() < rows.len(),
+        "learning must also have healthy iterations"
+    );
+    let first_ok = rows.iter().position(|r| !r.diverged).unwrap();
+    let q1 = rows[first_ok].cost;
+    for r in &diverged {
+        if (r.iteration as usize) > first_ok + 1 {
+            assert_eq!(r.cost, 10.0 * q1, "a diverged iteration scores the penalty");
+        } else {
+            assert!(
+                r.cost.is_infinite(),
+                "before any finite cost there is no penalty scale"
+            );
+        }
+    }
+    assert!(rows
+        .iter()
+        .all(|r| r.gains.iter().chain(&r.theta).all(|v| v.is_finite())));
+    assert_eq!(l.done(), 40);
+}
