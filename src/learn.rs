@@ -63,17 +63,49 @@ impl Observer for CostObserver {
     }
 }
 
+/// JSON has no infinities or NaN; a checkpoint must carry them exactly (an iteration that
+/// diverged before any finite cost scores infinity). Non-finite values travel as strings.
+mod any_f64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_str(&v.to_string())
+        }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Repr {
+        Num(f64),
+        Text(String),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        match Repr::deserialize(d)? {
+            Repr::Num(v) => Ok(v),
+            Repr::Text(t) => t.parse().map_err(serde::de::Error::custom),
+        }
+    }
+}
+
 /// One row of `learning.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearnRow {
     pub iteration: u64,
-    /// Cost of the iteration (the penalty when it diverged).
+    /// Cost of the iteration (the penalty when it diverged; infinite when it diverged before
+    /// any iteration had a finite cost).
+    #[serde(with = "any_f64")]
     pub cost: f64,
     pub diverged: bool,
     /// Gains used in the iteration (estimate plus dither), flat kp1, kd1, kp2, kd2, ...
     pub gains: Vec<f64>,
     /// ES internals after the update: the cost signal, its high-passed value, theta.
+    #[serde(with = "any_f64")]
     pub signal: f64,
+    #[serde(with = "any_f64")]
     pub highpass: f64,
     pub theta: Vec<f64>,
 }

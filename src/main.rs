@@ -676,10 +676,12 @@ struct SweepMeta {
     joints: usize,
 }
 
+/// The finished samples travel as samples.csv text, which keeps NaN and infinities exactly
+/// (JSON cannot).
 #[derive(serde::Serialize, serde::Deserialize)]
 struct SweepCheckpoint {
     meta: SweepMeta,
-    rows: Vec<cobot_track::sweep::SampleRow>,
+    samples_csv: String,
 }
 
 fn write_sweep(
@@ -777,7 +779,8 @@ fn cmd_sweep(a: &SweepArgs) -> Result<ExitCode> {
                 checkpoint.display()
             );
         }
-        rows = cp.rows;
+        rows = cobot_track::sweep::from_csv(&cp.samples_csv, cp.meta.parameters, cp.meta.joints)
+            .with_context(|| format!("reading {}", checkpoint.display()))?;
         eprintln!(
             "resuming with {} samples done",
             rows.iter()
@@ -816,7 +819,10 @@ fn cmd_sweep(a: &SweepArgs) -> Result<ExitCode> {
     if INTERRUPTED.load(Ordering::SeqCst) {
         write_atomic(
             &checkpoint,
-            &serde_json::to_string(&SweepCheckpoint { meta, rows })?,
+            &serde_json::to_string(&SweepCheckpoint {
+                samples_csv: cobot_track::sweep::to_csv(&sw, meta.joints, &rows),
+                meta,
+            })?,
         )?;
         eprintln!(
             "interrupted; checkpoint written to {} (continue with --resume)",

@@ -545,5 +545,13 @@ mod tests {
             effort: std::f64::consts::PI,
         }];
         assert_eq!(from_csv(&to_csv(&sw, 2, &rows), 1, 2).unwrap(), rows);
+        // A diverged sample's partial metrics may be NaN or infinite; they survive too.
+        let odd = vec![SampleRow {
+            ss_max_abs_deg: vec![f64::NAN, f64::INFINITY],
+            diverged: true,
+            ..rows[0].clone()
+        }];
+        let back = from_csv(&to_csv(&sw, 2, &odd), 1, 2).unwrap();
+        assert!(back[0].ss_max_abs_deg[0].is_nan() && back[0].ss_max_abs_deg[1] == f64::INFINITY);
     }
 }
