@@ -281,3 +281,30 @@ fn non_empty_output_folder_is_refused_unless_forced() {
         !dir.path().join("res/keep.txt").exists() && dir.path().join("res/metrics.json").exists()
     );
 }
+
+#[test]
+fn the_resolved_scenario_reruns_to_the_same_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = run_in(
+        dir.path(),
+        &[
+            "run",
+            &root("scenarios/ci/ci_step.toml").to_string_lossy(),
+            "--out",
+            "a",
+        ],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let r = run_in(
+        dir.path(),
+        &["run", "a/scenario.resolved.toml", "--out", "b"],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    for f in ["metrics.json", "PDRF.csv", "CT.csv"] {
+        assert!(
+            std::fs::read(dir.path().join("a").join(f)).unwrap()
+                == std::fs::read(dir.path().join("b").join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+}
