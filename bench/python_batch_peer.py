@@ -30,10 +30,10 @@ ctypes), since the batch's threads call the same mj_step.
 
 Run from anywhere:
 
-    python3 -m venv /tmp/peer-venv
-    /tmp/peer-venv/bin/pip install -r bench/requirements.txt
+    python3 -m venv .venv-peer
+    .venv-peer/bin/pip install -r bench/requirements.txt
     cargo build --release
-    /tmp/peer-venv/bin/python bench/python_batch_peer.py [--binary PATH] [--samples 256]
+    .venv-peer/bin/python bench/python_batch_peer.py [--binary PATH] [--samples 256]
         [--threads 2] [--repeat 3]
 
 Each figure is the best of --repeat runs. Run on an otherwise idle machine.

@@ -30,10 +30,10 @@ and compares the Python trajectory with PDR.csv step by step.
 
 Run from anywhere (paths are taken relative to the repository):
 
-    python3 -m venv /tmp/peer-venv
-    /tmp/peer-venv/bin/pip install -r bench/requirements.txt
+    python3 -m venv .venv-peer
+    .venv-peer/bin/pip install -r bench/requirements.txt
     cargo build --release
-    /tmp/peer-venv/bin/python bench/python_peer.py [--binary PATH] [--repeat N] [--lyapunov]
+    .venv-peer/bin/python bench/python_peer.py [--binary PATH] [--repeat N] [--lyapunov]
 
 Each timing is the best of N repetitions (default 3). Run on an otherwise idle machine.
 """
