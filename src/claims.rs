@@ -55,7 +55,8 @@ pub fn evaluate(
         learning.first().map(|r| r.cost),
         learning.last().map(|r| r.cost),
     );
-    let fifth = learning.get(n / 5).map(|r| r.cost);
+    // The cost at iteration n / 5 (rows are numbered from 1).
+    let fifth = learning.get((n / 5).saturating_sub(1)).map(|r| r.cost);
     let (holds1, m1) = match (q1, qn, fifth) {
         (Some(a), Some(b), Some(f)) => {
             let fall = a - b;

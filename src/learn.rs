@@ -377,23 +377,18 @@ impl Learner {
 
 /// Where `learn --out DIR` keeps its checkpoint: `DIR.checkpoint.json`, beside the folder.
 pub fn checkpoint_path(out: &Path) -> PathBuf {
-    let mut s = out.as_os_str().to_owned();
-    s.push(".checkpoint.json");
-    PathBuf::from(s)
+    // `file_name` ignores a trailing slash: `res/` keeps its checkpoint beside it too.
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    out.with_file_name(format!("{name}.checkpoint.json"))
 }
 
 /// Writes a checkpoint atomically.
 pub fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<()> {
     let text = serde_json::to_string(cp).map_err(|e| Error::Config(e.to_string()))?;
-    let tmp = path.with_extension("json.partial");
-    std::fs::write(&tmp, text).map_err(|e| Error::Write {
-        path: tmp.clone(),
-        source: e,
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::Write {
-        path: path.to_path_buf(),
-        source: e,
-    })
+    crate::output::write_atomic(path, text.as_bytes())
 }
 
 /// Reads a checkpoint.

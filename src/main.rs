@@ -515,6 +515,9 @@ fn learn_into(
         eprintln!("resuming at iteration {}", learner.done());
     }
     let total = iterations.unwrap_or(learner.config().iterations);
+    if total == 0 {
+        bail!("--iterations 0: at least one iteration is needed");
+    }
     let every = learner.config().checkpoint_every;
     install_interrupt_handler();
     let bar = ProgressBar::new(total);
@@ -750,6 +753,14 @@ fn cmd_sweep(a: &SweepArgs) -> Result<ExitCode> {
         Some(s) => Shard::parse(s)?,
         None => Shard { index: 0, count: 1 },
     };
+    let per_shard = a.samples.saturating_sub(shard.index).div_ceil(shard.count);
+    if per_shard > cobot_track::sweep::MAX_SAMPLES_PER_RUN {
+        bail!(
+            "--samples {}: this run would do {per_shard} samples; at most {} per run (split the sweep with --shard I/K)",
+            a.samples,
+            cobot_track::sweep::MAX_SAMPLES_PER_RUN
+        );
+    }
     let meta = SweepMeta {
         scenario: cfg.name.clone(),
         fingerprint: cfg.fingerprint(),
@@ -916,11 +927,7 @@ fn cmd_sweep_merge(a: &SweepMergeArgs) -> Result<()> {
 
 /// Writes `text` to `path` through a temporary file in the same folder.
 fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".partial");
-    let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+    Ok(cobot_track::output::write_atomic(path, text.as_bytes())?)
 }
 
 fn cmd_check(a: &CheckArgs) -> Result<ExitCode> {
@@ -928,8 +935,21 @@ fn cmd_check(a: &CheckArgs) -> Result<ExitCode> {
     let tol = Tolerances::load(&a.baseline)?;
     let mut rows = Vec::new();
     let mut docs = Vec::new();
+    let mut names = std::collections::BTreeSet::new();
     for path in &a.scenarios {
         let mut sc = load_scenario(path)?;
+        let name = sc.config.name.clone();
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+            || name.starts_with('.')
+        {
+            bail!("{}: scenario name '{name}' cannot name a golden file (use letters, digits, '_', '-', '.')", path.display());
+        }
+        if !names.insert(name.clone()) {
+            bail!("two scenarios are named '{name}'; their golden files would collide");
+        }
         let runs = sc.run_all().context("running the scenario")?;
         let doc = metrics_document(&sc, &runs);
         let golden = a.baseline.join(format!("{}.json", sc.config.name));

@@ -21,38 +21,79 @@ fn write_err(path: &Path, e: std::io::Error) -> Error {
     }
 }
 
+/// Writes a file through a temporary sibling renamed into place; the temporary file is
+/// removed when anything fails.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(format!(".partial-{}", std::process::id()));
+    let tmp = PathBuf::from(tmp);
+    let res = std::fs::write(&tmp, contents)
+        .map_err(|e| write_err(&tmp, e))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| write_err(path, e)));
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res
+}
+
+/// Where an output folder `target` really is: an absolute path with a file name, whose
+/// parent exists. `.`, `..`, `/` and any folder holding the current directory are refused:
+/// replacing them would delete the user's work.
+pub fn resolve_target(target: &Path) -> Result<PathBuf> {
+    let refuse = |why: &str| {
+        Err(Error::Config(format!(
+            "output folder {}: {why}",
+            target.display()
+        )))
+    };
+    let name = match target.components().next_back() {
+        Some(std::path::Component::Normal(n)) => n.to_owned(),
+        _ => return refuse("name a folder of its own (not ., .. or /)"),
+    };
+    let parent = match target.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| write_err(&parent, e))?;
+    let parent = std::fs::canonicalize(&parent).map_err(|e| write_err(&parent, e))?;
+    let abs = parent.join(name);
+    if let Ok(cwd) = std::env::current_dir().and_then(std::fs::canonicalize) {
+        if cwd.starts_with(&abs) {
+            return refuse("it holds the current directory");
+        }
+    }
+    Ok(abs)
+}
+
 impl Staging {
     /// Refuses an existing non-empty `target` unless `force`.
     pub fn new(target: &Path, force: bool) -> Result<Self> {
-        if let Ok(mut entries) = std::fs::read_dir(target) {
+        let abs = resolve_target(target)?;
+        if let Ok(mut entries) = std::fs::read_dir(&abs) {
             if entries.next().is_some() && !force {
                 return Err(Error::Config(format!(
                     "output folder {} exists and is not empty (pass --force to replace it)",
                     target.display()
                 )));
             }
-        } else if target.exists() {
+        } else if abs.exists() {
             return Err(Error::Config(format!(
                 "{} exists and is not a folder",
                 target.display()
             )));
         }
-        let name = target
+        let name = abs
             .file_name()
             .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
-        let parent = match target.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        std::fs::create_dir_all(&parent).map_err(|e| write_err(&parent, e))?;
+            .unwrap_or_default();
+        let parent = abs.parent().map(Path::to_path_buf).unwrap_or_default();
         let dir = parent.join(format!(".{name}.partial-{}", std::process::id()));
         if dir.exists() {
             std::fs::remove_dir_all(&dir).map_err(|e| write_err(&dir, e))?;
         }
         std::fs::create_dir_all(&dir).map_err(|e| write_err(&dir, e))?;
         Ok(Staging {
-            target: target.to_path_buf(),
+            target: abs,
             dir,
             force,
             committed: false,
@@ -73,23 +114,35 @@ impl Staging {
         std::fs::write(&p, contents).map_err(|e| write_err(&p, e))
     }
 
-    /// Moves the staging folder into place (replacing an old target when forced).
+    /// Moves the staging folder into place. A forced replacement first moves the old folder
+    /// aside and deletes it only once the new one is in place, so a failure keeps the old
+    /// results.
     pub fn commit(mut self) -> Result<PathBuf> {
+        let mut old = None;
         if self.target.exists() {
-            if !self.force
-                && std::fs::read_dir(&self.target)
-                    .map(|mut d| d.next().is_some())
-                    .unwrap_or(true)
-            {
+            let non_empty = std::fs::read_dir(&self.target)
+                .map(|mut d| d.next().is_some())
+                .unwrap_or(true);
+            if !self.force && non_empty {
                 return Err(Error::Config(format!(
                     "output folder {} appeared meanwhile",
                     self.target.display()
                 )));
             }
-            std::fs::remove_dir_all(&self.target).map_err(|e| write_err(&self.target, e))?;
+            let aside = self.dir.with_extension("old");
+            std::fs::rename(&self.target, &aside).map_err(|e| write_err(&self.target, e))?;
+            old = Some(aside);
         }
-        std::fs::rename(&self.dir, &self.target).map_err(|e| write_err(&self.target, e))?;
+        if let Err(e) = std::fs::rename(&self.dir, &self.target) {
+            if let Some(aside) = &old {
+                let _ = std::fs::rename(aside, &self.target);
+            }
+            return Err(write_err(&self.target, e));
+        }
         self.committed = true;
+        if let Some(aside) = old {
+            let _ = std::fs::remove_dir_all(aside);
+        }
         Ok(self.target.clone())
     }
 }
@@ -105,6 +158,24 @@ impl Drop for Staging {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_current_folder_and_its_parents_are_never_targets() {
+        let root = tempfile::tempdir().unwrap();
+        let here = std::env::current_dir().unwrap();
+        for t in [".", "..", "/", "x/.."] {
+            assert!(Staging::new(Path::new(t), true).is_err(), "{t} accepted");
+        }
+        assert!(Staging::new(&here, true).is_err());
+        // A trailing slash names the same folder.
+        let t = root.path().join("res/");
+        let s = Staging::new(&t, false).unwrap();
+        s.write("a", "1").unwrap();
+        assert_eq!(
+            s.commit().unwrap(),
+            std::fs::canonicalize(root.path()).unwrap().join("res")
+        );
+    }
 
     #[test]
     fn commit_moves_and_drop_cleans_up() {

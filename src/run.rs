@@ -116,6 +116,18 @@ pub fn simulate(
             });
         }
         reference.eval(t, &mut qr, &mut qdr, &mut qddr);
+        if qr.iter().chain(&qdr).chain(&qddr).any(|v| !v.is_finite()) {
+            return Ok(Outcome {
+                steps: k,
+                warnings: warnings(plant),
+                diverged: Some(Divergence {
+                    time: t,
+                    reason:
+                        "the reference is not finite here (check its amplitudes and frequencies)"
+                            .into(),
+                }),
+            });
+        }
         x.t = t;
         x.q.copy_from_slice(&m.q);
         x.qd.copy_from_slice(&m.qd);

@@ -198,7 +198,22 @@ impl ScenarioConfig {
                 plant.path().display()
             )));
         }
+        if nominal.joint_names() != plant.joint_names() {
+            return Err(cfg(format!(
+                "the joints of nominal.urdf {:?} and of plant.model {:?} differ; torques are applied by \
+                 position in these lists, so their names must match in order",
+                nominal.joint_names(),
+                plant.joint_names()
+            )));
+        }
         let steps = self.duration / plant.control_period();
+        if steps.round() < 1.0 {
+            return Err(cfg(format!(
+                "duration = {} s is shorter than one control period ({} s)",
+                self.duration,
+                plant.control_period()
+            )));
+        }
         if steps > MAX_CONTROL_STEPS as f64 {
             return Err(cfg(format!(
                 "duration / plant.control_period = {steps:.3e} control steps; at most {MAX_CONTROL_STEPS} per run"
@@ -211,6 +226,19 @@ impl ScenarioConfig {
             )));
         }
         let reference = self.reference.build(n)?;
+        // A reference that overflows (say, a huge frequency squared) is an input error, found
+        // here rather than blamed on a controller mid-run.
+        let (mut a, mut b, mut c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for k in 0..=1000 {
+            let t = self.duration * k as f64 / 1000.0;
+            reference.eval(t, &mut a, &mut b, &mut c);
+            if a.iter().chain(&b).chain(&c).any(|v| !v.is_finite()) {
+                return Err(cfg(format!(
+                    "reference: position, velocity or acceleration is not finite at t = {t} s \
+                     (check the amplitudes and frequencies)"
+                )));
+            }
+        }
         let (q0, qd0) = match &self.initial {
             Some(i) => {
                 let qd = if i.qd.is_empty() {
@@ -237,9 +265,13 @@ impl ScenarioConfig {
             .metrics
             .steady_state_window
             .unwrap_or(0.2 * self.duration);
-        if !(ss_window.is_finite() && ss_window > 0.0 && ss_window <= self.duration) {
+        if !(ss_window.is_finite()
+            && ss_window >= plant.control_period()
+            && ss_window <= self.duration)
+        {
             return Err(cfg(format!(
-                "metrics.steady_state_window = {ss_window}: must be > 0 and at most the duration {}",
+                "metrics.steady_state_window = {ss_window}: must be at least one control period ({} s) and at most the duration {}",
+                plant.control_period(),
                 self.duration
             )));
         }

@@ -17,6 +17,9 @@ use crate::error::{Error, Result};
 use crate::plant::config::{BodyPerturbation, DisturbanceConfig, JointPerturbation, PlantConfig};
 use crate::scenario::ScenarioConfig;
 
+/// Most samples one `sweep` run (one shard) does; larger sweeps are split into shards.
+pub const MAX_SAMPLES_PER_RUN: usize = 10_000_000;
+
 /// Distribution of a swept parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -257,7 +257,13 @@ impl ExtremumSeeking {
             }
             None => cfg.frequencies.clone(),
         };
-        check_dither_set(&w, names, cfg.min_separation)?;
+        let sep = cfg.min_separation;
+        if !(sep.is_finite() && sep > 0.0 && sep <= std::f64::consts::FRAC_PI_4) {
+            return Err(Error::Config(format!(
+                "{k}.min_separation = {sep}: must be in (0, pi/4]"
+            )));
+        }
+        check_dither_set(&w, names, sep)?;
         Ok(ExtremumSeeking {
             state: EsState {
                 iteration: 0,

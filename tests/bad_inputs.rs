@@ -80,6 +80,32 @@ struct Case {
     needle: String,
 }
 
+impl Case {
+    fn with_file(mut self, name: &'static str, text: String) -> Self {
+        self.files.insert(0, (name, text));
+        self
+    }
+}
+
+/// The paper's learning scenario with absolute model paths and 2 short iterations.
+fn learn_text() -> String {
+    std::fs::read_to_string(root("scenarios/paper_learn.toml"))
+        .unwrap()
+        .replace("../models/", &format!("{}/", root("models").display()))
+        .replace("iterations = 500 ", "iterations = 2 ")
+}
+
+/// The paper's sweep scenario with absolute paths.
+fn sweep_text() -> String {
+    std::fs::read_to_string(root("scenarios/paper_sweep.toml"))
+        .unwrap()
+        .replace("../models/", &format!("{}/", root("models").display()))
+        .replace(
+            "\"paper_gains.toml\"",
+            &format!("\"{}\"", root("scenarios/paper_gains.toml").display()),
+        )
+}
+
 fn edit(from: &str, to: &str) -> String {
     let b = base();
     assert!(b.contains(from), "case does not apply: {from}");
@@ -405,6 +431,55 @@ fn cases() -> Vec<Case> {
             args: args(&["check", "s.toml", "--baseline", "golden"]),
             needle: "golden/base.json".into(),
         },
+        Case {
+            what: "the current folder as output",
+            files: vec![("s.toml", base())],
+            args: args(&["run", "s.toml", "--out", ".", "--force"]),
+            needle: "output folder .: name a folder of its own".into(),
+        },
+        Case {
+            what: "a parent folder as output",
+            files: vec![("s.toml", base())],
+            args: args(&["run", "s.toml", "--out", "..", "--force"]),
+            needle: "output folder ..".into(),
+        },
+        scenario_case("a body perturbed twice", edit("[[plant.perturbation.joints]]", "[[plant.perturbation.bodies]]\nbody = \"link2\"\nmass_scale = 1.1\n[[plant.perturbation.joints]]"), "'link2' is declared twice"),
+        scenario_case("a body that does not move", edit("body = \"link2\"", "body = \"base\""), "'base' has no joint"),
+        scenario_case(
+            "joint names that differ",
+            edit(&format!("{m}/two_link.xml"), "arm.xml").replace("joint = \"joint1\"", "joint = \"shoulder\""),
+            "names must match",
+        )
+        .with_file("arm.xml", mjcf.replace("joint1", "shoulder").replace("joint2", "elbow")),
+        scenario_case("a run shorter than one control period", edit("duration = 1.0", "duration = 0.0004"), "shorter than one control period"),
+        scenario_case("a steady-state window shorter than one control period", edit("steady_state_window = 0.5", "steady_state_window = 0.0005"), "at least one control period"),
+        scenario_case("two links with one name", edit(&format!("{m}/two_link.urdf"), "arm.urdf"), "two links are named 'link2'")
+            .with_file("arm.urdf", two_link.replace("<link name=\"tip\"/>", "<link name=\"tip\"/>\n  <link name=\"link2\"/>")),
+        Case {
+            what: "zero learning iterations",
+            files: vec![("l.toml", learn_text())],
+            args: args(&["learn", "l.toml", "--out", "res", "--iterations", "0"]),
+            needle: "--iterations 0".into(),
+        },
+        Case {
+            what: "a NaN dither separation",
+            files: vec![("l.toml", learn_text().replace("divergence_penalty = 10.0", "divergence_penalty = 10.0\nmin_separation = nan"))],
+            args: args(&["learn", "l.toml", "--out", "res"]),
+            needle: "learning.es.min_separation = NaN".into(),
+        },
+        Case {
+            what: "an absurd sample count",
+            files: vec![("w.toml", sweep_text())],
+            args: args(&["sweep", "w.toml", "--samples", "18446744073709551615", "--out", "res"]),
+            needle: "--samples 18446744073709551615".into(),
+        },
+        Case {
+            what: "a scenario name that escapes the baseline folder",
+            files: vec![("s.toml", edit("name = \"base\"", "name = \"../escape\""))],
+            args: args(&["check", "s.toml", "--baseline", "golden", "--update"]),
+            needle: "cannot name a golden file".into(),
+        },
+        scenario_case("a reference that overflows", edit("[reference]\ntype = \"waypoints\"\npoints = [{ time = 0.0, q = [0.0, 0.0] }, { time = 0.5, q = [0.2, -0.1] }]", "[reference]\ntype = \"sine\"\namplitude = [1.0, 1.0]\nfrequency = [1e300, 1.0]"), "reference: position, velocity or acceleration is not finite"),
     ];
     v.retain(|c| !c.needle.is_empty());
     v

@@ -175,8 +175,18 @@ impl ChainModel {
         if robot.links.is_empty() {
             return Err(urdf_err(path, "the robot has no links"));
         }
-        let links: HashMap<&str, &urdf_rs::Link> =
-            robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+        let mut links: HashMap<&str, &urdf_rs::Link> = HashMap::new();
+        for l in &robot.links {
+            if links.insert(l.name.as_str(), l).is_some() {
+                return Err(urdf_err(path, format!("two links are named '{}'", l.name)));
+            }
+        }
+        let mut joint_names = std::collections::HashSet::new();
+        for j in &robot.joints {
+            if !joint_names.insert(j.name.as_str()) {
+                return Err(urdf_err(path, format!("two joints are named '{}'", j.name)));
+            }
+        }
         let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
         let mut has_parent: HashMap<&str, &str> = HashMap::new();
         for j in &robot.joints {
@@ -224,7 +234,9 @@ impl ChainModel {
         // (link, moving ancestor, pose of link frame in the ancestor's frame, depth)
         let mut stack: Vec<(&str, Option<usize>, Isometry3<f64>, usize)> =
             vec![(roots[0], None, Isometry3::identity(), 0)];
+        let mut visited = 0usize;
         while let Some((name, anc, t, depth)) = stack.pop() {
+            visited += 1;
             if depth > robot.links.len() {
                 return Err(urdf_err(path, "the joints form a cycle"));
             }
@@ -324,6 +336,17 @@ impl ChainModel {
                     depth + 1,
                 ));
             }
+        }
+        if visited != robot.links.len() {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "{} of {} links cannot be reached from the root link '{}'",
+                    robot.links.len() - visited,
+                    robot.links.len(),
+                    roots[0]
+                ),
+            ));
         }
         if bodies.is_empty() {
             return Err(urdf_err(path, "the robot has no moving joints"));

@@ -260,8 +260,15 @@ impl MujocoPlant {
 
         let p = &config.perturbation;
         let nbody = m.nbody() as usize;
+        let moving = |m: &MjModel, b: usize| m.body_jntnum()[b] > 0;
         for (i, bp) in p.bodies.iter().enumerate() {
             let key = format!("plant.perturbation.bodies[{i}]");
+            if p.bodies[..i].iter().any(|o| o.body == bp.body) {
+                return Err(cfg_err(format!(
+                    "{key}.body = '{}' is declared twice",
+                    bp.body
+                )));
+            }
             let b = find(
                 &m,
                 MjtObjBase::mjOBJ_BODY,
@@ -269,6 +276,12 @@ impl MujocoPlant {
                 &bp.body,
                 nbody,
             )?;
+            if !moving(&m, b) {
+                return Err(cfg_err(format!(
+                    "{key}.body = '{}' has no joint: perturbing a body that does not move changes nothing",
+                    bp.body
+                )));
+            }
             check_num(&format!("{key}.mass_scale"), bp.mass_scale, 0.0, true)?;
             check_num(&format!("{key}.inertia_scale"), bp.inertia_scale, 0.0, true)?;
             for (a, v) in bp.com_shift.iter().enumerate() {
@@ -288,6 +301,12 @@ impl MujocoPlant {
         let mut torque_limit = vec![f64::INFINITY; joints.len()];
         for (i, jp) in p.joints.iter().enumerate() {
             let key = format!("plant.perturbation.joints[{i}]");
+            if p.joints[..i].iter().any(|o| o.joint == jp.joint) {
+                return Err(cfg_err(format!(
+                    "{key}.joint = '{}' is declared twice",
+                    jp.joint
+                )));
+            }
             let j = find(
                 &m,
                 MjtObjBase::mjOBJ_JOINT,
@@ -334,6 +353,11 @@ impl MujocoPlant {
                 )?,
                 None => m.jnt_bodyid()[njnt - 1] as usize,
             };
+            if !moving(&m, b) {
+                return Err(cfg_err(format!(
+                    "{key}.body: the payload must sit on a body that moves"
+                )));
+            }
             check_num(&format!("{key}.mass"), pl.mass, 0.0, false)?;
             for a in 0..3 {
                 check_num(
