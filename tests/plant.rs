@@ -137,6 +137,27 @@ fn inventory_names_each_difference_and_its_source() {
 }
 
 #[test]
+fn inventory_reports_kinematic_differences() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root("models/two_link.xml"))
+        .unwrap()
+        .replace(
+            r#"<body name="link2" pos="0.31 0 0">"#,
+            r#"<body name="link2" pos="0.40 0 0">"#,
+        );
+    std::fs::write(dir.path().join("arm.xml"), text).unwrap();
+    let chain = SerialChain::from_urdf(&root("models/two_link.urdf")).unwrap();
+    let plant = plant_config("arm.xml").build(dir.path()).unwrap();
+    let inv = inventory(chain.model(), &plant);
+    let items: Vec<&str> = inv.differences.iter().map(|e| e.item.as_str()).collect();
+    assert_eq!(
+        items,
+        vec!["joint2.anchor from the first joint at q = 0 [m]"],
+        "{inv}"
+    );
+}
+
+#[test]
 fn inventory_reports_values_already_in_the_model_file() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(root("models/two_link.xml"))

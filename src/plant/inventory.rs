@@ -115,6 +115,56 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
         }
     }
 
+    // Kinematics at q = 0: joint axes in the world and joint anchors relative to the first
+    // joint's (where the arm stands in the world does not change its dynamics).
+    {
+        let mut d = mujoco_rs::prelude::MjData::new(m);
+        for v in d.qpos_mut().iter_mut() {
+            *v = 0.0;
+        }
+        d.forward();
+        let mut poses: Vec<nalgebra::Isometry3<f64>> = Vec::new();
+        let mut base: Option<(nalgebra::Vector3<f64>, [f64; 3])> = None;
+        for b in &chain.bodies {
+            let parent = b
+                .parent
+                .map(|p| poses[p])
+                .unwrap_or_else(nalgebra::Isometry3::identity);
+            let frame = parent * b.origin;
+            poses.push(frame);
+            let Some(j) = plant.joint_names().iter().position(|n| n == &b.joint) else {
+                continue;
+            };
+            let axis = frame.rotation * b.axis;
+            let x = d.xaxis()[j];
+            if (0..3).any(|a| (x[a] - axis[a]).abs() > 1e-9) {
+                push(
+                    format!("{}.axis at q = 0 (world)", b.joint),
+                    fmt_v(axis.as_slice()),
+                    fmt_v(&x),
+                    true,
+                );
+            }
+            let anchor = frame.translation.vector;
+            let xa = d.xanchor()[j];
+            match base {
+                None => base = Some((anchor, xa)),
+                Some((a0, x0)) => {
+                    let nom = anchor - a0;
+                    let got = [xa[0] - x0[0], xa[1] - x0[1], xa[2] - x0[2]];
+                    if (0..3).any(|a| (got[a] - nom[a]).abs() > 1e-9) {
+                        push(
+                            format!("{}.anchor from the first joint at q = 0 [m]", b.joint),
+                            fmt_v(nom.as_slice()),
+                            fmt_v(&got),
+                            true,
+                        );
+                    }
+                }
+            }
+        }
+    }
+
     let limits = plant.torque_limits();
     let xi = plant.disturbance().bound(plant.dof());
     let (q_std, qd_std) = plant.sensor_noise();
