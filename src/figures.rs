@@ -337,13 +337,11 @@ fn tracking_panel(
     title: String,
     x_range: Option<(f64, f64)>,
 ) -> Panel {
-    let mut s: Vec<Series> = Vec::new();
+    let mut s = per_run(runs, |r| r.log.joint(&r.log.q, j).map(deg).collect());
+    // The reference is drawn last, on top: a controller that tracks it would hide it.
     if let Some(first) = runs.first() {
         s.push(reference_series(first, j));
     }
-    s.extend(per_run(runs, |r| {
-        r.log.joint(&r.log.q, j).map(deg).collect()
-    }));
     Panel {
         title,
         x_label: "time [s]".into(),
