@@ -487,6 +487,17 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+fn progress_bar(len: u64, template: &'static str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(template)
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
 /// Set by SIGINT / SIGTERM; long loops check it between iterations.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
@@ -520,12 +531,7 @@ fn learn_into(
     }
     let every = learner.config().checkpoint_every;
     install_interrupt_handler();
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("learning {pos}/{len} [{bar:30}] {msg} eta {eta}")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar(total, "learning {pos}/{len} [{bar:30}] {msg} eta {eta}");
     bar.set_position(learner.done());
     while learner.done() < total {
         if INTERRUPTED.load(Ordering::SeqCst) {
@@ -811,12 +817,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<ExitCode> {
         .num_threads(a.threads.unwrap_or(0))
         .build()
         .context("starting the worker threads")?;
-    let bar = ProgressBar::new(todo.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("sweep {pos}/{len} [{bar:30}] eta {eta}")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar(todo.len() as u64, "sweep {pos}/{len} [{bar:30}] eta {eta}");
     let t0 = std::time::Instant::now();
     let results =
         pool.install(|| run_samples(&cfg, &dir, &sw, &todo, &INTERRUPTED, &|| bar.inc(1)))?;

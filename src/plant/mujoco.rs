@@ -627,7 +627,6 @@ impl MujocoPlant {
                 self.noted.push((t, format!("MuJoCo warning: {what}")));
             }
         }
-        let w = self.data.warning();
         for (kind, what) in WATCHED {
             let k = kind as usize;
             if w[k].number > self.warnings_seen[k] {
