@@ -2,11 +2,14 @@
 //! benches and examples run without LD_LIBRARY_PATH; records the git commit when known.
 fn main() {
     println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
-    if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
-        println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
+    // Without the `mujoco` feature the core links neither MuJoCo nor OSMesa.
+    if std::env::var_os("CARGO_FEATURE_MUJOCO").is_some() {
+        if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
+            println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
+        }
+        // The offscreen renderer (src/render.rs) draws on a software OpenGL context (OSMesa).
+        println!("cargo:rustc-link-lib=OSMesa");
     }
-    // The offscreen renderer (src/render.rs) draws on a software OpenGL context (OSMesa).
-    println!("cargo:rustc-link-lib=OSMesa");
     println!("cargo:rerun-if-changed=.git/HEAD");
     println!("cargo:rerun-if-changed=.git/refs/heads");
     let commit = std::process::Command::new("git")

@@ -1,4 +1,4 @@
-//! The five claims of the paper (SPEC section 5), measured on the MuJoCo plant.
+//! The five claims of the paper (docs/metrics.md#paper-claims), measured on the MuJoCo plant.
 //!
 //! Each claim's test is stated in `criterion`; thresholds the paper leaves vague are fixed
 //! here and written down: "falls fast at first" = at least half of the total fall within the
@@ -7,7 +7,7 @@
 //! paper's step is given in degrees) with radians reported beside.
 
 use serde::Serialize;
-use serde_json::json;
+use serde_json::{json, Value};
 
 use crate::learn::LearnRow;
 use crate::scenario::ControllerRun;
@@ -40,6 +40,51 @@ fn effort(r: &ControllerRun) -> f64 {
     r.metrics.iter().map(|m| m.effort).sum()
 }
 
+/// What a claim's check sees: the learning rows and the step and sine runs.
+struct Evidence<'a> {
+    learning: &'a [LearnRow],
+    step: &'a [ControllerRun],
+    sine: &'a [ControllerRun],
+}
+
+/// A claim's check: whether it holds and what was measured (`None`: the runs it needs are
+/// missing).
+type Check = fn(&Evidence) -> Option<(bool, Value)>;
+
+/// The claims as a table: id, the paper's statement, the criterion, the check.
+const CLAIMS: [(u8, &str, &str, Check); 5] = [
+    (
+        1,
+        "Fig. 1: the learning cost falls fast at first and is very low after 500 iterations",
+        "last cost <= 20 % of the first, and at least half of the fall within the first fifth of the iterations",
+        learning_cost,
+    ),
+    (
+        2,
+        "Step (Figs. 2-3): PDRF settles faster and with less steady-state error than PDR and PD",
+        "on every joint, PDRF's 2 % settling time and steady-state mean |e| are below PDR's and PD's (never settling counts as infinite)",
+        step_settling,
+    ),
+    (
+        3,
+        "Sine (Figs. 4-5): steady-state error PDRF < PDR < PD, PDRF within 0.05 degrees on both joints",
+        "on every joint, steady-state max |e|: PDRF < PDR < PD and PDRF <= 0.05 deg",
+        sine_error,
+    ),
+    (
+        4,
+        "PDRF needs more control effort than PDR, but not much more",
+        "on the sine, 1 < effort(PDRF) / effort(PDR) <= 1.5 (effort = sum over joints of the integral of tau^2)",
+        effort_ratio,
+    ),
+    (
+        5,
+        "Experiment (Figs. 7-8): the robust controllers' step errors stay below 0.025 (unit not printed), PD's do not",
+        "steady-state max |e| over both joints on the step: PDR and PDRF < 0.025 deg, PD > 0.025 deg (radians reported too)",
+        step_threshold,
+    ),
+];
+
 /// Evaluates the claims from the learning history and the step and sine runs (which must
 /// contain controllers named PD, PDR and PDRF).
 pub fn evaluate(
@@ -47,9 +92,29 @@ pub fn evaluate(
     step: &[ControllerRun],
     sine: &[ControllerRun],
 ) -> Vec<Claim> {
-    let mut out = Vec::new();
+    let ev = Evidence {
+        learning,
+        step,
+        sine,
+    };
+    CLAIMS
+        .iter()
+        .map(|(id, paper, criterion, check)| {
+            let r = check(&ev);
+            Claim {
+                id: *id,
+                paper: (*paper).into(),
+                criterion: (*criterion).into(),
+                measured: r.as_ref().map(|c| c.1.clone()).unwrap_or(json!(null)),
+                holds: r.is_some_and(|c| c.0),
+            }
+        })
+        .collect()
+}
 
-    // 1. Learning cost.
+/// 1. The learning cost: low at the end, and most of the fall early.
+fn learning_cost(ev: &Evidence) -> Option<(bool, Value)> {
+    let learning = ev.learning;
     let n = learning.len();
     let (q1, qn) = (
         learning.first().map(|r| r.cost),
@@ -57,7 +122,7 @@ pub fn evaluate(
     );
     // The cost at iteration n / 5 (rows are numbered from 1).
     let fifth = learning.get((n / 5).saturating_sub(1)).map(|r| r.cost);
-    let (holds1, m1) = match (q1, qn, fifth) {
+    Some(match (q1, qn, fifth) {
         (Some(a), Some(b), Some(f)) => {
             let fall = a - b;
             let early = if fall > 0.0 { (a - f) / fall } else { 0.0 };
@@ -68,112 +133,74 @@ pub fn evaluate(
             )
         }
         _ => (false, json!({"iterations": n})),
+    })
+}
+
+/// 2. Step: PDRF settles faster and with less steady-state error than PDR and PD.
+fn step_settling(ev: &Evidence) -> Option<(bool, Value)> {
+    let [pd, pdr, pdrf] = trio(ev.step)?;
+    let inf = |v: Option<f64>| v.unwrap_or(f64::INFINITY);
+    let mut holds = pdrf.diverged.is_none();
+    let mut per = Vec::new();
+    for j in 0..pdrf.metrics.len() {
+        let s = [pd, pdr, pdrf].map(|r| inf(r.metrics[j].settling_time_s));
+        let e = [pd, pdr, pdrf].map(|r| r.metrics[j].ss_mean_abs_deg);
+        holds &= s[2] < s[0] && s[2] < s[1] && e[2] < e[0] && e[2] < e[1];
+        let fmt = |v: f64| if v.is_finite() { json!(v) } else { json!(null) };
+        per.push(json!({"joint": j + 1,
+            "settling_time_s": {"PD": fmt(s[0]), "PDR": fmt(s[1]), "PDRF": fmt(s[2])},
+            "ss_mean_abs_deg": {"PD": e[0], "PDR": e[1], "PDRF": e[2]}}));
+    }
+    Some((holds, json!(per)))
+}
+
+/// 3. Sine: steady-state error PDRF < PDR < PD; PDRF within 0.05 degrees.
+fn sine_error(ev: &Evidence) -> Option<(bool, Value)> {
+    let [pd, pdr, pdrf] = trio(ev.sine)?;
+    let mut holds = true;
+    let mut per = Vec::new();
+    for j in 0..pdrf.metrics.len() {
+        let e = [pd, pdr, pdrf].map(|r| r.metrics[j].ss_max_abs_deg);
+        holds &= e[2] < e[1] && e[1] < e[0] && e[2] <= 0.05;
+        per.push(
+            json!({"joint": j + 1, "ss_max_abs_deg": {"PD": e[0], "PDR": e[1], "PDRF": e[2]},
+            "ss_mean_abs_deg_PDRF": pdrf.metrics[j].ss_mean_abs_deg}),
+        );
+    }
+    Some((holds, json!(per)))
+}
+
+/// 4. Effort: PDRF above PDR, but by at most half.
+fn effort_ratio(ev: &Evidence) -> Option<(bool, Value)> {
+    let [spd, spdr, spdrf] = trio(ev.step)?;
+    let [pd, pdr, pdrf] = trio(ev.sine)?;
+    let ratio = effort(pdrf) / effort(pdr);
+    Some((
+        ratio > 1.0 && ratio <= 1.5,
+        json!({"sine_effort": {"PD": effort(pd), "PDR": effort(pdr), "PDRF": effort(pdrf)},
+               "sine_PDRF_over_PDR": ratio,
+               "step_effort": {"PD": effort(spd), "PDR": effort(spdr), "PDRF": effort(spdrf)},
+               "step_PDRF_over_PDR": effort(spdrf) / effort(spdr)}),
+    ))
+}
+
+/// 5. Step errors of the robust controllers below 0.025, PD's above.
+fn step_threshold(ev: &Evidence) -> Option<(bool, Value)> {
+    let [pd, pdr, pdrf] = trio(ev.step)?;
+    let worst = |r: &ControllerRun| {
+        r.metrics
+            .iter()
+            .fold(0.0f64, |m, j| m.max(j.ss_max_abs_deg))
     };
-    out.push(Claim {
-        id: 1,
-        paper: "Fig. 1: the learning cost falls fast at first and is very low after 500 iterations".into(),
-        criterion: "last cost <= 20 % of the first, and at least half of the fall within the first fifth of the iterations".into(),
-        measured: m1,
-        holds: holds1,
-    });
-
-    let get = trio;
-
-    // 2. Step: PDRF settles faster and with less steady-state error than PDR and PD.
-    let c2 = get(step).map(|[pd, pdr, pdrf]| {
-        let inf = |v: Option<f64>| v.unwrap_or(f64::INFINITY);
-        let joints = pdrf.metrics.len();
-        let mut holds = pdrf.diverged.is_none();
-        let mut per = Vec::new();
-        for j in 0..joints {
-            let s = [pd, pdr, pdrf].map(|r| inf(r.metrics[j].settling_time_s));
-            let e = [pd, pdr, pdrf].map(|r| r.metrics[j].ss_mean_abs_deg);
-            holds &= s[2] < s[0] && s[2] < s[1] && e[2] < e[0] && e[2] < e[1];
-            let fmt = |v: f64| if v.is_finite() { json!(v) } else { json!(null) };
-            per.push(json!({"joint": j + 1,
-                "settling_time_s": {"PD": fmt(s[0]), "PDR": fmt(s[1]), "PDRF": fmt(s[2])},
-                "ss_mean_abs_deg": {"PD": e[0], "PDR": e[1], "PDRF": e[2]}}));
-        }
-        (holds, json!(per))
-    });
-    out.push(Claim {
-        id: 2,
-        paper: "Step (Figs. 2-3): PDRF settles faster and with less steady-state error than PDR and PD".into(),
-        criterion: "on every joint, PDRF's 2 % settling time and steady-state mean |e| are below PDR's and PD's (never settling counts as infinite)".into(),
-        measured: c2.as_ref().map(|c| c.1.clone()).unwrap_or(json!(null)),
-        holds: c2.is_some_and(|c| c.0),
-    });
-
-    // 3. Sine: steady-state error PDRF < PDR < PD; PDRF within 0.05 degrees.
-    let c3 = get(sine).map(|[pd, pdr, pdrf]| {
-        let mut holds = true;
-        let mut per = Vec::new();
-        for j in 0..pdrf.metrics.len() {
-            let e = [pd, pdr, pdrf].map(|r| r.metrics[j].ss_max_abs_deg);
-            holds &= e[2] < e[1] && e[1] < e[0] && e[2] <= 0.05;
-            per.push(
-                json!({"joint": j + 1, "ss_max_abs_deg": {"PD": e[0], "PDR": e[1], "PDRF": e[2]},
-                "ss_mean_abs_deg_PDRF": pdrf.metrics[j].ss_mean_abs_deg}),
-            );
-        }
-        (holds, json!(per))
-    });
-    out.push(Claim {
-        id: 3,
-        paper: "Sine (Figs. 4-5): steady-state error PDRF < PDR < PD, PDRF within 0.05 degrees on both joints".into(),
-        criterion: "on every joint, steady-state max |e|: PDRF < PDR < PD and PDRF <= 0.05 deg".into(),
-        measured: c3.as_ref().map(|c| c.1.clone()).unwrap_or(json!(null)),
-        holds: c3.is_some_and(|c| c.0),
-    });
-
-    // 4. Effort.
-    let c4 = match (get(step), get(sine)) {
-        (Some([spd, spdr, spdrf]), Some([pd, pdr, pdrf])) => {
-            let ratio = effort(pdrf) / effort(pdr);
-            let holds = ratio > 1.0 && ratio <= 1.5;
-            Some((
-                holds,
-                json!({"sine_effort": {"PD": effort(pd), "PDR": effort(pdr), "PDRF": effort(pdrf)},
-                       "sine_PDRF_over_PDR": ratio,
-                       "step_effort": {"PD": effort(spd), "PDR": effort(spdr), "PDRF": effort(spdrf)},
-                       "step_PDRF_over_PDR": effort(spdrf) / effort(spdr)}),
-            ))
-        }
-        _ => None,
-    };
-    out.push(Claim {
-        id: 4,
-        paper: "PDRF needs more control effort than PDR, but not much more".into(),
-        criterion: "on the sine, 1 < effort(PDRF) / effort(PDR) <= 1.5 (effort = sum over joints of the integral of tau^2)".into(),
-        measured: c4.as_ref().map(|c| c.1.clone()).unwrap_or(json!(null)),
-        holds: c4.is_some_and(|c| c.0),
-    });
-
-    // 5. Step errors of the robust controllers below 0.025, PD's above.
-    let c5 = get(step).map(|[pd, pdr, pdrf]| {
-        let worst = |r: &ControllerRun| {
-            r.metrics
-                .iter()
-                .fold(0.0f64, |m, j| m.max(j.ss_max_abs_deg))
-        };
-        let (a, b, c) = (worst(pd), worst(pdr), worst(pdrf));
-        let holds = b < 0.025 && c < 0.025 && a > 0.025;
-        let rad = |d: f64| d.to_radians();
-        (
-            holds,
-            json!({"ss_max_abs_deg": {"PD": a, "PDR": b, "PDRF": c},
-                   "ss_max_abs_rad": {"PD": rad(a), "PDR": rad(b), "PDRF": rad(c)},
-                   "holds_if_unit_is_rad": rad(b) < 0.025 && rad(c) < 0.025 && rad(a) > 0.025}),
-        )
-    });
-    out.push(Claim {
-        id: 5,
-        paper: "Experiment (Figs. 7-8): the robust controllers' step errors stay below 0.025 (unit not printed), PD's do not".into(),
-        criterion: "steady-state max |e| over both joints on the step: PDR and PDRF < 0.025 deg, PD > 0.025 deg (radians reported too)".into(),
-        measured: c5.as_ref().map(|c| c.1.clone()).unwrap_or(json!(null)),
-        holds: c5.is_some_and(|c| c.0),
-    });
-    out
+    let (a, b, c) = (worst(pd), worst(pdr), worst(pdrf));
+    let holds = b < 0.025 && c < 0.025 && a > 0.025;
+    let rad = |d: f64| d.to_radians();
+    Some((
+        holds,
+        json!({"ss_max_abs_deg": {"PD": a, "PDR": b, "PDRF": c},
+               "ss_max_abs_rad": {"PD": rad(a), "PDR": rad(b), "PDRF": rad(c)},
+               "holds_if_unit_is_rad": rad(b) < 0.025 && rad(c) < 0.025 && rad(a) > 0.025}),
+    ))
 }
 
 /// `claims.md`: a table and the measured values.

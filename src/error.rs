@@ -39,6 +39,19 @@ pub enum Error {
     #[error("simulation diverged at t = {time:.4} s: {reason}")]
     Diverged { time: f64, reason: String },
 
+    #[error("{0}")]
+    Usage(String),
+
+    #[error("cannot serialise: {0}")]
+    Format(String),
+
+    #[error("{what}")]
+    Context {
+        what: String,
+        #[source]
+        source: Box<Error>,
+    },
+
     #[error("cannot write {}", path.display())]
     Write {
         path: PathBuf,
@@ -93,24 +106,62 @@ impl Error {
     }
 }
 
-/// Checks that `values` are all finite; `what` names them in the message.
-pub(crate) fn ensure_finite(what: &str, values: &[f64]) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(Error::State(format!(
-            "{what}[{i}] is {} (every entry must be a finite number)",
-            values[i]
-        ))),
-        None => Ok(()),
+impl Error {
+    /// A plain message, for problems that are not about one file or key (a command's
+    /// arguments, an interrupted or inconsistent run).
+    pub fn msg(m: impl Into<String>) -> Self {
+        Error::Usage(m.into())
     }
 }
 
-/// Checks that a state vector has the arm's number of joints.
-pub(crate) fn ensure_len(what: &str, values: &[f64], n: usize) -> Result<()> {
-    if values.len() != n {
-        return Err(Error::State(format!(
-            "{what} has {} entries but the arm has {n} joints",
-            values.len()
-        )));
+impl From<serde_json::Error> for Error {
+    fn from(e: serde_json::Error) -> Self {
+        Error::Format(e.to_string())
     }
-    Ok(())
+}
+
+impl From<toml::ser::Error> for Error {
+    fn from(e: toml::ser::Error) -> Self {
+        Error::Format(e.to_string())
+    }
+}
+
+/// Adds what was being done to an error, like `anyhow::Context`, keeping it typed.
+pub trait Context<T> {
+    fn context(self, what: impl Into<String>) -> Result<T>;
+    fn with_context<S: Into<String>>(self, what: impl FnOnce() -> S) -> Result<T>;
+}
+
+impl<T, E: Into<Error>> Context<T> for std::result::Result<T, E> {
+    fn context(self, what: impl Into<String>) -> Result<T> {
+        self.map_err(|e| Error::Context {
+            what: what.into(),
+            source: Box::new(e.into()),
+        })
+    }
+
+    fn with_context<S: Into<String>>(self, what: impl FnOnce() -> S) -> Result<T> {
+        self.map_err(|e| Error::Context {
+            what: what().into(),
+            source: Box::new(e.into()),
+        })
+    }
+}
+
+impl<T> Context<T> for Option<T> {
+    fn context(self, what: impl Into<String>) -> Result<T> {
+        self.ok_or_else(|| Error::Usage(what.into()))
+    }
+
+    fn with_context<S: Into<String>>(self, what: impl FnOnce() -> S) -> Result<T> {
+        self.ok_or_else(|| Error::Usage(what().into()))
+    }
+}
+
+/// Returns early with [`Error::Usage`] built from a format string.
+#[macro_export]
+macro_rules! bail {
+    ($($t:tt)*) => {
+        return Err($crate::error::Error::Usage(format!($($t)*)))
+    };
 }

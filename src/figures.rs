@@ -4,7 +4,6 @@
 //! A [`Figure`] is a stack of [`Panel`]s sharing the x axis; every panel has units on both
 //! axes and a legend. Each controller keeps one colour in every figure ([`colour`]).
 
-use std::path::Path;
 use std::sync::OnceLock;
 
 use plotters::coord::Shift;
@@ -13,8 +12,9 @@ use plotters::style::FontStyle;
 
 use crate::error::{Error, Result};
 use crate::learn::LearnRow;
-use crate::output::Staging;
+use crate::run::JointUnit;
 use crate::scenario::ControllerRun;
+use crate::sweep::SampleRow;
 
 /// One curve.
 #[derive(Debug, Clone)]
@@ -277,26 +277,6 @@ pub fn render(fig: &Figure) -> Result<(Vec<u8>, String)> {
     Ok((png_bytes, svg))
 }
 
-/// Writes `name.png` and `name.svg` into the staging folder (under `prefix`).
-pub fn write(staging: &Staging, prefix: &str, name: &str, fig: &Figure) -> Result<()> {
-    let (png_bytes, svg) = render(fig)?;
-    staging.write(&format!("{prefix}{name}.png"), png_bytes)?;
-    staging.write(&format!("{prefix}{name}.svg"), svg)
-}
-
-/// Writes a figure next to other files (outside a staging folder), e.g. for tests.
-pub fn write_to(dir: &Path, name: &str, fig: &Figure) -> Result<()> {
-    let (png_bytes, svg) = render(fig)?;
-    for (ext, bytes) in [("png", png_bytes), ("svg", svg.into_bytes())] {
-        let p = dir.join(format!("{name}.{ext}"));
-        std::fs::write(&p, bytes).map_err(|e| Error::Write {
-            path: p.clone(),
-            source: e,
-        })?;
-    }
-    Ok(())
-}
-
 fn series(name: &str, pts: Vec<(f64, f64)>) -> Series {
     Series {
         label: name.to_string(),
@@ -306,8 +286,22 @@ fn series(name: &str, pts: Vec<(f64, f64)>) -> Series {
     }
 }
 
-fn deg(x: f64) -> f64 {
-    x.to_degrees()
+/// Joint j's positions and errors in its display unit (deg or mm), with the unit.
+fn display(r: &ControllerRun, j: usize) -> (f64, &'static str) {
+    let u = r.log.unit(j);
+    (u.display_scale(), u.display())
+}
+
+/// The display unit of joint j in a set of runs.
+fn unit_of(runs: &[ControllerRun], j: usize) -> &'static str {
+    runs.first().map_or("deg", |r| display(r, j).1)
+}
+
+/// The force unit of joint j in a set of runs.
+fn force_of(runs: &[ControllerRun], j: usize) -> &'static str {
+    runs.first()
+        .map_or(JointUnit::Angle, |r| r.log.unit(j))
+        .force()
 }
 
 /// One series per run: `f` gives a run's y values, plotted against its time.
@@ -323,8 +317,8 @@ fn reference_series(r: &ControllerRun, j: usize) -> Series {
         r.log
             .t
             .iter()
-            .zip(r.log.joint(&r.log.q_d, j))
-            .map(|(t, q)| (*t, deg(q)))
+            .zip(r.log.joint(&r.log.q_ref, j))
+            .map(|(t, q)| (*t, q * display(r, j).0))
             .collect(),
     );
     s.dashed = true;
@@ -337,7 +331,10 @@ fn tracking_panel(
     title: String,
     x_range: Option<(f64, f64)>,
 ) -> Panel {
-    let mut s = per_run(runs, |r| r.log.joint(&r.log.q, j).map(deg).collect());
+    let mut s = per_run(runs, |r| {
+        let k = display(r, j).0;
+        r.log.joint(&r.log.q, j).map(|q| q * k).collect()
+    });
     // The reference is drawn last, on top: a controller that tracks it would hide it.
     if let Some(first) = runs.first() {
         s.push(reference_series(first, j));
@@ -345,7 +342,7 @@ fn tracking_panel(
     Panel {
         title,
         x_label: "time [s]".into(),
-        y_label: format!("q{} [deg]", j + 1),
+        y_label: format!("q{} [{}]", j + 1, unit_of(runs, j)),
         log_y: false,
         x_range,
         series: s,
@@ -377,7 +374,7 @@ pub fn tracking_with_zoom(runs: &[ControllerRun], j: usize, window: f64) -> Figu
     let err = Panel {
         title: format!("enlarged: the last {window} s, |tracking error| on a log scale"),
         x_label: "time [s]".into(),
-        y_label: format!("|e{}| [deg]", j + 1),
+        y_label: format!("|e{}| [{}]", j + 1, unit_of(runs, j)),
         log_y: true,
         x_range: zoom,
         series: runs
@@ -389,7 +386,8 @@ pub fn tracking_with_zoom(runs: &[ControllerRun], j: usize, window: f64) -> Figu
                     .iter()
                     .zip(r.log.error(j))
                     .filter(|(t, _)| **t >= t0);
-                series(&r.name, pts.map(|(t, e)| (*t, deg(e).abs())).collect())
+                let k = display(r, j).0;
+                series(&r.name, pts.map(|(t, e)| (*t, (e * k).abs())).collect())
             })
             .collect(),
     };
@@ -407,15 +405,18 @@ pub fn tracking_error_input(runs: &[ControllerRun], j: usize) -> Figure {
     let err = Panel {
         title: "tracking error".into(),
         x_label: "time [s]".into(),
-        y_label: format!("e{} [deg]", j + 1),
+        y_label: format!("e{} [{}]", j + 1, unit_of(runs, j)),
         log_y: false,
         x_range: None,
-        series: per_run(runs, |r| r.log.error(j).into_iter().map(deg).collect()),
+        series: per_run(runs, |r| {
+            let k = display(r, j).0;
+            r.log.error(j).into_iter().map(|e| e * k).collect()
+        }),
     };
     let input = Panel {
         title: "control input (applied torque)".into(),
         x_label: "time [s]".into(),
-        y_label: format!("tau{} [N m]", j + 1),
+        y_label: format!("tau{} [{}]", j + 1, force_of(runs, j).replace('_', " ")),
         log_y: false,
         x_range: None,
         series: per_run(runs, |r| r.log.joint(&r.log.tau, j).collect()),
@@ -430,14 +431,14 @@ pub fn tracking_error_input(runs: &[ControllerRun], j: usize) -> Figure {
 pub fn lyapunov(runs: &[ControllerRun]) -> Option<Figure> {
     let s: Vec<Series> = runs
         .iter()
-        .filter(|r| r.log.v.iter().any(|v| v.is_some()))
+        .filter(|r| r.log.lyapunov.iter().any(|v| v.is_some()))
         .map(|r| {
             series(
                 &r.name,
                 r.log
                     .t
                     .iter()
-                    .zip(&r.log.v)
+                    .zip(&r.log.lyapunov)
                     .filter_map(|(t, v)| v.map(|v| (*t, v)))
                     .collect(),
             )
@@ -532,6 +533,43 @@ pub fn run_figures(runs: &[ControllerRun], is_step: bool, window: f64) -> Vec<(S
         out.push(("lyapunov".into(), f));
     }
     out
+}
+
+/// Quantile plot of the worst steady-state error over a sweep's sampled plants.
+pub fn sweep_ss_error(rows: &[SampleRow]) -> Figure {
+    let mut by: std::collections::BTreeMap<&str, Vec<f64>> = Default::default();
+    for r in rows.iter().filter(|r| !r.diverged) {
+        let worst = r.ss_max_abs_deg.iter().fold(0.0f64, |a, b| a.max(*b));
+        by.entry(r.controller.as_str()).or_default().push(worst);
+    }
+    let series = by
+        .into_iter()
+        .map(|(name, mut v)| {
+            v.sort_by(f64::total_cmp);
+            let n = v.len().max(1) as f64;
+            Series {
+                label: name.to_string(),
+                colour: colour(name),
+                dashed: false,
+                points: v
+                    .iter()
+                    .enumerate()
+                    .map(|(k, x)| ((k as f64 + 0.5) / n, *x))
+                    .collect(),
+            }
+        })
+        .collect();
+    Figure {
+        title: "Monte-Carlo robustness: steady-state error over sampled plants".into(),
+        panels: vec![Panel {
+            title: "quantile plot (diverged samples left out)".into(),
+            x_label: "fraction of sampled plants".into(),
+            y_label: "worst steady-state max |e| over joints [deg]".into(),
+            log_y: true,
+            x_range: Some((0.0, 1.0)),
+            series,
+        }],
+    }
 }
 
 #[cfg(test)]

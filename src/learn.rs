@@ -11,33 +11,9 @@ use crate::error::{Error, Result};
 use crate::plant::Plant;
 use crate::run::{simulate, Observer, StepRecord};
 use crate::scenario::Scenario;
-use crate::tune::{EsConfig, EsState, ExtremumSeeking};
+use crate::tune::{EsState, ExtremumSeeking};
 
-/// `[learning]` of a scenario.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LearningConfig {
-    /// Name of the scenario's `pdr` controller whose Kp, Kd are learned; its gains are the
-    /// nominal (starting) gains.
-    pub controller: String,
-    pub iterations: u64,
-    /// Write a checkpoint every this many iterations (0: only on interruption).
-    #[serde(default = "default_checkpoint")]
-    pub checkpoint_every: u64,
-    /// Give each iteration its own realisation of the plant's random streams (noise
-    /// disturbances, sensor noise): iteration I uses a seed derived from the plant seed and I.
-    /// Off (the default), every iteration sees the same realisation.
-    #[serde(default)]
-    pub vary_seed: bool,
-    /// Cost weights: `Q = integral of e^T C1 e + e_dot^T C2 e_dot dt`, diagonals.
-    pub c1: Vec<f64>,
-    pub c2: Vec<f64>,
-    pub es: EsConfig,
-}
-
-fn default_checkpoint() -> u64 {
-    50
-}
+pub use crate::config::learning::{GainsFile, LearningConfig};
 
 /// Accumulates the iteration cost; keeps nothing per step.
 pub struct CostObserver {
@@ -51,8 +27,8 @@ impl Observer for CostObserver {
     fn record(&mut self, r: &StepRecord) {
         let mut acc = 0.0;
         for j in 0..r.q.len() {
-            let e = r.q[j] - r.q_d[j];
-            let ed = r.qd[j] - r.qd_d[j];
+            let e = r.q[j] - r.q_ref[j];
+            let ed = r.qd[j] - r.qd_ref[j];
             acc += self.c1[j] * e * e + self.c2[j] * ed * ed;
         }
         self.q += acc * self.dt;
@@ -118,44 +94,6 @@ pub struct Checkpoint {
     pub fingerprint: String,
     pub state: EsState,
     pub rows: Vec<LearnRow>,
-}
-
-/// `gains.toml`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GainsFile {
-    /// Joint names of the arm the gains were learned on.
-    pub joints: Vec<String>,
-    pub scenario: String,
-    pub iterations: u64,
-    pub first_cost: f64,
-    pub last_cost: f64,
-    /// The learned estimate (without dither) after the last iteration.
-    #[serde(rename = "final")]
-    pub final_gains: FeedbackGains,
-    /// The gains of the cheapest iteration.
-    pub best: FeedbackGains,
-    pub best_cost: f64,
-}
-
-impl GainsFile {
-    /// Reads a gains file and checks it belongs to an arm with these joints.
-    pub fn load(path: &Path, joints: &[String]) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let g: GainsFile = toml::from_str(&text).map_err(|e| Error::from_toml(path, &text, &e))?;
-        if g.joints != joints {
-            return Err(Error::Config(format!(
-                "{}: the gains are for joints {:?}, but the arm has {:?}",
-                path.display(),
-                g.joints,
-                joints
-            )));
-        }
-        for (k, v) in [("final", &g.final_gains), ("best", &g.best)] {
-            v.check(&format!("{}: {k}", path.display()), joints.len())?;
-        }
-        Ok(g)
-    }
 }
 
 /// A learning run in progress.
@@ -279,7 +217,7 @@ impl Learner {
     /// One learning iteration.
     pub fn step(&mut self) -> Result<&LearnRow> {
         if self.cfg.vary_seed {
-            let seed = crate::sweep::sample_seed(
+            let seed = crate::seeds::sample_seed(
                 self.sc.config.plant.seed,
                 self.es.state().iteration as usize,
             );

@@ -1,26 +1,56 @@
 //! cobot-track: test robot-arm trajectory-tracking controllers against MuJoCo.
 //!
 //! The controllers ([`control`]) know only a nominal model ([`dynamics`]); the true plant is
-//! MuJoCo running a perturbed model ([`plant`]). Only the plant (and the renderer) touch
-//! MuJoCo. A [`scenario`] file declares the plant, the nominal model, the [`reference`] and
-//! the controllers; [`run`] closes the loop and [`metrics`] scores it.
+//! MuJoCo running a perturbed model ([`plant`]). Only the plant and the renderer touch
+//! MuJoCo.
+//!
+//! The module graph is layered, each layer using only those below it:
+//!
+//! | layer | modules |
+//! |---|---|
+//! | foundation | [`error`], [`validate`], [`seeds`], [`output`] |
+//! | configuration | [`config`]: what scenario, gains and sweep files declare |
+//! | core (builds without MuJoCo) | [`dynamics`], [`control`], [`reference`], [`run`], [`metrics`], [`tune`], [`plant`]'s trait |
+//! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`sweep`], [`claims`], [`check`] |
+//! | presentation | [`tables`], [`figures`], [`report`], [`render`] |
+//! | pipeline | [`pipeline`]: every command as a library call |
+//!
+//! With `default-features = false` the core alone builds and tests, with no MuJoCo library
+//! present: the same PDR law and extremum-seeking tuner can then run inside a user's own
+//! control loop on a real arm.
 
-pub mod check;
-pub mod claims;
+pub mod config;
 pub mod control;
 pub mod dynamics;
 pub mod error;
-pub mod figures;
-pub mod learn;
 pub mod metrics;
 pub mod output;
 pub mod plant;
 pub mod reference;
-pub mod render;
-pub mod report;
 pub mod run;
-pub mod scenario;
-pub mod sweep;
+pub mod seeds;
 pub mod tune;
+pub mod validate;
+
+#[cfg(feature = "mujoco")]
+pub mod check;
+#[cfg(feature = "mujoco")]
+pub mod claims;
+#[cfg(feature = "mujoco")]
+pub mod figures;
+#[cfg(feature = "mujoco")]
+pub mod learn;
+#[cfg(feature = "mujoco")]
+pub mod pipeline;
+#[cfg(feature = "mujoco")]
+pub mod render;
+#[cfg(feature = "mujoco")]
+pub mod report;
+#[cfg(feature = "mujoco")]
+pub mod scenario;
+#[cfg(feature = "mujoco")]
+pub mod sweep;
+#[cfg(feature = "mujoco")]
+pub mod tables;
 
 pub use error::{Error, Result};

@@ -13,7 +13,9 @@ use serde::{Deserialize, Serialize};
 use crate::reference::StepInfo;
 use crate::run::RunLog;
 
-/// Metrics of one joint.
+/// Metrics of one joint. The `*_deg` fields are in the joint's display unit and the `*_rad`
+/// fields in its SI unit: deg and rad for a revolute joint, mm and m for a prismatic one
+/// (metrics.json names them `*_mm` and `*_m` there).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JointMetrics {
     pub rmse_deg: f64,
@@ -123,7 +125,7 @@ pub fn joint_metrics(
                 }
                 None => (None, None, None),
             };
-            let deg = 180.0 / std::f64::consts::PI;
+            let deg = log.unit(j).display_scale();
             JointMetrics {
                 rmse_deg: rmse * deg,
                 rmse_rad: rmse,
@@ -155,12 +157,12 @@ mod tests {
         for (k, (&ek, &tk)) in e.iter().zip(tau).enumerate() {
             log.t.push(k as f64 * period);
             log.q.push(ek);
-            log.q_d.push(0.0);
+            log.q_ref.push(0.0);
             log.qd.push(0.0);
-            log.qd_d.push(0.0);
+            log.qd_ref.push(0.0);
             log.tau.push(tk.clamp(-1.0, 1.0));
             log.tau_cmd.push(tk);
-            log.v.push(None);
+            log.lyapunov.push(None);
         }
         log
     }

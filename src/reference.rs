@@ -1,19 +1,20 @@
 //! Reference trajectories with analytic position, velocity and acceleration.
 
-use serde::{Deserialize, Serialize};
-
 use crate::error::{Error, Result};
+use crate::validate::{self, Sign};
 
-/// A joint-space reference `q_d(t)` with its first two derivatives.
+pub use crate::config::reference::{ReferenceConfig, SineComponent, Waypoint};
+
+/// A joint-space reference `q_ref(t)` with its first two derivatives.
 pub trait Trajectory: Send + Sync {
     fn dof(&self) -> usize;
-    /// Writes `q_d(t)`, `qd_d(t)`, `qdd_d(t)`.
+    /// Writes `q_ref(t)`, `qd_ref(t)`, `qdd_ref(t)`.
     fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]);
     /// For steps: (step time, initial value, target) per joint, for step metrics.
     fn step_info(&self) -> Option<StepInfo> {
         None
     }
-    /// Where the arm starts by default: `q_d(0)`, or a step's start value.
+    /// Where the arm starts by default: `q_ref(0)`, or a step's start value.
     fn initial_position(&self) -> Vec<f64> {
         let n = self.dof();
         let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -30,84 +31,12 @@ pub struct StepInfo {
     pub target: Vec<f64>,
 }
 
-/// A reference, as declared in a scenario file (`[reference]`, `type = ...`). Angles in rad
-/// (m for prismatic joints), frequencies in rad/s, times in s; vectors have one entry per
-/// joint.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ReferenceConfig {
-    /// From `start` to `start + amplitude` at `time`; with `smoothing = T > 0` the step is a
-    /// quintic ramp of duration T (rest to rest), otherwise an ideal step (zero velocity).
-    Step {
-        amplitude: Vec<f64>,
-        #[serde(default)]
-        start: Option<Vec<f64>>,
-        #[serde(default)]
-        time: f64,
-        #[serde(default)]
-        smoothing: f64,
-    },
-    /// `offset + amplitude sin(frequency t + phase)`.
-    Sine {
-        amplitude: Vec<f64>,
-        frequency: Vec<f64>,
-        #[serde(default)]
-        phase: Option<Vec<f64>>,
-        #[serde(default)]
-        offset: Option<Vec<f64>>,
-    },
-    /// `offset + sum_k amplitude_k sin(frequency_k t + phase_k)`.
-    SumOfSines {
-        components: Vec<SineComponent>,
-        #[serde(default)]
-        offset: Option<Vec<f64>>,
-    },
-    /// Quintic point-to-point from `from` at `t0` to `to` at `t1`, rest to rest.
-    Quintic {
-        from: Vec<f64>,
-        to: Vec<f64>,
-        #[serde(default)]
-        t0: f64,
-        t1: f64,
-    },
-    /// Waypoints joined by rest-to-rest quintics; held before the first and after the last.
-    Waypoints { points: Vec<Waypoint> },
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SineComponent {
-    pub amplitude: Vec<f64>,
-    pub frequency: Vec<f64>,
-    #[serde(default)]
-    pub phase: Option<Vec<f64>>,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Waypoint {
-    pub time: f64,
-    pub q: Vec<f64>,
-}
-
 fn err(msg: String) -> Error {
     Error::Config(msg)
 }
 
 fn vec_n(key: &str, v: &[f64], n: usize) -> Result<Vec<f64>> {
-    if v.len() != n {
-        return Err(err(format!(
-            "{key} has {} entries but the arm has {n} joints",
-            v.len()
-        )));
-    }
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(err(format!(
-            "{key}[{i}] = {}: must be a finite number",
-            v[i]
-        )));
-    }
-    Ok(v.to_vec())
+    validate::joints(key, v, n, Sign::Any)
 }
 
 fn opt_n(key: &str, v: &Option<Vec<f64>>, n: usize) -> Result<Vec<f64>> {
@@ -480,6 +409,6 @@ mod tests {
         .build(1)
         .err()
         .unwrap();
-        assert!(e.to_string().contains("reference.to[0] = NaN"), "{e}");
+        assert!(e.to_string().contains("reference.to, joint 1 = NaN"), "{e}");
     }
 }

@@ -22,9 +22,10 @@ use mujoco_rs::mujoco_c::mjv_addGeoms;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
-use crate::error::{ensure_finite, ensure_len, Error, Result};
+use crate::error::{Error, Result};
 use crate::plant::{MujocoPlant, Plant};
 use crate::run::RunLog;
+use crate::validate::{vector, Kind, Sign};
 
 /// Size and frame rate of a rendered run.
 #[derive(Debug, Clone, PartialEq)]
@@ -324,11 +325,9 @@ impl Renderer {
         overlay: &str,
     ) -> Result<Vec<u8>> {
         let n = self.qpos_adr.len();
-        ensure_len("q", q, n)?;
-        ensure_finite("q", q)?;
+        vector("q", q, Some(n), Sign::Any, Kind::State)?;
         if let Some(r) = q_ref {
-            ensure_len("q_ref", r, n)?;
-            ensure_finite("q_ref", r)?;
+            vector("q_ref", r, Some(n), Sign::Any, Kind::State)?;
         }
         self.gl.make_current()?;
 
@@ -590,10 +589,10 @@ pub fn render_run(
     for f in 0..count {
         let tf = t0 + f as f64 / opts.fps;
         let k = log.t.partition_point(|&t| t <= tf + 1e-9).saturating_sub(1);
-        let (q, q_d) = (&log.q[k * n..(k + 1) * n], &log.q_d[k * n..(k + 1) * n]);
+        let (q, q_ref) = (&log.q[k * n..(k + 1) * n], &log.q_ref[k * n..(k + 1) * n]);
         let e_max = q
             .iter()
-            .zip(q_d)
+            .zip(q_ref)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max)
             .to_degrees();
@@ -605,7 +604,7 @@ pub fn render_run(
             "t = {:.2} s   |e| = {e_max:.2} deg\nsolid: plant   ghost: reference",
             log.t[k]
         );
-        let rgb = r.frame(q, Some(q_d), &trace, &text)?;
+        let rgb = r.frame(q, Some(q_ref), &trace, &text)?;
 
         let png_path = frames_dir.join(format!("frame_{f:05}.png"));
         write_png(&png_path, opts.width, opts.height, &rgb)?;
@@ -643,7 +642,7 @@ fn check_log(log: &RunLog, n: usize) -> Result<()> {
         )));
     }
     let steps = log.len();
-    for (what, sig) in [("q", &log.q), ("q_d", &log.q_d)] {
+    for (what, sig) in [("q", &log.q), ("q_ref", &log.q_ref)] {
         if sig.len() != steps * n {
             return Err(Error::Config(format!(
                 "the run log's {what} has {} entries, expected {steps} steps x {n} joints",
@@ -651,7 +650,7 @@ fn check_log(log: &RunLog, n: usize) -> Result<()> {
             )));
         }
     }
-    ensure_finite("t", &log.t)?;
+    vector("t", &log.t, None, Sign::Any, Kind::State)?;
     if let Some(k) = log.t.windows(2).position(|w| w[1] < w[0]) {
         return Err(Error::Config(format!(
             "the run log's times decrease at step {} ({} after {})",

@@ -15,12 +15,12 @@ pub struct StepRecord<'a> {
     pub t: f64,
     pub q: &'a [f64],
     pub qd: &'a [f64],
-    pub q_d: &'a [f64],
-    pub qd_d: &'a [f64],
+    pub q_ref: &'a [f64],
+    pub qd_ref: &'a [f64],
     pub tau_cmd: &'a [f64],
     pub tau: &'a [f64],
     /// Lyapunov function of paper Eq. 30, for controllers that define it.
-    pub v: Option<f64>,
+    pub lyapunov: Option<f64>,
 }
 
 /// Receives every control step (a log, a cost accumulator, ...).
@@ -131,9 +131,9 @@ pub fn simulate(
         x.t = t;
         x.q.copy_from_slice(&m.q);
         x.qd.copy_from_slice(&m.qd);
-        x.q_d.copy_from_slice(&qr);
-        x.qd_d.copy_from_slice(&qdr);
-        x.qdd_d.copy_from_slice(&qddr);
+        x.q_ref.copy_from_slice(&qr);
+        x.qd_ref.copy_from_slice(&qdr);
+        x.qdd_ref.copy_from_slice(&qddr);
         let tau = ctrl.torque(&x);
         let v = if want_v { ctrl.lyapunov(&x) } else { None };
         if let Err(e) = plant.apply(tau.as_slice(), &mut applied) {
@@ -150,11 +150,11 @@ pub fn simulate(
             t,
             q: &truth.q,
             qd: &truth.qd,
-            q_d: &qr,
-            qd_d: &qdr,
+            q_ref: &qr,
+            qd_ref: &qdr,
             tau_cmd: tau.as_slice(),
             tau: &applied,
-            v,
+            lyapunov: v,
         });
     }
     Ok(Outcome {
@@ -172,19 +172,65 @@ fn warnings(plant: &mut dyn Plant) -> Vec<SimWarning> {
         .collect()
 }
 
+/// What a joint moves in: an angle (revolute) or a length (prismatic). Sets the units of
+/// CSV headers, metrics keys and figure axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JointUnit {
+    #[default]
+    Angle,
+    Length,
+}
+
+impl JointUnit {
+    /// SI unit of a position: rad or m.
+    pub fn si(self) -> &'static str {
+        match self {
+            JointUnit::Angle => "rad",
+            JointUnit::Length => "m",
+        }
+    }
+
+    /// The unit errors are reported in: deg or mm.
+    pub fn display(self) -> &'static str {
+        match self {
+            JointUnit::Angle => "deg",
+            JointUnit::Length => "mm",
+        }
+    }
+
+    /// Factor from the SI unit to the display unit.
+    pub fn display_scale(self) -> f64 {
+        match self {
+            JointUnit::Angle => 180.0 / std::f64::consts::PI,
+            JointUnit::Length => 1000.0,
+        }
+    }
+
+    /// Unit of the generalised force: N_m or N (file-name safe).
+    pub fn force(self) -> &'static str {
+        match self {
+            JointUnit::Angle => "N_m",
+            JointUnit::Length => "N",
+        }
+    }
+}
+
 /// The whole record of a run, one row per control step.
 #[derive(Debug, Clone, Default)]
 pub struct RunLog {
     pub n: usize,
+    /// Unit of each joint (empty: every joint an angle).
+    pub units: Vec<JointUnit>,
     pub t: Vec<f64>,
     /// Row-major per step: n entries each.
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
-    pub q_d: Vec<f64>,
-    pub qd_d: Vec<f64>,
+    pub q_ref: Vec<f64>,
+    pub qd_ref: Vec<f64>,
     pub tau_cmd: Vec<f64>,
     pub tau: Vec<f64>,
-    pub v: Vec<Option<f64>>,
+    pub lyapunov: Vec<Option<f64>>,
 }
 
 impl RunLog {
@@ -200,14 +246,15 @@ impl RunLog {
         let v = || Vec::with_capacity(n * steps);
         RunLog {
             n,
+            units: Vec::new(),
             t: Vec::with_capacity(steps),
             q: v(),
             qd: v(),
-            q_d: v(),
-            qd_d: v(),
+            q_ref: v(),
+            qd_ref: v(),
             tau_cmd: v(),
             tau: v(),
-            v: Vec::with_capacity(steps),
+            lyapunov: Vec::with_capacity(steps),
         }
     }
 
@@ -225,29 +272,40 @@ impl RunLog {
         sig.iter().skip(j).step_by(n).copied()
     }
 
+    /// Unit of joint j.
+    pub fn unit(&self, j: usize) -> JointUnit {
+        self.units.get(j).copied().unwrap_or_default()
+    }
+
     /// Tracking error of joint j at each step.
     pub fn error(&self, j: usize) -> Vec<f64> {
         self.joint(&self.q, j)
-            .zip(self.joint(&self.q_d, j))
+            .zip(self.joint(&self.q_ref, j))
             .map(|(a, b)| a - b)
             .collect()
     }
 
-    /// CSV with a header row naming SI units.
+    /// CSV with a header row naming SI units, per joint (rad or m, N m or N).
     pub fn to_csv(&self) -> String {
         let n = self.n;
         let mut cols = vec!["t_s".to_string()];
-        for (sig, unit) in [
-            ("q", "rad"),
-            ("qd", "rad_per_s"),
-            ("q_ref", "rad"),
-            ("qd_ref", "rad_per_s"),
-            ("e", "rad"),
-            ("tau_cmd", "N_m"),
-            ("tau", "N_m"),
+        for (sig, what) in [
+            ("q", 0),
+            ("qd", 1),
+            ("q_ref", 0),
+            ("qd_ref", 1),
+            ("e", 0),
+            ("tau_cmd", 2),
+            ("tau", 2),
         ] {
-            for j in 1..=n {
-                cols.push(format!("{sig}{j}_{unit}"));
+            for j in 0..n {
+                let u = self.unit(j);
+                let unit = match what {
+                    0 => u.si().to_string(),
+                    1 => format!("{}_per_s", u.si()),
+                    _ => u.force().to_string(),
+                };
+                cols.push(format!("{sig}{}_{unit}", j + 1));
             }
         }
         cols.push("V_J".into());
@@ -258,14 +316,14 @@ impl RunLog {
             row.clear();
             row.push(self.t[k].to_string());
             let r = k * n..(k + 1) * n;
-            for sig in [&self.q, &self.qd, &self.q_d, &self.qd_d] {
+            for sig in [&self.q, &self.qd, &self.q_ref, &self.qd_ref] {
                 row.extend(sig[r.clone()].iter().map(|v| v.to_string()));
             }
-            row.extend((0..n).map(|j| (self.q[k * n + j] - self.q_d[k * n + j]).to_string()));
+            row.extend((0..n).map(|j| (self.q[k * n + j] - self.q_ref[k * n + j]).to_string()));
             for sig in [&self.tau_cmd, &self.tau] {
                 row.extend(sig[r.clone()].iter().map(|v| v.to_string()));
             }
-            row.push(self.v[k].map(|v| v.to_string()).unwrap_or_default());
+            row.push(self.lyapunov[k].map(|v| v.to_string()).unwrap_or_default());
             out.push_str(&row.join(","));
             out.push('\n');
         }
@@ -278,10 +336,10 @@ impl Observer for RunLog {
         self.t.push(r.t);
         self.q.extend_from_slice(r.q);
         self.qd.extend_from_slice(r.qd);
-        self.q_d.extend_from_slice(r.q_d);
-        self.qd_d.extend_from_slice(r.qd_d);
+        self.q_ref.extend_from_slice(r.q_ref);
+        self.qd_ref.extend_from_slice(r.qd_ref);
         self.tau_cmd.extend_from_slice(r.tau_cmd);
         self.tau.extend_from_slice(r.tau);
-        self.v.push(r.v);
+        self.lyapunov.push(r.lyapunov);
     }
 }

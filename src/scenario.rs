@@ -1,105 +1,27 @@
-//! Scenario files: one plant, one nominal model, one reference, and the controllers compared
-//! on them. TOML, unknown keys rejected, paths relative to the scenario file.
+//! A built scenario: the plant, the nominal model, the reference and the controllers of a
+//! scenario file, checked and ready to run. Paths resolve relative to the scenario file.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use serde::{Deserialize, Serialize};
-
-use crate::control::{Controller, ControllerConfig};
-use crate::dynamics::{ChainModel, Dynamics, SerialChain, TwoLink};
+use crate::config::controller::ControllerConfig;
+use crate::control::Controller;
+use crate::dynamics::{ChainModel, Dynamics, JointKind, SerialChain, TwoLink};
 use crate::error::{Error, Result};
 use crate::metrics::{joint_metrics, JointMetrics};
-use crate::plant::{MujocoPlant, Plant, PlantConfig};
-use crate::reference::{ReferenceConfig, Trajectory};
-use crate::run::{simulate, Divergence, RunLog, RunOptions};
+use crate::plant::{MujocoPlant, Plant};
+use crate::reference::Trajectory;
+use crate::run::{simulate, Divergence, JointUnit, Observer, Outcome, RunLog, RunOptions};
+use crate::validate::{self, show, Sign};
+
+pub use crate::config::scenario::{
+    InitialConfig, MetricsConfig, NominalConfig, NominalKind, Provenance, ScenarioConfig,
+};
 
 /// Most control steps in one run (a log row each).
 pub const MAX_CONTROL_STEPS: u64 = 10_000_000;
 /// Most physics steps in one run.
 pub const MAX_PHYSICS_STEPS: u64 = 1_000_000_000;
-
-/// Which implementation of the nominal dynamics the controllers use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum NominalKind {
-    /// General serial chain (any URDF).
-    #[default]
-    Chain,
-    /// The closed-form planar 2-link model (the URDF must be such an arm).
-    ClosedForm,
-}
-
-/// The controller's model of the arm.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NominalConfig {
-    /// URDF, relative to the scenario file.
-    pub urdf: PathBuf,
-    #[serde(default)]
-    pub dynamics: NominalKind,
-}
-
-/// Initial state; default: at rest at the reference's start.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InitialConfig {
-    pub q: Vec<f64>,
-    #[serde(default)]
-    pub qd: Vec<f64>,
-}
-
-/// Metric settings.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MetricsConfig {
-    /// Length of the final window for steady-state errors [s]; default 20 % of the duration.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub steady_state_window: Option<f64>,
-}
-
-/// Provenance written into the resolved scenario.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Provenance {
-    pub crate_version: String,
-    pub mujoco_version: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub git_commit: Option<String>,
-    pub seed: u64,
-}
-
-/// A scenario file.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ScenarioConfig {
-    #[serde(default)]
-    pub name: String,
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub description: String,
-    /// Simulated time of each run [s].
-    pub duration: f64,
-    /// A joint beyond this magnitude [rad or m] counts as divergence; default 3 pi.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub angle_limit: Option<f64>,
-    pub nominal: NominalConfig,
-    pub plant: PlantConfig,
-    pub reference: ReferenceConfig,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub initial: Option<InitialConfig>,
-    #[serde(default)]
-    pub metrics: MetricsConfig,
-    pub controllers: Vec<ControllerConfig>,
-    /// Monte-Carlo ranges (`cobot-track sweep`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sweep: Option<crate::sweep::SweepConfig>,
-    /// Gain learning (`cobot-track learn`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub learning: Option<crate::learn::LearningConfig>,
-    /// Filled in by `resolved()`; ignored on input.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub provenance: Option<Provenance>,
-}
 
 /// A built scenario, ready to run.
 pub struct Scenario {
@@ -126,74 +48,74 @@ pub struct ControllerRun {
     pub metrics: Vec<JointMetrics>,
 }
 
-/// MuJoCo's version string.
-pub fn mujoco_version() -> String {
-    // SAFETY: mj_versionString returns a static NUL-terminated string.
-    unsafe { std::ffi::CStr::from_ptr(mujoco_rs::mujoco_c::mj_versionString()) }
-        .to_string_lossy()
-        .into_owned()
-}
-
 fn cfg(msg: String) -> Error {
     Error::Config(msg)
 }
 
+/// Pieces of a scenario checked and built one step at a time.
 impl ScenarioConfig {
-    /// A fingerprint of the settings (FNV-1a of the TOML without provenance), to refuse
-    /// resuming or merging work of a different scenario.
-    pub fn fingerprint(&self) -> String {
-        let mut c = self.clone();
-        c.provenance = None;
-        let text = toml::to_string(&c).unwrap_or_default();
-        let mut h: u64 = 0xcbf29ce484222325;
-        for b in text.bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x100000001b3);
-        }
-        format!("{h:016x}")
-    }
-
-    /// Reads a scenario file. Returns the configuration and the folder it lives in.
-    pub fn load(path: &Path) -> Result<(Self, PathBuf)> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut c: ScenarioConfig =
-            toml::from_str(&text).map_err(|e| Error::from_toml(path, &text, &e))?;
-        if c.name.is_empty() {
-            c.name = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-        }
-        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        Ok((c, dir))
-    }
-
     /// Checks everything and builds the runtime objects; `dir` is the scenario's folder.
     pub fn build(&self, dir: &Path) -> Result<Scenario> {
+        let angle_limit = self.check_times()?;
+        let (chain, nominal) = self.nominal_model(dir)?;
+        let plant = self.plant.build(dir)?;
+        self.check_pairing(nominal.as_ref(), &plant, dir)?;
+        self.check_run_length(&plant)?;
+        let n = plant.dof();
+        let reference = self.reference.build(n)?;
+        self.check_reference(reference.as_ref(), n)?;
+        let (q0, qd0) = self.initial_state(reference.as_ref(), n)?;
+        let ss_window = self.steady_state_window(&plant)?;
+        let controllers = self.build_controllers(&nominal, dir)?;
+        let config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
+        Ok(Scenario {
+            config,
+            dir: dir.to_path_buf(),
+            plant,
+            chain,
+            nominal,
+            reference,
+            controllers,
+            options: RunOptions {
+                duration: self.duration,
+                q0,
+                qd0,
+                angle_limit,
+            },
+            ss_window,
+        })
+    }
+
+    /// Duration and angle limit; returns the angle limit with its default filled in.
+    fn check_times(&self) -> Result<f64> {
         if !(self.duration.is_finite() && self.duration > 0.0) {
             return Err(cfg(format!(
                 "duration = {}: must be a finite time > 0 s",
-                self.duration
+                show(self.duration)
             )));
         }
         let angle_limit = self.angle_limit.unwrap_or(3.0 * std::f64::consts::PI);
-        if !(angle_limit.is_finite() && angle_limit > 0.0) {
-            return Err(cfg(format!(
-                "angle_limit = {angle_limit}: must be a finite number > 0"
-            )));
-        }
+        validate::number("angle_limit", angle_limit, Sign::Positive)
+    }
+
+    /// The controllers' model of the arm.
+    fn nominal_model(&self, dir: &Path) -> Result<(ChainModel, Arc<dyn Dynamics>)> {
         let urdf = dir.join(&self.nominal.urdf);
         let chain = ChainModel::from_urdf_file(&urdf)?;
         let nominal: Arc<dyn Dynamics> = match self.nominal.dynamics {
             NominalKind::Chain => Arc::new(SerialChain::new(chain.clone())),
             NominalKind::ClosedForm => Arc::new(TwoLink::from_chain(&chain, &urdf)?),
         };
-        let plant = self.plant.build(dir)?;
+        Ok((chain, nominal))
+    }
+
+    /// Nominal and plant must be the same arm: same joints, same order.
+    fn check_pairing(&self, nominal: &dyn Dynamics, plant: &MujocoPlant, dir: &Path) -> Result<()> {
         let n = plant.dof();
         if nominal.dof() != n {
             return Err(cfg(format!(
                 "nominal.urdf {} has {} joints but plant.model {} has {n}",
-                urdf.display(),
+                dir.join(&self.nominal.urdf).display(),
                 nominal.dof(),
                 plant.path().display()
             )));
@@ -206,6 +128,11 @@ impl ScenarioConfig {
                 plant.joint_names()
             )));
         }
+        Ok(())
+    }
+
+    /// At least one control step, and at most the stated caps of control and physics steps.
+    fn check_run_length(&self, plant: &MujocoPlant) -> Result<()> {
         let steps = self.duration / plant.control_period();
         if steps.round() < 1.0 {
             return Err(cfg(format!(
@@ -225,9 +152,12 @@ impl ScenarioConfig {
                 steps * plant.substeps() as f64
             )));
         }
-        let reference = self.reference.build(n)?;
-        // A reference that overflows (say, a huge frequency squared) is an input error, found
-        // here rather than blamed on a controller mid-run.
+        Ok(())
+    }
+
+    /// A reference that overflows (say, a huge frequency squared) is an input error, found
+    /// here rather than blamed on a controller mid-run.
+    fn check_reference(&self, reference: &dyn Trajectory, n: usize) -> Result<()> {
         let (mut a, mut b, mut c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         for k in 0..=1000 {
             let t = self.duration * k as f64 / 1000.0;
@@ -239,48 +169,53 @@ impl ScenarioConfig {
                 )));
             }
         }
-        let (q0, qd0) = match &self.initial {
-            Some(i) => {
-                let qd = if i.qd.is_empty() {
-                    vec![0.0; n]
-                } else {
-                    i.qd.clone()
-                };
-                for (k, v) in [("initial.q", &i.q), ("initial.qd", &qd)] {
-                    if v.len() != n {
-                        return Err(cfg(format!(
-                            "{k} has {} entries but the arm has {n} joints",
-                            v.len()
-                        )));
-                    }
-                    if let Some(j) = v.iter().position(|x| !x.is_finite()) {
-                        return Err(cfg(format!("{k}[{j}] = {}: must be a finite number", v[j])));
-                    }
-                }
-                (i.q.clone(), qd)
-            }
-            None => (reference.initial_position(), vec![0.0; n]),
+        Ok(())
+    }
+
+    /// `[initial]`, or at rest at the reference's start.
+    fn initial_state(&self, reference: &dyn Trajectory, n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+        let Some(i) = &self.initial else {
+            return Ok((reference.initial_position(), vec![0.0; n]));
         };
-        let ss_window = self
+        let qd = if i.qd.is_empty() {
+            vec![0.0; n]
+        } else {
+            i.qd.clone()
+        };
+        Ok((
+            validate::joints("initial.q", &i.q, n, Sign::Any)?,
+            validate::joints("initial.qd", &qd, n, Sign::Any)?,
+        ))
+    }
+
+    /// The steady-state window [s]: default 20 % of the duration.
+    fn steady_state_window(&self, plant: &MujocoPlant) -> Result<f64> {
+        let w = self
             .metrics
             .steady_state_window
             .unwrap_or(0.2 * self.duration);
-        if !(ss_window.is_finite()
-            && ss_window >= plant.control_period()
-            && ss_window <= self.duration)
-        {
+        if !(w.is_finite() && w >= plant.control_period() && w <= self.duration) {
             return Err(cfg(format!(
-                "metrics.steady_state_window = {ss_window}: must be at least one control period ({} s) and at most the duration {}",
+                "metrics.steady_state_window = {}: must be at least one control period ({} s) and at most the duration {}",
+                show(w),
                 plant.control_period(),
                 self.duration
             )));
         }
+        Ok(w)
+    }
+
+    fn build_controllers(
+        &self,
+        nominal: &Arc<dyn Dynamics>,
+        dir: &Path,
+    ) -> Result<Vec<(String, Box<dyn Controller>)>> {
         if self.controllers.is_empty() {
             return Err(cfg(
                 "controllers: the scenario declares no controller".into()
             ));
         }
-        let mut controllers = Vec::new();
+        let mut controllers: Vec<(String, Box<dyn Controller>)> = Vec::new();
         for (i, c) in self.controllers.iter().enumerate() {
             let name = c.name().to_string();
             if controllers.iter().any(|(n, _)| n == &name) {
@@ -291,8 +226,20 @@ impl ScenarioConfig {
             let built = c.build(nominal.clone(), &format!("controllers[{i}]"), dir)?;
             controllers.push((name, built));
         }
+        Ok(controllers)
+    }
 
-        // The resolved scenario records absolute paths, so it reruns from anywhere.
+    /// The configuration with every default filled in and provenance recorded. It records
+    /// absolute paths, so it reruns from anywhere.
+    fn resolved(
+        &self,
+        dir: &Path,
+        plant: &MujocoPlant,
+        angle_limit: f64,
+        q0: &[f64],
+        qd0: &[f64],
+        ss_window: f64,
+    ) -> ScenarioConfig {
         let abs = |p: &Path| std::path::absolute(dir.join(p)).unwrap_or_else(|_| dir.join(p));
         let mut resolved = self.clone();
         resolved.nominal.urdf = abs(&self.nominal.urdf);
@@ -304,36 +251,20 @@ impl ScenarioConfig {
         }
         resolved.angle_limit = Some(angle_limit);
         resolved.plant.timestep = Some(plant.timestep());
-        resolved.plant.integrator =
-            crate::plant::Integrator::from_mj(plant.model().opt().integrator);
+        resolved.plant.integrator = plant.integrator();
         resolved.plant.control_period = Some(plant.control_period());
         resolved.initial = Some(InitialConfig {
-            q: q0.clone(),
-            qd: qd0.clone(),
+            q: q0.to_vec(),
+            qd: qd0.to_vec(),
         });
         resolved.metrics.steady_state_window = Some(ss_window);
         resolved.provenance = Some(Provenance {
             crate_version: env!("CARGO_PKG_VERSION").into(),
-            mujoco_version: mujoco_version(),
+            mujoco_version: crate::plant::mujoco_version(),
             git_commit: option_env!("COBOT_TRACK_GIT_COMMIT").map(str::to_string),
             seed: self.plant.seed,
         });
-        Ok(Scenario {
-            config: resolved,
-            dir: dir.to_path_buf(),
-            plant,
-            chain,
-            nominal,
-            reference,
-            controllers,
-            options: RunOptions {
-                duration: self.duration,
-                q0,
-                qd0,
-                angle_limit,
-            },
-            ss_window,
-        })
+        resolved
     }
 }
 
@@ -347,36 +278,68 @@ impl Scenario {
         })
     }
 
+    /// Index of the controller named `name`.
+    pub fn controller_index(&self, name: &str) -> Option<usize> {
+        self.controllers.iter().position(|(n, _)| n == name)
+    }
+
+    /// Unit of each joint, from the nominal model's joint types.
+    pub fn units(&self) -> Vec<JointUnit> {
+        self.chain
+            .bodies
+            .iter()
+            .map(|b| match b.kind {
+                JointKind::Revolute => JointUnit::Angle,
+                JointKind::Prismatic => JointUnit::Length,
+            })
+            .collect()
+    }
+
+    /// Control steps of one run.
+    pub fn steps(&self) -> usize {
+        crate::run::step_count(self.options.duration, self.plant.control_period())
+    }
+
+    /// Runs controller `k` once from the initial state (the plant is reset first), feeding
+    /// every control step to `obs`. The one way every command closes the loop.
+    pub fn simulate(&mut self, k: usize, obs: &mut dyn Observer) -> Result<Outcome> {
+        let (_, ctrl) = &mut self.controllers[k];
+        simulate(
+            &mut self.plant,
+            ctrl.as_mut(),
+            self.reference.as_ref(),
+            &self.options,
+            obs,
+        )
+    }
+
+    /// Runs controller `k` with a full log and scores it.
+    pub fn run_controller(&mut self, k: usize) -> Result<ControllerRun> {
+        let mut log = RunLog::with_capacity(self.plant.dof(), self.steps());
+        log.units = self.units();
+        let outcome = self.simulate(k, &mut log)?;
+        let step = self.reference.step_info();
+        let metrics = joint_metrics(
+            &log,
+            self.plant.control_period(),
+            self.ss_window,
+            step.as_ref(),
+        );
+        Ok(ControllerRun {
+            name: self.controllers[k].0.clone(),
+            log,
+            diverged: outcome.diverged,
+            warnings: outcome.warnings,
+            metrics,
+        })
+    }
+
     /// Runs every controller on the same plant (reset between runs, so each sees the same
     /// disturbance and noise realisation).
     pub fn run_all(&mut self) -> Result<Vec<ControllerRun>> {
-        let mut out = Vec::new();
-        let step = self.reference.step_info();
-        for (name, ctrl) in self.controllers.iter_mut() {
-            let steps = crate::run::step_count(self.options.duration, self.plant.control_period());
-            let mut log = RunLog::with_capacity(self.plant.dof(), steps);
-            let outcome = simulate(
-                &mut self.plant,
-                ctrl.as_mut(),
-                self.reference.as_ref(),
-                &self.options,
-                &mut log,
-            )?;
-            let metrics = joint_metrics(
-                &log,
-                self.plant.control_period(),
-                self.ss_window,
-                step.as_ref(),
-            );
-            out.push(ControllerRun {
-                name: name.clone(),
-                log,
-                diverged: outcome.diverged,
-                warnings: outcome.warnings,
-                metrics,
-            });
-        }
-        Ok(out)
+        (0..self.controllers.len())
+            .map(|k| self.run_controller(k))
+            .collect()
     }
 
     /// The resolved scenario as TOML.
@@ -384,87 +347,4 @@ impl Scenario {
         toml::to_string(&self.config)
             .map_err(|e| cfg(format!("cannot write the resolved scenario: {e}")))
     }
-}
-
-/// `metrics.json`: per controller, the joint metrics, divergence and the Lyapunov summary.
-pub fn metrics_document(sc: &Scenario, runs: &[ControllerRun]) -> serde_json::Value {
-    let mut controllers = serde_json::Map::new();
-    for r in runs {
-        let v: Vec<f64> = r.log.v.iter().flatten().copied().collect();
-        let lyap = if v.is_empty() {
-            serde_json::Value::Null
-        } else {
-            serde_json::json!({
-                "initial": v[0],
-                "max": v.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b)),
-                "final": v[v.len() - 1],
-            })
-        };
-        controllers.insert(
-            r.name.clone(),
-            serde_json::json!({
-                "joints": r.metrics,
-                "diverged": r.diverged,
-                "mujoco_warnings": r.warnings,
-                "steps": r.log.len(),
-                "simulated_time_s": r.log.len() as f64 * sc.plant.control_period(),
-                "lyapunov": lyap,
-            }),
-        );
-    }
-    serde_json::json!({
-        "scenario": sc.config.name,
-        "joints": sc.plant.joint_names(),
-        "control_period_s": sc.plant.control_period(),
-        "steady_state_window_s": sc.ss_window,
-        "controllers": controllers,
-    })
-}
-
-/// A compact comparison table, one row per controller and joint.
-pub fn comparison_table(runs: &[ControllerRun]) -> String {
-    use std::fmt::Write;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{:<12} {:>5} {:>10} {:>10} {:>11} {:>11} {:>9} {:>9} {:>10} {:>9}",
-        "controller",
-        "joint",
-        "rmse[deg]",
-        "max[deg]",
-        "ss_mean[deg]",
-        "ss_max[deg]",
-        "settle[s]",
-        "overs[%]",
-        "effort",
-        "peak[Nm]"
-    );
-    let opt =
-        |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
-    for r in runs {
-        for (j, m) in r.metrics.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "{:<12} {:>5} {:>10.4} {:>10.4} {:>11.5} {:>11.5} {:>9} {:>9} {:>10.3} {:>9.3}",
-                r.name,
-                j + 1,
-                m.rmse_deg,
-                m.max_abs_deg,
-                m.ss_mean_abs_deg,
-                m.ss_max_abs_deg,
-                opt(m.settling_time_s, 3),
-                opt(m.overshoot_pct, 2),
-                m.effort,
-                m.peak_torque
-            );
-        }
-        if let Some(d) = &r.diverged {
-            let _ = writeln!(
-                s,
-                "{:<12} DIVERGED at t = {:.4} s: {}",
-                r.name, d.time, d.reason
-            );
-        }
-    }
-    s
 }

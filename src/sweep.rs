@@ -13,54 +13,14 @@ use rand::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::config::scenario::ScenarioConfig;
 use crate::error::{Error, Result};
 use crate::plant::config::{BodyPerturbation, DisturbanceConfig, JointPerturbation, PlantConfig};
-use crate::scenario::ScenarioConfig;
+
+pub use crate::config::sweep::{Distribution, Shard, SweepConfig, SweepParameter};
 
 /// Most samples one `sweep` run (one shard) does; larger sweeps are split into shards.
 pub const MAX_SAMPLES_PER_RUN: usize = 10_000_000;
-
-/// Distribution of a swept parameter.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Distribution {
-    /// Uniform on [low, high].
-    Uniform,
-    /// Normal(mean, std), clipped to [min, max] when given.
-    Normal,
-}
-
-/// One swept parameter.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepParameter {
-    /// What is drawn: `body.<name>.mass_scale | inertia_scale | com_shift_x | com_shift_y |
-    /// com_shift_z`, `joint.<name>.damping | damping_scale | frictionloss | armature |
-    /// torque_limit`, `payload.mass`, `disturbance.<index>.amplitude | value | std | frequency`.
-    pub target: String,
-    pub distribution: Distribution,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub low: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub high: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mean: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub std: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub min: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max: Option<f64>,
-}
-
-/// `[sweep]` of a scenario.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepConfig {
-    #[serde(default)]
-    pub seed: u64,
-    pub parameters: Vec<SweepParameter>,
-}
 
 /// One sample's metrics for one controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -113,18 +73,6 @@ fn err(m: String) -> Error {
 }
 
 /// splitmix64, to derive independent per-sample seeds.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e3779b97f4a7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
-    z ^ (z >> 31)
-}
-
-/// Seed of sample `i`'s plant streams.
-pub fn sample_seed(sweep_seed: u64, i: usize) -> u64 {
-    mix(mix(sweep_seed) ^ (i as u64).wrapping_mul(0xd1b54a32d192ed03))
-}
-
 impl SweepConfig {
     /// Checks the declaration: every distribution sane, every target understood.
     pub fn check(&self, plant: &PlantConfig) -> Result<()> {
@@ -291,33 +239,6 @@ fn apply(plant: &mut PlantConfig, target: &str, v: f64) -> std::result::Result<(
     Ok(())
 }
 
-/// Which samples a shard runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    pub index: usize,
-    pub count: usize,
-}
-
-impl Shard {
-    /// Parses `I/K`.
-    pub fn parse(s: &str) -> Result<Self> {
-        let bad = || err(format!("--shard {s}: expected I/K with 0 <= I < K"));
-        let (a, b) = s.split_once('/').ok_or_else(bad)?;
-        let (index, count): (usize, usize) = (
-            a.trim().parse().map_err(|_| bad())?,
-            b.trim().parse().map_err(|_| bad())?,
-        );
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Shard { index, count })
-    }
-
-    pub fn samples(&self, total: usize) -> Vec<usize> {
-        (self.index..total).step_by(self.count).collect()
-    }
-}
-
 /// Runs samples (in parallel on the current rayon pool); `None` for a sample means it was
 /// skipped because `stop` was raised.
 pub fn run_samples(
@@ -339,7 +260,7 @@ pub fn run_samples(
             for (p, v) in sweep.parameters.iter().zip(&values) {
                 apply(&mut c.plant, &p.target, *v).map_err(err)?;
             }
-            c.plant.seed = sample_seed(sweep.seed, i);
+            c.plant.seed = crate::seeds::sample_seed(sweep.seed, i);
             let mut sc = c
                 .build(dir)
                 .map_err(|e| err(format!("sample {i} (values {values:?}): {e}")))?;
@@ -459,44 +380,6 @@ pub fn summary(rows: &[SampleRow]) -> serde_json::Value {
         out.insert(name.to_string(), serde_json::Value::Object(m));
     }
     serde_json::json!({ "controllers": out })
-}
-
-/// Quantile plot of the worst steady-state error over joints, one curve per controller.
-pub fn figure(rows: &[SampleRow]) -> crate::figures::Figure {
-    use crate::figures::{colour, Figure, Panel, Series};
-    let mut by: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
-    for r in rows.iter().filter(|r| !r.diverged) {
-        let worst = r.ss_max_abs_deg.iter().fold(0.0f64, |a, b| a.max(*b));
-        by.entry(r.controller.as_str()).or_default().push(worst);
-    }
-    let series = by
-        .into_iter()
-        .map(|(name, mut v)| {
-            v.sort_by(f64::total_cmp);
-            let n = v.len().max(1) as f64;
-            Series {
-                label: name.to_string(),
-                colour: colour(name),
-                dashed: false,
-                points: v
-                    .iter()
-                    .enumerate()
-                    .map(|(k, x)| ((k as f64 + 0.5) / n, *x))
-                    .collect(),
-            }
-        })
-        .collect();
-    Figure {
-        title: "Monte-Carlo robustness: steady-state error over sampled plants".into(),
-        panels: vec![Panel {
-            title: "quantile plot (diverged samples left out)".into(),
-            x_label: "fraction of sampled plants".into(),
-            y_label: "worst steady-state max |e| over joints [deg]".into(),
-            log_y: true,
-            x_range: Some((0.0, 1.0)),
-            series,
-        }],
-    }
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! Gain learning by multi-parametric extremum seeking (paper Eq. 23-29, SPEC section 4), in
+//! Gain learning by multi-parametric extremum seeking (paper Eqs. 23-29; docs/learning.md), in
 //! the discrete-time form of Choi, Krstic, Ariyur and Lee (2002).
 //!
 //! Iteration I: the plant is reset, the reference is tracked for t_f with the gains held, and
@@ -22,71 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
-/// How gains are parametrised around their nominal values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Parametrization {
-    /// `k = k0 + theta + dither` (the paper's).
-    Additive,
-    /// `k = k0 exp(theta + dither)`: scale-free, keeps gains positive.
-    Log,
-}
-
-/// Which signal the extremum seeker climbs down.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum CostSignal {
-    /// `Q` itself (the paper's).
-    Raw,
-    /// `Q / Q_1`.
-    Normalized,
-    /// `ln Q`: the gradient is `d ln Q / d theta`, well scaled over orders of magnitude of Q.
-    Log,
-}
-
-/// Extremum-seeking settings (`[learning.es]`). Vectors have one entry per tuned gain, in
-/// the order kp1, kd1, kp2, kd2, ...
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EsConfig {
-    pub parametrization: Parametrization,
-    /// Dither amplitudes (gain units for additive, log units for log).
-    pub amplitudes: Vec<f64>,
-    /// Dither frequencies: rad per iteration, or rad/s when `seconds_per_iteration` is set.
-    pub frequencies: Vec<f64>,
-    /// Dither time per iteration [s]; when set, `frequencies` are in rad/s and the per-iteration
-    /// frequency is `w * seconds_per_iteration` folded into [0, pi].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub seconds_per_iteration: Option<f64>,
-    /// Adaptation gains gamma (one per gain, or one for all).
-    pub adaptation_gain: Vec<f64>,
-    /// Washout filter coefficient h in (0, 1]; absent: no washout (the paper's plain form).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub washout: Option<f64>,
-    pub cost_signal: CostSignal,
-    /// Lower and upper bounds of each gain.
-    pub min: Vec<f64>,
-    pub max: Vec<f64>,
-    /// Cost of a diverged iteration, as a multiple of the first iteration's cost.
-    #[serde(default = "default_penalty")]
-    pub divergence_penalty: f64,
-    /// Largest change of each theta in one iteration (default: its dither amplitude), so
-    /// that a penalised or outlying iteration cannot throw the estimate far.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_step: Option<Vec<f64>>,
-    /// Smallest allowed distance between dither frequencies and their sums, doubles and
-    /// aliases [rad/iteration].
-    #[serde(default = "default_separation")]
-    pub min_separation: f64,
-}
-
-fn default_penalty() -> f64 {
-    10.0
-}
-
-fn default_separation() -> f64 {
-    0.05
-}
+pub use crate::config::learning::{CostSignal, EsConfig, Parametrization};
 
 /// Folds a frequency [rad/iteration] into [0, pi], where a sampled sinusoid lives.
 pub fn fold(w: f64) -> f64 {

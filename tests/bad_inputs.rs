@@ -1,5 +1,6 @@
 //! The bad-input suite: every case drives the binary and must exit non-zero with a one-line
 //! message that names the file, key or value, show no panic, and leave no output behind.
+#![cfg(feature = "mujoco")]
 
 mod common;
 
@@ -203,12 +204,12 @@ fn cases() -> Vec<Case> {
                 "kp = [10.0, 10.0]\nkd = [5.0, 5.0]\ns",
                 "kp = [nan, 10.0]\nkd = [5.0, 5.0]\ns",
             ),
-            "controllers[1] (PDR).kp[0] = NaN",
+            "controllers[1] (PDR).kp, joint 1 = NaN",
         ),
         scenario_case(
             "negative gain",
             edit("kd = [5.0, 5.0]", "kd = [5.0, -5.0]"),
-            "controllers[0] (PD).kd[1] = -5",
+            "controllers[0] (PD).kd, joint 2 = -5",
         ),
         scenario_case(
             "zero kappa",

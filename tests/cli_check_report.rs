@@ -1,4 +1,5 @@
 //! `check` against the committed golden files, and the figures and reports of `run`.
+#![cfg(feature = "mujoco")]
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! `cobot-track model`: the JSON it prints, and clean failures on bad input.
+#![cfg(feature = "mujoco")]
 
 mod common;
 
@@ -131,7 +132,7 @@ fn nan_in_the_state() {
         "--qd",
         "0,NaN",
     ]);
-    assert_clean_failure(&r, "qd[1] is NaN");
+    assert_clean_failure(&r, "qd, joint 2 = NaN");
 }
 
 #[test]

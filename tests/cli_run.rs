@@ -1,5 +1,6 @@
 //! `cobot-track run`: the files it writes, determinism, divergence, and clean failures on
 //! bad scenarios.
+#![cfg(feature = "mujoco")]
 
 mod common;
 
@@ -224,12 +225,12 @@ fn nan_and_negative_gains() {
     bad(
         "kp = [50.0, 20.0]",
         "kp = [nan, 20.0]",
-        "controllers[0] (PDR).kp[0] = NaN",
+        "controllers[0] (PDR).kp, joint 1 = NaN",
     );
     bad(
         "kd = [10.0, 4.0]",
         "kd = [10.0, -4.0]",
-        "controllers[0] (PDR).kd[1] = -4",
+        "controllers[0] (PDR).kd, joint 2 = -4",
     );
     bad("kappa = 0.5", "kappa = 0.0", "kappa = 0");
 }

@@ -1,5 +1,6 @@
 //! Closed-loop behaviour on MuJoCo: the zero-order-hold bound on an exact model, robustness on
 //! the perturbed plant, and determinism.
+#![cfg(feature = "mujoco")]
 
 mod common;
 
@@ -67,7 +68,7 @@ fn states(sc: &Scenario, r: &ControllerRun) -> Vec<DVector<f64>> {
 fn exact_model_errors_stay_within_the_zero_order_hold_bound() {
     let (mut cfg, dir) = paper_sine();
     cfg.plant.perturbation = PerturbationConfig::default(); // plant = nominal model
-                                                            // Start on the reference (q_d(0) = 0, qd_d(0) = pi^2 / 12), so that no start-up
+                                                            // Start on the reference (q_ref(0) = 0, qd_ref(0) = pi^2 / 12), so that no start-up
                                                             // transient is left: what error remains comes from the zero-order hold.
     let w = std::f64::consts::PI / 2.0;
     let v0 = std::f64::consts::PI / 6.0 * w;
@@ -143,7 +144,10 @@ fn exact_model_errors_stay_within_the_zero_order_hold_bound() {
     assert!(ss_max_rad(pdr_run) * 10.0 <= ss_max_rad(pd));
     assert!(ss_max_rad(ct) * 10.0 <= ss_max_rad(pd));
     // And V is defined for PDR only.
-    assert!(pdr_run.log.v.iter().all(|v| v.is_some()) && ct.log.v.iter().all(|v| v.is_none()));
+    assert!(
+        pdr_run.log.lyapunov.iter().all(|v| v.is_some())
+            && ct.log.lyapunov.iter().all(|v| v.is_none())
+    );
 }
 
 #[test]
@@ -178,7 +182,7 @@ fn lyapunov_function_decreases_on_the_exact_model_for_a_set_point() {
     cfg.duration = 10.0;
     cfg.controllers = vec![pdr(0.5)];
     let (_, runs) = run(&cfg, &dir);
-    let v: Vec<f64> = runs[0].log.v.iter().map(|v| v.unwrap()).collect();
+    let v: Vec<f64> = runs[0].log.lyapunov.iter().map(|v| v.unwrap()).collect();
     let rises = v
         .windows(2)
         .filter(|w| w[1] > w[0] * (1.0 + 1e-6) + 1e-12)

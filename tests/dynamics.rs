@@ -1,10 +1,11 @@
 //! The nominal dynamics: closed form against the serial chain, both against MuJoCo on the same
 //! unperturbed model, and the identities (H symmetric positive definite, H_dot - 2C skew).
+#![cfg(feature = "mujoco")]
 
 mod common;
 
 use cobot_track::dynamics::{Dynamics, SerialChain, TwoLink, TwoLinkParams};
-use cobot_track::plant::{joint_addresses, load_model, mass_and_bias};
+use cobot_track::plant::MujocoReference;
 use common::{rel_diff, root};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
@@ -50,15 +51,15 @@ fn closed_form_rejects_a_spatial_arm() {
 
 /// Compares nominal H and bias with MuJoCo's on `file` at `n` random states.
 fn agree_with_mujoco(chain: &SerialChain, file: &str, n: usize, seed: u64) -> f64 {
-    let model = load_model(&root(file)).unwrap();
-    let (qa, da) = joint_addresses(&model);
+    let model = MujocoReference::load(&root(file)).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let dof = chain.dof();
     let mut worst = 0.0f64;
     for _ in 0..n {
         let q: Vec<f64> = (0..dof).map(|_| rng.gen_range(-3.0..3.0)).collect();
         let qd: Vec<f64> = (0..dof).map(|_| rng.gen_range(-5.0..5.0)).collect();
-        let (m, b) = mass_and_bias(&model, &qa, &da, &q, &qd).unwrap();
+        let mj = model.dynamics(&q, &qd).unwrap();
+        let (m, b) = (mj.mass, mj.bias);
         let qv = DVector::from_vec(q);
         let qdv = DVector::from_vec(qd);
         let h = chain.mass_matrix(&qv);

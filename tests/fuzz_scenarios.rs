@@ -1,5 +1,6 @@
 //! Property-based fuzzing of the scenario loader and validator: mutated valid scenarios and
 //! random documents must load or fail with an error, never panic (nor abort the process).
+#![cfg(feature = "mujoco")]
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! Gain learning on the MuJoCo plant: the paper's learning scenario, resuming, interruption.
+#![cfg(feature = "mujoco")]
 
 mod common;
 

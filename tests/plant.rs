@@ -1,5 +1,6 @@
 //! The MuJoCo plant: declared perturbations read back from the compiled model, servo models
 //! driven by torque, zero-order hold, noise and limits.
+#![cfg(feature = "mujoco")]
 
 mod common;
 
@@ -8,7 +9,6 @@ use cobot_track::plant::config::*;
 use cobot_track::plant::inventory::inventory;
 use cobot_track::plant::{Integrator, MujocoPlant, Plant, PlantConfig};
 use common::root;
-use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
 fn plant_config(model: &str) -> PlantConfig {
     PlantConfig {
@@ -70,36 +70,38 @@ fn perturbed() -> PlantConfig {
 #[test]
 fn every_declared_perturbation_reads_back_from_the_compiled_model() {
     let p = build(&perturbed());
-    let m = p.model();
-    let b1 = m.name_to_id(MjtObjBase::mjOBJ_BODY, "link1").unwrap();
-    let b2 = m.name_to_id(MjtObjBase::mjOBJ_BODY, "link2").unwrap();
-    assert!((m.body_mass()[b1] - 4.8152 * 1.2).abs() < 1e-12);
-    let i1 = m.body_inertia()[b1];
-    let mut sorted = i1;
-    sorted.sort_by(f64::total_cmp);
+    let m = p.compiled_values();
+    let principal = |i: &nalgebra::Matrix3<f64>| {
+        let mut e: Vec<f64> = i.symmetric_eigen().eigenvalues.iter().copied().collect();
+        e.sort_by(f64::total_cmp);
+        e
+    };
+    let b1 = p.body_index("link1").unwrap();
+    let b2 = p.body_index("link2").unwrap();
+    assert!((m.body_mass[b1] - 4.8152 * 1.2).abs() < 1e-12);
+    let sorted = principal(&m.body_inertia[b1]);
     assert!(
         (sorted[0] - 0.0009).abs() < 1e-12 && (sorted[2] - 7.561 * 0.9).abs() < 1e-9,
-        "{i1:?}"
+        "{sorted:?}"
     );
-    let c1 = m.body_ipos()[b1];
+    let c1 = m.body_ipos[b1];
     assert!((c1[0] - 0.142).abs() < 1e-12 && (c1[2] + 0.002).abs() < 1e-12);
     // Payload of 0.5 kg at the tip of link 2: mass, COM and parallel-axis inertia.
-    let m2 = 0.7134 + 0.5;
-    assert!((m.body_mass()[b2] - m2).abs() < 1e-12);
-    let c2 = (0.7134 * 0.118 + 0.5 * 0.278) / m2;
-    assert!((m.body_ipos()[b2][0] - c2).abs() < 1e-12);
+    let m2: f64 = 0.7134 + 0.5;
+    assert!((m.body_mass[b2] - m2).abs() < 1e-12);
+    let c2: f64 = (0.7134 * 0.118 + 0.5 * 0.278) / m2;
+    assert!((m.body_ipos[b2][0] - c2).abs() < 1e-12);
     let iyy = 0.116 + 0.7134 * (0.118 - c2).powi(2) + 0.5 * (0.278 - c2).powi(2);
-    let mut i2 = m.body_inertia()[b2];
-    i2.sort_by(f64::total_cmp);
+    let i2 = principal(&m.body_inertia[b2]);
     assert!((i2[2] - iyy).abs() < 1e-12, "{i2:?} vs {iyy}");
     let d = p.dof_addresses();
-    assert_eq!(m.dof_damping()[d[0]], 0.45);
-    assert!((m.dof_damping()[d[1]] - 0.3).abs() < 1e-15);
-    assert_eq!(m.dof_frictionloss()[d[0]], 0.05);
-    assert_eq!(m.dof_armature()[d[0]], 0.02);
+    assert_eq!(m.dof_damping[d[0]], 0.45);
+    assert!((m.dof_damping[d[1]] - 0.3).abs() < 1e-15);
+    assert_eq!(m.dof_frictionloss[d[0]], 0.05);
+    assert_eq!(m.dof_armature[d[0]], 0.02);
     assert_eq!(p.torque_limits(), &[40.0, f64::INFINITY]);
-    assert_eq!(m.opt().timestep, 0.0005);
-    assert_eq!(m.opt().integrator, 0);
+    assert_eq!(m.timestep, 0.0005);
+    assert_eq!(p.integrator(), Some(Integrator::Euler));
     assert_eq!(p.substeps(), 4);
     assert!((p.control_period() - 0.002).abs() < 1e-15);
 }

@@ -1,5 +1,6 @@
 //! The offscreen renderer: frames of different poses are non-blank and differ; a short run
 //! becomes PNG frames and a looping GIF.
+#![cfg(feature = "mujoco")]
 
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -108,7 +109,7 @@ fn render_run_writes_png_frames_and_a_gif() {
         let t = k as f64 * dt;
         let qd = 0.5 * (std::f64::consts::PI * t).sin();
         log.t.push(t);
-        log.q_d.extend([qd, -qd]);
+        log.q_ref.extend([qd, -qd]);
         log.q.extend([0.9 * qd, -0.8 * qd]);
     }
     let dir = tempfile::tempdir().unwrap();

@@ -1,5 +1,6 @@
 //! The main job end to end: `reproduce` writes the claims, the paper's figures, the report
 //! and the render of the PDRF sine run.
+#![cfg(feature = "mujoco")]
 
 mod common;
 

@@ -1,6 +1,7 @@
 //! Soak: a 10,000-iteration learning run with a fresh random disturbance every iteration keeps
 //! its memory flat (nothing per step is kept across iterations) and never produces a
 //! non-finite gain. Its own test binary, so the resident-set readings are this run's alone.
+#![cfg(feature = "mujoco")]
 
 mod common;
 

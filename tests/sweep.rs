@@ -1,4 +1,5 @@
 //! Monte-Carlo sweeps: identical results for any thread count and any sharding.
+#![cfg(feature = "mujoco")]
 
 mod common;
 

@@ -77,12 +77,14 @@ impl UncertaintyBound {
 ///
 /// `tau = H^(q) qdd_r + C^(q, qd) qd_r + G^(q) + D^ qd - Kp e - Kd e_dot - kappa s d^2`
 ///
-/// with `qd_r = qd_d - S e`, `qdd_r = qdd_d - S e_dot`, `s = e_dot + S e` and the scalar bound
-/// `d = d(q, qd, t)`. With learned gains (extremum seeking) the same law is the paper's PDRF.
+/// with `qd_r = qd_ref - S e`, `qdd_r = qdd_ref - S e_dot`, `s = e_dot + S e` and the scalar bound
+/// `d = d(q, qd, t)`; `S = diag(lambda)` is the slope matrix. With learned gains (extremum
+/// seeking) the same law is the paper's PDRF. See docs/control.md#robust-pd-pdr.
 pub struct Pdr {
     nominal: Arc<dyn Dynamics>,
     gains: FeedbackGains,
-    s: Vec<f64>,
+    /// Diagonal of the slope matrix S of the sliding variable [1/s].
+    lambda: Vec<f64>,
     kappa: f64,
     bound: UncertaintyBound,
 }
@@ -91,7 +93,7 @@ impl Pdr {
     pub fn new(
         nominal: Arc<dyn Dynamics>,
         gains: FeedbackGains,
-        s: Vec<f64>,
+        lambda: Vec<f64>,
         kappa: f64,
         bound: UncertaintyBound,
     ) -> Result<Self> {
@@ -99,7 +101,7 @@ impl Pdr {
         Ok(Pdr {
             nominal,
             gains,
-            s,
+            lambda,
             kappa,
             bound,
         })
@@ -107,21 +109,21 @@ impl Pdr {
 
     /// `s = e_dot + S e`.
     fn sliding(&self, e: &DVector<f64>, ed: &DVector<f64>) -> DVector<f64> {
-        DVector::from_fn(e.len(), |i, _| ed[i] + self.s[i] * e[i])
+        DVector::from_fn(e.len(), |i, _| ed[i] + self.lambda[i] * e[i])
     }
 }
 
 impl Controller for Pdr {
     fn torque(&mut self, x: &Sample) -> DVector<f64> {
         let n = x.q.len();
-        let e = |i: usize| x.q[i] - x.q_d[i];
-        let ed = |i: usize| x.qd[i] - x.qd_d[i];
-        let qd_r = DVector::from_fn(n, |i, _| x.qd_d[i] - self.s[i] * e(i));
-        let qdd_r = DVector::from_fn(n, |i, _| x.qdd_d[i] - self.s[i] * ed(i));
+        let e = |i: usize| x.q[i] - x.q_ref[i];
+        let ed = |i: usize| x.qd[i] - x.qd_ref[i];
+        let qd_r = DVector::from_fn(n, |i, _| x.qd_ref[i] - self.lambda[i] * e(i));
+        let qdd_r = DVector::from_fn(n, |i, _| x.qdd_ref[i] - self.lambda[i] * ed(i));
         let d = self.bound.eval(&x.qd);
         let mut tau = self.nominal.model_torque(&x.q, &x.qd, &qd_r, &qdd_r);
         for i in 0..n {
-            let s = ed(i) + self.s[i] * e(i);
+            let s = ed(i) + self.lambda[i] * e(i);
             tau[i] -= self.gains.kp[i] * e(i) + self.gains.kd[i] * ed(i) + self.kappa * s * d * d;
         }
         tau
@@ -132,7 +134,7 @@ impl Controller for Pdr {
         let s = self.sliding(&e, &x.e_dot());
         let kin = 0.5 * self.nominal.inertia_form(&x.q, &s);
         let pot: f64 = (0..e.len())
-            .map(|i| 0.5 * (self.gains.kp[i] + self.s[i] * self.gains.kd[i]) * e[i] * e[i])
+            .map(|i| 0.5 * (self.gains.kp[i] + self.lambda[i] * self.gains.kd[i]) * e[i] * e[i])
             .sum();
         Some(kin + pot)
     }
@@ -150,7 +152,7 @@ impl Controller for Pdr {
 
 /// Computed torque (paper Eq. 11, 14-15 without the robust term), the model-based baseline:
 ///
-/// `tau = H^(q) (qdd_d - Kd e_dot - Kp e) + C^(q, qd) qd + G^(q) + D^ qd`
+/// `tau = H^(q) (qdd_ref - Kd e_dot - Kp e) + C^(q, qd) qd + G^(q) + D^ qd`
 pub struct ComputedTorque {
     nominal: Arc<dyn Dynamics>,
     gains: FeedbackGains,
@@ -168,7 +170,7 @@ impl Controller for ComputedTorque {
         let e = x.e();
         let ed = x.e_dot();
         let v = DVector::from_fn(e.len(), |i, _| {
-            x.qdd_d[i] - self.gains.kd[i] * ed[i] - self.gains.kp[i] * e[i]
+            x.qdd_ref[i] - self.gains.kd[i] * ed[i] - self.gains.kp[i] * e[i]
         });
         self.nominal.model_torque(&x.q, &x.qd, &x.qd, &v)
     }
@@ -197,9 +199,9 @@ mod tests {
         let mut x = Sample::zeros(2);
         x.q = DVector::from_vec(vec![0.3, -0.2]);
         x.qd = DVector::from_vec(vec![0.5, 0.1]);
-        x.q_d = DVector::from_vec(vec![0.25, -0.1]);
-        x.qd_d = DVector::from_vec(vec![0.4, 0.3]);
-        x.qdd_d = DVector::from_vec(vec![-0.2, 0.6]);
+        x.q_ref = DVector::from_vec(vec![0.25, -0.1]);
+        x.qd_ref = DVector::from_vec(vec![0.4, 0.3]);
+        x.qdd_ref = DVector::from_vec(vec![-0.2, 0.6]);
         x
     }
 
@@ -234,8 +236,8 @@ mod tests {
         let e = x.e();
         let ed = x.e_dot();
         let s = DVector::from_vec(vec![ed[0] + 5.0 * e[0], ed[1] + 4.0 * e[1]]);
-        let qd_r = &x.qd_d - DVector::from_vec(vec![5.0 * e[0], 4.0 * e[1]]);
-        let qdd_r = &x.qdd_d - DVector::from_vec(vec![5.0 * ed[0], 4.0 * ed[1]]);
+        let qd_r = &x.qd_ref - DVector::from_vec(vec![5.0 * e[0], 4.0 * e[1]]);
+        let qdd_r = &x.qdd_ref - DVector::from_vec(vec![5.0 * ed[0], 4.0 * ed[1]]);
         let d = 1.0 + 0.5 * x.qd.norm();
         let want = n.mass_matrix(&x.q) * qdd_r
             + n.coriolis_matrix(&x.q, &x.qd) * qd_r
@@ -253,7 +255,7 @@ mod tests {
         let mut c = ComputedTorque::new(n.clone(), gains()).unwrap();
         let x = sample();
         let tau = c.torque(&x);
-        // Resulting acceleration on the nominal model: qdd = qdd_d - Kd e_dot - Kp e.
+        // Resulting acceleration on the nominal model: qdd = qdd_ref - Kd e_dot - Kp e.
         let qdd = n
             .mass_matrix(&x.q)
             .lu()
@@ -261,8 +263,8 @@ mod tests {
             .unwrap();
         let e = x.e();
         let ed = x.e_dot();
-        assert!((qdd[0] - (x.qdd_d[0] - 5.0 * ed[0] - 10.0 * e[0])).abs() < 1e-12);
-        assert!((qdd[1] - (x.qdd_d[1] - 3.0 * ed[1] - 20.0 * e[1])).abs() < 1e-12);
+        assert!((qdd[0] - (x.qdd_ref[0] - 5.0 * ed[0] - 10.0 * e[0])).abs() < 1e-12);
+        assert!((qdd[1] - (x.qdd_ref[1] - 3.0 * ed[1] - 20.0 * e[1])).abs() < 1e-12);
     }
 
     #[test]
@@ -272,7 +274,7 @@ mod tests {
             kd: vec![5.0, 5.0],
         };
         let e = Pd::new(bad, None).err().unwrap();
-        assert!(e.to_string().contains("pd.kp[1] = -1"), "{e}");
+        assert!(e.to_string().contains("pd.kp, joint 2 = -1"), "{e}");
         let nan = FeedbackGains {
             kp: vec![10.0, 1.0],
             kd: vec![f64::NAN, 5.0],

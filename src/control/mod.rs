@@ -2,18 +2,20 @@
 //! kept apart from the simulated plant) and maps the measured state and the reference to
 //! joint torques.
 //!
-//! Notation (SPEC section 3): `e = q - q_d`, `e_dot = qd - qd_d`, `S = diag(s_i) > 0`,
-//! `qd_r = qd_d - S e`, `qdd_r = qdd_d - S e_dot`, `s = e_dot + S e`.
+//! Notation (docs/control.md#notation-and-units; paper Eqs. 13, 22): `e = q - q_ref`,
+//! `e_dot = qd - qd_ref`, `S = diag(lambda_i) > 0` (the slope matrix; `s = [...]` in files),
+//! `qd_r = qd_ref - S e`, `qdd_r = qdd_ref - S e_dot`, `s = e_dot + S e`.
 
-mod config;
+mod build;
 mod laws;
 
-pub use config::{BoundConfig, ControllerConfig, WhichGains};
+pub use crate::config::controller::{BoundConfig, ControllerConfig, FeedbackGains, WhichGains};
 pub use laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 
 use nalgebra::DVector;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::validate::{vector, Kind, Sign};
 
 /// One control instant: the measured state and the reference.
 #[derive(Debug, Clone)]
@@ -21,9 +23,9 @@ pub struct Sample {
     pub t: f64,
     pub q: DVector<f64>,
     pub qd: DVector<f64>,
-    pub q_d: DVector<f64>,
-    pub qd_d: DVector<f64>,
-    pub qdd_d: DVector<f64>,
+    pub q_ref: DVector<f64>,
+    pub qd_ref: DVector<f64>,
+    pub qdd_ref: DVector<f64>,
 }
 
 impl Sample {
@@ -33,29 +35,21 @@ impl Sample {
             t: 0.0,
             q: z.clone(),
             qd: z.clone(),
-            q_d: z.clone(),
-            qd_d: z.clone(),
-            qdd_d: z,
+            q_ref: z.clone(),
+            qd_ref: z.clone(),
+            qdd_ref: z,
         }
     }
 
-    /// Tracking error `e = q - q_d`.
+    /// Tracking error `e = q - q_ref`.
     pub fn e(&self) -> DVector<f64> {
-        &self.q - &self.q_d
+        &self.q - &self.q_ref
     }
 
-    /// Velocity error `e_dot = qd - qd_d`.
+    /// Velocity error `e_dot = qd - qd_ref`.
     pub fn e_dot(&self) -> DVector<f64> {
-        &self.qd - &self.qd_d
+        &self.qd - &self.qd_ref
     }
-}
-
-/// Diagonal feedback gains `Kp = diag(kp)`, `Kd = diag(kd)`, both positive definite.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FeedbackGains {
-    pub kp: Vec<f64>,
-    pub kd: Vec<f64>,
 }
 
 impl FeedbackGains {
@@ -66,39 +60,11 @@ impl FeedbackGains {
         }
         Ok(())
     }
-
-    /// The gains as one flat vector (kp1, kd1, kp2, kd2, ...), the order the tuner uses.
-    pub fn to_flat(&self) -> Vec<f64> {
-        self.kp
-            .iter()
-            .zip(&self.kd)
-            .flat_map(|(p, d)| [*p, *d])
-            .collect()
-    }
-
-    pub fn from_flat(v: &[f64]) -> Self {
-        FeedbackGains {
-            kp: v.iter().step_by(2).copied().collect(),
-            kd: v.iter().skip(1).step_by(2).copied().collect(),
-        }
-    }
 }
 
-/// Checks a vector of `n` finite, strictly positive entries.
+/// Checks a vector of `n` finite, strictly positive entries (gains are positive definite).
 pub(crate) fn check_positive_vec(key: &str, v: &[f64], n: usize) -> Result<()> {
-    if v.len() != n {
-        return Err(Error::Config(format!(
-            "{key} has {} entries but the arm has {n} joints",
-            v.len()
-        )));
-    }
-    if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
-        return Err(Error::Config(format!(
-            "{key}[{i}] = {}: must be a finite number > 0 (gains are positive definite)",
-            v[i]
-        )));
-    }
-    Ok(())
+    vector(key, v, Some(n), Sign::Positive, Kind::Config)
 }
 
 /// A tracking controller.

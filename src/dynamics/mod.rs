@@ -17,7 +17,8 @@ pub use urdf::{ChainModel, JointKind};
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{ensure_finite, ensure_len, Result};
+use crate::error::Result;
+use crate::validate::{vector, Kind, Sign};
 
 /// Standard gravity [m/s^2]; gravity acts along -z of the world.
 pub const GRAVITY: f64 = 9.81;
@@ -49,7 +50,7 @@ pub trait Dynamics: Send + Sync {
         s.dot(&(self.mass_matrix(q) * s))
     }
     /// `H(q) a + C(q, qd) v + G(q) + D qd`: the model torque of the robust and computed-torque
-    /// laws (with `v = qd_r, a = qdd_r` for PDR, `v = qd, a = qdd_d - Kd e_dot - Kp e` for
+    /// laws (with `v = qd_r, a = qdd_r` for PDR, `v = qd, a = qdd_ref - Kd e_dot - Kp e` for
     /// computed torque). Implementations may fuse the terms for speed.
     fn model_torque(
         &self,
@@ -67,8 +68,6 @@ pub trait Dynamics: Send + Sync {
 
 /// Checks a user-supplied state against the arm: lengths and finiteness.
 pub fn check_state(dyns: &dyn Dynamics, q: &[f64], qd: &[f64]) -> Result<()> {
-    ensure_len("q", q, dyns.dof())?;
-    ensure_len("qd", qd, dyns.dof())?;
-    ensure_finite("q", q)?;
-    ensure_finite("qd", qd)
+    vector("q", q, Some(dyns.dof()), Sign::Any, Kind::State)?;
+    vector("qd", qd, Some(dyns.dof()), Sign::Any, Kind::State)
 }

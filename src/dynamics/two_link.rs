@@ -1,4 +1,5 @@
-//! Closed-form dynamics of the paper's planar 2-link arm (SPEC section 2, errata corrected).
+//! Closed-form dynamics of the paper's planar 2-link arm (paper Eqs. 1-5, errata corrected;
+//! docs/dynamics.md#two-link-closed-form and docs/dynamics.md#paper-errata).
 //!
 //! With `h = m2 l1 lc2 sin q2`:
 //!

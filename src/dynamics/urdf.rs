@@ -172,6 +172,58 @@ impl ChainModel {
     }
 
     fn from_robot(robot: &urdf_rs::Robot, path: &Path) -> Result<Self> {
+        let topo = Topology::read(robot, path)?;
+        let (mut bodies, inertials, visited) = walk(robot, &topo, path)?;
+        if visited != robot.links.len() {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "{} of {} links cannot be reached from the root link '{}'",
+                    robot.links.len() - visited,
+                    robot.links.len(),
+                    topo.root
+                ),
+            ));
+        }
+        if bodies.is_empty() {
+            return Err(urdf_err(path, "the robot has no moving joints"));
+        }
+        for (b, inl) in bodies.iter_mut().zip(inertials) {
+            if inl.mass <= 0.0 {
+                return Err(urdf_err(
+                    path,
+                    format!(
+                        "link '{}' (moved by joint '{}') has non-positive mass {} kg",
+                        b.name, b.joint, inl.mass
+                    ),
+                ));
+            }
+            b.mass = inl.mass;
+            b.com = inl.com;
+            b.inertia = inl.inertia;
+        }
+        Ok(ChainModel {
+            name: robot.name.clone(),
+            bodies,
+        })
+    }
+
+    /// Number of joints (degrees of freedom).
+    pub fn dof(&self) -> usize {
+        self.bodies.len()
+    }
+}
+
+/// The links and joints of a URDF as a tree: names unique, every joint's links present, one
+/// parent per link, one root.
+struct Topology<'a> {
+    links: HashMap<&'a str, &'a urdf_rs::Link>,
+    children: HashMap<&'a str, Vec<&'a urdf_rs::Joint>>,
+    root: &'a str,
+}
+
+impl<'a> Topology<'a> {
+    fn read(robot: &'a urdf_rs::Robot, path: &Path) -> Result<Self> {
         if robot.links.is_empty() {
             return Err(urdf_err(path, "the robot has no links"));
         }
@@ -228,151 +280,129 @@ impl ChainModel {
                 ),
             ));
         }
+        Ok(Topology {
+            links,
+            children,
+            root: roots[0],
+        })
+    }
+}
 
-        let mut bodies: Vec<Body> = Vec::new();
-        let mut inertials: Vec<Inertial> = Vec::new();
-        // (link, moving ancestor, pose of link frame in the ancestor's frame, depth)
-        let mut stack: Vec<(&str, Option<usize>, Isometry3<f64>, usize)> =
-            vec![(roots[0], None, Isometry3::identity(), 0)];
-        let mut visited = 0usize;
-        while let Some((name, anc, t, depth)) = stack.pop() {
-            visited += 1;
-            if depth > robot.links.len() {
-                return Err(urdf_err(path, "the joints form a cycle"));
-            }
-            let link = links[name];
-            let inl = link_inertial(path, link)?;
-            if let Some(a) = anc {
-                inertials[a].add(&inl, &t);
-            }
-            for j in children
-                .get(name)
-                .map(|v| v.as_slice())
-                .unwrap_or(&[])
-                .iter()
-                .rev()
-            {
-                let origin = t * pose(&j.origin);
-                let kind = match j.joint_type {
-                    urdf_rs::JointType::Fixed => {
-                        stack.push((j.child.link.as_str(), anc, origin, depth + 1));
-                        continue;
-                    }
-                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
-                        JointKind::Revolute
-                    }
-                    urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-                    ref other => {
-                        return Err(urdf_err(
-                            path,
-                            format!(
-                                "joint '{}' has type {:?}, which is not supported",
-                                j.name, other
-                            ),
-                        ))
-                    }
-                };
-                let a = Vector3::from(j.axis.xyz.0);
-                let norm = a.norm();
-                if !norm.is_finite() || norm < 1e-12 {
-                    return Err(urdf_err(
-                        path,
-                        format!("joint '{}' has a zero or non-finite axis", j.name),
-                    ));
-                }
-                if j.mimic.is_some() {
-                    return Err(urdf_err(
-                        path,
-                        format!("joint '{}': mimic joints are not supported", j.name),
-                    ));
-                }
-                let (damping, friction) = j
-                    .dynamics
-                    .as_ref()
-                    .map(|d| (d.damping, d.friction))
-                    .unwrap_or((0.0, 0.0));
-                for (key, v) in [("damping", damping), ("friction", friction)] {
-                    if !v.is_finite() || v < 0.0 {
-                        return Err(urdf_err(
-                            path,
-                            format!(
-                                "joint '{}': {key} {v} must be a non-negative number",
-                                j.name
-                            ),
-                        ));
-                    }
-                }
-                let serial_ok = match anc {
-                    None => bodies.is_empty(),
-                    Some(p) => p + 1 == bodies.len(),
-                };
-                if !serial_ok {
-                    return Err(urdf_err(
-                        path,
-                        format!(
-                            "joint '{}' branches the chain: the moving joints must form one serial chain",
-                            j.name
-                        ),
-                    ));
-                }
-                bodies.push(Body {
-                    name: j.child.link.clone(),
-                    joint: j.name.clone(),
-                    kind,
-                    parent: anc,
-                    origin,
-                    axis: a / norm,
-                    mass: 0.0,
-                    com: Vector3::zeros(),
-                    inertia: Matrix3::zeros(),
-                    damping,
-                    friction,
-                });
-                inertials.push(Inertial::zero());
-                stack.push((
-                    j.child.link.as_str(),
-                    Some(bodies.len() - 1),
-                    Isometry3::identity(),
-                    depth + 1,
-                ));
-            }
-        }
-        if visited != robot.links.len() {
+/// A moving joint's kind, unit axis, damping and friction.
+type MovingJoint = (JointKind, Vector3<f64>, f64, f64);
+
+/// The moving joint `j`, or `None` for a fixed joint.
+fn moving_joint(j: &urdf_rs::Joint, path: &Path) -> Result<Option<MovingJoint>> {
+    let kind = match j.joint_type {
+        urdf_rs::JointType::Fixed => return Ok(None),
+        urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+        urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+        ref other => {
             return Err(urdf_err(
                 path,
                 format!(
-                    "{} of {} links cannot be reached from the root link '{}'",
-                    robot.links.len() - visited,
-                    robot.links.len(),
-                    roots[0]
+                    "joint '{}' has type {:?}, which is not supported",
+                    j.name, other
+                ),
+            ))
+        }
+    };
+    let a = Vector3::from(j.axis.xyz.0);
+    let norm = a.norm();
+    if !norm.is_finite() || norm < 1e-12 {
+        return Err(urdf_err(
+            path,
+            format!("joint '{}' has a zero or non-finite axis", j.name),
+        ));
+    }
+    if j.mimic.is_some() {
+        return Err(urdf_err(
+            path,
+            format!("joint '{}': mimic joints are not supported", j.name),
+        ));
+    }
+    let (damping, friction) = j
+        .dynamics
+        .as_ref()
+        .map(|d| (d.damping, d.friction))
+        .unwrap_or((0.0, 0.0));
+    for (key, v) in [("damping", damping), ("friction", friction)] {
+        if !v.is_finite() || v < 0.0 {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "joint '{}': {key} {v} must be a non-negative number",
+                    j.name
                 ),
             ));
         }
-        if bodies.is_empty() {
-            return Err(urdf_err(path, "the robot has no moving joints"));
+    }
+    Ok(Some((kind, a / norm, damping, friction)))
+}
+
+/// Walks the tree from the root, merging fixed children into their moving ancestor. Returns
+/// the bodies (inertials not yet set), their merged inertials and the links visited.
+fn walk(
+    robot: &urdf_rs::Robot,
+    topo: &Topology,
+    path: &Path,
+) -> Result<(Vec<Body>, Vec<Inertial>, usize)> {
+    let mut bodies: Vec<Body> = Vec::new();
+    let mut inertials: Vec<Inertial> = Vec::new();
+    // (link, moving ancestor, pose of link frame in the ancestor's frame, depth)
+    let mut stack: Vec<(&str, Option<usize>, Isometry3<f64>, usize)> =
+        vec![(topo.root, None, Isometry3::identity(), 0)];
+    let mut visited = 0usize;
+    while let Some((name, anc, t, depth)) = stack.pop() {
+        visited += 1;
+        if depth > robot.links.len() {
+            return Err(urdf_err(path, "the joints form a cycle"));
         }
-        for (b, inl) in bodies.iter_mut().zip(inertials) {
-            if inl.mass <= 0.0 {
+        let inl = link_inertial(path, topo.links[name])?;
+        if let Some(a) = anc {
+            inertials[a].add(&inl, &t);
+        }
+        let kids = topo.children.get(name).map(|v| v.as_slice()).unwrap_or(&[]);
+        for j in kids.iter().rev() {
+            let origin = t * pose(&j.origin);
+            let Some((kind, axis, damping, friction)) = moving_joint(j, path)? else {
+                stack.push((j.child.link.as_str(), anc, origin, depth + 1));
+                continue;
+            };
+            let serial_ok = match anc {
+                None => bodies.is_empty(),
+                Some(p) => p + 1 == bodies.len(),
+            };
+            if !serial_ok {
                 return Err(urdf_err(
                     path,
                     format!(
-                        "link '{}' (moved by joint '{}') has non-positive mass {} kg",
-                        b.name, b.joint, inl.mass
+                        "joint '{}' branches the chain: the moving joints must form one serial chain",
+                        j.name
                     ),
                 ));
             }
-            b.mass = inl.mass;
-            b.com = inl.com;
-            b.inertia = inl.inertia;
+            bodies.push(Body {
+                name: j.child.link.clone(),
+                joint: j.name.clone(),
+                kind,
+                parent: anc,
+                origin,
+                axis,
+                mass: 0.0,
+                com: Vector3::zeros(),
+                inertia: Matrix3::zeros(),
+                damping,
+                friction,
+            });
+            inertials.push(Inertial::zero());
+            stack.push((
+                j.child.link.as_str(),
+                Some(bodies.len() - 1),
+                Isometry3::identity(),
+                depth + 1,
+            ));
         }
-        Ok(ChainModel {
-            name: robot.name.clone(),
-            bodies,
-        })
     }
-
-    /// Number of joints (degrees of freedom).
-    pub fn dof(&self) -> usize {
-        self.bodies.len()
-    }
+    Ok((bodies, inertials, visited))
 }

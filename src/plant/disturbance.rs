@@ -1,7 +1,9 @@
 //! Deterministic disturbance torques Xi(t) and seeded sensor noise.
 
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+
+pub(crate) use crate::seeds::{rng, STREAM_DISTURBANCE, STREAM_SENSOR};
 
 use super::config::DisturbanceConfig;
 
@@ -18,16 +20,6 @@ struct Term {
 #[derive(Debug, Clone, Default)]
 pub struct Disturbance {
     terms: Vec<Term>,
-}
-
-/// Stream ids that keep the plant's random streams independent of each other.
-pub(crate) const STREAM_DISTURBANCE: u64 = 1;
-pub(crate) const STREAM_SENSOR: u64 = 2;
-
-pub(crate) fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
-    let mut r = ChaCha8Rng::seed_from_u64(seed);
-    r.set_stream(stream);
-    r
 }
 
 impl Disturbance {

@@ -11,9 +11,10 @@ use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::Matrix3;
 use serde::Serialize;
 
-use super::mujoco::{body_inertia_matrix, MujocoPlant};
+use super::mujoco::{body_inertia_matrix, FileValues, MujocoPlant};
 use super::Plant;
 use crate::dynamics::{ChainModel, GRAVITY};
+use mujoco_rs::prelude::MjModel;
 
 /// One difference.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -55,13 +56,13 @@ fn fmt_m(m: &Matrix3<f64>) -> String {
     format!("[{}]", rows.join(", "))
 }
 
-/// Builds the inventory of `plant` against the nominal `chain`.
-pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
-    let m = plant.model();
-    let file = plant.file_values();
-    let mut out = Vec::new();
-    let mut push = |item: String, nominal: String, plant: String, from_file: bool| {
-        out.push(Entry {
+/// Collects the differences, each marked as coming from the model file or from a declared
+/// perturbation.
+struct Collector(Vec<Entry>);
+
+impl Collector {
+    fn push(&mut self, item: String, nominal: String, plant: String, from_file: bool) {
+        self.0.push(Entry {
             item,
             nominal,
             plant,
@@ -72,23 +73,49 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
             }
             .into(),
         })
-    };
+    }
+}
 
+/// Builds the inventory of `plant` against the nominal `chain`.
+pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
+    let m = plant.model();
+    let file = plant.file_values();
+    let mut c = Collector(Vec::new());
+    gravity(&mut c, m);
+    bodies(&mut c, chain, m, file);
+    kinematics(&mut c, chain, plant);
+    joints(&mut c, chain, plant, file);
+    let integ = super::integrator_name(m.opt().integrator);
+    Inventory {
+        model_file: plant.path().display().to_string(),
+        timestep: plant.timestep(),
+        integrator: integ.into(),
+        control_period: plant.control_period(),
+        notices: plant.notices().to_vec(),
+        differences: c.0,
+    }
+}
+
+/// Gravity of the model against the nominal's.
+fn gravity(c: &mut Collector, m: &MjModel) {
     let g = m.opt().gravity;
     let g_nom = [0.0, 0.0, -GRAVITY];
     if (0..3).any(|a| differs(g[a], g_nom[a])) {
-        push("gravity [m/s^2]".into(), fmt_v(&g_nom), fmt_v(&g), true);
+        c.push("gravity [m/s^2]".into(), fmt_v(&g_nom), fmt_v(&g), true);
     }
+}
 
+/// Per body: mass, centre of mass and inertia, matched by name.
+fn bodies(c: &mut Collector, chain: &ChainModel, m: &MjModel, file: &FileValues) {
     for b in &chain.bodies {
         let found = (!b.name.contains('\0')).then(|| m.name_to_id(MjtObjBase::mjOBJ_BODY, &b.name));
         let Some(id) = found.flatten() else {
-            push(b.name.clone(), "body".into(), "missing".into(), true);
+            c.push(b.name.clone(), "body".into(), "missing".into(), true);
             continue;
         };
         let mass = m.body_mass()[id];
         if differs(b.mass, mass) {
-            push(
+            c.push(
                 format!("{}.mass [kg]", b.name),
                 format!("{:.6}", b.mass),
                 format!("{mass:.6}"),
@@ -97,7 +124,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
         }
         let com = m.body_ipos()[id];
         if (0..3).any(|a| (com[a] - b.com[a]).abs() > 1e-9) {
-            push(
+            c.push(
                 format!("{}.com [m]", b.name),
                 fmt_v(b.com.as_slice()),
                 fmt_v(&com),
@@ -106,7 +133,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
         }
         let i = body_inertia_matrix(m, id);
         if (i - b.inertia).abs().max() > 1e-9 * b.inertia.abs().max().max(1e-12) {
-            push(
+            c.push(
                 format!("{}.inertia about COM [kg m^2]", b.name),
                 fmt_m(&b.inertia),
                 fmt_m(&i),
@@ -114,9 +141,12 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
             );
         }
     }
+}
 
-    // Kinematics at q = 0: joint axes in the world and joint anchors relative to the first
-    // joint's (where the arm stands in the world does not change its dynamics).
+/// Kinematics at q = 0: joint axes in the world and joint anchors relative to the first
+/// joint's (where the arm stands in the world does not change its dynamics).
+fn kinematics(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant) {
+    let m = plant.model();
     {
         let mut d = mujoco_rs::prelude::MjData::new(m);
         for v in d.qpos_mut().iter_mut() {
@@ -138,7 +168,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
             let axis = frame.rotation * b.axis;
             let x = d.xaxis()[j];
             if (0..3).any(|a| (x[a] - axis[a]).abs() > 1e-9) {
-                push(
+                c.push(
                     format!("{}.axis at q = 0 (world)", b.joint),
                     fmt_v(axis.as_slice()),
                     fmt_v(&x),
@@ -153,7 +183,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
                     let nom = anchor - a0;
                     let got = [xa[0] - x0[0], xa[1] - x0[1], xa[2] - x0[2]];
                     if (0..3).any(|a| (got[a] - nom[a]).abs() > 1e-9) {
-                        push(
+                        c.push(
                             format!("{}.anchor from the first joint at q = 0 [m]", b.joint),
                             fmt_v(nom.as_slice()),
                             fmt_v(&got),
@@ -164,13 +194,17 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
             }
         }
     }
+}
 
+/// Per joint: damping, friction, armature, torque limit, disturbance and sensor noise.
+fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &FileValues) {
+    let m = plant.model();
     let limits = plant.torque_limits();
     let xi = plant.disturbance().bound(plant.dof());
     let (q_std, qd_std) = plant.sensor_noise();
     for b in &chain.bodies {
         let Some(j) = plant.joint_names().iter().position(|n| n == &b.joint) else {
-            push(b.joint.clone(), "joint".into(), "missing".into(), true);
+            c.push(b.joint.clone(), "joint".into(), "missing".into(), true);
             continue;
         };
         let d = plant.dof_addresses()[j];
@@ -196,7 +230,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
         ];
         for (what, nom, val, in_file) in rows {
             if differs(nom, val) {
-                push(
+                c.push(
                     format!("{}.{what}", b.joint),
                     format!("{nom:.6}"),
                     format!("{val:.6}"),
@@ -205,7 +239,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
             }
         }
         if limits[j].is_finite() {
-            push(
+            c.push(
                 format!("{}.torque_limit [N m]", b.joint),
                 "none".into(),
                 format!("{:.6}", limits[j]),
@@ -213,7 +247,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
             );
         }
         if xi[j] > 0.0 {
-            push(
+            c.push(
                 format!("{}.disturbance bound |Xi| [N m]", b.joint),
                 "0".into(),
                 format!("{:.6}", xi[j]),
@@ -221,7 +255,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
             );
         }
         if q_std[j] > 0.0 || qd_std[j] > 0.0 {
-            push(
+            c.push(
                 format!("{}.sensor noise std (q [rad], qd [rad/s])", b.joint),
                 "0, 0".into(),
                 format!("{}, {}", q_std[j], qd_std[j]),
@@ -231,17 +265,8 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
     }
     for j in plant.joint_names() {
         if !chain.bodies.iter().any(|b| &b.joint == j) {
-            push(j.clone(), "missing".into(), "joint".into(), true);
+            c.push(j.clone(), "missing".into(), "joint".into(), true);
         }
-    }
-    let integ = super::Integrator::from_mj(m.opt().integrator).map_or("unknown", |i| i.name());
-    Inventory {
-        model_file: plant.path().display().to_string(),
-        timestep: plant.timestep(),
-        integrator: integ.into(),
-        control_period: plant.control_period(),
-        notices: plant.notices().to_vec(),
-        differences: out,
     }
 }
 

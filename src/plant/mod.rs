@@ -1,12 +1,22 @@
 //! The simulated plant the controllers are tested against.
 
-pub mod config;
+//!
+//! The [`Plant`] trait is MuJoCo-free; [`MujocoPlant`] (feature `mujoco`) is the only
+//! implementation that ships, and with the renderer the only code that touches MuJoCo.
+
 pub mod disturbance;
+#[cfg(feature = "mujoco")]
 pub mod inventory;
+#[cfg(feature = "mujoco")]
 mod mujoco;
 
-pub use config::{Integrator, PerturbationConfig, PlantConfig};
-pub use mujoco::{joint_addresses, load_model, mass_and_bias, MujocoPlant};
+pub use crate::config::plant as config;
+pub use crate::config::plant::{Integrator, PerturbationConfig, PlantConfig};
+#[cfg(feature = "mujoco")]
+pub use mujoco::{
+    integrator_name, mujoco_dynamics, mujoco_version, FileValues, MujocoDynamics, MujocoPlant,
+    MujocoReference,
+};
 
 use crate::error::Result;
 

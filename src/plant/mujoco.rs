@@ -4,19 +4,26 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Once};
 
-use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtJoint, mjtWarning};
+use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtIntegrator, mjtJoint, mjtWarning};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 
-use super::config::{cfg_err, check_num, PlantConfig};
 use super::disturbance::{normal, rng, Disturbance, STREAM_SENSOR};
 use super::{Plant, State};
+use crate::config::plant::{
+    BodyPerturbation, DisturbanceConfig, Integrator, JointPerturbation, PayloadConfig, PlantConfig,
+    SensorNoiseConfig,
+};
 use crate::dynamics::urdf::check_inertia;
 use crate::error::{Error, Result};
+use crate::validate::{at_least as check_num, config as cfg_err, Kind, Sign};
 
 static QUIET: Once = Once::new();
+
+/// Number of MuJoCo warning kinds (the length of mjData.warning).
+const WARNINGS: usize = mjtWarning::mjNWARNING as usize;
 
 /// Smallest mass and principal inertia of a moving body (MuJoCo's mjMINVAL).
 const MIN_MASS: f64 = 1e-15;
@@ -33,7 +40,8 @@ fn quiet_mujoco_log() {
     });
 }
 
-/// Values of the model file before any perturbation, for the inventory.
+/// Parameters of a compiled model: the file's before any perturbation (for the inventory),
+/// or the perturbed model's (for read-back checks). Indexed by MuJoCo body and dof.
 #[derive(Debug, Clone)]
 pub struct FileValues {
     pub body_mass: Vec<f64>,
@@ -47,7 +55,7 @@ pub struct FileValues {
 }
 
 /// Loads a MuJoCo model (MJCF or URDF) from a file, with errors that name the file.
-pub fn load_model(path: &Path) -> Result<MjModel> {
+pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
     quiet_mujoco_log();
     if let Err(e) = std::fs::metadata(path) {
         return Err(Error::io(path, e));
@@ -136,7 +144,7 @@ pub struct MujocoPlant {
     notices: Vec<String>,
     file: FileValues,
     xi: Vec<f64>,
-    warnings_seen: [i32; 7],
+    warnings_seen: [i32; WARNINGS],
     /// Non-fatal MuJoCo warnings since the last reset: (time, what).
     noted: Vec<(f64, String)>,
 }
@@ -174,311 +182,384 @@ impl PlantConfig {
     }
 }
 
-impl MujocoPlant {
-    fn new(config: PlantConfig, base: &Path) -> Result<Self> {
-        let path = config.model_path(base);
-        let mut m = load_model(&path)?;
-        let mut notices = Vec::new();
+/// The arm's joints of a compiled model: names, qpos and dof addresses. Only 1-dof hinges
+/// and slides are accepted.
+struct ArmJoints {
+    names: Vec<String>,
+    qpos_adr: Vec<usize>,
+    dof_adr: Vec<usize>,
+}
 
-        // Joints: 1-dof hinges and slides only.
-        let njnt = m.njnt() as usize;
-        if njnt == 0 {
-            return Err(Error::Model(format!("{} has no joints", path.display())));
-        }
-        let mut joints = Vec::new();
-        let (mut qpos_adr, mut dof_adr) = (Vec::new(), Vec::new());
-        for j in 0..njnt {
-            let name = name_of(&m, MjtObjBase::mjOBJ_JOINT, j);
-            match m.jnt_type()[j] {
-                mjtJoint::mjJNT_HINGE | mjtJoint::mjJNT_SLIDE => {}
-                other => {
-                    return Err(Error::Model(format!(
-                        "{}: joint '{name}' is of type {other:?}; only hinge and slide joints are supported",
-                        path.display()
-                    )))
-                }
+fn arm_joints(m: &MjModel, path: &Path) -> Result<ArmJoints> {
+    let njnt = m.njnt() as usize;
+    if njnt == 0 {
+        return Err(Error::Model(format!("{} has no joints", path.display())));
+    }
+    let mut out = ArmJoints {
+        names: Vec::new(),
+        qpos_adr: Vec::new(),
+        dof_adr: Vec::new(),
+    };
+    for j in 0..njnt {
+        let name = name_of(m, MjtObjBase::mjOBJ_JOINT, j);
+        match m.jnt_type()[j] {
+            mjtJoint::mjJNT_HINGE | mjtJoint::mjJNT_SLIDE => {}
+            other => {
+                return Err(Error::Model(format!(
+                    "{}: joint '{name}' is of type {other:?}; only hinge and slide joints are supported",
+                    path.display()
+                )))
             }
-            joints.push(if name.is_empty() {
-                format!("joint{j}")
-            } else {
-                name
-            });
-            qpos_adr.push(m.jnt_qposadr()[j] as usize);
-            dof_adr.push(m.jnt_dofadr()[j] as usize);
         }
+        out.names.push(if name.is_empty() {
+            format!("joint{}", j + 1)
+        } else {
+            name
+        });
+        out.qpos_adr.push(m.jnt_qposadr()[j] as usize);
+        out.dof_adr.push(m.jnt_dofadr()[j] as usize);
+    }
+    Ok(out)
+}
 
-        // Actuators: the plant drives the joints by torque. Servos are switched off.
-        let servos: Vec<String> = (0..m.nactuator() as usize)
-            .filter(|&a| m.actuator_biastype()[a] != mjtBias::mjBIAS_NONE)
-            .map(|a| name_of(&m, MjtObjBase::mjOBJ_ACTUATOR, a))
-            .collect();
-        if !servos.is_empty() {
-            notices.push(format!(
-                "the model's position/velocity servo actuators ({}) were switched off; the joints are \
-                 driven by torque",
-                servos.join(", ")
-            ));
-        }
-        m.opt_mut().disableflags |= mjtDisableBit::mjDSBL_ACTUATION as i32;
+/// The plant drives the joints by torque: servo actuators are switched off, with a notice.
+fn switch_off_actuators(m: &mut MjModel, notices: &mut Vec<String>) {
+    let servos: Vec<String> = (0..m.nactuator() as usize)
+        .filter(|&a| m.actuator_biastype()[a] != mjtBias::mjBIAS_NONE)
+        .map(|a| name_of(m, MjtObjBase::mjOBJ_ACTUATOR, a))
+        .collect();
+    if !servos.is_empty() {
+        notices.push(format!(
+            "the model's position/velocity servo actuators ({}) were switched off; the joints are \
+             driven by torque",
+            servos.join(", ")
+        ));
+    }
+    m.opt_mut().disableflags |= mjtDisableBit::mjDSBL_ACTUATION as i32;
+}
 
-        let file = FileValues {
+impl FileValues {
+    fn read(m: &MjModel) -> Self {
+        FileValues {
             body_mass: m.body_mass().to_vec(),
             body_ipos: m.body_ipos().to_vec(),
             body_inertia: (0..m.nbody() as usize)
-                .map(|b| body_inertia_matrix(&m, b))
+                .map(|b| body_inertia_matrix(m, b))
                 .collect(),
             dof_damping: m.dof_damping().to_vec(),
             dof_frictionloss: m.dof_frictionloss().to_vec(),
             dof_armature: m.dof_armature().to_vec(),
             timestep: m.opt().timestep,
             integrator: m.opt().integrator,
-        };
+        }
+    }
+}
 
-        // Timestep, integrator, control period.
-        if let Some(dt) = config.timestep {
-            check_num("plant.timestep", dt, 0.0, true)?;
-            m.opt_mut().timestep = dt;
-        }
-        if let Some(i) = config.integrator {
-            m.opt_mut().integrator = i.to_mj();
-        }
-        let dt = m.opt().timestep;
-        let cp = config.control_period.unwrap_or(dt);
-        check_num("plant.control_period", cp, 0.0, true)?;
-        let k = (cp / dt).round();
-        if k < 1.0 || (k * dt - cp).abs() > 1e-9 * cp {
+/// MuJoCo's integrator code of a scenario's integrator.
+fn integrator_code(i: Integrator) -> i32 {
+    (match i {
+        Integrator::Euler => mjtIntegrator::mjINT_EULER,
+        Integrator::Rk4 => mjtIntegrator::mjINT_RK4,
+        Integrator::Implicit => mjtIntegrator::mjINT_IMPLICIT,
+        Integrator::Implicitfast => mjtIntegrator::mjINT_IMPLICITFAST,
+    }) as i32
+}
+
+/// The scenario's integrator for MuJoCo's code, if it has one.
+pub(crate) fn integrator_of_code(code: i32) -> Option<Integrator> {
+    [
+        Integrator::Euler,
+        Integrator::Rk4,
+        Integrator::Implicit,
+        Integrator::Implicitfast,
+    ]
+    .into_iter()
+    .find(|i| integrator_code(*i) == code)
+}
+
+/// Timestep and integrator; returns the physics steps per control period.
+fn set_timing(m: &mut MjModel, config: &PlantConfig) -> Result<usize> {
+    if let Some(dt) = config.timestep {
+        check_num("plant.timestep", dt, 0.0, true)?;
+        m.opt_mut().timestep = dt;
+    }
+    if let Some(i) = config.integrator {
+        m.opt_mut().integrator = integrator_code(i);
+    }
+    // A diverging run must keep its state and time: MuJoCo would otherwise reset mjData
+    // (time 0) on bad accelerations, and the divergence would be dated at the reset.
+    m.opt_mut().disableflags |= mjtDisableBit::mjDSBL_AUTORESET as i32;
+    let dt = m.opt().timestep;
+    let cp = config.control_period.unwrap_or(dt);
+    check_num("plant.control_period", cp, 0.0, true)?;
+    let k = (cp / dt).round();
+    if k < 1.0 || (k * dt - cp).abs() > 1e-9 * cp {
+        return Err(cfg_err(format!(
+            "plant.control_period = {cp}: must be a whole multiple of the timestep {dt} s"
+        )));
+    }
+    if k > 1e6 {
+        return Err(cfg_err(format!(
+            "plant.control_period = {cp}: more than 1e6 physics steps of {dt} s per control period"
+        )));
+    }
+    Ok(k as usize)
+}
+
+fn is_moving(m: &MjModel, b: usize) -> bool {
+    m.body_jntnum()[b] > 0
+}
+
+/// `[[plant.perturbation.bodies]]`: mass and inertia scales, COM shifts.
+fn perturb_bodies(m: &mut MjModel, bodies: &[BodyPerturbation]) -> Result<()> {
+    let nbody = m.nbody() as usize;
+    for (i, bp) in bodies.iter().enumerate() {
+        let key = format!("plant.perturbation.bodies[{i}]");
+        if bodies[..i].iter().any(|o| o.body == bp.body) {
             return Err(cfg_err(format!(
-                "plant.control_period = {cp}: must be a whole multiple of the timestep {dt} s"
+                "{key}.body = '{}' is declared twice",
+                bp.body
             )));
         }
-        if k > 1e6 {
+        let b = find(
+            m,
+            MjtObjBase::mjOBJ_BODY,
+            &format!("{key}.body"),
+            &bp.body,
+            nbody,
+        )?;
+        if !is_moving(m, b) {
             return Err(cfg_err(format!(
-                "plant.control_period = {cp}: more than 1e6 physics steps of {dt} s per control period"
+                "{key}.body = '{}' has no joint: perturbing a body that does not move changes nothing",
+                bp.body
             )));
         }
-        let substeps = k as usize;
+        check_num(&format!("{key}.mass_scale"), bp.mass_scale, 0.0, true)?;
+        check_num(&format!("{key}.inertia_scale"), bp.inertia_scale, 0.0, true)?;
+        for (a, v) in bp.com_shift.iter().enumerate() {
+            check_num(
+                &format!("{key}.com_shift[{a}]"),
+                *v,
+                f64::NEG_INFINITY,
+                false,
+            )?;
+        }
+        m.body_mass_mut()[b] *= bp.mass_scale;
+        let inert = m.body_inertia()[b];
+        m.body_inertia_mut()[b] = inert.map(|x| x * bp.inertia_scale);
+        let ipos = m.body_ipos()[b];
+        m.body_ipos_mut()[b] = [0, 1, 2].map(|a| ipos[a] + bp.com_shift[a]);
+    }
+    Ok(())
+}
 
+/// `[[plant.perturbation.joints]]`: damping, friction, armature; returns the torque limits.
+fn perturb_joints(
+    m: &mut MjModel,
+    joints: &[JointPerturbation],
+    dof_adr: &[usize],
+) -> Result<Vec<f64>> {
+    let njnt = m.njnt() as usize;
+    let mut torque_limit = vec![f64::INFINITY; dof_adr.len()];
+    for (i, jp) in joints.iter().enumerate() {
+        let key = format!("plant.perturbation.joints[{i}]");
+        if joints[..i].iter().any(|o| o.joint == jp.joint) {
+            return Err(cfg_err(format!(
+                "{key}.joint = '{}' is declared twice",
+                jp.joint
+            )));
+        }
+        let j = find(
+            m,
+            MjtObjBase::mjOBJ_JOINT,
+            &format!("{key}.joint"),
+            &jp.joint,
+            njnt,
+        )?;
+        let d = dof_adr[j];
+        if jp.damping.is_some() && jp.damping_scale.is_some() {
+            return Err(cfg_err(format!(
+                "{key}: give damping or damping_scale, not both"
+            )));
+        }
+        if let Some(v) = jp.damping {
+            check_num(&format!("{key}.damping"), v, 0.0, false)?;
+            m.dof_damping_mut()[d] = v;
+        }
+        if let Some(v) = jp.damping_scale {
+            check_num(&format!("{key}.damping_scale"), v, 0.0, false)?;
+            m.dof_damping_mut()[d] *= v;
+        }
+        if let Some(v) = jp.frictionloss {
+            check_num(&format!("{key}.frictionloss"), v, 0.0, false)?;
+            m.dof_frictionloss_mut()[d] = v;
+        }
+        if let Some(v) = jp.armature {
+            check_num(&format!("{key}.armature"), v, 0.0, false)?;
+            m.dof_armature_mut()[d] = v;
+        }
+        if let Some(v) = jp.torque_limit {
+            check_num(&format!("{key}.torque_limit"), v, 0.0, true)?;
+            torque_limit[j] = v;
+        }
+    }
+    Ok(torque_limit)
+}
+
+/// `[plant.perturbation.payload]`: a point-like mass (with its own inertia) rigidly added to a
+/// body; the body's COM and inertia follow by the parallel-axis theorem.
+fn add_payload(m: &mut MjModel, pl: &PayloadConfig) -> Result<()> {
+    let key = "plant.perturbation.payload";
+    let njnt = m.njnt() as usize;
+    let b = match &pl.body {
+        Some(name) => find(
+            m,
+            MjtObjBase::mjOBJ_BODY,
+            &format!("{key}.body"),
+            name,
+            m.nbody() as usize,
+        )?,
+        None => m.jnt_bodyid()[njnt - 1] as usize,
+    };
+    if !is_moving(m, b) {
+        return Err(cfg_err(format!(
+            "{key}.body: the payload must sit on a body that moves"
+        )));
+    }
+    check_num(&format!("{key}.mass"), pl.mass, 0.0, false)?;
+    for a in 0..3 {
+        check_num(
+            &format!("{key}.offset[{a}]"),
+            pl.offset[a],
+            f64::NEG_INFINITY,
+            false,
+        )?;
+        check_num(&format!("{key}.inertia[{a}]"), pl.inertia[a], 0.0, false)?;
+    }
+    let pi = Matrix3::from_diagonal(&Vector3::from(pl.inertia));
+    check_inertia(&format!("{key}.inertia"), &pi).map_err(cfg_err)?;
+    let m0 = m.body_mass()[b];
+    let c0 = Vector3::from(m.body_ipos()[b]);
+    let i0 = body_inertia_matrix(m, b);
+    let c1 = Vector3::from(pl.offset);
+    let mt = m0 + pl.mass;
+    let c = (c0 * m0 + c1 * pl.mass) / mt;
+    let shift =
+        |mass: f64, d: Vector3<f64>| mass * (Matrix3::identity() * d.dot(&d) - d * d.transpose());
+    let it = i0 + shift(m0, c0 - c) + pi + shift(pl.mass, c1 - c);
+    m.body_mass_mut()[b] = mt;
+    m.body_ipos_mut()[b] = [c.x, c.y, c.z];
+    set_body_inertia(m, b, &it);
+    Ok(())
+}
+
+/// Every moving body must keep a positive mass and a physical inertia.
+fn check_moving_bodies(m: &MjModel) -> Result<()> {
+    for j in 0..m.njnt() as usize {
+        let b = m.jnt_bodyid()[j] as usize;
+        let name = name_of(m, MjtObjBase::mjOBJ_BODY, b);
+        // MuJoCo's own floor for moving bodies (mjMINVAL).
+        if m.body_mass()[b] < MIN_MASS {
+            return Err(Error::Model(format!(
+                "body '{name}' has mass {:e} kg; a moving body needs at least {MIN_MASS:e} kg",
+                m.body_mass()[b]
+            )));
+        }
+        if let Some(i) = m.body_inertia()[b].iter().position(|v| *v < MIN_MASS) {
+            return Err(Error::Model(format!(
+                "body '{name}' has principal inertia {:e} kg m^2 on axis {}; a moving body needs at least {MIN_MASS:e}",
+                m.body_inertia()[b][i],
+                i + 1
+            )));
+        }
+        check_inertia(&format!("body '{name}'"), &body_inertia_matrix(m, b))
+            .map_err(Error::Model)?;
+    }
+    Ok(())
+}
+
+/// `[[plant.perturbation.disturbance]]`: every entry names a joint and has sane numbers.
+fn check_disturbances(list: &[DisturbanceConfig], joints: &[String]) -> Result<()> {
+    for (i, d) in list.iter().enumerate() {
+        let key = format!("plant.perturbation.disturbance[{i}]");
+        if !joints.iter().any(|j| j == d.joint()) {
+            return Err(cfg_err(format!(
+                "{key}.joint = '{}': no such joint (the model has: {})",
+                d.joint(),
+                joints.join(", ")
+            )));
+        }
+        let any = f64::NEG_INFINITY;
+        match *d {
+            DisturbanceConfig::Constant { value, .. } => {
+                check_num(&format!("{key}.value"), value, any, false)?
+            }
+            DisturbanceConfig::Sine {
+                amplitude,
+                frequency,
+                phase,
+                ..
+            } => {
+                check_num(&format!("{key}.amplitude"), amplitude, any, false)?;
+                check_num(&format!("{key}.frequency"), frequency, 0.0, false)?;
+                check_num(&format!("{key}.phase"), phase, any, false)?;
+            }
+            DisturbanceConfig::Noise {
+                std,
+                cutoff_hz,
+                components,
+                ..
+            } => {
+                check_num(&format!("{key}.std"), std, 0.0, false)?;
+                check_num(&format!("{key}.cutoff_hz"), cutoff_hz, 0.0, true)?;
+                if components == 0 || components > 10_000 {
+                    return Err(cfg_err(format!(
+                        "{key}.components = {components}: must be in 1..=10000"
+                    )));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `[plant.perturbation.sensor_noise]`: standard deviations of q and qd per joint.
+fn sensor_noise(s: Option<&SensorNoiseConfig>, n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    let Some(s) = s else {
+        return Ok((vec![0.0; n], vec![0.0; n]));
+    };
+    let one = |key: &str, v: &[f64]| -> Result<Vec<f64>> {
+        if v.is_empty() {
+            return Ok(vec![0.0; n]);
+        }
+        let full = format!("plant.perturbation.sensor_noise.{key}");
+        crate::validate::vector(&full, v, Some(n), Sign::NonNegative, Kind::Config)?;
+        Ok(v.to_vec())
+    };
+    Ok((one("q_std", &s.q_std)?, one("qd_std", &s.qd_std)?))
+}
+
+impl MujocoPlant {
+    fn new(config: PlantConfig, base: &Path) -> Result<Self> {
+        let path = config.model_path(base);
+        let mut m = load_model(&path)?;
+        let mut notices = Vec::new();
+        let arm = arm_joints(&m, &path)?;
+        switch_off_actuators(&mut m, &mut notices);
+        let file = FileValues::read(&m);
+        let substeps = set_timing(&mut m, &config)?;
         let p = &config.perturbation;
-        let nbody = m.nbody() as usize;
-        let moving = |m: &MjModel, b: usize| m.body_jntnum()[b] > 0;
-        for (i, bp) in p.bodies.iter().enumerate() {
-            let key = format!("plant.perturbation.bodies[{i}]");
-            if p.bodies[..i].iter().any(|o| o.body == bp.body) {
-                return Err(cfg_err(format!(
-                    "{key}.body = '{}' is declared twice",
-                    bp.body
-                )));
-            }
-            let b = find(
-                &m,
-                MjtObjBase::mjOBJ_BODY,
-                &format!("{key}.body"),
-                &bp.body,
-                nbody,
-            )?;
-            if !moving(&m, b) {
-                return Err(cfg_err(format!(
-                    "{key}.body = '{}' has no joint: perturbing a body that does not move changes nothing",
-                    bp.body
-                )));
-            }
-            check_num(&format!("{key}.mass_scale"), bp.mass_scale, 0.0, true)?;
-            check_num(&format!("{key}.inertia_scale"), bp.inertia_scale, 0.0, true)?;
-            for (a, v) in bp.com_shift.iter().enumerate() {
-                check_num(
-                    &format!("{key}.com_shift[{a}]"),
-                    *v,
-                    f64::NEG_INFINITY,
-                    false,
-                )?;
-            }
-            m.body_mass_mut()[b] *= bp.mass_scale;
-            let inert = m.body_inertia()[b];
-            m.body_inertia_mut()[b] = inert.map(|x| x * bp.inertia_scale);
-            let ipos = m.body_ipos()[b];
-            m.body_ipos_mut()[b] = [0, 1, 2].map(|a| ipos[a] + bp.com_shift[a]);
-        }
-        let mut torque_limit = vec![f64::INFINITY; joints.len()];
-        for (i, jp) in p.joints.iter().enumerate() {
-            let key = format!("plant.perturbation.joints[{i}]");
-            if p.joints[..i].iter().any(|o| o.joint == jp.joint) {
-                return Err(cfg_err(format!(
-                    "{key}.joint = '{}' is declared twice",
-                    jp.joint
-                )));
-            }
-            let j = find(
-                &m,
-                MjtObjBase::mjOBJ_JOINT,
-                &format!("{key}.joint"),
-                &jp.joint,
-                njnt,
-            )?;
-            let d = dof_adr[j];
-            if jp.damping.is_some() && jp.damping_scale.is_some() {
-                return Err(cfg_err(format!(
-                    "{key}: give damping or damping_scale, not both"
-                )));
-            }
-            if let Some(v) = jp.damping {
-                check_num(&format!("{key}.damping"), v, 0.0, false)?;
-                m.dof_damping_mut()[d] = v;
-            }
-            if let Some(v) = jp.damping_scale {
-                check_num(&format!("{key}.damping_scale"), v, 0.0, false)?;
-                m.dof_damping_mut()[d] *= v;
-            }
-            if let Some(v) = jp.frictionloss {
-                check_num(&format!("{key}.frictionloss"), v, 0.0, false)?;
-                m.dof_frictionloss_mut()[d] = v;
-            }
-            if let Some(v) = jp.armature {
-                check_num(&format!("{key}.armature"), v, 0.0, false)?;
-                m.dof_armature_mut()[d] = v;
-            }
-            if let Some(v) = jp.torque_limit {
-                check_num(&format!("{key}.torque_limit"), v, 0.0, true)?;
-                torque_limit[j] = v;
-            }
-        }
+        perturb_bodies(&mut m, &p.bodies)?;
+        let torque_limit = perturb_joints(&mut m, &p.joints, &arm.dof_adr)?;
         if let Some(pl) = &p.payload {
-            let key = "plant.perturbation.payload";
-            let b = match &pl.body {
-                Some(name) => find(
-                    &m,
-                    MjtObjBase::mjOBJ_BODY,
-                    &format!("{key}.body"),
-                    name,
-                    nbody,
-                )?,
-                None => m.jnt_bodyid()[njnt - 1] as usize,
-            };
-            if !moving(&m, b) {
-                return Err(cfg_err(format!(
-                    "{key}.body: the payload must sit on a body that moves"
-                )));
-            }
-            check_num(&format!("{key}.mass"), pl.mass, 0.0, false)?;
-            for a in 0..3 {
-                check_num(
-                    &format!("{key}.offset[{a}]"),
-                    pl.offset[a],
-                    f64::NEG_INFINITY,
-                    false,
-                )?;
-                check_num(&format!("{key}.inertia[{a}]"), pl.inertia[a], 0.0, false)?;
-            }
-            let pi = Matrix3::from_diagonal(&Vector3::from(pl.inertia));
-            check_inertia(&format!("{key}.inertia"), &pi).map_err(cfg_err)?;
-            let m0 = m.body_mass()[b];
-            let c0 = Vector3::from(m.body_ipos()[b]);
-            let i0 = body_inertia_matrix(&m, b);
-            let c1 = Vector3::from(pl.offset);
-            let mt = m0 + pl.mass;
-            let c = (c0 * m0 + c1 * pl.mass) / mt;
-            let shift = |mass: f64, d: Vector3<f64>| {
-                mass * (Matrix3::identity() * d.dot(&d) - d * d.transpose())
-            };
-            let it = i0 + shift(m0, c0 - c) + pi + shift(pl.mass, c1 - c);
-            m.body_mass_mut()[b] = mt;
-            m.body_ipos_mut()[b] = [c.x, c.y, c.z];
-            set_body_inertia(&mut m, b, &it);
+            add_payload(&mut m, pl)?;
         }
-        // Every moving body must keep a positive mass and a physical inertia.
-        for j in 0..njnt {
-            let b = m.jnt_bodyid()[j] as usize;
-            let name = name_of(&m, MjtObjBase::mjOBJ_BODY, b);
-            // MuJoCo's own floor for moving bodies (mjMINVAL).
-            if m.body_mass()[b] < MIN_MASS {
-                return Err(Error::Model(format!(
-                    "body '{name}' has mass {:e} kg; a moving body needs at least {MIN_MASS:e} kg",
-                    m.body_mass()[b]
-                )));
-            }
-            if let Some(i) = m.body_inertia()[b].iter().position(|v| *v < MIN_MASS) {
-                return Err(Error::Model(format!(
-                    "body '{name}' has principal inertia {:e} kg m^2 on axis {i}; a moving body needs at least {MIN_MASS:e}",
-                    m.body_inertia()[b][i]
-                )));
-            }
-            check_inertia(&format!("body '{name}'"), &body_inertia_matrix(&m, b))
-                .map_err(Error::Model)?;
-        }
-
-        let n = joints.len();
-        let index = |name: &str| joints.iter().position(|j| j == name);
-        for (i, d) in p.disturbance.iter().enumerate() {
-            let key = format!("plant.perturbation.disturbance[{i}]");
-            if index(d.joint()).is_none() {
-                return Err(cfg_err(format!(
-                    "{key}.joint = '{}': no such joint (the model has: {})",
-                    d.joint(),
-                    joints.join(", ")
-                )));
-            }
-            use super::config::DisturbanceConfig as D;
-            match *d {
-                D::Constant { value, .. } => {
-                    check_num(&format!("{key}.value"), value, f64::NEG_INFINITY, false)?
-                }
-                D::Sine {
-                    amplitude,
-                    frequency,
-                    phase,
-                    ..
-                } => {
-                    check_num(
-                        &format!("{key}.amplitude"),
-                        amplitude,
-                        f64::NEG_INFINITY,
-                        false,
-                    )?;
-                    check_num(&format!("{key}.frequency"), frequency, 0.0, false)?;
-                    check_num(&format!("{key}.phase"), phase, f64::NEG_INFINITY, false)?;
-                }
-                D::Noise {
-                    std,
-                    cutoff_hz,
-                    components,
-                    ..
-                } => {
-                    check_num(&format!("{key}.std"), std, 0.0, false)?;
-                    check_num(&format!("{key}.cutoff_hz"), cutoff_hz, 0.0, true)?;
-                    if components == 0 || components > 10_000 {
-                        return Err(cfg_err(format!(
-                            "{key}.components = {components}: must be in 1..=10000"
-                        )));
-                    }
-                }
-            }
-        }
-        let disturbance =
-            Disturbance::new(&p.disturbance, |name| index(name).unwrap_or(0), config.seed);
-        let (q_std, qd_std) = match &p.sensor_noise {
-            None => (vec![0.0; n], vec![0.0; n]),
-            Some(s) => {
-                let mut out = Vec::new();
-                for (key, v) in [("q_std", &s.q_std), ("qd_std", &s.qd_std)] {
-                    let full = format!("plant.perturbation.sensor_noise.{key}");
-                    let v = if v.is_empty() {
-                        vec![0.0; n]
-                    } else {
-                        v.clone()
-                    };
-                    if v.len() != n {
-                        return Err(cfg_err(format!(
-                            "{full} has {} entries but the model has {n} joints",
-                            v.len()
-                        )));
-                    }
-                    for (i, x) in v.iter().enumerate() {
-                        check_num(&format!("{full}[{i}]"), *x, 0.0, false)?;
-                    }
-                    out.push(v);
-                }
-                (out[0].clone(), out[1].clone())
-            }
-        };
+        check_moving_bodies(&m)?;
+        check_disturbances(&p.disturbance, &arm.names)?;
+        let n = arm.names.len();
+        let index = |name: &str| arm.names.iter().position(|j| j == name).unwrap_or(0);
+        let disturbance = Disturbance::new(&p.disturbance, index, config.seed);
+        let (q_std, qd_std) = sensor_noise(p.sensor_noise.as_ref(), n)?;
 
         // Derived constants (subtree masses, invweights, ...) after the changes.
         {
@@ -493,9 +574,9 @@ impl MujocoPlant {
             model,
             path,
             config,
-            joints,
-            qpos_adr,
-            dof_adr,
+            joints: arm.names,
+            qpos_adr: arm.qpos_adr,
+            dof_adr: arm.dof_adr,
             substeps,
             disturbance,
             torque_limit,
@@ -505,7 +586,7 @@ impl MujocoPlant {
             notices,
             file,
             xi: vec![0.0; n],
-            warnings_seen: [0; 7],
+            warnings_seen: [0; WARNINGS],
             noted: Vec::new(),
         };
         let q0: Vec<f64> = plant
@@ -517,13 +598,13 @@ impl MujocoPlant {
         Ok(plant)
     }
 
-    /// The compiled (perturbed) MuJoCo model.
-    pub fn model(&self) -> &MjModel {
+    /// The compiled (perturbed) MuJoCo model, for the inventory and the renderer.
+    pub(crate) fn model(&self) -> &MjModel {
         &self.model
     }
 
     /// A shared handle on the compiled model, for the renderer.
-    pub fn model_handle(&self) -> Arc<MjModel> {
+    pub(crate) fn model_handle(&self) -> Arc<MjModel> {
         self.model.clone()
     }
 
@@ -541,6 +622,19 @@ impl MujocoPlant {
         &self.config
     }
 
+    /// The compiled model's values after the perturbations (what the simulation uses).
+    pub fn compiled_values(&self) -> FileValues {
+        FileValues::read(&self.model)
+    }
+
+    /// Index of a body of the compiled model, by name.
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        if name.contains('\0') {
+            return None;
+        }
+        self.model.name_to_id(MjtObjBase::mjOBJ_BODY, name)
+    }
+
     /// The model file's values before perturbation.
     pub fn file_values(&self) -> &FileValues {
         &self.file
@@ -554,6 +648,11 @@ impl MujocoPlant {
     /// Torque limit per joint (infinite where none is declared).
     pub fn torque_limits(&self) -> &[f64] {
         &self.torque_limit
+    }
+
+    /// The integrator of the compiled model.
+    pub fn integrator(&self) -> Option<Integrator> {
+        integrator_of_code(self.model.opt().integrator)
     }
 
     /// Physics timestep [s].
@@ -612,8 +711,8 @@ impl MujocoPlant {
     /// MuJoCo's joint-space inertia and bias (qfrc_bias = C qd + G) at a state, on the
     /// plant's compiled model. Uses a scratch MjData; the plant's state is untouched.
     pub fn mass_and_bias(&self, q: &[f64], qd: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
-        crate::error::ensure_len("q", q, self.dof())?;
-        crate::error::ensure_len("qd", qd, self.dof())?;
+        crate::validate::vector("q", q, Some(self.dof()), Sign::Any, Kind::State)?;
+        crate::validate::vector("qd", qd, Some(self.dof()), Sign::Any, Kind::State)?;
         mass_and_bias(&self.model, &self.qpos_adr, &self.dof_adr, q, qd)
     }
 
@@ -650,15 +749,15 @@ impl MujocoPlant {
 }
 
 /// M (row-major, n x n over the arm joints) and qfrc_bias of `model` at a state.
-pub fn mass_and_bias(
+fn mass_and_bias(
     model: &MjModel,
     qpos_adr: &[usize],
     dof_adr: &[usize],
     q: &[f64],
     qd: &[f64],
 ) -> Result<(Vec<f64>, Vec<f64>)> {
-    crate::error::ensure_finite("q", q)?;
-    crate::error::ensure_finite("qd", qd)?;
+    crate::validate::vector("q", q, None, Sign::Any, Kind::State)?;
+    crate::validate::vector("qd", qd, None, Sign::Any, Kind::State)?;
     let mut d = MjData::new(model);
     for (i, &a) in qpos_adr.iter().enumerate() {
         d.qpos_mut()[a] = q[i];
@@ -682,13 +781,85 @@ pub fn mass_and_bias(
     Ok((m, bias))
 }
 
-/// Joint qpos/dof addresses of a model with only hinge and slide joints.
-pub fn joint_addresses(model: &MjModel) -> (Vec<usize>, Vec<usize>) {
-    let n = model.njnt() as usize;
-    (
-        (0..n).map(|j| model.jnt_qposadr()[j] as usize).collect(),
-        (0..n).map(|j| model.jnt_dofadr()[j] as usize).collect(),
-    )
+/// MuJoCo's joint-space inertia and bias of a model file at a state, unperturbed: what
+/// `cobot-track model --mujoco` compares the nominal dynamics with.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MujocoDynamics {
+    /// Joint names of the file, in MuJoCo's order.
+    pub joints: Vec<String>,
+    /// Joint-space inertia M (armature included), row-major n x n.
+    pub mass: Vec<f64>,
+    /// `qfrc_bias = C(q, qd) qd + G(q)`.
+    pub bias: Vec<f64>,
+}
+
+/// A model file compiled by MuJoCo, unperturbed, as a reference for the nominal dynamics
+/// (the MuJoCo model itself stays inside).
+pub struct MujocoReference {
+    path: PathBuf,
+    model: MjModel,
+    arm: ArmJoints,
+}
+
+impl MujocoReference {
+    /// Compiles `path` (MJCF or URDF).
+    pub fn load(path: &Path) -> Result<Self> {
+        let model = load_model(path)?;
+        let arm = arm_joints(&model, path)?;
+        Ok(MujocoReference {
+            path: path.to_path_buf(),
+            model,
+            arm,
+        })
+    }
+
+    /// Joint names, in the file's order.
+    pub fn joints(&self) -> &[String] {
+        &self.arm.names
+    }
+
+    /// M and the bias at `(q, qd)`, given in the file's joint order.
+    pub fn dynamics(&self, q: &[f64], qd: &[f64]) -> Result<MujocoDynamics> {
+        let n = self.arm.names.len();
+        if q.len() != n || qd.len() != n {
+            return Err(Error::Config(format!(
+                "{} has {n} joints but the nominal model has {} (the state's length)",
+                self.path.display(),
+                q.len().max(qd.len())
+            )));
+        }
+        let (mass, bias) =
+            mass_and_bias(&self.model, &self.arm.qpos_adr, &self.arm.dof_adr, q, qd)?;
+        if let Some(v) = mass.iter().chain(&bias).find(|v| !v.is_finite()) {
+            return Err(Error::State(format!(
+                "MuJoCo's dynamics of {} at this state are not finite ({v}); the state is out of range",
+                self.path.display()
+            )));
+        }
+        Ok(MujocoDynamics {
+            joints: self.arm.names.clone(),
+            mass,
+            bias,
+        })
+    }
+}
+
+/// Compiles `path` with MuJoCo and evaluates M and the bias at `(q, qd)`.
+pub fn mujoco_dynamics(path: &Path, q: &[f64], qd: &[f64]) -> Result<MujocoDynamics> {
+    MujocoReference::load(path)?.dynamics(q, qd)
+}
+
+/// MuJoCo's version string.
+pub fn mujoco_version() -> String {
+    // SAFETY: mj_versionString returns a static NUL-terminated string.
+    unsafe { std::ffi::CStr::from_ptr(mujoco_rs::mujoco_c::mj_versionString()) }
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// The scenario's name of MuJoCo's integrator code (`unknown` for none).
+pub fn integrator_name(code: i32) -> &'static str {
+    integrator_of_code(code).map_or("unknown", |i| i.name())
 }
 
 impl Plant for MujocoPlant {
@@ -709,10 +880,8 @@ impl Plant for MujocoPlant {
     }
 
     fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<()> {
-        crate::error::ensure_len("q0", q0, self.dof())?;
-        crate::error::ensure_len("qd0", qd0, self.dof())?;
-        crate::error::ensure_finite("q0", q0)?;
-        crate::error::ensure_finite("qd0", qd0)?;
+        crate::validate::vector("q0", q0, Some(self.dof()), Sign::Any, Kind::State)?;
+        crate::validate::vector("qd0", qd0, Some(self.dof()), Sign::Any, Kind::State)?;
         self.data.reset();
         for (i, &a) in self.qpos_adr.iter().enumerate() {
             self.data.qpos_mut()[a] = q0[i];
@@ -721,7 +890,7 @@ impl Plant for MujocoPlant {
             self.data.qvel_mut()[a] = qd0[i];
         }
         self.data.forward();
-        self.warnings_seen = [0; 7];
+        self.warnings_seen = [0; WARNINGS];
         self.noted.clear();
         self.noise = rng(self.config.seed, STREAM_SENSOR);
         Ok(())
@@ -754,7 +923,10 @@ impl Plant for MujocoPlant {
         if let Some(i) = tau.iter().position(|v| !v.is_finite()) {
             return Err(Error::Diverged {
                 time: self.data.time(),
-                reason: format!("the controller commanded a non-finite torque on joint {i}"),
+                reason: format!(
+                    "the controller commanded a non-finite torque on joint {}",
+                    i + 1
+                ),
             });
         }
         for i in 0..tau.len() {

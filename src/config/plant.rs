@@ -1,10 +1,9 @@
-//! Declared perturbations of the simulated plant (TOML/serde, unknown keys rejected).
+//! `[plant]` of a scenario file: the MuJoCo model and its declared perturbations (TOML/serde,
+//! unknown keys rejected). Declarations only; the plant module builds and checks them.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-
-use crate::error::{Error, Result};
 
 /// MuJoCo integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -17,25 +16,6 @@ pub enum Integrator {
 }
 
 impl Integrator {
-    pub(crate) fn to_mj(self) -> i32 {
-        match self {
-            Integrator::Euler => 0,
-            Integrator::Rk4 => 1,
-            Integrator::Implicit => 2,
-            Integrator::Implicitfast => 3,
-        }
-    }
-
-    pub(crate) fn from_mj(v: i32) -> Option<Self> {
-        Some(match v {
-            0 => Integrator::Euler,
-            1 => Integrator::Rk4,
-            2 => Integrator::Implicit,
-            3 => Integrator::Implicitfast,
-            _ => return None,
-        })
-    }
-
     /// The name used in scenario files.
     pub fn name(self) -> &'static str {
         match self {
@@ -194,23 +174,6 @@ pub struct SensorNoiseConfig {
     pub q_std: Vec<f64>,
     #[serde(default)]
     pub qd_std: Vec<f64>,
-}
-
-pub(crate) fn cfg_err(msg: impl Into<String>) -> Error {
-    Error::Config(msg.into())
-}
-
-/// Checks `v` is finite and `>= min` (or `> min` when `strict`).
-pub(crate) fn check_num(key: &str, v: f64, min: f64, strict: bool) -> Result<()> {
-    let ok = v.is_finite() && if strict { v > min } else { v >= min };
-    if ok {
-        Ok(())
-    } else {
-        let rel = if strict { ">" } else { ">=" };
-        Err(cfg_err(format!(
-            "{key} = {v}: must be a finite number {rel} {min}"
-        )))
-    }
 }
 
 impl PlantConfig {

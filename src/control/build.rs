@@ -1,15 +1,15 @@
-//! Controller declarations in scenario files (`[[controllers]]`, `type = ...`).
+//! Building the controllers a scenario declares (`[[controllers]]`, `type = ...`).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
 use std::sync::Arc;
-
-use serde::{Deserialize, Serialize};
 
 use super::laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 use super::{check_positive_vec, Controller, FeedbackGains};
+use crate::config::controller::{BoundConfig, ControllerConfig, WhichGains};
+use crate::config::learning::GainsFile;
 use crate::dynamics::Dynamics;
 use crate::error::{Error, Result};
-use crate::learn::GainsFile;
 
 /// Checks the robust part of PDR / PDRF: S, kappa and the bound coefficients.
 fn robust_terms(
@@ -39,81 +39,7 @@ fn robust_terms(
     })
 }
 
-/// Coefficients of `d = d0 + d1 |qd| + d2 |qd|^2`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BoundConfig {
-    pub d0: f64,
-    #[serde(default)]
-    pub d1: f64,
-    #[serde(default)]
-    pub d2: f64,
-}
-
-/// Which gains of a gains file a PDRF controller uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum WhichGains {
-    #[default]
-    Final,
-    Best,
-}
-
-/// One controller of a scenario. Gains are diagonals, one entry per joint.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ControllerConfig {
-    /// Traditional PD (optionally with gravity compensation).
-    Pd {
-        name: String,
-        kp: Vec<f64>,
-        kd: Vec<f64>,
-        #[serde(default)]
-        gravity_compensation: bool,
-    },
-    /// The paper's robust PD (Eq. 22).
-    Pdr {
-        name: String,
-        kp: Vec<f64>,
-        kd: Vec<f64>,
-        /// Diagonal of S (sliding-surface slopes) [1/s].
-        s: Vec<f64>,
-        /// Robust gain kappa > 0.
-        kappa: f64,
-        bound: BoundConfig,
-    },
-    /// The paper's PDRF: the robust PD law of Eq. 22 with gains learned by extremum seeking,
-    /// read from a gains file written by `cobot-track learn`.
-    Pdrf {
-        name: String,
-        /// Gains file, relative to the scenario file.
-        gains: PathBuf,
-        /// Which gains of the file: the learned estimate (`final`, default) or the cheapest
-        /// iteration's (`best`).
-        #[serde(default, rename = "use")]
-        which: WhichGains,
-        s: Vec<f64>,
-        kappa: f64,
-        bound: BoundConfig,
-    },
-    /// Computed torque (paper Eq. 11, 14-15 without the robust term).
-    ComputedTorque {
-        name: String,
-        kp: Vec<f64>,
-        kd: Vec<f64>,
-    },
-}
-
 impl ControllerConfig {
-    pub fn name(&self) -> &str {
-        match self {
-            ControllerConfig::Pd { name, .. }
-            | ControllerConfig::Pdr { name, .. }
-            | ControllerConfig::Pdrf { name, .. }
-            | ControllerConfig::ComputedTorque { name, .. } => name,
-        }
-    }
-
     /// Checks the declaration (`key` names it in messages) and builds the controller on the
     /// nominal model. `base` is the folder relative paths are resolved against.
     pub fn build(
@@ -184,5 +110,25 @@ impl ControllerConfig {
                 Box::new(ComputedTorque::new(nominal, gains(kp, kd)?)?)
             }
         })
+    }
+}
+
+impl GainsFile {
+    /// Reads a gains file (written by `cobot-track learn`) and checks it belongs to an arm with these joints.
+    pub fn load(path: &Path, joints: &[String]) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let g: GainsFile = toml::from_str(&text).map_err(|e| Error::from_toml(path, &text, &e))?;
+        if g.joints != joints {
+            return Err(Error::Config(format!(
+                "{}: the gains are for joints {:?}, but the arm has {:?}",
+                path.display(),
+                g.joints,
+                joints
+            )));
+        }
+        for (k, v) in [("final", &g.final_gains), ("best", &g.best)] {
+            v.check(&format!("{}: {k}", path.display()), joints.len())?;
+        }
+        Ok(g)
     }
 }

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# The core (dynamics, controllers, references, metrics, the extremum-seeking tuner) builds
+# and tests without MuJoCo: the `mujoco` feature off, no MuJoCo library anywhere on the
+# link line, and the test binaries checked not to load one.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+export CARGO_TARGET_DIR=target/core
+export MUJOCO_DYNAMIC_LINK_DIR=/nonexistent-mujoco
+cargo test --release --no-default-features
+found=0
+for bin in target/core/release/deps/cobot_track-* target/core/release/deps/architecture-*; do
+    [ -x "$bin" ] && [ -f "$bin" ] || continue
+    found=1
+    if ldd "$bin" | grep -Ei 'mujoco|osmesa'; then
+        echo "core test binary $bin links MuJoCo or OSMesa" >&2
+        exit 1
+    fi
+done
+[ "$found" = 1 ] || { echo "no core test binary found" >&2; exit 1; }
+echo "core tests passed without MuJoCo (no libmujoco, no OSMesa linked)"

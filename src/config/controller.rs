@@ -1,0 +1,108 @@
+//! `[[controllers]]` of a scenario file (`type = ...`): declarations only; `build()` lives in
+//! the control module.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+/// Diagonal feedback gains `Kp = diag(kp)`, `Kd = diag(kd)`, both positive definite.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeedbackGains {
+    pub kp: Vec<f64>,
+    pub kd: Vec<f64>,
+}
+
+impl FeedbackGains {
+    /// The gains as one flat vector (kp1, kd1, kp2, kd2, ...), the order the tuner uses.
+    pub fn to_flat(&self) -> Vec<f64> {
+        self.kp
+            .iter()
+            .zip(&self.kd)
+            .flat_map(|(p, d)| [*p, *d])
+            .collect()
+    }
+
+    pub fn from_flat(v: &[f64]) -> Self {
+        FeedbackGains {
+            kp: v.iter().step_by(2).copied().collect(),
+            kd: v.iter().skip(1).step_by(2).copied().collect(),
+        }
+    }
+}
+
+/// Coefficients of `d = d0 + d1 |qd| + d2 |qd|^2`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundConfig {
+    pub d0: f64,
+    #[serde(default)]
+    pub d1: f64,
+    #[serde(default)]
+    pub d2: f64,
+}
+
+/// Which gains of a gains file a PDRF controller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum WhichGains {
+    #[default]
+    Final,
+    Best,
+}
+
+/// One controller of a scenario. Gains are diagonals, one entry per joint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ControllerConfig {
+    /// Traditional PD (optionally with gravity compensation).
+    Pd {
+        name: String,
+        kp: Vec<f64>,
+        kd: Vec<f64>,
+        #[serde(default)]
+        gravity_compensation: bool,
+    },
+    /// The paper's robust PD (Eq. 22).
+    Pdr {
+        name: String,
+        kp: Vec<f64>,
+        kd: Vec<f64>,
+        /// Diagonal of S (sliding-surface slopes) [1/s].
+        s: Vec<f64>,
+        /// Robust gain kappa > 0.
+        kappa: f64,
+        bound: BoundConfig,
+    },
+    /// The paper's PDRF: the robust PD law of Eq. 22 with gains learned by extremum seeking,
+    /// read from a gains file written by `cobot-track learn`.
+    Pdrf {
+        name: String,
+        /// Gains file, relative to the scenario file.
+        gains: PathBuf,
+        /// Which gains of the file: the learned estimate (`final`, default) or the cheapest
+        /// iteration's (`best`).
+        #[serde(default, rename = "use")]
+        which: WhichGains,
+        s: Vec<f64>,
+        kappa: f64,
+        bound: BoundConfig,
+    },
+    /// Computed torque (paper Eq. 11, 14-15 without the robust term).
+    ComputedTorque {
+        name: String,
+        kp: Vec<f64>,
+        kd: Vec<f64>,
+    },
+}
+
+impl ControllerConfig {
+    pub fn name(&self) -> &str {
+        match self {
+            ControllerConfig::Pd { name, .. }
+            | ControllerConfig::Pdr { name, .. }
+            | ControllerConfig::Pdrf { name, .. }
+            | ControllerConfig::ComputedTorque { name, .. } => name,
+        }
+    }
+}

@@ -1,0 +1,116 @@
+//! `[learning]` of a scenario file (extremum-seeking settings) and the gains file that
+//! learning writes (`gains.toml`). Declarations only.
+
+use serde::{Deserialize, Serialize};
+
+use super::controller::FeedbackGains;
+
+/// `[learning]` of a scenario.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearningConfig {
+    /// Name of the scenario's `pdr` controller whose Kp, Kd are learned; its gains are the
+    /// nominal (starting) gains.
+    pub controller: String,
+    pub iterations: u64,
+    /// Write a checkpoint every this many iterations (0: only on interruption).
+    #[serde(default = "default_checkpoint")]
+    pub checkpoint_every: u64,
+    /// Give each iteration its own realisation of the plant's random streams (noise
+    /// disturbances, sensor noise): iteration I uses a seed derived from the plant seed and I.
+    /// Off (the default), every iteration sees the same realisation.
+    #[serde(default)]
+    pub vary_seed: bool,
+    /// Cost weights: `Q = integral of e^T C1 e + e_dot^T C2 e_dot dt`, diagonals.
+    pub c1: Vec<f64>,
+    pub c2: Vec<f64>,
+    pub es: EsConfig,
+}
+
+fn default_checkpoint() -> u64 {
+    50
+}
+
+/// `gains.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsFile {
+    /// Joint names of the arm the gains were learned on.
+    pub joints: Vec<String>,
+    pub scenario: String,
+    pub iterations: u64,
+    pub first_cost: f64,
+    pub last_cost: f64,
+    /// The learned estimate (without dither) after the last iteration.
+    #[serde(rename = "final")]
+    pub final_gains: FeedbackGains,
+    /// The gains of the cheapest iteration.
+    pub best: FeedbackGains,
+    pub best_cost: f64,
+}
+
+/// How gains are parametrised around their nominal values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Parametrization {
+    /// `k = k0 + theta + dither` (the paper's).
+    Additive,
+    /// `k = k0 exp(theta + dither)`: scale-free, keeps gains positive.
+    Log,
+}
+
+/// Which signal the extremum seeker climbs down.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CostSignal {
+    /// `Q` itself (the paper's).
+    Raw,
+    /// `Q / Q_1`.
+    Normalized,
+    /// `ln Q`: the gradient is `d ln Q / d theta`, well scaled over orders of magnitude of Q.
+    Log,
+}
+
+/// Extremum-seeking settings (`[learning.es]`). Vectors have one entry per tuned gain, in
+/// the order kp1, kd1, kp2, kd2, ...
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EsConfig {
+    pub parametrization: Parametrization,
+    /// Dither amplitudes (gain units for additive, log units for log).
+    pub amplitudes: Vec<f64>,
+    /// Dither frequencies: rad per iteration, or rad/s when `seconds_per_iteration` is set.
+    pub frequencies: Vec<f64>,
+    /// Dither time per iteration [s]; when set, `frequencies` are in rad/s and the per-iteration
+    /// frequency is `w * seconds_per_iteration` folded into [0, pi].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seconds_per_iteration: Option<f64>,
+    /// Adaptation gains gamma (one per gain, or one for all).
+    pub adaptation_gain: Vec<f64>,
+    /// Washout filter coefficient h in (0, 1]; absent: no washout (the paper's plain form).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub washout: Option<f64>,
+    pub cost_signal: CostSignal,
+    /// Lower and upper bounds of each gain.
+    pub min: Vec<f64>,
+    pub max: Vec<f64>,
+    /// Cost of a diverged iteration, as a multiple of the first iteration's cost.
+    #[serde(default = "default_penalty")]
+    pub divergence_penalty: f64,
+    /// Largest change of each theta in one iteration (default: its dither amplitude), so
+    /// that a penalised or outlying iteration cannot throw the estimate far.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_step: Option<Vec<f64>>,
+    /// Smallest allowed distance between dither frequencies and their sums, doubles and
+    /// aliases [rad/iteration].
+    #[serde(default = "default_separation")]
+    pub min_separation: f64,
+}
+
+fn default_penalty() -> f64 {
+    10.0
+}
+
+fn default_separation() -> f64 {
+    0.05
+}

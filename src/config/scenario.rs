@@ -1,0 +1,125 @@
+//! A scenario file: one plant, one nominal model, one reference, and the controllers compared
+//! on them. TOML, unknown keys rejected, paths relative to the scenario file. Declarations
+//! only; the scenario module checks and builds them.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::controller::ControllerConfig;
+use super::plant::PlantConfig;
+use super::reference::ReferenceConfig;
+use crate::error::{Error, Result};
+
+/// Which implementation of the nominal dynamics the controllers use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum NominalKind {
+    /// General serial chain (any URDF).
+    #[default]
+    Chain,
+    /// The closed-form planar 2-link model (the URDF must be such an arm).
+    ClosedForm,
+}
+
+/// The controller's model of the arm.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NominalConfig {
+    /// URDF, relative to the scenario file.
+    pub urdf: PathBuf,
+    #[serde(default)]
+    pub dynamics: NominalKind,
+}
+
+/// Initial state; default: at rest at the reference's start.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialConfig {
+    pub q: Vec<f64>,
+    #[serde(default)]
+    pub qd: Vec<f64>,
+}
+
+/// Metric settings.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MetricsConfig {
+    /// Length of the final window for steady-state errors [s]; default 20 % of the duration.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steady_state_window: Option<f64>,
+}
+
+/// Provenance written into the resolved scenario.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    pub crate_version: String,
+    pub mujoco_version: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub git_commit: Option<String>,
+    pub seed: u64,
+}
+
+/// A scenario file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioConfig {
+    #[serde(default)]
+    pub name: String,
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+    /// Simulated time of each run [s].
+    pub duration: f64,
+    /// A joint beyond this magnitude [rad or m] counts as divergence; default 3 pi.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_limit: Option<f64>,
+    pub nominal: NominalConfig,
+    pub plant: PlantConfig,
+    pub reference: ReferenceConfig,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial: Option<InitialConfig>,
+    #[serde(default)]
+    pub metrics: MetricsConfig,
+    pub controllers: Vec<ControllerConfig>,
+    /// Monte-Carlo ranges (`cobot-track sweep`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<super::sweep::SweepConfig>,
+    /// Gain learning (`cobot-track learn`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learning: Option<super::learning::LearningConfig>,
+    /// Filled in by `resolved()`; ignored on input.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Provenance>,
+}
+
+impl ScenarioConfig {
+    /// A fingerprint of the settings (FNV-1a of the TOML without provenance), to refuse
+    /// resuming or merging work of a different scenario.
+    pub fn fingerprint(&self) -> String {
+        let mut c = self.clone();
+        c.provenance = None;
+        let text = toml::to_string(&c).unwrap_or_default();
+        let mut h: u64 = 0xcbf29ce484222325;
+        for b in text.bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x100000001b3);
+        }
+        format!("{h:016x}")
+    }
+
+    /// Reads a scenario file. Returns the configuration and the folder it lives in.
+    pub fn load(path: &Path) -> Result<(Self, PathBuf)> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut c: ScenarioConfig =
+            toml::from_str(&text).map_err(|e| Error::from_toml(path, &text, &e))?;
+        if c.name.is_empty() {
+            c.name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+        }
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Ok((c, dir))
+    }
+}

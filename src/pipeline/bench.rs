@@ -1,0 +1,146 @@
+//! `bench`: measured speed. Bare `mj_step` against the closed loop, learning throughput and
+//! the wall time of the whole reproduction. Numbers are reported, never asserted.
+
+use std::path::Path;
+
+use serde_json::json;
+
+use crate::bail;
+use crate::error::{Context, Error, Result};
+use crate::learn::Learner;
+use crate::plant::Plant;
+use crate::run::RunLog;
+use crate::scenario::Scenario;
+
+/// Options of a bench run.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Repetitions of each timing (the best is reported).
+    pub repeat: usize,
+    /// Also time the whole reproduction (in a child process).
+    pub reproduce: bool,
+}
+
+/// Best of `repeat` timings of `f`, in seconds.
+fn best_of(repeat: usize, mut f: impl FnMut() -> Result<f64>) -> Result<f64> {
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat.max(1) {
+        best = best.min(f()?);
+    }
+    Ok(best)
+}
+
+/// Physics steps of one run of the scenario.
+fn physics_steps(sc: &Scenario) -> usize {
+    sc.steps() * sc.plant.substeps()
+}
+
+/// Bare `mj_step` and the closed loop of PDR with its full log, per physics step.
+fn closed_loop(sc: &mut Scenario, repeat: usize, out: &mut serde_json::Value) -> Result<()> {
+    let steps = physics_steps(sc);
+    let bare = best_of(repeat, || {
+        Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64())
+    })? / steps as f64;
+    let pdr = sc
+        .controller_index("PDR")
+        .context("paper_sine.toml has no controller named PDR")?;
+    let closed = best_of(repeat, || {
+        let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
+        let t0 = std::time::Instant::now();
+        sc.simulate(pdr, &mut log)?;
+        Ok(t0.elapsed().as_secs_f64())
+    })? / steps as f64;
+    out["bare_us_per_step"] = json!(bare * 1e6);
+    out["closed_loop_us_per_step"] = json!(closed * 1e6);
+    out["closed_over_bare"] = json!(closed / bare);
+    Ok(())
+}
+
+/// Simulated steps per second of extremum-seeking learning.
+fn learning_rate(scenarios: &Path) -> Result<f64> {
+    let sc = super::run::load_scenario(&scenarios.join("paper_learn.toml"))?;
+    let per_iter = physics_steps(&sc);
+    let mut learner = Learner::new(sc)?;
+    let iters = 25;
+    let t0 = std::time::Instant::now();
+    for _ in 0..iters {
+        learner.step()?;
+    }
+    Ok((iters * per_iter) as f64 / t0.elapsed().as_secs_f64())
+}
+
+/// Wall time of `cobot-track reproduce --no-video` in a child process.
+fn reproduction_wall(scenarios: &Path, repeat: usize) -> Result<f64> {
+    let exe =
+        std::env::current_exe().map_err(|e| Error::msg(format!("finding the binary: {e}")))?;
+    let tmp = std::env::temp_dir().join(format!("cobot-track-bench-{}", std::process::id()));
+    let wall = best_of(repeat.min(2), || {
+        let t0 = std::time::Instant::now();
+        let st = std::process::Command::new(&exe)
+            .args(["reproduce", "--no-video", "--force", "--out"])
+            .arg(&tmp)
+            .arg("--scenarios")
+            .arg(scenarios)
+            .stdout(std::process::Stdio::null())
+            .status()
+            .map_err(|e| Error::msg(format!("starting the reproduction: {e}")))?;
+        if !st.success() {
+            bail!("the reproduction failed");
+        }
+        Ok(t0.elapsed().as_secs_f64())
+    });
+    let _ = std::fs::remove_dir_all(&tmp);
+    wall
+}
+
+/// `cobot-track bench` on the paper scenarios in `scenarios`: returns the figures as JSON.
+pub fn bench(scenarios: &Path, opts: &BenchOptions) -> Result<serde_json::Value> {
+    let mut sc = super::run::load_scenario(&scenarios.join("paper_sine.toml"))?;
+    let mut out = json!({
+        "plant": sc.plant.path().display().to_string(),
+        "integrator": sc.config.plant.integrator.map_or("?", |i| i.name()),
+        "timestep_s": sc.plant.timestep(),
+        "steps_per_run": physics_steps(&sc),
+    });
+    closed_loop(&mut sc, opts.repeat, &mut out)?;
+    out["learning_msteps_per_s"] = json!(learning_rate(scenarios)? / 1e6);
+    if opts.reproduce {
+        out["reproduce_wall_s"] = json!(reproduction_wall(scenarios, opts.repeat)?);
+    }
+    Ok(out)
+}
+
+/// The bench figures as the table `bench` prints.
+pub fn bench_table(b: &serde_json::Value) -> String {
+    let f = |k: &str| b[k].as_f64().unwrap_or(f64::NAN);
+    let mut s = format!(
+        "plant {} ({}, timestep {} s), {} physics steps per run\n",
+        b["plant"].as_str().unwrap_or("?"),
+        b["integrator"].as_str().unwrap_or("?"),
+        f("timestep_s"),
+        b["steps_per_run"]
+    );
+    s += &format!(
+        "bare mj_step:                     {:>8.3} us/step\n",
+        f("bare_us_per_step")
+    );
+    s += &format!(
+        "closed loop, PDR + full log:      {:>8.3} us/step\n",
+        f("closed_loop_us_per_step")
+    );
+    s += &format!(
+        "closed loop / bare:               {:>8.3}\n",
+        f("closed_over_bare")
+    );
+    s += &format!(
+        "ES learning:                      {:>8.3} M simulated steps/s\n",
+        f("learning_msteps_per_s")
+    );
+    if b.get("reproduce_wall_s").is_some() {
+        s += &format!(
+            "whole reproduction (wall):        {:>8.3} s\n",
+            f("reproduce_wall_s")
+        );
+    }
+    s
+}

@@ -1,0 +1,113 @@
+//! The pipeline: what each command of `cobot-track` does, as library calls. Each function
+//! takes paths and options, writes its outputs through a staging folder (nothing
+//! half-written is ever left behind), prints progress on stdout, and returns what happened.
+//! The command line in `main.rs` only parses arguments and maps the outcome to an exit code.
+//!
+//! | function | writes |
+//! |---|---|
+//! | [`run::run`] | metrics.json, one CSV per controller, scenario.resolved.toml, inventory.json, figures/, report.md, report.html |
+//! | [`learn::learn`] | learning.csv, gains.toml, scenario.resolved.toml, figures/ |
+//! | [`reproduce::reproduce`] | learn/, step/, sine/ (as `run`), claims.json, claims.md, figures/, report.md, report.html, render/ |
+//! | [`sweep::sweep`], [`sweep::merge`] | samples.csv, summary.json, shard.json, sweep.toml, timing.json, figures/ |
+//! | [`check::check`] | golden files (with `update`), JUnit XML |
+//! | [`render::render`] | PNG frames, a GIF, an MP4 when ffmpeg is on PATH |
+//! | [`bench::bench`] | nothing (prints timings) |
+//! | [`model::model`] | nothing (prints the dynamics as JSON) |
+
+pub mod bench;
+pub mod check;
+pub mod learn;
+pub mod model;
+pub mod render;
+pub mod reproduce;
+pub mod run;
+pub mod sweep;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::error::Result;
+use crate::figures::{self, Figure};
+use crate::output::Staging;
+use crate::report::Block;
+use crate::scenario::ControllerRun;
+
+/// How a command ended, for the exit code.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Outcome {
+    /// Everything ran.
+    Done,
+    /// Outputs were written, but these controllers diverged.
+    Diverged(Vec<String>),
+    /// Stopped by SIGINT/SIGTERM after writing a checkpoint.
+    Interrupted,
+    /// A regression check found values outside tolerance.
+    CheckFailed(Vec<String>),
+}
+
+impl Outcome {
+    /// `Diverged` when any of these runs diverged, `Done` otherwise.
+    pub fn from_runs<'a>(runs: impl IntoIterator<Item = &'a ControllerRun>) -> Self {
+        let names: Vec<String> = runs
+            .into_iter()
+            .filter(|r| r.diverged.is_some())
+            .map(|r| r.name.clone())
+            .collect();
+        if names.is_empty() {
+            Outcome::Done
+        } else {
+            Outcome::Diverged(names)
+        }
+    }
+}
+
+/// Set by SIGINT / SIGTERM; long loops check it between iterations.
+pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Routes SIGINT and SIGTERM to [`INTERRUPTED`]. A second call is harmless.
+pub fn install_interrupt_handler() {
+    let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
+}
+
+pub(crate) fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+pub(crate) fn progress_bar(len: u64, template: &'static str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(template)
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+/// Writes figures as PNG and SVG under `prefix`figures/ and returns their PNG bytes.
+pub(crate) fn write_figures(
+    staging: &Staging,
+    prefix: &str,
+    figs: Vec<(String, Figure)>,
+) -> Result<Vec<(String, Vec<u8>)>> {
+    let mut out = Vec::new();
+    for (name, fig) in figs {
+        let (png, svg) = figures::render(&fig)?;
+        staging.write(&format!("{prefix}figures/{name}.png"), &png)?;
+        staging.write(&format!("{prefix}figures/{name}.svg"), svg)?;
+        out.push((name, png));
+    }
+    Ok(out)
+}
+
+/// Report blocks embedding figures written by [`write_figures`].
+pub(crate) fn image_blocks(figs: &[(String, Vec<u8>)], dir: &str) -> Vec<Block> {
+    figs.iter()
+        .map(|(name, png)| Block::Image {
+            caption: name.replace('_', " "),
+            path: format!("{dir}{name}.png"),
+            png: png.clone(),
+        })
+        .collect()
+}

@@ -1,0 +1,169 @@
+//! `reproduce`: the paper reproduction. Learn PDRF's gains, run the step and sine
+//! comparisons of PD, PDR, PDRF and computed torque, check the paper's claims, and write
+//! the paper's figures, a report and a render.
+
+use std::path::{Path, PathBuf};
+
+use super::learn::{learn_into, print_learning, LearnOptions};
+use super::run::{run_into, RunOutput};
+use super::{image_blocks, write_figures, Outcome};
+use crate::claims::{self, Claim};
+use crate::config::controller::ControllerConfig;
+use crate::config::scenario::ScenarioConfig;
+use crate::error::{Context, Result};
+use crate::figures::{self, Figure};
+use crate::learn::{checkpoint_path, Learner};
+use crate::output::Staging;
+use crate::plant::Plant;
+use crate::render::{render_run, RenderOptions};
+use crate::report::{self, Block, Report};
+use crate::scenario::Scenario;
+
+/// Options of the reproduction.
+#[derive(Debug, Clone)]
+pub struct ReproduceOptions {
+    /// Folder holding paper_learn.toml, paper_step.toml and paper_sine.toml.
+    pub scenarios: PathBuf,
+    pub force: bool,
+    /// Continue an interrupted learning phase from its checkpoint.
+    pub resume: bool,
+    /// Render the PDRF sine run.
+    pub video: bool,
+}
+
+/// Loads a bundled scenario and points its PDRF controllers at freshly learned gains.
+fn with_learned_gains(path: &Path, gains: &Path) -> Result<Scenario> {
+    let (mut cfg, dir) = ScenarioConfig::load(path).context("loading the scenario")?;
+    for c in cfg.controllers.iter_mut() {
+        if let ControllerConfig::Pdrf { gains: g, .. } = c {
+            *g = gains.to_path_buf();
+        }
+    }
+    cfg.build(&dir)
+        .with_context(|| format!("loading scenario {}", path.display()))
+}
+
+/// `cobot-track reproduce` into the folder `out`.
+pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
+    let started = std::time::Instant::now();
+    let checkpoint = checkpoint_path(out);
+    let staging = Staging::new(out, opts.force)?;
+    let learn_sc = opts.scenarios.join("paper_learn.toml");
+    println!("== learning PDRF's gains ({})", learn_sc.display());
+    let learn_opts = LearnOptions {
+        resume: opts.resume,
+        iterations: None,
+    };
+    let Some(learner) = learn_into(&learn_sc, &staging, "learn/", &checkpoint, &learn_opts)? else {
+        return Ok(Outcome::Interrupted);
+    };
+    print_learning(&learner);
+    let gains = std::path::absolute(staging.path().join("learn/gains.toml"))
+        .map_err(|e| crate::error::Error::io(staging.path(), e))?;
+    let mut all = Vec::new();
+    for (name, file) in [("step", "paper_step.toml"), ("sine", "paper_sine.toml")] {
+        let path = opts.scenarios.join(file);
+        println!("== {name} comparison ({})", path.display());
+        let sc = with_learned_gains(&path, &gains)?;
+        all.push(run_into(sc, &staging, &format!("{name}/"))?);
+    }
+    let (step, sine) = (&all[0], &all[1]);
+    let claims = claims::evaluate(learner.rows(), &step.runs, &sine.runs);
+    staging.write("claims.json", serde_json::to_string_pretty(&claims)? + "\n")?;
+    staging.write("claims.md", claims::markdown(&claims))?;
+    let figs = write_figures(&staging, "", paper_figures(&learner, step, sine))?;
+    let rep = reproduction_report(&claims, &figs, &learner, step, sine);
+    staging.write("report.md", rep.to_markdown())?;
+    staging.write("report.html", rep.to_html())?;
+    if opts.video {
+        render_pdrf(sine, &staging)?;
+    }
+    let dir = staging.commit()?;
+    let _ = std::fs::remove_file(&checkpoint);
+    println!("== claims");
+    for c in &claims {
+        let verdict = if c.holds { "holds" } else { "DOES NOT HOLD" };
+        println!("  {} {verdict:<13} {}", c.id, c.paper);
+    }
+    println!(
+        "wrote {} in {:.2} s",
+        dir.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(Outcome::from_runs(all.iter().flat_map(|r| &r.runs)))
+}
+
+/// The paper's figures under their numbers.
+fn paper_figures(learner: &Learner, step: &RunOutput, sine: &RunOutput) -> Vec<(String, Figure)> {
+    let mut figs: Vec<(String, Figure)> = vec![(
+        "fig01_learning_cost".into(),
+        figures::learning_cost(learner.rows(), true),
+    )];
+    for j in 0..step.scenario.plant.dof() {
+        figs.push((
+            format!("fig{:02}_step_joint{}", 2 + j, j + 1),
+            figures::step_response(&step.runs, j),
+        ));
+    }
+    for j in 0..sine.scenario.plant.dof() {
+        figs.push((
+            format!("fig{:02}_sine_joint{}", 4 + j, j + 1),
+            figures::tracking_with_zoom(&sine.runs, j, sine.scenario.ss_window),
+        ));
+    }
+    for j in 0..sine.scenario.plant.dof() {
+        figs.push((
+            format!("fig{:02}_sine_panels_joint{}", 9 + j, j + 1),
+            figures::tracking_error_input(&sine.runs, j),
+        ));
+    }
+    figs.push(("gains_vs_iteration".into(), figures::gains(learner.rows())));
+    if let Some(f) = figures::lyapunov(&sine.runs) {
+        figs.push(("lyapunov_sine".into(), f));
+    }
+    figs
+}
+
+fn reproduction_report(
+    claims: &[Claim],
+    figs: &[(String, Vec<u8>)],
+    learner: &Learner,
+    step: &RunOutput,
+    sine: &RunOutput,
+) -> Report {
+    let mut rep = Report::new("cobot-track: reproduction of Liu and Chen (2023) on a MuJoCo plant");
+    rep.extend(report::claims_blocks(claims));
+    rep.push(Block::Heading(1, "Figures".into()));
+    rep.extend(image_blocks(figs, "figures/"));
+    rep.push(Block::Heading(1, "Learning".into()));
+    let g = learner.gains_file();
+    rep.push(Block::Para(format!(
+        "{} iterations: Q {:.4} -> {:.4}; final Kp = {:?}, Kd = {:?}.",
+        g.iterations, g.first_cost, g.last_cost, g.final_gains.kp, g.final_gains.kd
+    )));
+    for (title, out) in [("Step comparison", step), ("Sine comparison", sine)] {
+        rep.push(Block::Heading(1, title.into()));
+        rep.extend(report::scenario_blocks(&out.scenario));
+        rep.extend(report::inventory_blocks(&out.inventory));
+        rep.extend(report::metrics_blocks(&out.runs));
+    }
+    rep
+}
+
+/// Renders the PDRF sine run into render/ of the staging folder.
+fn render_pdrf(sine: &RunOutput, staging: &Staging) -> Result<()> {
+    let Some(pdrf) = sine.runs.iter().find(|r| r.name == "PDRF") else {
+        return Ok(());
+    };
+    println!("== rendering the PDRF sine run");
+    let render_dir = staging.path().join("render");
+    let opts = RenderOptions {
+        width: 480,
+        height: 360,
+        fps: 10.0,
+    };
+    let s = render_run(&sine.scenario.plant, &pdrf.log, &opts, &render_dir)
+        .context("rendering the PDRF sine run")?;
+    println!("rendered {} frames into render/", s.frames);
+    Ok(())
+}

@@ -1,0 +1,52 @@
+//! Every seed and random stream of the tool in one place, so that the same scenario and seed
+//! give the same numbers, bit for bit, whatever runs in parallel.
+//!
+//! - The plant's streams: [`rng`]`(plant.seed, STREAM_DISTURBANCE | STREAM_SENSOR)` (ChaCha8,
+//!   one stream id per purpose, so adding sensor noise does not change the disturbance).
+//! - A Monte-Carlo sample's plant seed: [`sample_seed`]`(sweep.seed, i)`.
+//! - A learning iteration's plant seed with `vary_seed`: [`sample_seed`]`(plant.seed, I)`.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// Stream id of the plant's disturbance terms.
+pub const STREAM_DISTURBANCE: u64 = 1;
+/// Stream id of the plant's sensor noise.
+pub const STREAM_SENSOR: u64 = 2;
+
+/// A seeded random stream.
+pub fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(stream);
+    r
+}
+
+/// SplitMix64's finaliser: spreads nearby seeds over the whole range.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e3779b97f4a7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+    z ^ (z >> 31)
+}
+
+/// Seed of draw `i` of a family seeded with `base` (a sweep's sample, a learning iteration).
+pub fn sample_seed(base: u64, i: usize) -> u64 {
+    mix(mix(base) ^ (i as u64).wrapping_mul(0xd1b54a32d192ed03))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn streams_are_reproducible_and_independent() {
+        let a: u64 = rng(7, STREAM_SENSOR).gen();
+        let b: u64 = rng(7, STREAM_SENSOR).gen();
+        let c: u64 = rng(7, STREAM_DISTURBANCE).gen();
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        assert_ne!(sample_seed(1, 0), sample_seed(1, 1));
+        assert_eq!(sample_seed(3, 5), sample_seed(3, 5));
+    }
+}

@@ -1,0 +1,157 @@
+//! Tables and documents of results: `metrics.json`, the comparison table a run prints, and
+//! the summary table of a sweep. Presentation only: they read results, they compute none.
+
+use std::fmt::Write;
+
+use crate::metrics::JointMetrics;
+use crate::plant::Plant;
+use crate::run::JointUnit;
+use crate::scenario::{ControllerRun, Scenario};
+use crate::sweep::SampleRow;
+
+/// `metrics.json`: per controller, the joint metrics, divergence and the Lyapunov summary.
+pub fn metrics_document(sc: &Scenario, runs: &[ControllerRun]) -> serde_json::Value {
+    let mut controllers = serde_json::Map::new();
+    for r in runs {
+        let v: Vec<f64> = r.log.lyapunov.iter().flatten().copied().collect();
+        let lyap = if v.is_empty() {
+            serde_json::Value::Null
+        } else {
+            serde_json::json!({
+                "initial": v[0],
+                "max": v.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b)),
+                "final": v[v.len() - 1],
+            })
+        };
+        let joints: Vec<serde_json::Value> = r
+            .metrics
+            .iter()
+            .enumerate()
+            .map(|(j, m)| with_units(m, r.log.unit(j)))
+            .collect();
+        controllers.insert(
+            r.name.clone(),
+            serde_json::json!({
+                "joints": joints,
+                "diverged": r.diverged,
+                "mujoco_warnings": r.warnings,
+                "steps": r.log.len(),
+                "simulated_time_s": r.log.len() as f64 * sc.plant.control_period(),
+                "lyapunov": lyap,
+            }),
+        );
+    }
+    serde_json::json!({
+        "scenario": sc.config.name,
+        "joints": sc.plant.joint_names(),
+        "control_period_s": sc.plant.control_period(),
+        "steady_state_window_s": sc.ss_window,
+        "controllers": controllers,
+    })
+}
+
+/// One joint's metrics as JSON, keys named for the joint's units (`*_deg`/`*_rad` for a
+/// revolute joint, `*_mm`/`*_m` for a prismatic one).
+fn with_units(m: &JointMetrics, unit: JointUnit) -> serde_json::Value {
+    let v = serde_json::to_value(m).unwrap_or_default();
+    if unit == JointUnit::Angle {
+        return v;
+    }
+    let Some(obj) = v.as_object() else {
+        return v;
+    };
+    let renamed = obj
+        .iter()
+        .map(|(k, x)| {
+            let k = if let Some(base) = k.strip_suffix("_deg") {
+                format!("{base}_mm")
+            } else if let Some(base) = k.strip_suffix("_rad") {
+                format!("{base}_m")
+            } else {
+                k.clone()
+            };
+            (k, x.clone())
+        })
+        .collect();
+    serde_json::Value::Object(renamed)
+}
+
+/// A compact comparison table, one row per controller and joint.
+pub fn comparison_table(runs: &[ControllerRun]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<12} {:>5} {:>10} {:>10} {:>11} {:>11} {:>9} {:>9} {:>10} {:>9}",
+        "controller",
+        "joint",
+        "rmse[deg]",
+        "max[deg]",
+        "ss_mean[deg]",
+        "ss_max[deg]",
+        "settle[s]",
+        "overs[%]",
+        "effort",
+        "peak[Nm]"
+    );
+    let opt =
+        |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
+    for r in runs {
+        for (j, m) in r.metrics.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "{:<12} {:>5} {:>10.4} {:>10.4} {:>11.5} {:>11.5} {:>9} {:>9} {:>10.3} {:>9.3}",
+                r.name,
+                j + 1,
+                m.rmse_deg,
+                m.max_abs_deg,
+                m.ss_mean_abs_deg,
+                m.ss_max_abs_deg,
+                opt(m.settling_time_s, 3),
+                opt(m.overshoot_pct, 2),
+                m.effort,
+                m.peak_torque
+            );
+        }
+        if let Some(d) = &r.diverged {
+            let _ = writeln!(
+                s,
+                "{:<12} DIVERGED at t = {:.4} s: {}",
+                r.name, d.time, d.reason
+            );
+        }
+    }
+    s
+}
+
+/// The summary table of a sweep: per controller, samples, divergence and the steady-state
+/// error of joint 1 over the samples.
+pub fn sweep_summary(rows: &[SampleRow]) -> String {
+    let s = crate::sweep::summary(rows);
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:<12} {:>8} {:>10} {:>12} {:>12} {:>12}",
+        "controller", "samples", "diverged", "median ss1", "p95 ss1", "max ss1"
+    );
+    if let Some(obj) = s["controllers"].as_object() {
+        for (name, m) in obj {
+            let f = |k: &str| {
+                m["ss_max_abs_deg_1"][k]
+                    .as_f64()
+                    .map(|v| format!("{v:.4}"))
+                    .unwrap_or_else(|| "-".into())
+            };
+            let _ = writeln!(
+                out,
+                "{:<12} {:>8} {:>9.1}% {:>12} {:>12} {:>12}",
+                name,
+                m["samples"],
+                100.0 * m["fraction_diverged"].as_f64().unwrap_or(0.0),
+                f("median"),
+                f("p95"),
+                f("max")
+            );
+        }
+    }
+    out
+}

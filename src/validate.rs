@@ -1,0 +1,144 @@
+//! One set of checks for the numbers and vectors a user gives (scenario keys, command-line
+//! states, files read back). Every message names the key, the entry (counted from 1, like
+//! the joints) and the value, and says what is allowed.
+
+use crate::error::{Error, Result};
+
+/// What sign a value must have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sign {
+    /// Any finite number.
+    Any,
+    /// Finite and `>= 0`.
+    NonNegative,
+    /// Finite and `> 0`.
+    Positive,
+}
+
+impl Sign {
+    fn admits(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Sign::Any => true,
+                Sign::NonNegative => v >= 0.0,
+                Sign::Positive => v > 0.0,
+            }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            Sign::Any => "a finite number",
+            Sign::NonNegative => "a finite number >= 0",
+            Sign::Positive => "a finite number > 0",
+        }
+    }
+}
+
+/// Which error a failed check becomes: a configuration key or a state given at run time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Config,
+    State,
+}
+
+fn fail(kind: Kind, msg: String) -> Error {
+    match kind {
+        Kind::Config => Error::Config(msg),
+        Kind::State => Error::State(msg),
+    }
+}
+
+/// A value as it appears in a message: short even for 309-digit numbers.
+pub fn show(v: f64) -> String {
+    if v.is_finite() && v.abs() >= 1e15 {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// A configuration error.
+pub fn config(msg: impl Into<String>) -> Error {
+    Error::Config(msg.into())
+}
+
+/// Checks one number: `key = v: must be ...`.
+pub fn number(key: &str, v: f64, sign: Sign) -> Result<f64> {
+    if sign.admits(v) {
+        Ok(v)
+    } else {
+        Err(config(format!(
+            "{key} = {}: must be {}",
+            show(v),
+            sign.describe()
+        )))
+    }
+}
+
+/// Checks `v` is finite and `>= min` (or `> min` when `strict`).
+pub fn at_least(key: &str, v: f64, min: f64, strict: bool) -> Result<()> {
+    let ok = v.is_finite() && if strict { v > min } else { v >= min };
+    if ok {
+        Ok(())
+    } else {
+        let rel = if strict { ">" } else { ">=" };
+        Err(config(format!(
+            "{key} = {}: must be a finite number {rel} {}",
+            show(v),
+            show(min)
+        )))
+    }
+}
+
+/// Checks a per-joint vector: `n` entries (when `n` is given), each admitted by `sign`.
+pub fn vector(key: &str, v: &[f64], n: Option<usize>, sign: Sign, kind: Kind) -> Result<()> {
+    if let Some(n) = n {
+        if v.len() != n {
+            return Err(fail(
+                kind,
+                format!("{key} has {} entries but the arm has {n} joints", v.len()),
+            ));
+        }
+    }
+    if let Some(i) = v.iter().position(|x| !sign.admits(*x)) {
+        // Joints count from 1 in every message, as in the CSV headers and the metrics.
+        let which = if n.is_some() { "joint" } else { "entry" };
+        return Err(fail(
+            kind,
+            format!(
+                "{key}, {which} {} = {}: must be {}",
+                i + 1,
+                show(v[i]),
+                sign.describe()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A per-joint configuration vector of `n` entries admitted by `sign`, copied.
+pub fn joints(key: &str, v: &[f64], n: usize, sign: Sign) -> Result<Vec<f64>> {
+    vector(key, v, Some(n), sign, Kind::Config)?;
+    Ok(v.to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_name_key_entry_and_value() {
+        let e = vector("kp", &[1.0, -2.0], Some(2), Sign::Positive, Kind::Config).unwrap_err();
+        assert!(e.to_string().contains("kp, joint 2 = -2"), "{e}");
+        let e = vector("q", &[1.0], Some(2), Sign::Any, Kind::State).unwrap_err();
+        assert!(
+            e.to_string().contains("has 1 entries but the arm has 2"),
+            "{e}"
+        );
+        assert!(vector("q", &[f64::NAN], None, Sign::Any, Kind::State).is_err());
+        assert!(number("x", 0.0, Sign::NonNegative).is_ok());
+        assert!(number("x", 0.0, Sign::Positive).is_err());
+        let e = number("x", -1e308, Sign::Positive).unwrap_err().to_string();
+        assert!(e.len() < 80, "{e}");
+    }
+}
