@@ -1,0 +1,94 @@
+#!/bin/bash
+# One shard of a cobot-track Monte-Carlo sweep per Slurm array task.
+#
+#   cd <repository>                           # relative paths below start here
+#   sbatch deploy/slurm/sweep.sbatch          # prints "Submitted batch job <A>"
+#   sbatch --dependency=afterok:<A> deploy/slurm/merge.sbatch
+#
+# Settings: the #SBATCH lines and the defaults below. Any of them can be given at
+# submission instead, e.g.
+#   sbatch --array=0-63 --cpus-per-task=8 \
+#          --export=ALL,SHARDS=64,SAMPLES=1000000,OUT=big-shards deploy/slurm/sweep.sbatch
+# Keep --array=0-(SHARDS-1) and SHARDS in step.
+#
+#SBATCH --job-name=cobot-sweep
+#SBATCH --array=0-15
+#SBATCH --cpus-per-task=4
+#SBATCH --time=04:00:00
+#SBATCH --output=cobot-sweep-%A_%a.out
+#SBATCH --open-mode=append
+#SBATCH --requeue
+#SBATCH --signal=B:USR1@300
+
+BIN=${COBOT_TRACK_BIN:-target/release/cobot-track}  # the cobot-track binary
+SCENARIO=${SCENARIO:-scenarios/paper_sweep.toml}    # a scenario with a [sweep] table
+SAMPLES=${SAMPLES:-100000}                          # sampled plants over all shards
+SHARDS=${SHARDS:-16}                                # = number of array tasks
+OUT=${OUT:-sweep-shards}                            # shard I is written to OUT/I
+THREADS=${THREADS:-${SLURM_CPUS_PER_TASK:-1}}       # worker threads per shard
+
+# What happens on interruption:
+# - scancel, preemption or `scontrol requeue` send SIGTERM: cobot-track finishes the
+#   samples in flight, writes OUT/I.checkpoint.json and exits 130.
+# - 300 s before the time limit Slurm sends SIGUSR1 to this script (--signal above); it
+#   stops cobot-track the same way and requeues the task.
+# - A task that starts while its checkpoint exists (requeued, or resubmitted with
+#   `sbatch --array=I ...`) continues with --resume; the result is the same bit for bit.
+# - A requeued task (SLURM_RESTART_COUNT > 0) whose shard is already complete does nothing.
+set -uo pipefail
+
+task=${SLURM_ARRAY_TASK_ID:?submit this file as an array job (sbatch --array=0-N)}
+restarts=${SLURM_RESTART_COUNT:-0}
+if ! [[ $SHARDS =~ ^[0-9]+$ ]] || (( task >= SHARDS )); then
+    echo "array task $task does not fit SHARDS=$SHARDS (use --array=0-$((SHARDS - 1)))" >&2
+    exit 2
+fi
+dir="$OUT/$task"
+checkpoint="$dir.checkpoint.json"
+echo "$(date -Is) task $task/$SHARDS (job ${SLURM_JOB_ID:-?}, restart $restarts) on $(hostname -s)"
+
+if (( restarts > 0 )) && [[ -f $dir/shard.json ]]; then
+    echo "shard $task/$SHARDS is already complete in $dir"
+    exit 0
+fi
+args=(sweep "$SCENARIO" --samples "$SAMPLES" --shard "$task/$SHARDS"
+      --threads "$THREADS" --out "$dir")
+if [[ -f $checkpoint ]]; then
+    echo "continuing from $checkpoint"
+    args+=(--resume)
+elif (( restarts > 0 )); then
+    echo "no checkpoint (the task was killed without one): running the shard from the start"
+fi
+mkdir -p "$OUT"
+
+# cobot-track runs in the background so that this script can react to signals meanwhile.
+requeue=0
+child=
+# shellcheck disable=SC2329 # called by the traps below
+stop() { # SIGNAL REQUEUE
+    echo "$(date -Is) received SIG$1: stopping cobot-track (it writes its checkpoint)"
+    (( $2 )) && requeue=1
+    if [[ -n $child ]]; then kill -TERM "$child" 2>/dev/null; fi
+}
+trap 'stop TERM 0' TERM
+trap 'stop INT 0' INT
+trap 'stop USR1 1' USR1
+"$BIN" "${args[@]}" &
+child=$!
+rc=0
+# A trapped signal cuts `wait` short; wait again until cobot-track has really exited.
+while kill -0 "$child" 2>/dev/null; do
+    wait "$child"
+    rc=$?
+done
+wait "$child" 2>/dev/null
+last=$?
+(( last == 127 )) || rc=$last
+echo "$(date -Is) cobot-track exited with $rc"
+
+if (( requeue )) && [[ -f $checkpoint ]]; then
+    echo "time limit near: requeueing job $SLURM_JOB_ID to continue from $checkpoint"
+    scontrol requeue "$SLURM_JOB_ID" \
+        || echo "requeue refused: submit task $task again (sbatch --array=$task, same settings)" >&2
+fi
+exit "$rc"
