@@ -108,6 +108,10 @@ struct BenchArgs {
     /// Repetitions of each timing (the best is reported).
     #[arg(long, default_value_t = 3)]
     repeat: usize,
+    /// Bench this scenario's arm instead of the paper scenarios: bare mj_step, the closed
+    /// loop of each controller with the full log, their ratio, the model torque per call.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
     /// Skip the whole-reproduction timing.
     #[arg(long)]
     no_reproduce: bool,
@@ -227,6 +231,15 @@ fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
 }
 
 fn cmd_bench(a: &BenchArgs) -> Result<Outcome> {
+    if let Some(file) = &a.scenario {
+        let b = pipeline::bench::bench_scenario(file, a.repeat)?;
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&b)?);
+        } else {
+            print!("{}", pipeline::bench::bench_scenario_table(&b));
+        }
+        return Ok(Outcome::Done);
+    }
     let opts = pipeline::bench::BenchOptions {
         repeat: a.repeat,
         reproduce: !a.no_reproduce,

@@ -110,6 +110,95 @@ pub fn bench(scenarios: &Path, opts: &BenchOptions) -> Result<serde_json::Value>
     Ok(out)
 }
 
+/// Time per call of the nominal model torque `H a + C v + G + D qd` at seeded random
+/// states [ns].
+fn model_torque_ns(sc: &Scenario, calls: usize) -> f64 {
+    use nalgebra::DVector;
+    use rand::Rng;
+    let n = sc.nominal.dof();
+    let mut rng = crate::seeds::rng(1, 0);
+    let states: Vec<[DVector<f64>; 4]> = (0..64)
+        .map(|_| std::array::from_fn(|_| DVector::from_fn(n, |_, _| rng.gen_range(-1.5..1.5))))
+        .collect();
+    let mut sink = 0.0;
+    let t0 = std::time::Instant::now();
+    for k in 0..calls {
+        let [q, qd, v, a] = &states[k % states.len()];
+        sink += sc.nominal.model_torque(q, qd, v, a)[0];
+    }
+    let ns = t0.elapsed().as_secs_f64() * 1e9 / calls as f64;
+    std::hint::black_box(sink);
+    ns
+}
+
+/// `cobot-track bench --scenario FILE`: bare `mj_step` on the scenario's plant against the
+/// closed loop of each of its controllers with the full log, per physics step, and the
+/// nominal model torque per call.
+pub fn bench_scenario(path: &Path, repeat: usize) -> Result<serde_json::Value> {
+    let mut sc = super::run::load_scenario(path)?;
+    let steps = physics_steps(&sc);
+    let bare =
+        best_of(repeat, || Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64()))? / steps as f64;
+    let mut controllers = serde_json::Map::new();
+    for k in 0..sc.controllers.len() {
+        let closed = best_of(repeat, || {
+            let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
+            let t0 = std::time::Instant::now();
+            sc.simulate(k, &mut log)?;
+            Ok(t0.elapsed().as_secs_f64())
+        })? / steps as f64;
+        controllers.insert(
+            sc.controllers[k].0.clone(),
+            json!({"closed_loop_us_per_step": closed * 1e6, "closed_over_bare": closed / bare}),
+        );
+    }
+    let mt = (0..repeat.max(1))
+        .map(|_| model_torque_ns(&sc, 200_000))
+        .fold(f64::INFINITY, f64::min);
+    Ok(json!({
+        "scenario": sc.config.name,
+        "plant": sc.plant.path().display().to_string(),
+        "joints": sc.plant.dof(),
+        "timestep_s": sc.plant.timestep(),
+        "steps_per_run": steps,
+        "bare_us_per_step": bare * 1e6,
+        "controllers": controllers,
+        "model_torque_ns_per_call": mt,
+    }))
+}
+
+/// The figures of [`bench_scenario`] as a table.
+pub fn bench_scenario_table(b: &serde_json::Value) -> String {
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let mut s = format!(
+        "scenario {} ({} joints, plant {}, timestep {} s), {} physics steps per run\n",
+        b["scenario"].as_str().unwrap_or("?"),
+        b["joints"],
+        b["plant"].as_str().unwrap_or("?"),
+        f(&b["timestep_s"]),
+        b["steps_per_run"]
+    );
+    s += &format!(
+        "bare mj_step:                     {:>8.3} us/step\n",
+        f(&b["bare_us_per_step"])
+    );
+    if let Some(obj) = b["controllers"].as_object() {
+        for (name, c) in obj {
+            s += &format!(
+                "closed loop {:<12} + full log: {:>8.3} us/step  ({:.3} x bare)\n",
+                name,
+                f(&c["closed_loop_us_per_step"]),
+                f(&c["closed_over_bare"])
+            );
+        }
+    }
+    s += &format!(
+        "nominal model torque:             {:>8.1} ns/call\n",
+        f(&b["model_torque_ns_per_call"])
+    );
+    s
+}
+
 /// The bench figures as the table `bench` prints.
 pub fn bench_table(b: &serde_json::Value) -> String {
     let f = |k: &str| b[k].as_f64().unwrap_or(f64::NAN);

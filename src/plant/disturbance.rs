@@ -3,7 +3,7 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-pub(crate) use crate::seeds::{rng, STREAM_DISTURBANCE, STREAM_SENSOR};
+pub(crate) use crate::seeds::{rng, STREAM_DISTURBANCE};
 
 use super::config::DisturbanceConfig;
 
@@ -93,7 +93,7 @@ impl Disturbance {
 }
 
 /// A standard normal sample (Box-Muller), from a seeded stream.
-pub(crate) fn normal(r: &mut ChaCha8Rng) -> f64 {
+pub fn normal(r: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = 1.0 - r.gen::<f64>();
     let u2: f64 = r.gen::<f64>();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()

@@ -10,7 +10,8 @@ use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 
-use super::disturbance::{normal, rng, Disturbance, STREAM_SENSOR};
+use super::disturbance::{normal, rng, Disturbance};
+use crate::seeds::STREAM_SENSOR;
 use super::{Plant, State};
 use crate::config::plant::{
     BodyPerturbation, DisturbanceConfig, Integrator, JointPerturbation, PayloadConfig, PlantConfig,
