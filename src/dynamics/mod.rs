@@ -8,10 +8,12 @@
 
 mod chain;
 pub mod spatial;
+pub mod tree;
 mod two_link;
 pub mod urdf;
 
 pub use chain::SerialChain;
+pub use tree::{TreeBody, TreeData, TreeModel};
 pub use two_link::{TwoLink, TwoLinkParams};
 pub use urdf::{ChainModel, JointKind};
 

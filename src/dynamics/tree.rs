@@ -1,0 +1,721 @@
+//! Rigid-body dynamics of a kinematic tree of revolute and prismatic joints, in body-local
+//! frames (Featherstone, *Rigid Body Dynamics Algorithms*, 2008), with a parameters/workspace
+//! split: [`TreeModel`] holds the parameters and is immutable (`Send + Sync`), [`TreeData`]
+//! holds every per-body buffer, sized once for the model's bodies. Given a `&mut TreeData` and
+//! output buffers of the right size, no algorithm allocates.
+//!
+//! The equations of motion are
+//!
+//! `H(q) qdd + C(q, qd) qd + G(q) + D qd = tau`
+//!
+//! with `H` including the joint armature (rotor inertia on its diagonal, as MuJoCo adds it)
+//! and `D` the diagonal viscous damping, which no algorithm below includes except
+//! [`model_torque`] (it is exposed separately by [`damping_torque`] and
+//! [`TreeModel::damping`]).
+//!
+//! # Frames and conventions
+//!
+//! Body `i` has parent `lambda(i)` (`None` for the world); its frame is its joint frame moved
+//! by the joint: `T_i(q_i) = origin_i * Rot(axis_i, q_i)` for a revolute joint and
+//! `origin_i * Trans(axis_i q_i)` for a prismatic one, where `origin_i` is the joint frame's
+//! pose in the parent body frame (the convention of [`ChainModel`] and of MuJoCo's bodies
+//! with the joint at the body origin). In body coordinates the motion subspace `S_i` is the
+//! constant `(axis_i, 0)` (revolute) or `(0, axis_i)` (prismatic). Spatial vectors are
+//! Plücker coordinates with the angular part first, as in [`crate::dynamics::spatial`].
+//!
+//! # Coriolis matrix
+//!
+//! [`coriolis_matrix`] returns the Christoffel-consistent factorization: with `J_k` the
+//! Jacobian of body `k`, `v_k` its velocity and `I_k` its inertia,
+//!
+//! `C = sum_k J_k^T (I_k J_dot_k + B_k J_k)`,
+//! `B_k = 1/2 (v_k x* I_k - I_k v_k x + (I_k v_k) xbar)`,
+//!
+//! where `(f xbar) m = m x* f`. This is the factorization of [`crate::dynamics::SerialChain`]
+//! and Pinocchio's `computeCoriolisMatrix`; its entries are the Christoffel symbols of the
+//! first kind of `H`, `C_ij = sum_k 1/2 (dH_ij/dq_k + dH_ik/dq_j - dH_jk/dq_i) qd_k`, so
+//! `H_dot - 2 C` is skew-symmetric and `C qd + G` is the bias. Armature is constant and
+//! contributes nothing to `C`.
+//!
+//! # Passivity-based recursion
+//!
+//! [`passivity_rnea`] evaluates `H(q) a + C(q, qd) v + G(q)` with the same `C` in one O(n)
+//! forward/backward pass (after Niemeyer and Slotine 1991), by carrying three velocities:
+//! the body velocity `w_i` from `qd`, the reference velocity `u_i` from `v` and the
+//! reference acceleration `alpha_i` from `a`:
+//!
+//! ```text
+//! w_i     = X_i w_lambda     + S_i qd_i
+//! u_i     = X_i u_lambda     + S_i v_i
+//! alpha_i = X_i alpha_lambda + S_i a_i + w_i x (S_i v_i)        (alpha_world = -g)
+//! f_i     = I_i alpha_i + 1/2 (w_i x* I_i u_i - I_i (w_i x u_i) + u_i x* I_i w_i)
+//! tau_i   = S_i^T f_i + armature_i a_i,   f_lambda += X_i^T f_i
+//! ```
+//!
+//! Since `J_k v = u_k`, `J_k a + J_dot_k v = alpha_k` (plus gravity) and
+//! `B_k u_k = 1/2 (...)` above, this is exactly `sum_k J_k^T (I_k (J_k a + J_dot_k v) + B_k
+//! J_k v)` plus gravity. With `v = qd` the bracket reduces to `w x* I w` and the recursion is
+//! the classical RNEA.
+
+mod local;
+
+use nalgebra::{
+    DMatrix, Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6,
+};
+
+use self::local::{cross_mf, cross_mm, join, BodyInertia, Xform};
+use super::spatial::{cross_force, cross_force_bar, cross_motion, skew};
+use super::urdf::{check_inertia, ChainModel, JointKind};
+use super::GRAVITY;
+use crate::error::{Error, Result};
+
+/// Plain description of one moving body of a tree and its joint (parameters only).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TreeBody {
+    /// Body name.
+    pub name: String,
+    /// Name of the joint that moves the body.
+    pub joint: String,
+    pub kind: JointKind,
+    /// Index of the parent body, `None` when the parent is the world. Must be smaller than
+    /// the body's own index (bodies in topological order).
+    pub parent: Option<usize>,
+    /// Pose of the joint frame in the parent body frame (or in the world) at `q = 0`.
+    pub origin: Isometry3<f64>,
+    /// Joint axis in the joint (= body) frame; normalised by the constructor.
+    pub axis: Vector3<f64>,
+    /// Mass [kg].
+    pub mass: f64,
+    /// Centre of mass in the body frame [m].
+    pub com: Vector3<f64>,
+    /// Rotational inertia about the centre of mass, body axes [kg m^2].
+    pub inertia: Matrix3<f64>,
+    /// Viscous joint damping [N m s/rad or N s/m].
+    pub damping: f64,
+    /// Rotor (reflected) inertia added to H's diagonal [kg m^2 or kg].
+    pub armature: f64,
+    /// Coulomb friction (MuJoCo's frictionloss); kept with the parameters, used by no
+    /// algorithm here.
+    pub friction: f64,
+}
+
+/// Per-body parameters in the form the algorithms use.
+#[derive(Debug, Clone)]
+struct Link {
+    parent: Option<usize>,
+    kind: JointKind,
+    /// Transpose of the origin's rotation (parent coordinates to joint coordinates).
+    rot0_t: Matrix3<f64>,
+    /// Origin's rotation times the axis (prismatic joints move along it in the parent frame).
+    axis_in_parent: Vector3<f64>,
+    pos0: Vector3<f64>,
+    /// `skew(axis)` and its square, for Rodrigues' formula.
+    k: Matrix3<f64>,
+    k2: Matrix3<f64>,
+    /// Motion subspace in body coordinates.
+    s: Vector6<f64>,
+    inertia: BodyInertia,
+}
+
+/// Parameters of a kinematic tree: immutable, shareable across threads.
+#[derive(Debug, Clone)]
+pub struct TreeModel {
+    bodies: Vec<TreeBody>,
+    links: Vec<Link>,
+    joint_names: Vec<String>,
+    damping: Vec<f64>,
+    armature: Vec<f64>,
+    gravity: Vector3<f64>,
+}
+
+/// Workspace of the algorithms for one [`TreeModel`]: every per-body buffer, allocated once.
+/// After [`forward_kinematics`] it holds the bodies' world poses; after any other algorithm
+/// its contents are scratch.
+#[derive(Debug, Clone)]
+pub struct TreeData {
+    /// Parent-to-body transforms at the last `q`.
+    xup: Vec<Xform>,
+    /// World orientation and position of each body frame.
+    world_rot: Vec<Matrix3<f64>>,
+    world_pos: Vec<Vector3<f64>>,
+    /// Velocities, accelerations, forces, reference velocities.
+    v: Vec<Vector6<f64>>,
+    a: Vec<Vector6<f64>>,
+    f: Vec<Vector6<f64>>,
+    u: Vec<Vector6<f64>>,
+    /// `v_i x S_i`.
+    sdot: Vec<Vector6<f64>>,
+    /// Composite inertias and composite Coriolis blocks `B`.
+    ic: Vec<BodyInertia>,
+    bc: Vec<Matrix6<f64>>,
+}
+
+fn model_err(msg: String) -> Error {
+    Error::Model(msg)
+}
+
+fn finite3(v: &Vector3<f64>) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl TreeModel {
+    /// Builds a tree from plain body descriptors. Gravity is [`GRAVITY`] along -z of the
+    /// world. Fails (naming the body) on a parent index that is not smaller than the body's
+    /// own, a zero or non-finite axis, a negative or non-finite mass, damping or armature, a
+    /// non-finite origin or centre of mass, or a non-physical inertia.
+    pub fn new(mut bodies: Vec<TreeBody>) -> Result<Self> {
+        if bodies.is_empty() {
+            return Err(model_err("the tree has no bodies".into()));
+        }
+        let mut links = Vec::with_capacity(bodies.len());
+        for (i, b) in bodies.iter_mut().enumerate() {
+            let what = format!("body {i} ('{}', joint '{}')", b.name, b.joint);
+            if let Some(p) = b.parent {
+                if p >= i {
+                    return Err(model_err(format!(
+                        "{what}: parent index {p} is not smaller than the body's index; \
+                         bodies must come in topological order"
+                    )));
+                }
+            }
+            let norm = b.axis.norm();
+            if !norm.is_finite() || norm < 1e-12 {
+                return Err(model_err(format!("{what}: zero or non-finite joint axis")));
+            }
+            b.axis /= norm;
+            for (key, v) in [
+                ("mass", b.mass),
+                ("damping", b.damping),
+                ("armature", b.armature),
+                ("friction", b.friction),
+            ] {
+                if !v.is_finite() || v < 0.0 {
+                    return Err(model_err(format!(
+                        "{what}: {key} {v} must be a non-negative number"
+                    )));
+                }
+            }
+            let t = &b.origin.translation.vector;
+            let qr = b.origin.rotation.quaternion();
+            if !finite3(t) || !qr.coords.iter().all(|x| x.is_finite()) || !finite3(&b.com) {
+                return Err(model_err(format!(
+                    "{what}: non-finite origin or centre of mass"
+                )));
+            }
+            check_inertia(&what, &b.inertia).map_err(model_err)?;
+            let inertia = (b.inertia + b.inertia.transpose()) * 0.5;
+            let rot0 = b.origin.rotation.to_rotation_matrix().into_inner();
+            let k = skew(&b.axis);
+            let s = match b.kind {
+                JointKind::Revolute => join(&b.axis, &Vector3::zeros()),
+                JointKind::Prismatic => join(&Vector3::zeros(), &b.axis),
+            };
+            links.push(Link {
+                parent: b.parent,
+                kind: b.kind,
+                rot0_t: rot0.transpose(),
+                axis_in_parent: rot0 * b.axis,
+                pos0: *t,
+                k,
+                k2: k * k,
+                s,
+                inertia: BodyInertia::from_com(b.mass, &b.com, &inertia),
+            });
+        }
+        Ok(TreeModel {
+            joint_names: bodies.iter().map(|b| b.joint.clone()).collect(),
+            damping: bodies.iter().map(|b| b.damping).collect(),
+            armature: bodies.iter().map(|b| b.armature).collect(),
+            bodies,
+            links,
+            gravity: Vector3::new(0.0, 0.0, -GRAVITY),
+        })
+    }
+
+    /// Builds the tree of a [`ChainModel`] (any parent structure, not only a serial chain),
+    /// with per-joint `armature` (one entry per body, or empty for none). Gravity is
+    /// [`GRAVITY`] along -z.
+    pub fn from_chain_model(chain: &ChainModel, armature: &[f64]) -> Result<Self> {
+        let n = chain.bodies.len();
+        if !armature.is_empty() && armature.len() != n {
+            return Err(model_err(format!(
+                "armature has {} entries but the model has {n} joints",
+                armature.len()
+            )));
+        }
+        Self::new(
+            chain
+                .bodies
+                .iter()
+                .enumerate()
+                .map(|(i, b)| TreeBody {
+                    name: b.name.clone(),
+                    joint: b.joint.clone(),
+                    kind: b.kind,
+                    parent: b.parent,
+                    origin: b.origin,
+                    axis: b.axis,
+                    mass: b.mass,
+                    com: b.com,
+                    inertia: b.inertia,
+                    damping: b.damping,
+                    armature: armature.get(i).copied().unwrap_or(0.0),
+                    friction: b.friction,
+                })
+                .collect(),
+        )
+    }
+
+    /// The same model with gravity `g` (the world-frame acceleration of free fall, e.g.
+    /// `(0, 0, -9.81)`).
+    pub fn with_gravity(mut self, g: Vector3<f64>) -> Self {
+        self.gravity = g;
+        self
+    }
+
+    /// Gravity acceleration in the world frame.
+    pub fn gravity_vector(&self) -> Vector3<f64> {
+        self.gravity
+    }
+
+    /// Number of joints (= bodies).
+    pub fn dof(&self) -> usize {
+        self.links.len()
+    }
+
+    /// The body descriptors (axes normalised).
+    pub fn bodies(&self) -> &[TreeBody] {
+        &self.bodies
+    }
+
+    /// Parent of body `i` (`None`: the world).
+    pub fn parent(&self, i: usize) -> Option<usize> {
+        self.links[i].parent
+    }
+
+    /// Joint names in the order of the state vector.
+    pub fn joint_names(&self) -> &[String] {
+        &self.joint_names
+    }
+
+    /// Viscous damping of each joint (the diagonal of D).
+    pub fn damping(&self) -> &[f64] {
+        &self.damping
+    }
+
+    /// Armature of each joint (added to H's diagonal).
+    pub fn armature(&self) -> &[f64] {
+        &self.armature
+    }
+
+    /// A workspace sized for this model.
+    pub fn make_data(&self) -> TreeData {
+        TreeData::new(self)
+    }
+}
+
+impl TreeData {
+    /// Allocates every per-body buffer for `model`.
+    pub fn new(model: &TreeModel) -> Self {
+        let n = model.dof();
+        TreeData {
+            xup: vec![Xform::identity(); n],
+            world_rot: vec![Matrix3::identity(); n],
+            world_pos: vec![Vector3::zeros(); n],
+            v: vec![Vector6::zeros(); n],
+            a: vec![Vector6::zeros(); n],
+            f: vec![Vector6::zeros(); n],
+            u: vec![Vector6::zeros(); n],
+            sdot: vec![Vector6::zeros(); n],
+            ic: vec![BodyInertia::zero(); n],
+            bc: vec![Matrix6::zeros(); n],
+        }
+    }
+
+    /// Number of bodies the workspace is sized for.
+    pub fn dof(&self) -> usize {
+        self.xup.len()
+    }
+
+    /// World orientation of body `i`'s frame at the `q` of the last [`forward_kinematics`].
+    pub fn body_rotation(&self, i: usize) -> &Matrix3<f64> {
+        &self.world_rot[i]
+    }
+
+    /// World position of body `i`'s frame origin at the `q` of the last
+    /// [`forward_kinematics`].
+    pub fn body_position(&self, i: usize) -> &Vector3<f64> {
+        &self.world_pos[i]
+    }
+
+    /// World pose of body `i`'s frame at the `q` of the last [`forward_kinematics`].
+    pub fn body_pose(&self, i: usize) -> Isometry3<f64> {
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(self.world_rot[i]);
+        Isometry3::from_parts(
+            Translation3::from(self.world_pos[i]),
+            UnitQuaternion::from_rotation_matrix(&rot),
+        )
+    }
+}
+
+fn check_sizes(model: &TreeModel, data: &TreeData, vectors: &[(&str, usize)]) {
+    let n = model.dof();
+    assert_eq!(
+        data.dof(),
+        n,
+        "TreeData was made for {} bodies, the model has {n}",
+        data.dof()
+    );
+    for (what, len) in vectors {
+        assert_eq!(
+            *len, n,
+            "{what} has {len} entries but the model has {n} joints"
+        );
+    }
+}
+
+fn check_matrix(model: &TreeModel, what: &str, m: &DMatrix<f64>) {
+    let n = model.dof();
+    assert!(
+        m.nrows() == n && m.ncols() == n,
+        "{what} is {} x {} but the model has {n} joints",
+        m.nrows(),
+        m.ncols()
+    );
+}
+
+/// Parent-to-body transform of `link` at joint position `qi`.
+#[inline(always)]
+fn joint_xform(link: &Link, qi: f64) -> Xform {
+    match link.kind {
+        JointKind::Revolute => {
+            // E = (R0 Rot(axis, q))^T = Rot(axis, q)^T R0^T, Rodrigues' formula transposed.
+            let (s, c) = qi.sin_cos();
+            let rt = Matrix3::identity() - link.k * s + link.k2 * (1.0 - c);
+            Xform {
+                e: rt * link.rot0_t,
+                r: link.pos0,
+            }
+        }
+        JointKind::Prismatic => Xform {
+            e: link.rot0_t,
+            r: link.pos0 + link.axis_in_parent * qi,
+        },
+    }
+}
+
+fn update_xforms(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
+    for (i, link) in model.links.iter().enumerate() {
+        data.xup[i] = joint_xform(link, q[i]);
+    }
+}
+
+/// Spatial acceleration of the world used as the base of the recursions: `(0, -g)`.
+fn base_accel(model: &TreeModel) -> Vector6<f64> {
+    join(&Vector3::zeros(), &(-model.gravity))
+}
+
+/// Body poses at `q`: afterwards [`TreeData::body_pose`] (and `body_rotation`,
+/// `body_position`) give each body frame in the world.
+///
+/// # Panics
+/// If `q` or `data` is not sized for the model (also true of every function below).
+pub fn forward_kinematics(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
+    check_sizes(model, data, &[("q", q.len())]);
+    update_xforms(model, data, q);
+    for (i, link) in model.links.iter().enumerate() {
+        let x = &data.xup[i];
+        let r_local = x.e.transpose();
+        let (rot, pos) = match link.parent {
+            Some(p) => (
+                data.world_rot[p] * r_local,
+                data.world_pos[p] + data.world_rot[p] * x.r,
+            ),
+            None => (r_local, x.r),
+        };
+        data.world_rot[i] = rot;
+        data.world_pos[i] = pos;
+    }
+}
+
+/// Newton-Euler pass shared by [`rnea`], [`bias`] and [`gravity`]; a `None` rate is zero.
+fn rnea_impl(
+    model: &TreeModel,
+    data: &mut TreeData,
+    q: &[f64],
+    qd: Option<&[f64]>,
+    qdd: Option<&[f64]>,
+    tau: &mut [f64],
+) {
+    update_xforms(model, data, q);
+    let a0 = base_accel(model);
+    for (i, link) in model.links.iter().enumerate() {
+        let x = &data.xup[i];
+        let qdi = qd.map_or(0.0, |v| v[i]);
+        let qddi = qdd.map_or(0.0, |v| v[i]);
+        let (vp, ap) = match link.parent {
+            Some(p) => (x.motion(&data.v[p]), x.motion(&data.a[p])),
+            None => (Vector6::zeros(), x.motion(&a0)),
+        };
+        let vj = link.s * qdi;
+        let v = vp + vj;
+        let a = ap + link.s * qddi + cross_mm(&v, &vj);
+        let h = link.inertia.apply(&v);
+        data.f[i] = link.inertia.apply(&a) + cross_mf(&v, &h);
+        data.v[i] = v;
+        data.a[i] = a;
+    }
+    for i in (0..model.dof()).rev() {
+        let link = &model.links[i];
+        let qddi = qdd.map_or(0.0, |v| v[i]);
+        tau[i] = link.s.dot(&data.f[i]) + model.armature[i] * qddi;
+        if let Some(p) = link.parent {
+            let fp = data.xup[i].force_to_parent(&data.f[i]);
+            data.f[p] += fp;
+        }
+    }
+}
+
+/// Inverse dynamics: `tau = H(q) qdd + C(q, qd) qd + G(q)`, armature included in `H qdd`,
+/// damping not included (add [`damping_torque`] for the full joint torque).
+pub fn rnea(
+    model: &TreeModel,
+    data: &mut TreeData,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    tau: &mut [f64],
+) {
+    check_sizes(
+        model,
+        data,
+        &[
+            ("q", q.len()),
+            ("qd", qd.len()),
+            ("qdd", qdd.len()),
+            ("tau", tau.len()),
+        ],
+    );
+    rnea_impl(model, data, q, Some(qd), Some(qdd), tau);
+}
+
+/// `C(q, qd) qd + G(q)`, the torque at zero acceleration without damping (MuJoCo's
+/// `qfrc_bias`).
+pub fn bias(model: &TreeModel, data: &mut TreeData, q: &[f64], qd: &[f64], out: &mut [f64]) {
+    check_sizes(
+        model,
+        data,
+        &[("q", q.len()), ("qd", qd.len()), ("out", out.len())],
+    );
+    rnea_impl(model, data, q, Some(qd), None, out);
+}
+
+/// Gravity torques `G(q)`.
+pub fn gravity(model: &TreeModel, data: &mut TreeData, q: &[f64], out: &mut [f64]) {
+    check_sizes(model, data, &[("q", q.len()), ("out", out.len())]);
+    rnea_impl(model, data, q, None, None, out);
+}
+
+/// Viscous damping torques `D qd`.
+pub fn damping_torque(model: &TreeModel, qd: &[f64], out: &mut [f64]) {
+    let n = model.dof();
+    assert!(
+        qd.len() == n && out.len() == n,
+        "qd and out must have {n} entries"
+    );
+    for i in 0..n {
+        out[i] = model.damping[i] * qd[i];
+    }
+}
+
+/// Composite inertias of every subtree, in the subtree root's frame, into `data.ic`.
+fn composite_inertias(model: &TreeModel, data: &mut TreeData) {
+    for (i, link) in model.links.iter().enumerate() {
+        data.ic[i] = link.inertia;
+    }
+    for i in (0..model.dof()).rev() {
+        if let Some(p) = model.links[i].parent {
+            let moved = data.ic[i].to_parent(&data.xup[i]);
+            data.ic[p].add(&moved);
+        }
+    }
+}
+
+/// Joint-space inertia matrix `H(q)` (composite-rigid-body algorithm), armature on the
+/// diagonal, written into `h` (n x n; every entry is overwritten, the result is exactly
+/// symmetric).
+pub fn crba(model: &TreeModel, data: &mut TreeData, q: &[f64], h: &mut DMatrix<f64>) {
+    check_sizes(model, data, &[("q", q.len())]);
+    check_matrix(model, "H", h);
+    update_xforms(model, data, q);
+    composite_inertias(model, data);
+    h.fill(0.0);
+    for i in 0..model.dof() {
+        let link = &model.links[i];
+        let mut f = data.ic[i].apply(&link.s);
+        h[(i, i)] = link.s.dot(&f) + model.armature[i];
+        let mut j = i;
+        while let Some(p) = model.links[j].parent {
+            f = data.xup[j].force_to_parent(&f);
+            j = p;
+            let hij = model.links[j].s.dot(&f);
+            h[(i, j)] = hij;
+            h[(j, i)] = hij;
+        }
+    }
+}
+
+/// The Christoffel-consistent Coriolis matrix `C(q, qd)` (see the module documentation),
+/// written into `c` (n x n, every entry overwritten). `C qd = bias - G` and `H_dot - 2 C` is
+/// skew-symmetric. Cost O(n d) for tree depth d, plus the n x n fill.
+pub fn coriolis_matrix(
+    model: &TreeModel,
+    data: &mut TreeData,
+    q: &[f64],
+    qd: &[f64],
+    c: &mut DMatrix<f64>,
+) {
+    check_sizes(model, data, &[("q", q.len()), ("qd", qd.len())]);
+    check_matrix(model, "C", c);
+    update_xforms(model, data, q);
+    for (i, link) in model.links.iter().enumerate() {
+        let vp = match link.parent {
+            Some(p) => data.xup[i].motion(&data.v[p]),
+            None => Vector6::zeros(),
+        };
+        let v = vp + link.s * qd[i];
+        data.v[i] = v;
+        data.sdot[i] = cross_mm(&v, &link.s);
+        let im = link.inertia.matrix();
+        let h = link.inertia.apply(&v);
+        data.bc[i] = (cross_force(&v) * im - im * cross_motion(&v) + cross_force_bar(&h)) * 0.5;
+    }
+    composite_inertias(model, data);
+    for i in (0..model.dof()).rev() {
+        if let Some(p) = model.links[i].parent {
+            let x = data.xup[i].matrix();
+            let moved = x.transpose() * data.bc[i] * x;
+            data.bc[p] += moved;
+        }
+    }
+    c.fill(0.0);
+    for i in 0..model.dof() {
+        let s = &model.links[i].s;
+        // Column i (rows: i and its ancestors): S_a^T (Ic_i S_dot_i + Bc_i S_i).
+        let mut col = data.ic[i].apply(&data.sdot[i]) + data.bc[i] * s;
+        // Row i (columns: strict ancestors j): (Ic_i S_i) . S_dot_j + (Bc_i^T S_i) . S_j.
+        let mut g1 = data.ic[i].apply(s);
+        let mut g2 = data.bc[i].tr_mul(s);
+        c[(i, i)] = s.dot(&col);
+        let mut j = i;
+        while let Some(p) = model.links[j].parent {
+            let x = &data.xup[j];
+            col = x.force_to_parent(&col);
+            g1 = x.force_to_parent(&g1);
+            g2 = x.force_to_parent(&g2);
+            j = p;
+            let sj = &model.links[j].s;
+            c[(j, i)] = sj.dot(&col);
+            c[(i, j)] = g1.dot(&data.sdot[j]) + g2.dot(sj);
+        }
+    }
+}
+
+/// `H(q) a + C(q, qd) v + G(q)` in one O(n) pass without forming H or C (the passivity-based
+/// recursion of the module documentation); armature included in `H a`, damping not.
+/// Equals `crba(q) a + coriolis_matrix(q, qd) v + G(q)` to rounding; with `v = qd` and
+/// `a = qdd` it equals [`rnea`].
+#[allow(clippy::too_many_arguments)]
+pub fn passivity_rnea(
+    model: &TreeModel,
+    data: &mut TreeData,
+    q: &[f64],
+    qd: &[f64],
+    v: &[f64],
+    a: &[f64],
+    tau: &mut [f64],
+) {
+    check_sizes(
+        model,
+        data,
+        &[
+            ("q", q.len()),
+            ("qd", qd.len()),
+            ("v", v.len()),
+            ("a", a.len()),
+            ("tau", tau.len()),
+        ],
+    );
+    update_xforms(model, data, q);
+    let a0 = base_accel(model);
+    for (i, link) in model.links.iter().enumerate() {
+        let x = &data.xup[i];
+        let (wp, up, ap) = match link.parent {
+            Some(p) => (
+                x.motion(&data.v[p]),
+                x.motion(&data.u[p]),
+                x.motion(&data.a[p]),
+            ),
+            None => (Vector6::zeros(), Vector6::zeros(), x.motion(&a0)),
+        };
+        let uj = link.s * v[i];
+        let w = wp + link.s * qd[i];
+        let u = up + uj;
+        let alpha = ap + link.s * a[i] + cross_mm(&w, &uj);
+        let iner = &link.inertia;
+        let iw = iner.apply(&w);
+        let iu = iner.apply(&u);
+        let coupling = cross_mf(&w, &iu) - iner.apply(&cross_mm(&w, &u)) + cross_mf(&u, &iw);
+        data.f[i] = iner.apply(&alpha) + coupling * 0.5;
+        data.v[i] = w;
+        data.u[i] = u;
+        data.a[i] = alpha;
+    }
+    for i in (0..model.dof()).rev() {
+        let link = &model.links[i];
+        tau[i] = link.s.dot(&data.f[i]) + model.armature[i] * a[i];
+        if let Some(p) = link.parent {
+            let fp = data.xup[i].force_to_parent(&data.f[i]);
+            data.f[p] += fp;
+        }
+    }
+}
+
+/// The model torque of the robust and computed-torque laws:
+/// `H(q) a + C(q, qd) v + G(q) + D qd` (one [`passivity_rnea`] pass plus the damping).
+#[allow(clippy::too_many_arguments)]
+pub fn model_torque(
+    model: &TreeModel,
+    data: &mut TreeData,
+    q: &[f64],
+    qd: &[f64],
+    v: &[f64],
+    a: &[f64],
+    tau: &mut [f64],
+) {
+    passivity_rnea(model, data, q, qd, v, a, tau);
+    for i in 0..model.dof() {
+        tau[i] += model.damping[i] * qd[i];
+    }
+}
+
+/// `s^T H(q) s` without forming H: `sum_k u_k . (I_k u_k) + sum_i armature_i s_i^2` with
+/// `u_k` the velocity of body k under joint rates `s` (twice the kinetic energy).
+pub fn kinetic_form(model: &TreeModel, data: &mut TreeData, q: &[f64], s: &[f64]) -> f64 {
+    check_sizes(model, data, &[("q", q.len()), ("s", s.len())]);
+    update_xforms(model, data, q);
+    let mut sum = 0.0;
+    for (i, link) in model.links.iter().enumerate() {
+        let up = match link.parent {
+            Some(p) => data.xup[i].motion(&data.u[p]),
+            None => Vector6::zeros(),
+        };
+        let u = up + link.s * s[i];
+        sum += u.dot(&link.inertia.apply(&u)) + model.armature[i] * s[i] * s[i];
+        data.u[i] = u;
+    }
+    sum
+}
+
+#[cfg(test)]
+mod tests;
