@@ -104,14 +104,15 @@ pub struct TreeBody {
 struct Link {
     parent: Option<usize>,
     kind: JointKind,
-    /// Transpose of the origin's rotation (parent coordinates to joint coordinates).
+    /// Transpose of the origin's rotation `R0^T` (parent coordinates to joint coordinates),
+    /// and `K R0^T`, `K^2 R0^T` with `K = skew(axis)`: the parent-to-body rotation at angle
+    /// `q` is `Rot(axis, q)^T R0^T = R0^T - sin(q) K R0^T + (1 - cos(q)) K^2 R0^T`.
     rot0_t: Matrix3<f64>,
+    k_rot0_t: Matrix3<f64>,
+    k2_rot0_t: Matrix3<f64>,
     /// Origin's rotation times the axis (prismatic joints move along it in the parent frame).
     axis_in_parent: Vector3<f64>,
     pos0: Vector3<f64>,
-    /// `skew(axis)` and its square, for Rodrigues' formula.
-    k: Matrix3<f64>,
-    k2: Matrix3<f64>,
     /// Motion subspace in body coordinates.
     s: Vector6<f64>,
     inertia: BodyInertia,
@@ -214,10 +215,10 @@ impl TreeModel {
                 parent: b.parent,
                 kind: b.kind,
                 rot0_t: rot0.transpose(),
+                k_rot0_t: k * rot0.transpose(),
+                k2_rot0_t: k * k * rot0.transpose(),
                 axis_in_parent: rot0 * b.axis,
                 pos0: *t,
-                k,
-                k2: k * k,
                 s,
                 inertia: BodyInertia::from_com(b.mass, &b.com, &inertia),
             });
@@ -391,9 +392,8 @@ fn joint_xform(link: &Link, qi: f64) -> Xform {
         JointKind::Revolute => {
             // E = (R0 Rot(axis, q))^T = Rot(axis, q)^T R0^T, Rodrigues' formula transposed.
             let (s, c) = qi.sin_cos();
-            let rt = Matrix3::identity() - link.k * s + link.k2 * (1.0 - c);
             Xform {
-                e: rt * link.rot0_t,
+                e: link.rot0_t - link.k_rot0_t * s + link.k2_rot0_t * (1.0 - c),
                 r: link.pos0,
             }
         }
@@ -470,7 +470,7 @@ fn rnea_impl(
         let qddi = qdd.map_or(0.0, |v| v[i]);
         tau[i] = link.s.dot(&data.f[i]) + model.armature[i] * qddi;
         if let Some(p) = link.parent {
-            let fp = data.xup[i].force_to_parent(&data.f[i]);
+            let fp = data.xup[i].force_in_parent(&data.f[i]);
             data.f[p] += fp;
         }
     }
@@ -535,7 +535,7 @@ fn composite_inertias(model: &TreeModel, data: &mut TreeData) {
     }
     for i in (0..model.dof()).rev() {
         if let Some(p) = model.links[i].parent {
-            let moved = data.ic[i].to_parent(&data.xup[i]);
+            let moved = data.ic[i].in_parent(&data.xup[i]);
             data.ic[p].add(&moved);
         }
     }
@@ -556,7 +556,7 @@ pub fn crba(model: &TreeModel, data: &mut TreeData, q: &[f64], h: &mut DMatrix<f
         h[(i, i)] = link.s.dot(&f) + model.armature[i];
         let mut j = i;
         while let Some(p) = model.links[j].parent {
-            f = data.xup[j].force_to_parent(&f);
+            f = data.xup[j].force_in_parent(&f);
             j = p;
             let hij = model.links[j].s.dot(&f);
             h[(i, j)] = hij;
@@ -610,9 +610,9 @@ pub fn coriolis_matrix(
         let mut j = i;
         while let Some(p) = model.links[j].parent {
             let x = &data.xup[j];
-            col = x.force_to_parent(&col);
-            g1 = x.force_to_parent(&g1);
-            g2 = x.force_to_parent(&g2);
+            col = x.force_in_parent(&col);
+            g1 = x.force_in_parent(&g1);
+            g2 = x.force_in_parent(&g2);
             j = p;
             let sj = &model.links[j].s;
             c[(j, i)] = sj.dot(&col);
@@ -675,7 +675,7 @@ pub fn passivity_rnea(
         let link = &model.links[i];
         tau[i] = link.s.dot(&data.f[i]) + model.armature[i] * a[i];
         if let Some(p) = link.parent {
-            let fp = data.xup[i].force_to_parent(&data.f[i]);
+            let fp = data.xup[i].force_in_parent(&data.f[i]);
             data.f[p] += fp;
         }
     }

@@ -72,7 +72,7 @@ impl Xform {
     /// A force vector given in C, expressed in P (the transpose of the motion transform):
     /// `(E^T n + r x E^T f, E^T f)`.
     #[inline(always)]
-    pub fn force_to_parent(&self, f: &Vector6<f64>) -> Vector6<f64> {
+    pub fn force_in_parent(&self, f: &Vector6<f64>) -> Vector6<f64> {
         let fp = self.e.tr_mul(&lin(f));
         let np = self.e.tr_mul(&ang(f)) + self.r.cross(&fp);
         join(&np, &fp)
@@ -141,7 +141,7 @@ impl BodyInertia {
 
     /// The inertia expressed in the parent frame of `x` (`X^T I X`).
     #[inline(always)]
-    pub fn to_parent(&self, x: &Xform) -> BodyInertia {
+    pub fn in_parent(&self, x: &Xform) -> BodyInertia {
         let r = &x.r;
         // Rotate into the parent's axes (still about the child origin), then move the
         // reference point from the child origin (at r) to the parent origin.
@@ -215,20 +215,20 @@ mod tests {
         let x = sample_xform();
         let xm = x.matrix();
         assert!((x.motion(&m6()) - xm * m6()).amax() < 1e-14);
-        assert!((x.force_to_parent(&f6()) - xm.transpose() * f6()).amax() < 1e-14);
+        assert!((x.force_in_parent(&f6()) - xm.transpose() * f6()).amax() < 1e-14);
         // Power is frame-invariant: (X m) . f_child = m . (X^T f_child).
         let p1 = x.motion(&m6()).dot(&f6());
-        let p2 = m6().dot(&x.force_to_parent(&f6()));
+        let p2 = m6().dot(&x.force_in_parent(&f6()));
         assert!((p1 - p2).abs() < 1e-14);
     }
 
     #[test]
-    fn inertia_to_parent_is_x_transpose_i_x() {
+    fn inertia_in_parent_is_x_transpose_i_x() {
         let x = sample_xform();
         let bi = sample_inertia();
         let xm = x.matrix();
         let want = xm.transpose() * bi.matrix() * xm;
-        assert!((bi.to_parent(&x).matrix() - want).amax() < 1e-14);
+        assert!((bi.in_parent(&x).matrix() - want).amax() < 1e-14);
     }
 
     #[test]

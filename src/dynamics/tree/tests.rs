@@ -342,7 +342,8 @@ fn damping_is_separate() {
 fn bad_descriptors_are_refused_with_the_body_named() {
     let mut rng = ChaCha8Rng::seed_from_u64(18);
     let good = rand_tree(&mut rng, 3, false);
-    let cases: Vec<(Box<dyn Fn(&mut Vec<TreeBody>)>, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut Vec<TreeBody>)>;
+    let cases: Vec<(Edit, &str)> = vec![
         (Box::new(|b| b[1].parent = Some(1)), "topological order"),
         (Box::new(|b| b[2].parent = Some(5)), "topological order"),
         (Box::new(|b| b[1].axis = Vector3::zeros()), "axis"),
