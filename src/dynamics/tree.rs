@@ -56,6 +56,43 @@
 //! `B_k u_k = 1/2 (...)` above, this is exactly `sum_k J_k^T (I_k (J_k a + J_dot_k v) + B_k
 //! J_k v)` plus gravity. With `v = qd` the bracket reduces to `w x* I w` and the recursion is
 //! the classical RNEA.
+//!
+//! # Example
+//!
+//! ```
+//! use cobot_track::dynamics::tree::{crba, passivity_rnea};
+//! use cobot_track::dynamics::{JointKind, TreeBody, TreeModel};
+//! use nalgebra::{DMatrix, Isometry3, Matrix3, Vector3};
+//!
+//! let link = |parent, kind| TreeBody {
+//!     name: "link".into(),
+//!     joint: "joint".into(),
+//!     kind,
+//!     parent,
+//!     origin: Isometry3::translation(0.0, 0.0, 0.3),
+//!     axis: Vector3::y(),
+//!     mass: 1.0,
+//!     com: Vector3::new(0.0, 0.0, 0.15),
+//!     inertia: Matrix3::identity() * 0.01,
+//!     damping: 0.1,
+//!     armature: 0.05,
+//!     friction: 0.0,
+//! };
+//! // A hinge carrying a second hinge and, beside it, a slide: a tree of three joints.
+//! let model = TreeModel::new(vec![
+//!     link(None, JointKind::Revolute),
+//!     link(Some(0), JointKind::Revolute),
+//!     link(Some(0), JointKind::Prismatic),
+//! ])
+//! .unwrap();
+//! let mut data = model.make_data();
+//! let (q, qd) = ([0.1, -0.4, 0.02], [0.5, 1.0, -0.1]);
+//! let mut h = DMatrix::zeros(3, 3);
+//! crba(&model, &mut data, &q, &mut h);
+//! assert_eq!(h[(1, 2)], 0.0); // siblings do not couple through H
+//! let mut tau = [0.0; 3];
+//! passivity_rnea(&model, &mut data, &q, &qd, &qd, &[0.0; 3], &mut tau); // = bias
+//! ```
 
 mod local;
 
@@ -665,8 +702,9 @@ pub fn passivity_rnea(
         let iner = &link.inertia;
         let iw = iner.apply(&w);
         let iu = iner.apply(&u);
-        let coupling = cross_mf(&w, &iu) - iner.apply(&cross_mm(&w, &u)) + cross_mf(&u, &iw);
-        data.f[i] = iner.apply(&alpha) + coupling * 0.5;
+        // I alpha + 1/2 (w x* I u - I (w x u) + u x* I w), with the two I products merged.
+        let coupling = cross_mf(&w, &iu) + cross_mf(&u, &iw);
+        data.f[i] = iner.apply(&(alpha - cross_mm(&w, &u) * 0.5)) + coupling * 0.5;
         data.v[i] = w;
         data.u[i] = u;
         data.a[i] = alpha;
