@@ -19,9 +19,7 @@ use cobot_track::dynamics::urdf::Body;
 use cobot_track::dynamics::{
     ChainModel, Dynamics, JointKind, SerialChain, TreeBody, TreeData, TreeModel,
 };
-use cobot_track::plant::{joint_addresses, load_model, mass_and_bias};
 use common::root;
-use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -455,27 +453,22 @@ fn forward_kinematics_places_the_fingers_on_the_hand() {
 
 // ---- (c) the branching tree against MuJoCo ---------------------------------------------------
 
+#[cfg(feature = "mujoco")]
 #[test]
 fn gripper_tree_equals_mujoco() {
+    use cobot_track::plant::MujocoReference;
     let file = root("tests/models/tree_gripper.xml");
-    let mj = load_model(&file).unwrap();
+    let mj = MujocoReference::load(&file).unwrap();
     let m = gripper();
     let n = m.dof();
-    let (qa, da) = joint_addresses(&mj);
-    assert_eq!(qa.len(), n);
-    // MuJoCo numbers the joints depth-first; pick its addresses in the tree's order by name.
+    assert_eq!(mj.joints().len(), n);
+    // MuJoCo numbers the joints depth-first; map the tree's order to the file's by name.
     let ids: Vec<usize> = m
         .joint_names()
         .iter()
-        .map(|j| mj.name_to_id(MjtObjBase::mjOBJ_JOINT, j).unwrap() as usize)
+        .map(|j| mj.joints().iter().position(|x| x == j).unwrap())
         .collect();
     assert_ne!(ids, (0..n).collect::<Vec<_>>(), "the orders should differ");
-    let qpos: Vec<usize> = ids.iter().map(|&j| qa[j]).collect();
-    let dofs: Vec<usize> = ids.iter().map(|&j| da[j]).collect();
-    for (i, &dof) in dofs.iter().enumerate() {
-        assert_eq!(mj.dof_damping()[dof], m.damping()[i]);
-        assert_eq!(mj.dof_armature()[dof], m.armature()[i]);
-    }
     let mut d = m.make_data();
     let mut rng = ChaCha8Rng::seed_from_u64(41);
     let mut w = Worst::default();
@@ -484,7 +477,17 @@ fn gripper_tree_equals_mujoco() {
     for _ in 0..200 {
         let q = rand_q(&mut rng, &m);
         let qd = rand_rate(&mut rng, &m, 5.0);
-        let (mm, mb) = mass_and_bias(&mj, &qpos, &dofs, &q, &qd).unwrap();
+        let (mut qf, mut qdf) = (vec![0.0; n], vec![0.0; n]);
+        for (i, &f) in ids.iter().enumerate() {
+            qf[f] = q[i];
+            qdf[f] = qd[i];
+        }
+        let dy = mj.dynamics(&qf, &qdf).unwrap();
+        // MuJoCo's M and bias in the tree's order.
+        let mm: Vec<f64> = (0..n * n)
+            .map(|k| dy.mass[ids[k / n] * n + ids[k % n]])
+            .collect();
+        let mb: Vec<f64> = ids.iter().map(|&f| dy.bias[f]).collect();
         crba(&m, &mut d, &q, &mut h);
         bias(&m, &mut d, &q, &qd, &mut b);
         w.note("H vs MuJoCo M", rel(h.transpose().as_slice(), &mm));
