@@ -91,6 +91,7 @@ pub fn simulate(
     let mut x = Sample::zeros(n);
     let (mut qr, mut qdr, mut qddr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut applied = vec![0.0; n];
+    let mut tau = vec![0.0; n];
     let zero = State {
         q: vec![0.0; n],
         qd: vec![0.0; n],
@@ -134,9 +135,9 @@ pub fn simulate(
         x.q_ref.copy_from_slice(&qr);
         x.qd_ref.copy_from_slice(&qdr);
         x.qdd_ref.copy_from_slice(&qddr);
-        let tau = ctrl.torque(&x);
+        ctrl.torque(&x, &mut tau);
         let v = if want_v { ctrl.lyapunov(&x) } else { None };
-        if let Err(e) = plant.apply(tau.as_slice(), &mut applied) {
+        if let Err(e) = plant.apply(&tau, &mut applied) {
             return match e {
                 Error::Diverged { time, reason } => Ok(Outcome {
                     steps: k,
@@ -152,7 +153,7 @@ pub fn simulate(
             qd: &truth.qd,
             q_ref: &qr,
             qd_ref: &qdr,
-            tau_cmd: tau.as_slice(),
+            tau_cmd: &tau,
             tau: &applied,
             lyapunov: v,
         });

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use crate::config::controller::ControllerConfig;
 use crate::control::Controller;
-use crate::dynamics::{ChainModel, Dynamics, JointKind, SerialChain, TwoLink};
+use crate::dynamics::{ChainModel, Dynamics, JointKind, TreeModel, TwoLink};
 use crate::error::{Error, Result};
 use crate::metrics::{joint_metrics, JointMetrics};
 use crate::plant::{MujocoPlant, Plant};
@@ -101,10 +101,28 @@ impl ScenarioConfig {
     /// The controllers' model of the arm.
     fn nominal_model(&self, dir: &Path) -> Result<(ChainModel, Arc<dyn Dynamics>)> {
         let urdf = dir.join(&self.nominal.urdf);
-        let chain = ChainModel::from_urdf_file(&urdf)?;
+        let mut chain = ChainModel::from_urdf_file(&urdf)?;
+        let n = chain.dof();
+        if let Some(d) = &self.nominal.damping {
+            let d = validate::joints("nominal.damping", d, n, Sign::NonNegative)?;
+            for (b, v) in chain.bodies.iter_mut().zip(d) {
+                b.damping = v;
+            }
+        }
+        let armature = &self.nominal.armature;
+        if !armature.is_empty() {
+            validate::joints("nominal.armature", armature, n, Sign::NonNegative)?;
+        }
         let nominal: Arc<dyn Dynamics> = match self.nominal.dynamics {
-            NominalKind::Chain => Arc::new(SerialChain::new(chain.clone())),
-            NominalKind::ClosedForm => Arc::new(TwoLink::from_chain(&chain, &urdf)?),
+            NominalKind::Chain => Arc::new(TreeModel::from_chain_model(&chain, armature)?),
+            NominalKind::ClosedForm => {
+                if armature.iter().any(|a| *a != 0.0) {
+                    return Err(cfg(
+                        "nominal.armature: the closed-form 2-link model has no armature (use dynamics = \"chain\")".into(),
+                    ));
+                }
+                Arc::new(TwoLink::from_chain(&chain, &urdf)?)
+            }
         };
         Ok((chain, nominal))
     }

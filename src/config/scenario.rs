@@ -15,7 +15,7 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum NominalKind {
-    /// General serial chain (any URDF).
+    /// Any kinematic tree of revolute and prismatic joints (O(n) recursive algorithms).
     #[default]
     Chain,
     /// The closed-form planar 2-link model (the URDF must be such an arm).
@@ -26,10 +26,19 @@ pub enum NominalKind {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NominalConfig {
-    /// URDF, relative to the scenario file.
+    /// URDF, relative to the scenario file (the key `model` is accepted too).
+    #[serde(alias = "model")]
     pub urdf: PathBuf,
     #[serde(default)]
     pub dynamics: NominalKind,
+    /// Rotor inertia of each joint [kg m^2], added to H's diagonal (a URDF has no field for
+    /// it); default none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub armature: Vec<f64>,
+    /// Viscous damping of each joint [N m s/rad or N s/m], replacing the URDF's
+    /// `<dynamics damping>`; default the URDF's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<Vec<f64>>,
 }
 
 /// Initial state; default: at rest at the reference's start.

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use nalgebra::DVector;
 
 use super::{Controller, FeedbackGains, Sample};
-use crate::dynamics::Dynamics;
+use crate::dynamics::{Dynamics, ModelTorqueArgs, Workspace};
 use crate::error::Result;
 
 /// Traditional PD, the paper's baseline:
@@ -16,6 +16,7 @@ use crate::error::Result;
 pub struct Pd {
     gains: FeedbackGains,
     gravity: Option<Arc<dyn Dynamics>>,
+    ws: Option<Workspace>,
 }
 
 impl Pd {
@@ -26,24 +27,34 @@ impl Pd {
     ) -> Result<Self> {
         let n = gains.kp.len();
         gains.check("pd", n)?;
+        let ws = gravity_compensation.as_ref().map(|d| d.workspace());
         Ok(Pd {
             gains,
             gravity: gravity_compensation,
+            ws,
         })
     }
 }
 
 impl Controller for Pd {
-    fn torque(&mut self, x: &Sample) -> DVector<f64> {
-        let e = x.e();
-        let ed = x.e_dot();
-        let mut tau = DVector::from_fn(e.len(), |i, _| {
-            -self.gains.kp[i] * e[i] - self.gains.kd[i] * ed[i]
-        });
-        if let Some(d) = &self.gravity {
-            tau += d.gravity(&x.q);
+    fn torque(&mut self, x: &Sample, tau: &mut [f64]) {
+        let pd = |i: usize| {
+            let (e, ed) = (x.q[i] - x.q_ref[i], x.qd[i] - x.qd_ref[i]);
+            -self.gains.kp[i] * e - self.gains.kd[i] * ed
+        };
+        match (&self.gravity, &mut self.ws) {
+            (Some(d), Some(ws)) => {
+                d.gravity_into(ws, x.q.as_slice(), tau);
+                for (i, t) in tau.iter_mut().enumerate() {
+                    *t = pd(i) + *t;
+                }
+            }
+            _ => {
+                for (i, t) in tau.iter_mut().enumerate() {
+                    *t = pd(i);
+                }
+            }
         }
-        tau
     }
 
     fn gains(&self) -> FeedbackGains {
@@ -87,6 +98,11 @@ pub struct Pdr {
     lambda: Vec<f64>,
     kappa: f64,
     bound: UncertaintyBound,
+    ws: Workspace,
+    /// Reference velocity, acceleration and sliding variable, reused every step.
+    qd_r: Vec<f64>,
+    qdd_r: Vec<f64>,
+    s: Vec<f64>,
 }
 
 impl Pdr {
@@ -97,44 +113,61 @@ impl Pdr {
         kappa: f64,
         bound: UncertaintyBound,
     ) -> Result<Self> {
-        gains.check("pdr", nominal.dof())?;
+        let n = nominal.dof();
+        gains.check("pdr", n)?;
+        let ws = nominal.workspace();
         Ok(Pdr {
             nominal,
             gains,
             lambda,
             kappa,
             bound,
+            ws,
+            qd_r: vec![0.0; n],
+            qdd_r: vec![0.0; n],
+            s: vec![0.0; n],
         })
     }
 
-    /// `s = e_dot + S e`.
-    fn sliding(&self, e: &DVector<f64>, ed: &DVector<f64>) -> DVector<f64> {
-        DVector::from_fn(e.len(), |i, _| ed[i] + self.lambda[i] * e[i])
+    /// `qd_r = qd_ref - S e`, `qdd_r = qdd_ref - S e_dot`, `s = e_dot + S e`.
+    fn reference_and_sliding(&mut self, x: &Sample) {
+        for i in 0..self.s.len() {
+            let (e, ed) = (x.q[i] - x.q_ref[i], x.qd[i] - x.qd_ref[i]);
+            self.qd_r[i] = x.qd_ref[i] - self.lambda[i] * e;
+            self.qdd_r[i] = x.qdd_ref[i] - self.lambda[i] * ed;
+            self.s[i] = ed + self.lambda[i] * e;
+        }
     }
 }
 
 impl Controller for Pdr {
-    fn torque(&mut self, x: &Sample) -> DVector<f64> {
-        let n = x.q.len();
-        let e = |i: usize| x.q[i] - x.q_ref[i];
-        let ed = |i: usize| x.qd[i] - x.qd_ref[i];
-        let qd_r = DVector::from_fn(n, |i, _| x.qd_ref[i] - self.lambda[i] * e(i));
-        let qdd_r = DVector::from_fn(n, |i, _| x.qdd_ref[i] - self.lambda[i] * ed(i));
+    fn torque(&mut self, x: &Sample, tau: &mut [f64]) {
+        self.reference_and_sliding(x);
         let d = self.bound.eval(&x.qd);
-        let mut tau = self.nominal.model_torque(&x.q, &x.qd, &qd_r, &qdd_r);
-        for i in 0..n {
-            let s = ed(i) + self.lambda[i] * e(i);
-            tau[i] -= self.gains.kp[i] * e(i) + self.gains.kd[i] * ed(i) + self.kappa * s * d * d;
+        let args = ModelTorqueArgs {
+            q: x.q.as_slice(),
+            qd: x.qd.as_slice(),
+            v: &self.qd_r,
+            a: &self.qdd_r,
+        };
+        self.nominal.model_torque_into(&mut self.ws, args, tau);
+        for (i, t) in tau.iter_mut().enumerate() {
+            let (e, ed) = (x.q[i] - x.q_ref[i], x.qd[i] - x.qd_ref[i]);
+            *t -= self.gains.kp[i] * e + self.gains.kd[i] * ed + self.kappa * self.s[i] * d * d;
         }
-        tau
     }
 
-    fn lyapunov(&self, x: &Sample) -> Option<f64> {
-        let e = x.e();
-        let s = self.sliding(&e, &x.e_dot());
-        let kin = 0.5 * self.nominal.inertia_form(&x.q, &s);
-        let pot: f64 = (0..e.len())
-            .map(|i| 0.5 * (self.gains.kp[i] + self.lambda[i] * self.gains.kd[i]) * e[i] * e[i])
+    fn lyapunov(&mut self, x: &Sample) -> Option<f64> {
+        self.reference_and_sliding(x);
+        let kin = 0.5
+            * self
+                .nominal
+                .inertia_form_into(&mut self.ws, x.q.as_slice(), &self.s);
+        let pot: f64 = (0..self.s.len())
+            .map(|i| {
+                let e = x.q[i] - x.q_ref[i];
+                0.5 * (self.gains.kp[i] + self.lambda[i] * self.gains.kd[i]) * e * e
+            })
             .sum();
         Some(kin + pot)
     }
@@ -156,23 +189,38 @@ impl Controller for Pdr {
 pub struct ComputedTorque {
     nominal: Arc<dyn Dynamics>,
     gains: FeedbackGains,
+    ws: Workspace,
+    /// The commanded acceleration `qdd_ref - Kd e_dot - Kp e`, reused every step.
+    acc: Vec<f64>,
 }
 
 impl ComputedTorque {
     pub fn new(nominal: Arc<dyn Dynamics>, gains: FeedbackGains) -> Result<Self> {
-        gains.check("computed_torque", nominal.dof())?;
-        Ok(ComputedTorque { nominal, gains })
+        let n = nominal.dof();
+        gains.check("computed_torque", n)?;
+        let ws = nominal.workspace();
+        Ok(ComputedTorque {
+            nominal,
+            gains,
+            ws,
+            acc: vec![0.0; n],
+        })
     }
 }
 
 impl Controller for ComputedTorque {
-    fn torque(&mut self, x: &Sample) -> DVector<f64> {
-        let e = x.e();
-        let ed = x.e_dot();
-        let v = DVector::from_fn(e.len(), |i, _| {
-            x.qdd_ref[i] - self.gains.kd[i] * ed[i] - self.gains.kp[i] * e[i]
-        });
-        self.nominal.model_torque(&x.q, &x.qd, &x.qd, &v)
+    fn torque(&mut self, x: &Sample, tau: &mut [f64]) {
+        for i in 0..self.acc.len() {
+            let (e, ed) = (x.q[i] - x.q_ref[i], x.qd[i] - x.qd_ref[i]);
+            self.acc[i] = x.qdd_ref[i] - self.gains.kd[i] * ed - self.gains.kp[i] * e;
+        }
+        let args = ModelTorqueArgs {
+            q: x.q.as_slice(),
+            qd: x.qd.as_slice(),
+            v: x.qd.as_slice(),
+            a: &self.acc,
+        };
+        self.nominal.model_torque_into(&mut self.ws, args, tau);
     }
 
     fn gains(&self) -> FeedbackGains {
@@ -190,6 +238,12 @@ impl Controller for ComputedTorque {
 mod tests {
     use super::*;
     use crate::dynamics::{TwoLink, TwoLinkParams};
+
+    fn torque_of(c: &mut dyn Controller, x: &Sample) -> DVector<f64> {
+        let mut tau = vec![0.0; x.q.len()];
+        c.torque(x, &mut tau);
+        DVector::from_vec(tau)
+    }
 
     fn nominal() -> Arc<dyn Dynamics> {
         Arc::new(TwoLink::new(TwoLinkParams::paper()))
@@ -215,7 +269,7 @@ mod tests {
     #[test]
     fn pd_is_minus_kp_e_minus_kd_edot() {
         let mut c = Pd::new(gains(), None).unwrap();
-        let t = c.torque(&sample());
+        let t = torque_of(&mut c, &sample());
         assert!((t[0] - (-10.0 * 0.05 - 5.0 * 0.1)).abs() < 1e-15);
         assert!((t[1] - (-20.0 * -0.1 - 3.0 * -0.2)).abs() < 1e-15);
     }
@@ -232,7 +286,7 @@ mod tests {
         };
         let mut c = Pdr::new(n.clone(), gains(), vec![5.0, 4.0], 0.7, bound).unwrap();
         let x = sample();
-        let tau = c.torque(&x);
+        let tau = torque_of(&mut c, &x);
         let e = x.e();
         let ed = x.e_dot();
         let s = DVector::from_vec(vec![ed[0] + 5.0 * e[0], ed[1] + 4.0 * e[1]]);
@@ -254,7 +308,7 @@ mod tests {
         let n = nominal();
         let mut c = ComputedTorque::new(n.clone(), gains()).unwrap();
         let x = sample();
-        let tau = c.torque(&x);
+        let tau = torque_of(&mut c, &x);
         // Resulting acceleration on the nominal model: qdd = qdd_ref - Kd e_dot - Kp e.
         let qdd = n
             .mass_matrix(&x.q)

@@ -69,11 +69,12 @@ pub(crate) fn check_positive_vec(key: &str, v: &[f64], n: usize) -> Result<()> {
 
 /// A tracking controller.
 pub trait Controller: Send {
-    /// Joint torques for this sample.
-    fn torque(&mut self, x: &Sample) -> DVector<f64>;
+    /// Joint torques for this sample, written into `tau` (one entry per joint). Called
+    /// every control period: implementations allocate nothing.
+    fn torque(&mut self, x: &Sample, tau: &mut [f64]);
     /// The Lyapunov function `V = 1/2 s^T H s + 1/2 e^T (Kp + S Kd) e` (paper Eq. 30), for
     /// the controllers that define `s`.
-    fn lyapunov(&self, _x: &Sample) -> Option<f64> {
+    fn lyapunov(&mut self, _x: &Sample) -> Option<f64> {
         None
     }
     /// Current feedback gains.

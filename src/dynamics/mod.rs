@@ -2,13 +2,17 @@
 //!
 //! `H(q) qdd + C(q, qd) qd + G(q) + D qd = tau`
 //!
-//! Two implementations: [`TwoLink`], the closed form of the paper's 2-link arm (errata
-//! corrected), and [`SerialChain`], a general serial chain from any URDF (CRBA for H,
-//! RNEA for the bias, and a Christoffel-consistent Coriolis matrix).
+//! Three implementations: [`TwoLink`], the closed form of the paper's 2-link arm (errata
+//! corrected); [`TreeModel`], any kinematic tree of revolute and prismatic joints in O(n)
+//! body-local recursions (CRBA, RNEA, the passivity-based model torque), the default nominal
+//! model; and [`SerialChain`], a world-frame serial chain kept as an independent reference
+//! for tests. The controllers call the allocation-free `*_into` methods with a
+//! [`Workspace`] of their own.
 
 mod chain;
 pub mod spatial;
 pub mod tree;
+mod tree_dynamics;
 mod two_link;
 pub mod urdf;
 
@@ -51,6 +55,28 @@ pub trait Dynamics: Send + Sync {
     fn inertia_form(&self, q: &DVector<f64>, s: &DVector<f64>) -> f64 {
         s.dot(&(self.mass_matrix(q) * s))
     }
+    /// A workspace for the allocation-free calls below, sized for this model.
+    fn workspace(&self) -> Workspace {
+        Workspace::new(self.dof(), None)
+    }
+    /// [`Dynamics::model_torque`] into `out`, through a workspace: implementations override
+    /// it to allocate nothing (the default allocates).
+    fn model_torque_into(&self, _ws: &mut Workspace, x: ModelTorqueArgs, out: &mut [f64]) {
+        let d = |v: &[f64]| DVector::from_column_slice(v);
+        let t = self.model_torque(&d(x.q), &d(x.qd), &d(x.v), &d(x.a));
+        out.copy_from_slice(t.as_slice());
+    }
+    /// [`Dynamics::gravity`] into `out`, through a workspace.
+    fn gravity_into(&self, _ws: &mut Workspace, q: &[f64], out: &mut [f64]) {
+        out.copy_from_slice(self.gravity(&DVector::from_column_slice(q)).as_slice());
+    }
+    /// [`Dynamics::inertia_form`] through a workspace.
+    fn inertia_form_into(&self, _ws: &mut Workspace, q: &[f64], s: &[f64]) -> f64 {
+        self.inertia_form(
+            &DVector::from_column_slice(q),
+            &DVector::from_column_slice(s),
+        )
+    }
     /// `H(q) a + C(q, qd) v + G(q) + D qd`: the model torque of the robust and computed-torque
     /// laws (with `v = qd_r, a = qdd_r` for PDR, `v = qd, a = qdd_ref - Kd e_dot - Kp e` for
     /// computed torque). Implementations may fuse the terms for speed.
@@ -65,6 +91,29 @@ pub trait Dynamics: Send + Sync {
             + self.coriolis_matrix(q, qd) * v
             + self.gravity(q)
             + self.damping() * qd
+    }
+}
+
+/// The arguments of the model torque `H(q) a + C(q, qd) v + G(q) + D qd`.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelTorqueArgs<'a> {
+    pub q: &'a [f64],
+    pub qd: &'a [f64],
+    pub v: &'a [f64],
+    pub a: &'a [f64],
+}
+
+/// Scratch space of one user of a [`Dynamics`] (a controller): every buffer sized once, so
+/// that the `*_into` calls allocate nothing. Parameters stay in the (shared, read-only)
+/// model; this is the state of its algorithms.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    pub(crate) tree: Option<TreeData>,
+}
+
+impl Workspace {
+    pub(crate) fn new(_n: usize, tree: Option<TreeData>) -> Self {
+        Workspace { tree }
     }
 }
 

@@ -17,7 +17,7 @@ use std::path::Path;
 use nalgebra::{DMatrix, DVector, Matrix2, Vector2, Vector3};
 
 use super::urdf::{ChainModel, JointKind};
-use super::{Dynamics, GRAVITY};
+use super::{Dynamics, ModelTorqueArgs, Workspace, GRAVITY};
 use crate::error::{Error, Result};
 
 /// Parameters of the planar 2-link arm (paper Table 1 symbols).
@@ -238,6 +238,25 @@ impl Dynamics for TwoLink {
     fn inertia_form(&self, q: &DVector<f64>, s: &DVector<f64>) -> f64 {
         let s2 = v2(s);
         s2.dot(&(self.h2(&v2(q)) * s2))
+    }
+
+    fn model_torque_into(&self, _ws: &mut Workspace, x: ModelTorqueArgs, out: &mut [f64]) {
+        let s2 = |v: &[f64]| Vector2::new(v[0], v[1]);
+        let (q2, qd2) = (s2(x.q), s2(x.qd));
+        let t = self.h2(&q2) * s2(x.a)
+            + self.c2(&q2, &qd2) * s2(x.v)
+            + self.g2(&q2)
+            + Vector2::new(self.p.s1 * qd2[0], self.p.s2 * qd2[1]);
+        out.copy_from_slice(t.as_slice());
+    }
+
+    fn gravity_into(&self, _ws: &mut Workspace, q: &[f64], out: &mut [f64]) {
+        out.copy_from_slice(self.g2(&Vector2::new(q[0], q[1])).as_slice());
+    }
+
+    fn inertia_form_into(&self, _ws: &mut Workspace, q: &[f64], s: &[f64]) -> f64 {
+        let s2 = Vector2::new(s[0], s[1]);
+        s2.dot(&(self.h2(&Vector2::new(q[0], q[1])) * s2))
     }
 
     fn model_torque(

@@ -137,8 +137,9 @@ fn model_torque_ns(sc: &Scenario, calls: usize) -> f64 {
 pub fn bench_scenario(path: &Path, repeat: usize) -> Result<serde_json::Value> {
     let mut sc = super::run::load_scenario(path)?;
     let steps = physics_steps(&sc);
-    let bare =
-        best_of(repeat, || Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64()))? / steps as f64;
+    let bare = best_of(repeat, || {
+        Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64())
+    })? / steps as f64;
     let mut controllers = serde_json::Map::new();
     for k in 0..sc.controllers.len() {
         let closed = best_of(repeat, || {

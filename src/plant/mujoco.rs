@@ -11,7 +11,6 @@ use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 
 use super::disturbance::{normal, rng, Disturbance};
-use crate::seeds::STREAM_SENSOR;
 use super::{Plant, State};
 use crate::config::plant::{
     BodyPerturbation, DisturbanceConfig, Integrator, JointPerturbation, PayloadConfig, PlantConfig,
@@ -19,6 +18,7 @@ use crate::config::plant::{
 };
 use crate::dynamics::urdf::check_inertia;
 use crate::error::{Error, Result};
+use crate::seeds::STREAM_SENSOR;
 use crate::validate::{at_least as check_num, config as cfg_err, Kind, Sign};
 
 static QUIET: Once = Once::new();

@@ -1,0 +1,92 @@
+//! A control step allocates nothing, for any number of joints: PD with gravity
+//! compensation, PDR (also PDRF) and computed torque on the tree nominal model of the bundled
+//! 6-DOF arm and the 7-DOF test arm, with the Lyapunov function too.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::Arc;
+
+use cobot_track::control::{
+    ComputedTorque, Controller, FeedbackGains, Pd, Pdr, Sample, UncertaintyBound,
+};
+use cobot_track::dynamics::{ChainModel, Dynamics, TreeModel};
+use common::root;
+use nalgebra::DVector;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        System.realloc(ptr, layout, new_size)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations(f: impl FnOnce()) -> usize {
+    let before = ALLOCS.with(|c| c.get());
+    f();
+    ALLOCS.with(|c| c.get()) - before
+}
+
+fn controllers(urdf: &str) -> (usize, Vec<Box<dyn Controller>>) {
+    let chain = ChainModel::from_urdf_file(&root(urdf)).unwrap();
+    let n = chain.dof();
+    let nominal: Arc<dyn Dynamics> =
+        Arc::new(TreeModel::from_chain_model(&chain, &vec![0.05; n]).unwrap());
+    let g = FeedbackGains {
+        kp: vec![100.0; n],
+        kd: vec![20.0; n],
+    };
+    let bound = UncertaintyBound {
+        d0: 1.0,
+        d1: 0.5,
+        d2: 0.1,
+    };
+    let list: Vec<Box<dyn Controller>> = vec![
+        Box::new(Pd::new(g.clone(), Some(nominal.clone())).unwrap()),
+        Box::new(Pdr::new(nominal.clone(), g.clone(), vec![5.0; n], 0.5, bound).unwrap()),
+        Box::new(ComputedTorque::new(nominal, g).unwrap()),
+    ];
+    (n, list)
+}
+
+#[test]
+fn a_control_step_allocates_nothing() {
+    for urdf in ["models/ur5e_class.urdf", "tests/models/arm7.urdf"] {
+        let (n, mut list) = controllers(urdf);
+        let mut x = Sample::zeros(n);
+        x.q = DVector::from_fn(n, |i, _| 0.3 - 0.1 * i as f64);
+        x.qd = DVector::from_fn(n, |i, _| 0.2 * i as f64 - 0.4);
+        x.q_ref = DVector::from_fn(n, |i, _| 0.25 + 0.05 * i as f64);
+        x.qd_ref = DVector::from_fn(n, |i, _| 0.1 * i as f64);
+        x.qdd_ref = DVector::from_fn(n, |i, _| -0.3 + 0.1 * i as f64);
+        let mut tau = vec![0.0; n];
+        for c in list.iter_mut() {
+            c.torque(&x, &mut tau); // a first call may size lazily held buffers
+            let count = allocations(|| {
+                for _ in 0..1000 {
+                    c.torque(&x, &mut tau);
+                    let _ = c.lyapunov(&x);
+                }
+            });
+            assert_eq!(count, 0, "{urdf}: {count} allocations in 1000 control steps");
+            assert!(tau.iter().all(|t| t.is_finite() && *t != 0.0), "{tau:?}");
+        }
+    }
+}
