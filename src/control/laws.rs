@@ -46,7 +46,7 @@ impl Controller for Pd {
             (Some(d), Some(ws)) => {
                 d.gravity_into(ws, x.q.as_slice(), tau);
                 for (i, t) in tau.iter_mut().enumerate() {
-                    *t = pd(i) + *t;
+                    *t += pd(i);
                 }
             }
             _ => {
