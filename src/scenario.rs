@@ -111,10 +111,13 @@ impl ScenarioConfig {
         }
         let armature = &self.nominal.armature;
         if !armature.is_empty() {
-            validate::joints("nominal.armature", armature, n, Sign::NonNegative)?;
+            let a = validate::joints("nominal.armature", armature, n, Sign::NonNegative)?;
+            for (b, v) in chain.bodies.iter_mut().zip(a) {
+                b.armature = v;
+            }
         }
         let nominal: Arc<dyn Dynamics> = match self.nominal.dynamics {
-            NominalKind::Chain => Arc::new(TreeModel::from_chain_model(&chain, armature)?),
+            NominalKind::Chain => Arc::new(TreeModel::from_chain_model(&chain, &[])?),
             NominalKind::ClosedForm => {
                 if armature.iter().any(|a| *a != 0.0) {
                     return Err(cfg(

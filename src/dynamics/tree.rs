@@ -297,7 +297,7 @@ impl TreeModel {
                     com: b.com,
                     inertia: b.inertia,
                     damping: b.damping,
-                    armature: armature.get(i).copied().unwrap_or(0.0),
+                    armature: armature.get(i).copied().unwrap_or(b.armature),
                     friction: b.friction,
                 })
                 .collect(),

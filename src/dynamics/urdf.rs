@@ -42,6 +42,9 @@ pub struct Body {
     pub inertia: Matrix3<f64>,
     /// Viscous joint damping [N m s/rad or N s/m].
     pub damping: f64,
+    /// Rotor inertia of the joint's motor [kg m^2 or kg] (a URDF has no field for it: 0 unless
+    /// the scenario's `[nominal] armature` sets it).
+    pub armature: f64,
     /// Coulomb friction of the joint (URDF `friction`; MuJoCo's frictionloss).
     pub friction: f64,
 }
@@ -393,6 +396,7 @@ fn walk(
                 com: Vector3::zeros(),
                 inertia: Matrix3::zeros(),
                 damping,
+                armature: 0.0,
                 friction,
             });
             inertials.push(Inertial::zero());

@@ -131,28 +131,36 @@ fn model_torque_ns(sc: &Scenario, calls: usize) -> f64 {
     ns
 }
 
-/// `cobot-track bench --scenario FILE`: bare `mj_step` on the scenario's plant against the
-/// closed loop of each of its controllers with the full log, per physics step, and the
-/// nominal model torque per call.
+/// `cobot-track bench --scenario FILE`: per physics step, the closed loop of each controller
+/// with the full log against bare `mj_step` replaying that run's torques open loop (the same
+/// trajectory, so the same physics work), and the nominal model torque per call.
 pub fn bench_scenario(path: &Path, repeat: usize) -> Result<serde_json::Value> {
     let mut sc = super::run::load_scenario(path)?;
     let steps = physics_steps(&sc);
-    let bare = best_of(repeat, || {
-        Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64())
-    })? / steps as f64;
     let mut controllers = serde_json::Map::new();
+    let mut bare_all = f64::INFINITY;
     for k in 0..sc.controllers.len() {
+        let mut log = RunLog::new(0);
         let closed = best_of(repeat, || {
-            let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
+            log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
             let t0 = std::time::Instant::now();
             sc.simulate(k, &mut log)?;
             Ok(t0.elapsed().as_secs_f64())
         })? / steps as f64;
+        // The same trajectory open loop: the logged torques replayed on bare mj_step.
+        let (q0, qd0) = (sc.options.q0.clone(), sc.options.qd0.clone());
+        let replayed = (log.len() * sc.plant.substeps()).max(1);
+        let bare = best_of(repeat, || {
+            Ok(sc.plant.time_replay(&q0, &qd0, &log.tau)?.as_secs_f64())
+        })? / replayed as f64;
+        bare_all = bare_all.min(bare);
         controllers.insert(
             sc.controllers[k].0.clone(),
-            json!({"closed_loop_us_per_step": closed * 1e6, "closed_over_bare": closed / bare}),
+            json!({"closed_loop_us_per_step": closed * 1e6, "bare_us_per_step": bare * 1e6,
+                   "closed_over_bare": closed / bare}),
         );
     }
+    let bare = bare_all;
     let mt = (0..repeat.max(1))
         .map(|_| model_torque_ns(&sc, 200_000))
         .fold(f64::INFINITY, f64::min);
@@ -186,9 +194,10 @@ pub fn bench_scenario_table(b: &serde_json::Value) -> String {
     if let Some(obj) = b["controllers"].as_object() {
         for (name, c) in obj {
             s += &format!(
-                "closed loop {:<12} + full log: {:>8.3} us/step  ({:.3} x bare)\n",
+                "closed loop {:<12} + full log: {:>8.3} us/step  (bare replay {:.3} us: {:.3} x)\n",
                 name,
                 f(&c["closed_loop_us_per_step"]),
+                f(&c["bare_us_per_step"]),
                 f(&c["closed_over_bare"])
             );
         }

@@ -223,7 +223,7 @@ fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &Fil
             ),
             (
                 "armature [kg m^2]",
-                0.0,
+                b.armature,
                 m.dof_armature()[d],
                 file.dof_armature[d],
             ),

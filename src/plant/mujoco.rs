@@ -704,6 +704,33 @@ impl MujocoPlant {
         Ok(dt)
     }
 
+    /// Wall time of bare `mj_step` calls that replay a run open loop: from `(q0, qd0)`, each
+    /// control period's applied torques `taus` (row-major, one row per control step) held
+    /// for the substeps, with no controller, disturbance, sensing or logging. The physics
+    /// follows the same trajectory as the closed loop did (joint limits, contacts and all),
+    /// so the two timings compare like with like. The plant is reset afterwards.
+    pub fn time_replay(
+        &mut self,
+        q0: &[f64],
+        qd0: &[f64],
+        taus: &[f64],
+    ) -> Result<std::time::Duration> {
+        let n = self.dof();
+        self.reset(q0, qd0)?;
+        let t0 = std::time::Instant::now();
+        for row in taus.chunks_exact(n) {
+            for (i, &a) in self.dof_adr.iter().enumerate() {
+                self.data.qfrc_applied_mut()[a] = row[i];
+            }
+            for _ in 0..self.substeps {
+                self.data.step();
+            }
+        }
+        let dt = t0.elapsed();
+        self.reset(q0, qd0)?;
+        Ok(dt)
+    }
+
     /// Index of the MuJoCo dof of each arm joint.
     pub fn dof_addresses(&self) -> &[usize] {
         &self.dof_adr

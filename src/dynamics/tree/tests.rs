@@ -87,6 +87,7 @@ fn chain_of(bodies: &[TreeBody]) -> SerialChain {
                 com: b.com,
                 inertia: b.inertia,
                 damping: b.damping,
+                armature: b.armature,
                 friction: b.friction,
             })
             .collect(),
