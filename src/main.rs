@@ -221,11 +221,36 @@ struct ModelArgs {
     /// Model file for the MuJoCo side (default: the URDF itself). Implies --mujoco.
     #[arg(long)]
     mjcf: Option<PathBuf>,
+    /// Rotor inertia per joint added to the nominal H's diagonal, comma separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    armature: Vec<f64>,
+    /// With --a: also print the one-pass model torque H a + C v + G (v: comma separated).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    v: Vec<f64>,
+    /// The acceleration of the model torque, comma separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    a: Vec<f64>,
+    /// Evaluate many states at once: a JSON array of {"q", "qd", "v"?, "a"?}; prints a JSON
+    /// array (without the MuJoCo side).
+    #[arg(long, conflicts_with_all = ["q", "qd", "mujoco", "mjcf"])]
+    states: Option<PathBuf>,
 }
 
 fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
+    use pipeline::model::{model, model_states, State};
+    if let Some(file) = &a.states {
+        let out = model_states(&a.urdf, &a.armature, file)?;
+        println!("{}", serde_json::to_string(&out)?);
+        return Ok(Outcome::Done);
+    }
     let mujoco = a.mjcf.as_deref().or(a.mujoco.then_some(a.urdf.as_path()));
-    let out = pipeline::model::model(&a.urdf, &a.q, &a.qd, mujoco)?;
+    let state = State {
+        q: a.q.clone(),
+        qd: a.qd.clone(),
+        v: (!a.v.is_empty()).then(|| a.v.clone()),
+        a: (!a.a.is_empty()).then(|| a.a.clone()),
+    };
+    let out = model(&a.urdf, &a.armature, &state, mujoco)?;
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(Outcome::Done)
 }

@@ -6,8 +6,9 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
 use crate::bail;
-use crate::dynamics::{check_state, Dynamics, SerialChain};
+use crate::dynamics::{check_state, tree, ChainModel, Dynamics, TreeModel};
 use crate::error::{Context, Error, Result};
+use crate::validate::{vector, Kind, Sign};
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     (0..m.nrows())
@@ -27,57 +28,175 @@ fn max_abs_diff<'a>(a: impl Iterator<Item = &'a f64>, b: impl Iterator<Item = &'
     })
 }
 
-/// `cobot-track model`: H, C, G and the bias of the URDF at `(q, qd)`; with `mujoco`, also
-/// MuJoCo's M and bias on `mujoco` (the URDF itself or an MJCF twin) and the largest
-/// difference.
-pub fn model(
-    urdf: &Path,
-    q: &[f64],
-    qd: &[f64],
-    mujoco: Option<&Path>,
-) -> Result<serde_json::Value> {
-    let chain = SerialChain::from_urdf(urdf).context("loading the nominal model")?;
-    check_state(&chain, q, qd).context("checking --q and --qd")?;
+/// One state to evaluate: `q`, `qd`, and optionally `v`, `a` for the model torque.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct State {
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    #[serde(default)]
+    pub v: Option<Vec<f64>>,
+    #[serde(default)]
+    pub a: Option<Vec<f64>>,
+}
+
+/// Most states of one `--states` file.
+pub const MAX_STATES: usize = 100_000;
+
+/// The nominal model the controllers would use: the URDF's tree with `armature`.
+fn nominal(urdf: &Path, armature: &[f64]) -> Result<TreeModel> {
+    let chain = ChainModel::from_urdf_file(urdf).context("loading the nominal model")?;
+    if !armature.is_empty() {
+        vector(
+            "--armature",
+            armature,
+            Some(chain.dof()),
+            Sign::NonNegative,
+            Kind::Config,
+        )?;
+    }
+    Ok(TreeModel::from_chain_model(&chain, armature)?)
+}
+
+/// H, C, G, the bias and (with `v`, `a`) the one-pass model torque `H a + C v + G` at one
+/// state, as JSON.
+fn evaluate(m: &TreeModel, s: &State) -> Result<serde_json::Value> {
+    check_state(m, &s.q, &s.qd).context("checking --q and --qd")?;
     let (qv, qdv) = (
-        DVector::from_column_slice(q),
-        DVector::from_column_slice(qd),
+        DVector::from_column_slice(&s.q),
+        DVector::from_column_slice(&s.qd),
     );
-    let h = chain.mass_matrix(&qv);
-    let c = chain.coriolis_matrix(&qv, &qdv);
-    let g = chain.gravity(&qv);
-    let bias = chain.bias(&qv, &qdv);
-    if let Some(v) = h
-        .iter()
-        .chain(c.iter())
-        .chain(g.iter())
-        .find(|v| !v.is_finite())
-    {
+    let h = m.mass_matrix(&qv);
+    let c = m.coriolis_matrix(&qv, &qdv);
+    let g = Dynamics::gravity(m, &qv);
+    let bias = Dynamics::bias(m, &qv, &qdv);
+    let mut out = json!({
+        "joints": Dynamics::joint_names(m),
+        "q": s.q, "qd": s.qd,
+        "H": rows(&h), "C": rows(&c),
+        "G": g.as_slice(), "bias": bias.as_slice(),
+    });
+    let mut all: Vec<f64> = h.iter().chain(c.iter()).chain(g.iter()).copied().collect();
+    match (&s.v, &s.a) {
+        (Some(v), Some(a)) => {
+            let n = m.dof();
+            vector("v", v, Some(n), Sign::Any, Kind::State)?;
+            vector("a", a, Some(n), Sign::Any, Kind::State)?;
+            let mut tau = vec![0.0; n];
+            tree::passivity_rnea(m, &mut m.make_data(), &s.q, &s.qd, v, a, &mut tau);
+            all.extend(&tau);
+            out["v"] = json!(v);
+            out["a"] = json!(a);
+            out["model_torque"] = json!(tau);
+        }
+        (None, None) => {}
+        _ => bail!("--v and --a go together (the model torque H a + C v + G)"),
+    }
+    if let Some(v) = all.iter().find(|v| !v.is_finite()) {
         return Err(Error::State(format!(
             "the nominal dynamics at this state are not finite ({v}); the state is out of range"
         )));
     }
-    let mut out = json!({
-        "joints": chain.joint_names(),
-        "q": q, "qd": qd,
-        "H": rows(&h), "C": rows(&c),
-        "G": g.as_slice(), "bias": bias.as_slice(),
-    });
-    if let Some(file) = mujoco {
-        let mj = crate::plant::mujoco_dynamics(file, q, qd).context("loading the MuJoCo model")?;
-        let n = chain.dof();
-        if mj.joints.len() != n {
-            bail!(
-                "{} has {} joints but the nominal model {} has {n}",
-                file.display(),
-                mj.joints.len(),
-                urdf.display()
-            );
-        }
-        let mm = DMatrix::from_row_slice(n, n, &mj.mass);
-        let diff = max_abs_diff(mm.iter().chain(mj.bias.iter()), h.iter().chain(bias.iter()));
-        out["mujoco"] =
-            json!({ "file": file.display().to_string(), "M": rows(&mm), "bias": mj.bias });
-        out["max_abs_diff"] = json!(diff);
-    }
     Ok(out)
+}
+
+/// `cobot-track model --states FILE`: every state of a JSON array, evaluated.
+pub fn model_states(urdf: &Path, armature: &[f64], file: &Path) -> Result<serde_json::Value> {
+    let m = nominal(urdf, armature)?;
+    let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
+    let states: Vec<State> = serde_json::from_str(&text)
+        .map_err(Error::from)
+        .with_context(|| format!("{} is not a JSON array of states", file.display()))?;
+    if states.len() > MAX_STATES {
+        bail!(
+            "{}: {} states; at most {MAX_STATES} per call",
+            file.display(),
+            states.len()
+        );
+    }
+    let out: Result<Vec<_>> = states
+        .iter()
+        .enumerate()
+        .map(|(i, s)| evaluate(&m, s).with_context(|| format!("state {}", i + 1)))
+        .collect();
+    Ok(serde_json::Value::Array(out?))
+}
+
+/// `cobot-track model`: H, C, G and the bias of the URDF (with `armature`) at a state;
+/// with `mujoco`, also MuJoCo's M and bias on `mujoco` (the URDF itself or an MJCF twin),
+/// the largest difference, and where it comes from.
+pub fn model(
+    urdf: &Path,
+    armature: &[f64],
+    s: &State,
+    mujoco: Option<&Path>,
+) -> Result<serde_json::Value> {
+    let m = nominal(urdf, armature)?;
+    let mut out = evaluate(&m, s)?;
+    let Some(file) = mujoco else {
+        return Ok(out);
+    };
+    let mj =
+        crate::plant::mujoco_dynamics(file, &s.q, &s.qd).context("loading the MuJoCo model")?;
+    let n = m.dof();
+    if mj.joints.len() != n {
+        bail!(
+            "{} has {} joints but the nominal model {} has {n}",
+            file.display(),
+            mj.joints.len(),
+            urdf.display()
+        );
+    }
+    let (qv, qdv) = (
+        DVector::from_column_slice(&s.q),
+        DVector::from_column_slice(&s.qd),
+    );
+    let h = m.mass_matrix(&qv);
+    let bias = Dynamics::bias(&m, &qv, &qdv);
+    let mm = DMatrix::from_row_slice(n, n, &mj.mass);
+    let diff = max_abs_diff(mm.iter().chain(mj.bias.iter()), h.iter().chain(bias.iter()));
+    out["mujoco"] = json!({ "file": file.display().to_string(), "M": rows(&mm), "bias": mj.bias });
+    out["max_abs_diff"] = json!(diff);
+    out["difference_sources"] = json!(sources(&h, &mm, &bias, &mj.bias));
+    Ok(out)
+}
+
+/// Names where a nominal-vs-MuJoCo difference comes from: H's diagonal alone (armature), the
+/// off-diagonal inertia (masses, inertias, kinematics), the bias (masses, COMs, gravity).
+fn sources(h: &DMatrix<f64>, m: &DMatrix<f64>, b: &DVector<f64>, mb: &[f64]) -> Vec<String> {
+    let n = h.nrows();
+    let scale = m.amax().max(1e-12);
+    let tol = 1e-9 * scale;
+    let mut out = Vec::new();
+    let off = (0..n)
+        .flat_map(|i| (0..n).filter(move |j| *j != i).map(move |j| (i, j)))
+        .fold(0.0f64, |a, (i, j)| a.max((h[(i, j)] - m[(i, j)]).abs()));
+    let diag: Vec<f64> = (0..n).map(|i| m[(i, i)] - h[(i, i)]).collect();
+    let bias = (0..n).fold(0.0f64, |a, i| a.max((b[i] - mb[i]).abs()));
+    if diag.iter().any(|d| d.abs() > tol) {
+        if off <= tol {
+            out.push(format!(
+                "H's diagonal only: armature (MuJoCo's minus the nominal's) = {diag:?}"
+            ));
+        } else {
+            out.push(format!(
+                "H's diagonal (armature or inertia), largest {:.3e}",
+                diag.iter().fold(0.0f64, |a, d| a.max(d.abs()))
+            ));
+        }
+    }
+    if off > tol {
+        out.push(format!(
+            "H off the diagonal (masses, inertias or kinematics), largest {off:.3e}"
+        ));
+    }
+    if bias > tol {
+        out.push(format!(
+            "the bias C qd + G (masses, centres of mass, gravity or kinematics), largest {bias:.3e}"
+        ));
+    }
+    if out.is_empty() {
+        out.push("none: the two models agree".into());
+    }
+    out
 }
