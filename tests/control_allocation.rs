@@ -85,7 +85,10 @@ fn a_control_step_allocates_nothing() {
                     let _ = c.lyapunov(&x);
                 }
             });
-            assert_eq!(count, 0, "{urdf}: {count} allocations in 1000 control steps");
+            assert_eq!(
+                count, 0,
+                "{urdf}: {count} allocations in 1000 control steps"
+            );
             assert!(tau.iter().all(|t| t.is_finite() && *t != 0.0), "{tau:?}");
         }
     }

@@ -163,6 +163,7 @@ fn chain_of(m: &TreeModel) -> SerialChain {
                 com: b.com,
                 inertia: b.inertia,
                 damping: b.damping,
+                armature: b.armature,
                 friction: b.friction,
             })
             .collect(),

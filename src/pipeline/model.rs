@@ -55,7 +55,7 @@ fn nominal(urdf: &Path, armature: &[f64]) -> Result<TreeModel> {
             Kind::Config,
         )?;
     }
-    Ok(TreeModel::from_chain_model(&chain, armature)?)
+    TreeModel::from_chain_model(&chain, armature)
 }
 
 /// H, C, G, the bias and (with `v`, `a`) the one-pass model torque `H a + C v + G` at one
