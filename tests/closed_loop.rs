@@ -4,6 +4,7 @@
 
 mod common;
 
+use cobot_track::config::controller::PerJoint;
 use cobot_track::control::{BoundConfig, ControllerConfig};
 use cobot_track::plant::PerturbationConfig;
 use cobot_track::plant::Plant;
@@ -21,11 +22,11 @@ fn pdr(kappa: f64) -> ControllerConfig {
         kp: vec![10.0, 10.0],
         kd: vec![5.0, 5.0],
         s: vec![5.0, 5.0],
-        kappa,
+        kappa: PerJoint::All(kappa),
         bound: BoundConfig {
-            d0: 1.0,
-            d1: 0.0,
-            d2: 0.0,
+            d0: PerJoint::All(1.0),
+            d1: PerJoint::All(0.0),
+            d2: PerJoint::All(0.0),
         },
     }
 }
@@ -261,4 +262,42 @@ kd = [10.3, 4.2, 74.0, 0.14]
     // Model-based controllers on an exact model track to within hold-level errors.
     assert!(ct < 1e-3 && pdr < 1e-3, "CT {ct}, PDR {pdr}");
     assert!(pd > 10.0 * ct.max(pdr));
+}
+
+#[test]
+fn per_joint_robust_terms_equal_scalars_when_equal_and_act_per_joint() {
+    let (mut cfg, dir) = paper_sine();
+    cfg.duration = 2.0;
+    cfg.metrics.steady_state_window = Some(0.5);
+    let each = |v: f64| PerJoint::Each(vec![v, v]);
+    let mut lists = pdr(0.5);
+    if let ControllerConfig::Pdr {
+        name, kappa, bound, ..
+    } = &mut lists
+    {
+        *name = "lists".into();
+        *kappa = each(0.5);
+        bound.d0 = each(1.0);
+    }
+    // A large robust gain on joint 2 only: joint 1 keeps the scalar run's behaviour.
+    let mut joint2 = pdr(0.5);
+    if let ControllerConfig::Pdr { name, kappa, .. } = &mut joint2 {
+        *name = "joint2".into();
+        *kappa = PerJoint::Each(vec![0.5, 32.0]);
+    }
+    cfg.controllers = vec![pdr(0.5), lists, joint2];
+    let (_, runs) = run(&cfg, &dir);
+    assert_eq!(
+        runs[0].log.tau, runs[1].log.tau,
+        "equal lists must act as the scalars"
+    );
+    assert!(runs[2].metrics[1].ss_max_abs_deg < runs[0].metrics[1].ss_max_abs_deg);
+    // A list of the wrong length is refused, naming the key.
+    let mut bad = pdr(0.5);
+    if let ControllerConfig::Pdr { kappa, .. } = &mut bad {
+        *kappa = PerJoint::Each(vec![0.5, 0.5, 0.5]);
+    }
+    cfg.controllers = vec![bad];
+    let e = cfg.build(&dir).err().unwrap().to_string();
+    assert!(e.contains("kappa") && e.contains("list of 2"), "{e}");
 }

@@ -53,14 +53,13 @@ fn controllers(urdf: &str) -> (usize, Vec<Box<dyn Controller>>) {
         kp: vec![100.0; n],
         kd: vec![20.0; n],
     };
-    let bound = UncertaintyBound {
-        d0: 1.0,
-        d1: 0.5,
-        d2: 0.1,
-    };
+    // Per-joint robust terms: a bound and a kappa of their own on every joint.
+    let mut bound = UncertaintyBound::uniform(n, 1.0, 0.5, 0.1);
+    bound.d0[n - 1] = 0.2;
+    let kappa: Vec<f64> = (0..n).map(|i| 0.5 / (1.0 + i as f64)).collect();
     let list: Vec<Box<dyn Controller>> = vec![
         Box::new(Pd::new(g.clone(), Some(nominal.clone())).unwrap()),
-        Box::new(Pdr::new(nominal.clone(), g.clone(), vec![5.0; n], 0.5, bound).unwrap()),
+        Box::new(Pdr::new(nominal.clone(), g.clone(), vec![5.0; n], kappa, bound).unwrap()),
         Box::new(ComputedTorque::new(nominal, g).unwrap()),
     ];
     (n, list)

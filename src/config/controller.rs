@@ -31,15 +31,41 @@ impl FeedbackGains {
     }
 }
 
-/// Coefficients of `d = d0 + d1 |qd| + d2 |qd|^2`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// One number for every joint, or one per joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PerJoint {
+    All(f64),
+    Each(Vec<f64>),
+}
+
+impl Default for PerJoint {
+    fn default() -> Self {
+        PerJoint::All(0.0)
+    }
+}
+
+impl PerJoint {
+    /// The values for `n` joints (`None`: a list of another length).
+    pub fn expand(&self, n: usize) -> Option<Vec<f64>> {
+        match self {
+            PerJoint::All(v) => Some(vec![*v; n]),
+            PerJoint::Each(v) if v.len() == n => Some(v.clone()),
+            PerJoint::Each(_) => None,
+        }
+    }
+}
+
+/// Coefficients of joint i's bound `d_i = d0_i + d1_i |qd| + d2_i |qd|^2`, each a number for
+/// every joint or a list with one per joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoundConfig {
-    pub d0: f64,
+    pub d0: PerJoint,
     #[serde(default)]
-    pub d1: f64,
+    pub d1: PerJoint,
     #[serde(default)]
-    pub d2: f64,
+    pub d2: PerJoint,
 }
 
 /// Which gains of a gains file a PDRF controller uses.
@@ -70,8 +96,8 @@ pub enum ControllerConfig {
         kd: Vec<f64>,
         /// Diagonal of S (sliding-surface slopes) [1/s].
         s: Vec<f64>,
-        /// Robust gain kappa > 0.
-        kappa: f64,
+        /// Robust gain kappa > 0 (one for every joint, or one per joint).
+        kappa: PerJoint,
         bound: BoundConfig,
     },
     /// The paper's PDRF: the robust PD law of Eq. 22 with gains learned by extremum seeking,
@@ -85,7 +111,7 @@ pub enum ControllerConfig {
         #[serde(default, rename = "use")]
         which: WhichGains,
         s: Vec<f64>,
-        kappa: f64,
+        kappa: PerJoint,
         bound: BoundConfig,
     },
     /// Computed torque (paper Eq. 11, 14-15 without the robust term).

@@ -6,37 +6,37 @@ use std::sync::Arc;
 
 use super::laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 use super::{check_positive_vec, Controller, FeedbackGains};
-use crate::config::controller::{BoundConfig, ControllerConfig, WhichGains};
+use crate::config::controller::{BoundConfig, ControllerConfig, PerJoint, WhichGains};
 use crate::config::learning::GainsFile;
 use crate::dynamics::Dynamics;
 use crate::error::{Error, Result};
+use crate::validate::{self, Kind, Sign};
 
 /// Checks the robust part of PDR / PDRF: S, kappa and the bound coefficients.
 fn robust_terms(
     key: &str,
     s: &[f64],
-    kappa: f64,
+    kappa: &PerJoint,
     bound: &BoundConfig,
     n: usize,
-) -> Result<UncertaintyBound> {
+) -> Result<(Vec<f64>, UncertaintyBound)> {
     check_positive_vec(&format!("{key}.s"), s, n)?;
-    if !(kappa.is_finite() && kappa > 0.0) {
-        return Err(Error::Config(format!(
-            "{key}.kappa = {kappa}: must be a finite number > 0"
-        )));
-    }
-    for (k, v) in [("d0", bound.d0), ("d1", bound.d1), ("d2", bound.d2)] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(Error::Config(format!(
-                "{key}.bound.{k} = {v}: must be a finite number >= 0"
-            )));
-        }
-    }
-    Ok(UncertaintyBound {
-        d0: bound.d0,
-        d1: bound.d1,
-        d2: bound.d2,
-    })
+    let each = |k: &str, v: &PerJoint, sign: Sign| -> Result<Vec<f64>> {
+        let v = v.expand(n).ok_or_else(|| {
+            Error::Config(format!(
+                "{key}.{k}: give one number for every joint or a list of {n} (the arm's joints)"
+            ))
+        })?;
+        validate::vector(&format!("{key}.{k}"), &v, Some(n), sign, Kind::Config)?;
+        Ok(v)
+    };
+    let kappa = each("kappa", kappa, Sign::Positive)?;
+    let bound = UncertaintyBound {
+        d0: each("bound.d0", &bound.d0, Sign::NonNegative)?,
+        d1: each("bound.d1", &bound.d1, Sign::NonNegative)?,
+        d2: each("bound.d2", &bound.d2, Sign::NonNegative)?,
+    };
+    Ok((kappa, bound))
 }
 
 impl ControllerConfig {
@@ -87,8 +87,8 @@ impl ControllerConfig {
                 ..
             } => {
                 let g = gains(kp, kd)?;
-                let b = robust_terms(&key, s, *kappa, bound, n)?;
-                Box::new(Pdr::new(nominal, g, s.clone(), *kappa, b)?)
+                let (kappa, b) = robust_terms(&key, s, kappa, bound, n)?;
+                Box::new(Pdr::new(nominal, g, s.clone(), kappa, b)?)
             }
             ControllerConfig::Pdrf {
                 gains: file,
@@ -98,13 +98,13 @@ impl ControllerConfig {
                 bound,
                 ..
             } => {
-                let b = robust_terms(&key, s, *kappa, bound, n)?;
+                let (kappa, b) = robust_terms(&key, s, kappa, bound, n)?;
                 let g = GainsFile::load(&base.join(file), &nominal.joint_names())?;
                 let chosen = match which {
                     WhichGains::Final => g.final_gains,
                     WhichGains::Best => g.best,
                 };
-                Box::new(Pdr::new(nominal, chosen, s.clone(), *kappa, b)?)
+                Box::new(Pdr::new(nominal, chosen, s.clone(), kappa, b)?)
             }
             ControllerConfig::ComputedTorque { kp, kd, .. } => {
                 Box::new(ComputedTorque::new(nominal, gains(kp, kd)?)?)

@@ -2,8 +2,6 @@
 
 use std::sync::Arc;
 
-use nalgebra::DVector;
-
 use super::{Controller, FeedbackGains, Sample};
 use crate::dynamics::{Dynamics, ModelTorqueArgs, Workspace};
 use crate::error::Result;
@@ -68,25 +66,36 @@ impl Controller for Pd {
     }
 }
 
-/// Scalar uncertainty bound `d(q, qd, t) = d0 + d1 |qd| + d2 |qd|^2 >= |Xi|` (paper Eq. 19-20),
-/// `|qd|` the Euclidean norm.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Uncertainty bound of each joint, `d_i(q, qd, t) = d0_i + d1_i |qd| + d2_i |qd|^2 >= |Xi_i|`
+/// (paper Eqs. 19-20, which use one scalar d for all joints: equal entries), `|qd|` the
+/// Euclidean norm.
+#[derive(Debug, Clone, PartialEq)]
 pub struct UncertaintyBound {
-    pub d0: f64,
-    pub d1: f64,
-    pub d2: f64,
+    pub d0: Vec<f64>,
+    pub d1: Vec<f64>,
+    pub d2: Vec<f64>,
 }
 
 impl UncertaintyBound {
-    pub fn eval(&self, qd: &DVector<f64>) -> f64 {
-        let v = qd.norm();
-        self.d0 + self.d1 * v + self.d2 * v * v
+    /// The same bound on each of `n` joints.
+    pub fn uniform(n: usize, d0: f64, d1: f64, d2: f64) -> Self {
+        UncertaintyBound {
+            d0: vec![d0; n],
+            d1: vec![d1; n],
+            d2: vec![d2; n],
+        }
+    }
+
+    /// `d_i` at the velocity `qd`.
+    pub fn eval(&self, i: usize, qd_norm: f64) -> f64 {
+        let v = qd_norm;
+        self.d0[i] + self.d1[i] * v + self.d2[i] * v * v
     }
 }
 
 /// The paper's robust PD (PDR), Eq. 22:
 ///
-/// `tau = H^(q) qdd_r + C^(q, qd) qd_r + G^(q) + D^ qd - Kp e - Kd e_dot - kappa s d^2`
+/// `tau_i = [H^(q) qdd_r + C^(q, qd) qd_r + G^(q) + D^ qd]_i - kp_i e_i - kd_i e_dot_i - kappa_i s_i d_i^2`
 ///
 /// with `qd_r = qd_ref - S e`, `qdd_r = qdd_ref - S e_dot`, `s = e_dot + S e` and the scalar bound
 /// `d = d(q, qd, t)`; `S = diag(lambda)` is the slope matrix. With learned gains (extremum
@@ -96,7 +105,8 @@ pub struct Pdr {
     gains: FeedbackGains,
     /// Diagonal of the slope matrix S of the sliding variable [1/s].
     lambda: Vec<f64>,
-    kappa: f64,
+    /// Robust gain of each joint.
+    kappa: Vec<f64>,
     bound: UncertaintyBound,
     ws: Workspace,
     /// Reference velocity, acceleration and sliding variable, reused every step.
@@ -110,7 +120,7 @@ impl Pdr {
         nominal: Arc<dyn Dynamics>,
         gains: FeedbackGains,
         lambda: Vec<f64>,
-        kappa: f64,
+        kappa: Vec<f64>,
         bound: UncertaintyBound,
     ) -> Result<Self> {
         let n = nominal.dof();
@@ -143,7 +153,7 @@ impl Pdr {
 impl Controller for Pdr {
     fn torque(&mut self, x: &Sample, tau: &mut [f64]) {
         self.reference_and_sliding(x);
-        let d = self.bound.eval(&x.qd);
+        let qd_norm = x.qd.norm();
         let args = ModelTorqueArgs {
             q: x.q.as_slice(),
             qd: x.qd.as_slice(),
@@ -153,7 +163,8 @@ impl Controller for Pdr {
         self.nominal.model_torque_into(&mut self.ws, args, tau);
         for (i, t) in tau.iter_mut().enumerate() {
             let (e, ed) = (x.q[i] - x.q_ref[i], x.qd[i] - x.qd_ref[i]);
-            *t -= self.gains.kp[i] * e + self.gains.kd[i] * ed + self.kappa * self.s[i] * d * d;
+            let d = self.bound.eval(i, qd_norm);
+            *t -= self.gains.kp[i] * e + self.gains.kd[i] * ed + self.kappa[i] * self.s[i] * d * d;
         }
     }
 
@@ -238,6 +249,7 @@ impl Controller for ComputedTorque {
 mod tests {
     use super::*;
     use crate::dynamics::{TwoLink, TwoLinkParams};
+    use nalgebra::DVector;
 
     fn torque_of(c: &mut dyn Controller, x: &Sample) -> DVector<f64> {
         let mut tau = vec![0.0; x.q.len()];
@@ -279,12 +291,8 @@ mod tests {
         // On the nominal model, PDR makes H s_dot + C s = -Kp e - Kd e_dot - kappa s d^2:
         // check the law term by term at one state.
         let n = nominal();
-        let bound = UncertaintyBound {
-            d0: 1.0,
-            d1: 0.5,
-            d2: 0.0,
-        };
-        let mut c = Pdr::new(n.clone(), gains(), vec![5.0, 4.0], 0.7, bound).unwrap();
+        let bound = UncertaintyBound::uniform(2, 1.0, 0.5, 0.0);
+        let mut c = Pdr::new(n.clone(), gains(), vec![5.0, 4.0], vec![0.7; 2], bound).unwrap();
         let x = sample();
         let tau = torque_of(&mut c, &x);
         let e = x.e();
