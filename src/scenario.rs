@@ -340,12 +340,27 @@ impl Scenario {
         log.units = self.units();
         let outcome = self.simulate(k, &mut log)?;
         let step = self.reference.step_info();
-        let metrics = joint_metrics(
+        let mut metrics = joint_metrics(
             &log,
             self.plant.control_period(),
             self.ss_window,
             step.as_ref(),
         );
+        if outcome.diverged.is_some() {
+            // A run that stopped early has no steady state: null in metrics.json, with the
+            // divergence's time and reason beside it.
+            for m in metrics.iter_mut() {
+                for v in [
+                    &mut m.ss_mean_abs_deg,
+                    &mut m.ss_mean_abs_rad,
+                    &mut m.ss_max_abs_deg,
+                    &mut m.ss_max_abs_rad,
+                ] {
+                    *v = f64::NAN;
+                }
+                m.settling_time_s = None;
+            }
+        }
         Ok(ControllerRun {
             name: self.controllers[k].0.clone(),
             log,

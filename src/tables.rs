@@ -95,17 +95,18 @@ pub fn comparison_table(runs: &[ControllerRun]) -> String {
     );
     let opt =
         |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
+    let num = |v: f64| (!v.is_nan()).then_some(v);
     for r in runs {
         for (j, m) in r.metrics.iter().enumerate() {
             let _ = writeln!(
                 s,
-                "{:<12} {:>5} {:>10.4} {:>10.4} {:>11.5} {:>11.5} {:>9} {:>9} {:>10.3} {:>9.3}",
+                "{:<12} {:>5} {:>10.4} {:>10.4} {:>11} {:>11} {:>9} {:>9} {:>10.3} {:>9.3}",
                 r.name,
                 j + 1,
                 m.rmse_deg,
                 m.max_abs_deg,
-                m.ss_mean_abs_deg,
-                m.ss_max_abs_deg,
+                opt(num(m.ss_mean_abs_deg), 5),
+                opt(num(m.ss_max_abs_deg), 5),
                 opt(m.settling_time_s, 3),
                 opt(m.overshoot_pct, 2),
                 m.effort,
@@ -123,28 +124,35 @@ pub fn comparison_table(runs: &[ControllerRun]) -> String {
     s
 }
 
-/// The summary table of a sweep: per controller, samples, divergence and the steady-state
-/// error of joint 1 over the samples.
+/// The summary table of a sweep: per controller and joint, samples, divergence and the
+/// steady-state max |e| over the samples that did not diverge.
 pub fn sweep_summary(rows: &[SampleRow]) -> String {
     let s = crate::sweep::summary(rows);
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:<12} {:>8} {:>10} {:>12} {:>12} {:>12}",
-        "controller", "samples", "diverged", "median ss1", "p95 ss1", "max ss1"
+        "{:<12} {:>5} {:>8} {:>10} {:>12} {:>12} {:>12}",
+        "controller", "joint", "samples", "diverged", "median ss", "p95 ss", "max ss"
     );
-    if let Some(obj) = s["controllers"].as_object() {
-        for (name, m) in obj {
+    let Some(obj) = s["controllers"].as_object() else {
+        return out;
+    };
+    for (name, m) in obj {
+        for j in 1.. {
+            let Some(st) = m.get(format!("ss_max_abs_deg_{j}")) else {
+                break;
+            };
             let f = |k: &str| {
-                m["ss_max_abs_deg_1"][k]
+                st[k]
                     .as_f64()
                     .map(|v| format!("{v:.4}"))
                     .unwrap_or_else(|| "-".into())
             };
             let _ = writeln!(
                 out,
-                "{:<12} {:>8} {:>9.1}% {:>12} {:>12} {:>12}",
+                "{:<12} {:>5} {:>8} {:>9.1}% {:>12} {:>12} {:>12}",
                 name,
+                j,
                 m["samples"],
                 100.0 * m["fraction_diverged"].as_f64().unwrap_or(0.0),
                 f("median"),

@@ -301,3 +301,43 @@ fn per_joint_robust_terms_equal_scalars_when_equal_and_act_per_joint() {
     let e = cfg.build(&dir).err().unwrap().to_string();
     assert!(e.contains("kappa") && e.contains("list of 2"), "{e}");
 }
+
+#[test]
+fn a_diverged_run_has_no_steady_state_metrics_but_a_time_late_in_the_run() {
+    let (mut cfg, dir) = paper_sine();
+    cfg.duration = 1.0;
+    cfg.metrics.steady_state_window = Some(0.2);
+    // Without gravity an arm at rest on its reference stays exactly there until the step at
+    // 0.5 s; with an absurd gain the instability starts only after the step.
+    cfg.plant.model = root("tests/models/two_link_no_gravity.xml");
+    cfg.reference = cobot_track::reference::ReferenceConfig::Step {
+        amplitude: vec![0.5, 0.5],
+        start: None,
+        time: 0.5,
+        smoothing: 0.0,
+    };
+    cfg.plant.perturbation = Default::default();
+    cfg.controllers = vec![ControllerConfig::Pd {
+        name: "wild".into(),
+        kp: vec![1e9, 1e9],
+        kd: vec![1.0, 1.0],
+        gravity_compensation: false,
+    }];
+    let mut sc = cfg.build(&dir).unwrap();
+    let runs = sc.run_all().unwrap();
+    let d = runs[0].diverged.as_ref().expect("the run diverges");
+    assert!(
+        d.time >= 0.5 && d.time < 1.0,
+        "diverged at {} s: {}",
+        d.time,
+        d.reason
+    );
+    let doc = cobot_track::tables::metrics_document(&sc, &runs);
+    let j = &doc["controllers"]["wild"]["joints"][0];
+    assert!(
+        j["ss_max_abs_deg"].is_null() && j["ss_mean_abs_deg"].is_null(),
+        "{j}"
+    );
+    assert!(j["rmse_deg"].is_number());
+    assert!(doc["controllers"]["wild"]["diverged"]["reason"].is_string());
+}
