@@ -64,6 +64,7 @@ impl ScenarioConfig {
         let n = plant.dof();
         let reference = self.reference.build(n)?;
         self.check_reference(reference.as_ref(), n)?;
+        check_ranges(reference.as_ref(), &plant, self.duration)?;
         let (q0, qd0) = self.initial_state(reference.as_ref(), n)?;
         let ss_window = self.steady_state_window(&plant)?;
         let controllers = self.build_controllers(&nominal, dir)?;
@@ -287,6 +288,32 @@ impl ScenarioConfig {
         });
         resolved
     }
+}
+
+/// A reference that leaves a joint's range (the model file's) is refused, naming the joint
+/// and the time.
+fn check_ranges(reference: &dyn Trajectory, plant: &MujocoPlant, duration: f64) -> Result<()> {
+    let n = plant.dof();
+    let ranges = plant.joint_ranges();
+    let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for k in 0..=1000 {
+        let t = duration * k as f64 / 1000.0;
+        reference.eval(t, &mut q, &mut qd, &mut qdd);
+        for (j, r) in ranges.iter().enumerate() {
+            if let Some((lo, hi)) = r {
+                if q[j] < *lo || q[j] > *hi {
+                    return Err(cfg(format!(
+                        "reference: joint {} ({}) reaches {:.4} at t = {t} s, outside its range [{lo}, {hi}] in {}",
+                        j + 1,
+                        plant.joint_names()[j],
+                        q[j],
+                        plant.path().display()
+                    )));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 impl Scenario {

@@ -22,6 +22,9 @@ fn robust_terms(
 ) -> Result<(Vec<f64>, UncertaintyBound)> {
     check_positive_vec(&format!("{key}.s"), s, n)?;
     let each = |k: &str, v: &PerJoint, sign: Sign| -> Result<Vec<f64>> {
+        if let PerJoint::All(x) = v {
+            validate::number(&format!("{key}.{k}"), *x, sign)?;
+        }
         let v = v.expand(n).ok_or_else(|| {
             Error::Config(format!(
                 "{key}.{k}: give one number for every joint or a list of {n} (the arm's joints)"

@@ -243,7 +243,7 @@ fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &Fil
                 format!("{}.torque_limit [N m]", b.joint),
                 "none".into(),
                 format!("{:.6}", limits[j]),
-                false,
+                limits[j] == plant.model_torque_limits()[j],
             );
         }
         if xi[j] > 0.0 {

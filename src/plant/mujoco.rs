@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Once};
 
-use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtIntegrator, mjtJoint, mjtWarning};
+use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtIntegrator, mjtJoint, mjtTrn, mjtWarning};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
@@ -146,6 +146,10 @@ pub struct MujocoPlant {
     file: FileValues,
     xi: Vec<f64>,
     warnings_seen: [i32; WARNINGS],
+    /// Torque limits the model file declares (before any `torque_limit` perturbation).
+    limits_in_file: Vec<f64>,
+    /// Joint ranges of the model file.
+    ranges: Vec<Option<(f64, f64)>>,
     /// Non-fatal MuJoCo warnings since the last reset: (time, what).
     noted: Vec<(f64, String)>,
 }
@@ -355,13 +359,81 @@ fn perturb_bodies(m: &mut MjModel, bodies: &[BodyPerturbation]) -> Result<()> {
 }
 
 /// `[[plant.perturbation.joints]]`: damping, friction, armature; returns the torque limits.
+/// The torque limit the model file gives each arm joint (infinite where none): the joint's
+/// actuator force range (`actuatorfrcrange`), else the largest force its actuators can
+/// transmit, from their `forcerange` or, for motors, `ctrlrange` times the gain, times the
+/// gear. These actuators are switched off; their limits stay.
+fn model_limits(m: &MjModel, n: usize) -> Vec<f64> {
+    let mut lim = vec![f64::INFINITY; n];
+    let sym = |r: [f64; 2]| r[0].abs().min(r[1].abs());
+    for a in 0..m.nactuator() as usize {
+        if m.actuator_trntype()[a] != mjtTrn::mjTRN_JOINT {
+            continue;
+        }
+        let j = m.actuator_trnid()[a][0];
+        if j < 0 || j as usize >= n {
+            continue;
+        }
+        let gear = m.actuator_gear()[a][0].abs();
+        let force = if m.actuator_forcelimited()[a] {
+            sym(m.actuator_forcerange()[a])
+        } else if m.actuator_ctrllimited()[a] && m.actuator_biastype()[a] == mjtBias::mjBIAS_NONE {
+            sym(m.actuator_ctrlrange()[a]) * m.actuator_gainprm()[a][0].abs()
+        } else {
+            f64::INFINITY
+        };
+        let l = force * gear;
+        if l.is_finite() {
+            let j = j as usize;
+            lim[j] = if lim[j].is_finite() { lim[j] + l } else { l };
+        }
+    }
+    for (j, l) in lim.iter_mut().enumerate() {
+        if m.jnt_actfrclimited()[j] {
+            *l = l.min(sym(m.jnt_actfrcrange()[j]));
+        }
+    }
+    lim
+}
+
+/// A URDF plant's `<limit effort>` per joint (MuJoCo's URDF import keeps no actuators):
+/// the smaller of it and any limit already found.
+fn urdf_efforts(path: &Path, joints: &[String], lim: &mut [f64]) {
+    if path.extension().is_none_or(|e| e != "urdf") {
+        return;
+    }
+    let Ok(robot) = urdf_rs::read_file(path) else {
+        return;
+    };
+    for j in &robot.joints {
+        let effort = j.limit.effort;
+        if let Some(i) = joints.iter().position(|n| n == &j.name) {
+            if effort.is_finite() && effort > 0.0 {
+                lim[i] = lim[i].min(effort);
+            }
+        }
+    }
+}
+
+/// The joint ranges of the model file (`None` for an unlimited joint).
+fn joint_ranges(m: &MjModel, n: usize) -> Vec<Option<(f64, f64)>> {
+    (0..n)
+        .map(|j| {
+            m.jnt_limited()[j].then(|| {
+                let r = m.jnt_range()[j];
+                (r[0], r[1])
+            })
+        })
+        .collect()
+}
+
 fn perturb_joints(
     m: &mut MjModel,
     joints: &[JointPerturbation],
     dof_adr: &[usize],
+    mut torque_limit: Vec<f64>,
 ) -> Result<Vec<f64>> {
     let njnt = m.njnt() as usize;
-    let mut torque_limit = vec![f64::INFINITY; dof_adr.len()];
     for (i, jp) in joints.iter().enumerate() {
         let key = format!("plant.perturbation.joints[{i}]");
         if joints[..i].iter().any(|o| o.joint == jp.joint) {
@@ -551,7 +623,10 @@ impl MujocoPlant {
         let substeps = set_timing(&mut m, &config)?;
         let p = &config.perturbation;
         perturb_bodies(&mut m, &p.bodies)?;
-        let torque_limit = perturb_joints(&mut m, &p.joints, &arm.dof_adr)?;
+        let mut from_model = model_limits(&m, arm.names.len());
+        urdf_efforts(&path, &arm.names, &mut from_model);
+        let ranges = joint_ranges(&m, arm.names.len());
+        let torque_limit = perturb_joints(&mut m, &p.joints, &arm.dof_adr, from_model.clone())?;
         if let Some(pl) = &p.payload {
             add_payload(&mut m, pl)?;
         }
@@ -581,6 +656,8 @@ impl MujocoPlant {
             substeps,
             disturbance,
             torque_limit,
+            limits_in_file: from_model,
+            ranges,
             q_std,
             qd_std,
             noise: rng(seed, STREAM_SENSOR),
@@ -646,7 +723,19 @@ impl MujocoPlant {
         &self.notices
     }
 
-    /// Torque limit per joint (infinite where none is declared).
+    /// Torque limits the model file declares per joint (infinite where none), from its
+    /// switched-off actuators and joint actuator force ranges.
+    pub fn model_torque_limits(&self) -> &[f64] {
+        &self.limits_in_file
+    }
+
+    /// The model file's range of each joint (`None`: unlimited).
+    pub fn joint_ranges(&self) -> &[Option<(f64, f64)>] {
+        &self.ranges
+    }
+
+    /// Torque limit per joint (infinite where none is declared), applied to every command:
+    /// the model file's, or a `torque_limit` perturbation's.
     pub fn torque_limits(&self) -> &[f64] {
         &self.torque_limit
     }
