@@ -3,7 +3,7 @@
 use crate::error::{Error, Result};
 use crate::validate::{self, Sign};
 
-pub use crate::config::reference::{ReferenceConfig, SineComponent, Waypoint};
+pub use crate::config::reference::{Pose, ReferenceConfig, SineComponent, Waypoint};
 
 /// A joint-space reference `q_ref(t)` with its first two derivatives.
 pub trait Trajectory: Send + Sync {
@@ -42,6 +42,17 @@ fn vec_n(key: &str, v: &[f64], n: usize) -> Result<Vec<f64>> {
 fn opt_n(key: &str, v: &Option<Vec<f64>>, n: usize) -> Result<Vec<f64>> {
     match v {
         Some(v) => vec_n(key, v, n),
+        None => Ok(vec![0.0; n]),
+    }
+}
+
+/// A pose that the scenario has resolved to joint values.
+fn pose_n(key: &str, v: &Option<Pose>, n: usize) -> Result<Vec<f64>> {
+    match v {
+        Some(Pose::Values(v)) => vec_n(key, v, n),
+        Some(Pose::Keyframe(name)) => Err(err(format!(
+            "{key} = \"{name}\": a keyframe needs the plant's model file (build the reference through a scenario)"
+        ))),
         None => Ok(vec![0.0; n]),
     }
 }
@@ -185,7 +196,7 @@ impl ReferenceConfig {
                 smoothing,
             } => {
                 let a = vec_n(&format!("{k}.amplitude"), amplitude, n)?;
-                let s = opt_n(&format!("{k}.start"), start, n)?;
+                let s = pose_n(&format!("{k}.start"), start, n)?;
                 let target = s.iter().zip(&a).map(|(s, a)| s + a).collect();
                 Box::new(Step {
                     info: StepInfo {
@@ -202,7 +213,7 @@ impl ReferenceConfig {
                 phase,
                 offset,
             } => Box::new(Sines {
-                offset: opt_n(&format!("{k}.offset"), offset, n)?,
+                offset: pose_n(&format!("{k}.offset"), offset, n)?,
                 comps: vec![(
                     vec_n(&format!("{k}.amplitude"), amplitude, n)?,
                     vec_n(&format!("{k}.frequency"), frequency, n)?,
@@ -223,7 +234,7 @@ impl ReferenceConfig {
                     ));
                 }
                 Box::new(Sines {
-                    offset: opt_n(&format!("{k}.offset"), offset, n)?,
+                    offset: pose_n(&format!("{k}.offset"), offset, n)?,
                     comps,
                 })
             }
@@ -296,7 +307,7 @@ mod tests {
             amplitude: vec![0.5],
             frequency: vec![1.5],
             phase: Some(vec![0.2]),
-            offset: Some(vec![0.1]),
+            offset: Some(Pose::Values(vec![0.1])),
         }
         .build(1)
         .unwrap();
@@ -375,7 +386,7 @@ mod tests {
         assert_eq!((info.time, info.target.clone()), (0.5, vec![0.2]));
         let r = ReferenceConfig::Step {
             amplitude: vec![0.2],
-            start: Some(vec![0.1]),
+            start: Some(Pose::Values(vec![0.1])),
             time: 0.0,
             smoothing: 0.4,
         }

@@ -62,10 +62,12 @@ impl ScenarioConfig {
         self.check_pairing(nominal.as_ref(), &plant, dir)?;
         self.check_run_length(&plant)?;
         let n = plant.dof();
-        let reference = self.reference.build(n)?;
+        let mut refcfg = self.reference.clone();
+        refcfg.resolve_keyframes(|key, name| plant.keyframe(key, name))?;
+        let reference = refcfg.build(n)?;
         self.check_reference(reference.as_ref(), n)?;
         check_ranges(reference.as_ref(), &plant, self.duration)?;
-        let (q0, qd0) = self.initial_state(reference.as_ref(), n)?;
+        let (q0, qd0) = self.initial_state(reference.as_ref(), &plant)?;
         let ss_window = self.steady_state_window(&plant)?;
         let controllers = self.build_controllers(&nominal, dir)?;
         let config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
@@ -195,9 +197,19 @@ impl ScenarioConfig {
     }
 
     /// `[initial]`, or at rest at the reference's start.
-    fn initial_state(&self, reference: &dyn Trajectory, n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    fn initial_state(
+        &self,
+        reference: &dyn Trajectory,
+        plant: &MujocoPlant,
+    ) -> Result<(Vec<f64>, Vec<f64>)> {
+        let n = plant.dof();
         let Some(i) = &self.initial else {
             return Ok((reference.initial_position(), vec![0.0; n]));
+        };
+        let q = match (&i.keyframe, i.q.is_empty()) {
+            (Some(name), true) => plant.keyframe("initial.keyframe", name)?,
+            (Some(_), false) => return Err(cfg("initial: give q or keyframe, not both".into())),
+            (None, _) => i.q.clone(),
         };
         let qd = if i.qd.is_empty() {
             vec![0.0; n]
@@ -205,7 +217,7 @@ impl ScenarioConfig {
             i.qd.clone()
         };
         Ok((
-            validate::joints("initial.q", &i.q, n, Sign::Any)?,
+            validate::joints("initial.q", &q, n, Sign::Any)?,
             validate::joints("initial.qd", &qd, n, Sign::Any)?,
         ))
     }
@@ -278,6 +290,7 @@ impl ScenarioConfig {
         resolved.initial = Some(InitialConfig {
             q: q0.to_vec(),
             qd: qd0.to_vec(),
+            keyframe: None,
         });
         resolved.metrics.steady_state_window = Some(ss_window);
         resolved.provenance = Some(Provenance {

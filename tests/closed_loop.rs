@@ -76,6 +76,7 @@ fn exact_model_errors_stay_within_the_zero_order_hold_bound() {
     cfg.initial = Some(cobot_track::scenario::InitialConfig {
         q: vec![0.0, 0.0],
         qd: vec![v0, v0],
+        keyframe: None,
     });
     cfg.controllers = vec![
         ControllerConfig::Pd {

@@ -74,3 +74,21 @@ fn a_reference_out_of_a_joint_range_is_refused() {
         "{e}"
     );
 }
+
+#[test]
+fn poses_from_the_model_keyframes() {
+    let (mut cfg, dir) = ScenarioConfig::load(&root("scenarios/cobot_sine.toml")).unwrap();
+    // cobot_sine's reference is offset to the keyframe "home"; the start is on it.
+    let sc = cfg.build(&dir).unwrap();
+    assert_eq!(sc.options.q0, [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]);
+    // [initial] keyframe = "home" gives the same start.
+    cfg.initial = toml::from_str("keyframe = \"home\"").ok();
+    assert_eq!(cfg.build(&dir).unwrap().options.q0, sc.options.q0);
+    // A missing keyframe is refused, listing the ones there are.
+    cfg.initial = toml::from_str("keyframe = \"away\"").ok();
+    let e = cfg.build(&dir).err().unwrap().to_string();
+    assert!(
+        e.contains("initial.keyframe = \"away\"") && e.contains("keyframes: home"),
+        "{e}"
+    );
+}

@@ -3,6 +3,37 @@
 
 use serde::{Deserialize, Serialize};
 
+/// A joint-space pose: one value per joint, or the name of a keyframe of the plant's model
+/// file (an MJCF `<key name="home" qpos="...">`), e.g. `offset = "home"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Pose {
+    Values(Vec<f64>),
+    Keyframe(String),
+}
+
+impl ReferenceConfig {
+    /// Replaces keyframe names by their joint values (`lookup` reads the plant's keyframes).
+    pub fn resolve_keyframes<E>(
+        &mut self,
+        mut lookup: impl FnMut(&str, &str) -> Result<Vec<f64>, E>,
+    ) -> Result<(), E> {
+        let pose = match self {
+            ReferenceConfig::Step { start, .. } => start.as_mut().map(|p| ("reference.start", p)),
+            ReferenceConfig::Sine { offset, .. } | ReferenceConfig::SumOfSines { offset, .. } => {
+                offset.as_mut().map(|p| ("reference.offset", p))
+            }
+            _ => None,
+        };
+        if let Some((key, p)) = pose {
+            if let Pose::Keyframe(name) = p {
+                *p = Pose::Values(lookup(key, name)?);
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A reference, as declared in a scenario file (`[reference]`, `type = ...`). Angles in rad
 /// (m for prismatic joints), frequencies in rad/s, times in s; vectors have one entry per
 /// joint.
@@ -14,7 +45,7 @@ pub enum ReferenceConfig {
     Step {
         amplitude: Vec<f64>,
         #[serde(default)]
-        start: Option<Vec<f64>>,
+        start: Option<Pose>,
         #[serde(default)]
         time: f64,
         #[serde(default)]
@@ -27,13 +58,13 @@ pub enum ReferenceConfig {
         #[serde(default)]
         phase: Option<Vec<f64>>,
         #[serde(default)]
-        offset: Option<Vec<f64>>,
+        offset: Option<Pose>,
     },
     /// `offset + sum_k amplitude_k sin(frequency_k t + phase_k)`.
     SumOfSines {
         components: Vec<SineComponent>,
         #[serde(default)]
-        offset: Option<Vec<f64>>,
+        offset: Option<Pose>,
     },
     /// Quintic point-to-point from `from` at `t0` to `to` at `t1`, rest to rest.
     Quintic {

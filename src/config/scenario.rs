@@ -45,9 +45,14 @@ pub struct NominalConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialConfig {
+    /// Joint positions; or give `keyframe`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub q: Vec<f64>,
     #[serde(default)]
     pub qd: Vec<f64>,
+    /// Start at a keyframe of the plant's model file (e.g. "home") instead of `q`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub keyframe: Option<String>,
 }
 
 /// Metric settings.

@@ -729,6 +729,30 @@ impl MujocoPlant {
         &self.limits_in_file
     }
 
+    /// The arm joints' values in the model file's keyframe `name` (an MJCF `<key>`); the
+    /// message lists the keyframes there are.
+    pub fn keyframe(&self, key: &str, name: &str) -> Result<Vec<f64>> {
+        let m = &self.model;
+        let nkey = m.nkey() as usize;
+        let names: Vec<String> = (0..nkey)
+            .map(|k| name_of(m, MjtObjBase::mjOBJ_KEY, k))
+            .collect();
+        let Some(k) = names.iter().position(|n| n == name) else {
+            let have = if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(", ")
+            };
+            return Err(cfg_err(format!(
+                "{key} = \"{name}\": {} has no keyframe of that name (keyframes: {have})",
+                self.path.display()
+            )));
+        };
+        let nq = m.nq() as usize;
+        let row = &m.key_qpos()[k * nq..(k + 1) * nq];
+        Ok(self.qpos_adr.iter().map(|&a| row[a]).collect())
+    }
+
     /// The model file's range of each joint (`None`: unlimited).
     pub fn joint_ranges(&self) -> &[Option<(f64, f64)>] {
         &self.ranges
