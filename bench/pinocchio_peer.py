@@ -10,7 +10,7 @@ over several runs), then compares each state with Pinocchio on the same file:
     C             against computeCoriolisMatrix(q, qd)
     G             against computeGeneralizedGravity(q)
     bias          against rnea(q, qd, 0) = C(q, qd) qd + G
-    model_torque  the binary's one-pass H(q) a + C(q, qd) v + G(q), against
+    model_torque  the binary's one-pass H(q) a + C(q, qd) v + G(q) + D qd, against
                   crba(q) a + computeCoriolisMatrix(q, qd) v + computeGeneralizedGravity(q)
 
 v is drawn independently of qd, so the model torque's C(q, qd) v is checked with v != qd.
@@ -257,7 +257,9 @@ class PinSide:
         G = pin.computeGeneralizedGravity(m, d, qp).copy()
         bias = pin.rnea(m, d, qp, qdp, np.zeros(m.nv)).copy()
         out = {"H": self.mat(M), "C": self.mat(C), "G": self.vec(G), "bias": self.vec(bias)}
-        out["model_torque"] = self.vec(M @ ap + C @ vp + G)
+        # The controllers' model torque includes the URDF's viscous damping D qd (Pinocchio
+        # reads it into model.damping).
+        out["model_torque"] = self.vec(M @ ap + C @ vp + G + np.asarray(m.damping) * qdp)
         # Pinocchio against itself: crba a + C(q, qd) qd + G must equal rnea(q, qd, a).
         out["self"] = self.vec(M @ ap + C @ qdp + G)
         out["self_rnea"] = self.vec(pin.rnea(m, d, qp, qdp, ap).copy())

@@ -42,7 +42,7 @@ pub enum Error {
     #[error("{0}")]
     Usage(String),
 
-    #[error("cannot serialise: {0}")]
+    #[error("JSON or TOML: {0}")]
     Format(String),
 
     #[error("{what}")]

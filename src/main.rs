@@ -224,7 +224,7 @@ struct ModelArgs {
     /// Rotor inertia per joint added to the nominal H's diagonal, comma separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     armature: Vec<f64>,
-    /// With --a: also print the one-pass model torque H a + C v + G (v: comma separated).
+    /// With --a: also print the one-pass model torque H a + C v + G + D qd (v: comma separated).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     v: Vec<f64>,
     /// The acceleration of the model torque, comma separated.
@@ -232,7 +232,7 @@ struct ModelArgs {
     a: Vec<f64>,
     /// Evaluate many states at once: a JSON array of {"q", "qd", "v"?, "a"?}; prints a JSON
     /// array (without the MuJoCo side).
-    #[arg(long, conflicts_with_all = ["q", "qd", "mujoco", "mjcf"])]
+    #[arg(long, conflicts_with_all = ["q", "qd", "v", "a", "mujoco", "mjcf"])]
     states: Option<PathBuf>,
 }
 

@@ -36,16 +36,56 @@ fn module_of(file: &Path) -> String {
     first.trim_end_matches(".rs").to_string()
 }
 
-/// Code lines of a file: comments and the inline test modules left out.
+/// Code lines of a file: comments and the inline test module (`#[cfg(test)] mod tests`) left
+/// out.
 fn code_lines(text: &str) -> Vec<&str> {
+    let lines: Vec<&str> = text.lines().collect();
     let mut out = Vec::new();
-    for line in text.lines() {
-        if line.trim_start() == "#[cfg(test)]" {
+    for (i, line) in lines.iter().enumerate() {
+        let t = line.trim_start();
+        let next = lines.get(i + 1).map(|l| l.trim_start()).unwrap_or("");
+        if t == "#[cfg(test)]" && next.starts_with("mod tests") {
             break;
         }
-        let t = line.trim_start();
         if !t.starts_with("//") {
-            out.push(line);
+            out.push(*line);
+        }
+    }
+    out
+}
+
+/// The top-level modules a line names through `crate::`, including grouped imports
+/// (`crate::{a::X, b}`).
+fn named_modules(line: &str) -> Vec<String> {
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect()
+    };
+    let mut out = Vec::new();
+    for (i, _) in line.match_indices("crate::") {
+        let rest = &line[i + "crate::".len()..];
+        if let Some(group) = rest.strip_prefix('{') {
+            let mut depth = 0;
+            let mut start = true;
+            for (k, c) in group.char_indices() {
+                match c {
+                    '{' => depth += 1,
+                    '}' if depth == 0 => break,
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => {
+                        start = true;
+                        continue;
+                    }
+                    _ => {}
+                }
+                if start && depth == 0 && !c.is_whitespace() {
+                    out.push(ident(&group[k..]));
+                    start = false;
+                }
+            }
+        } else {
+            out.push(ident(rest));
         }
     }
     out
@@ -68,12 +108,7 @@ fn module_graph() -> BTreeMap<String, BTreeSet<String>> {
         let text = std::fs::read_to_string(f).unwrap();
         let deps = graph.entry(m.clone()).or_default();
         for line in code_lines(&text) {
-            for (i, _) in line.match_indices("crate::") {
-                let rest = &line[i + "crate::".len()..];
-                let name: String = rest
-                    .chars()
-                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                    .collect();
+            for name in named_modules(line) {
                 if modules.contains(&name) && name != m {
                     deps.insert(name);
                 }
@@ -136,6 +171,19 @@ fn the_module_graph_is_acyclic() {
 }
 
 #[test]
+fn grouped_imports_and_early_cfg_test_lines_are_read() {
+    assert_eq!(
+        named_modules("use crate::{scenario::Scenario, run::{A, B}, plant};"),
+        ["scenario", "run", "plant"]
+    );
+    assert_eq!(named_modules("let x = crate::seeds::rng(1, 2);"), ["seeds"]);
+    let text = "#[cfg(test)]\nuse x;\nuse crate::scenario::S;\n#[cfg(test)]\nmod tests {\nuse crate::claims;\n";
+    let lines = code_lines(text);
+    assert!(lines.iter().any(|l| l.contains("crate::scenario")));
+    assert!(!lines.iter().any(|l| l.contains("crate::claims")));
+}
+
+#[test]
 fn a_cycle_is_found_when_there_is_one() {
     let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     g.entry("a".into()).or_default().insert("b".into());
@@ -180,6 +228,28 @@ fn the_layers_use_only_what_is_below_them() {
             );
         }
     }
+    // ...and of the plant only what builds without MuJoCo.
+    for f in rust_files(&src()) {
+        let m = module_of(&f);
+        if !core.contains(&m.as_str()) {
+            continue;
+        }
+        let text = std::fs::read_to_string(&f).unwrap();
+        for l in code_lines(&text) {
+            for gated in [
+                "MujocoPlant",
+                "MujocoReference",
+                "plant::inventory",
+                "mujoco_rs",
+            ] {
+                assert!(
+                    !l.contains(gated),
+                    "{} (core) uses {gated}: {l}",
+                    f.display()
+                );
+            }
+        }
+    }
     assert!(g["pipeline"].contains("scenario"));
     for m in g.keys().filter(|m| *m != "pipeline") {
         assert!(!g[m].contains("pipeline"), "{m} uses the pipeline above it");
@@ -212,9 +282,21 @@ fn long_functions(max: usize) -> Vec<(String, usize, usize)> {
         let lines: Vec<&str> = text.lines().collect();
         for (i, line) in lines.iter().enumerate() {
             let t = line.trim_start();
-            let is_fn = ["fn ", "pub fn ", "pub(crate) fn ", "async fn ", "const fn "]
-                .iter()
-                .any(|p| t.starts_with(p));
+            let is_fn = t.split("fn ").next().is_some_and(|head| {
+                t.contains("fn ")
+                    && head.split_whitespace().all(|w| {
+                        [
+                            "pub",
+                            "pub(crate)",
+                            "pub(super)",
+                            "const",
+                            "unsafe",
+                            "async",
+                            "extern",
+                        ]
+                        .contains(&w)
+                    })
+            });
             if !is_fn || t.ends_with(';') {
                 continue;
             }

@@ -92,3 +92,22 @@ fn poses_from_the_model_keyframes() {
         "{e}"
     );
 }
+
+#[test]
+fn a_xacro_or_an_mjcf_as_the_nominal_gets_one_line_saying_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let x = dir.path().join("arm.urdf.xacro");
+    std::fs::write(
+        &x,
+        "<robot name=\"r\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\"><xacro:include filename=\"a.xacro\"/></robot>",
+    )
+    .unwrap();
+    let e = cobot_track::dynamics::ChainModel::from_urdf_file(&x)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("xacro") && e.contains("expand it"), "{e}");
+    let e = cobot_track::dynamics::ChainModel::from_urdf_file(&root("models/ur5e_class.xml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("is an MJCF"), "{e}");
+}

@@ -55,7 +55,12 @@ spec:
               i="$JOB_COMPLETION_INDEX"
               dir="$OUT/$i"
               mkdir -p "$OUT"
-              # A retried pod continues the checkpoint its predecessor wrote.
+              # A retried pod whose shard is complete does nothing; one that was interrupted
+              # continues the checkpoint its predecessor wrote.
+              if [ -f "$dir/shard.json" ]; then
+                echo "shard $i/$SHARDS is already complete in $dir"
+                exit 0
+              fi
               if [ -f "$dir.checkpoint.json" ]; then
                 echo "continuing from $dir.checkpoint.json"
                 set -- --resume

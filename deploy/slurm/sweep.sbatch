@@ -34,7 +34,7 @@ THREADS=${THREADS:-${SLURM_CPUS_PER_TASK:-1}}       # worker threads per shard
 #   stops cobot-track the same way and requeues the task.
 # - A task that starts while its checkpoint exists (requeued, or resubmitted with
 #   `sbatch --array=I ...`) continues with --resume; the result is the same bit for bit.
-# - A requeued task (SLURM_RESTART_COUNT > 0) whose shard is already complete does nothing.
+# - A task whose shard is already complete (requeued or resubmitted) does nothing.
 set -uo pipefail
 
 task=${SLURM_ARRAY_TASK_ID:?submit this file as an array job (sbatch --array=0-N)}
@@ -47,7 +47,7 @@ dir="$OUT/$task"
 checkpoint="$dir.checkpoint.json"
 echo "$(date -Is) task $task/$SHARDS (job ${SLURM_JOB_ID:-?}, restart $restarts) on $(hostname -s)"
 
-if (( restarts > 0 )) && [[ -f $dir/shard.json ]]; then
+if [[ -f $dir/shard.json ]]; then
     echo "shard $task/$SHARDS is already complete in $dir"
     exit 0
 fi

@@ -165,6 +165,18 @@ impl ChainModel {
     /// Reads and checks a URDF file.
     pub fn from_urdf_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        if path.extension().is_some_and(|e| e == "xacro") || text.contains("xmlns:xacro") {
+            return Err(urdf_err(
+                path,
+                "is a xacro macro file: expand it to a URDF first (`xacro FILE > arm.urdf`, from ROS) and give that",
+            ));
+        }
+        if text.contains("<mujoco") {
+            return Err(urdf_err(
+                path,
+                "is an MJCF (MuJoCo) file: the nominal model is read from a URDF; give the arm's URDF (the MJCF can be the plant)",
+            ));
+        }
         Self::from_urdf_str(&text, path)
     }
 

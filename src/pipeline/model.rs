@@ -58,10 +58,10 @@ fn nominal(urdf: &Path, armature: &[f64]) -> Result<TreeModel> {
     TreeModel::from_chain_model(&chain, armature)
 }
 
-/// H, C, G, the bias and (with `v`, `a`) the one-pass model torque `H a + C v + G` at one
-/// state, as JSON.
+/// H, C, G, D, the bias and (with `v`, `a`) the controllers' one-pass model torque
+/// `H a + C v + G + D qd` at one state, as JSON.
 fn evaluate(m: &TreeModel, s: &State) -> Result<serde_json::Value> {
-    check_state(m, &s.q, &s.qd).context("checking --q and --qd")?;
+    check_state(m, &s.q, &s.qd)?;
     let (qv, qdv) = (
         DVector::from_column_slice(&s.q),
         DVector::from_column_slice(&s.qd),
@@ -74,7 +74,7 @@ fn evaluate(m: &TreeModel, s: &State) -> Result<serde_json::Value> {
         "joints": Dynamics::joint_names(m),
         "q": s.q, "qd": s.qd,
         "H": rows(&h), "C": rows(&c),
-        "G": g.as_slice(), "bias": bias.as_slice(),
+        "G": g.as_slice(), "D": m.damping(), "bias": bias.as_slice(),
     });
     let mut all: Vec<f64> = h.iter().chain(c.iter()).chain(g.iter()).copied().collect();
     match (&s.v, &s.a) {
@@ -83,14 +83,14 @@ fn evaluate(m: &TreeModel, s: &State) -> Result<serde_json::Value> {
             vector("v", v, Some(n), Sign::Any, Kind::State)?;
             vector("a", a, Some(n), Sign::Any, Kind::State)?;
             let mut tau = vec![0.0; n];
-            tree::passivity_rnea(m, &mut m.make_data(), &s.q, &s.qd, v, a, &mut tau);
+            tree::model_torque(m, &mut m.make_data(), &s.q, &s.qd, v, a, &mut tau);
             all.extend(&tau);
             out["v"] = json!(v);
             out["a"] = json!(a);
             out["model_torque"] = json!(tau);
         }
         (None, None) => {}
-        _ => bail!("--v and --a go together (the model torque H a + C v + G)"),
+        _ => bail!("v and a go together (the model torque H a + C v + G + D qd)"),
     }
     if let Some(v) = all.iter().find(|v| !v.is_finite()) {
         return Err(Error::State(format!(
