@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::plant::Plant;
 use crate::run::{simulate, Observer, StepRecord};
 use crate::scenario::Scenario;
-use crate::tune::{EsState, ExtremumSeeking};
+use crate::tune::{EsState, ExtremumSeeking, Scheme, SpsaConfig, TunerReport};
 
 pub use crate::config::learning::{GainsFile, LearningConfig};
 
@@ -96,6 +96,18 @@ pub struct Checkpoint {
     pub rows: Vec<LearnRow>,
 }
 
+/// `learning.json`: how the tuner was set up (scheme, automatic frequencies and their
+/// separation, SPSA's sequences) and where the learning stands.
+#[derive(Debug, Clone, Serialize)]
+pub struct LearningReport {
+    pub scenario: String,
+    pub iterations: u64,
+    pub first_cost: Option<f64>,
+    pub last_cost: Option<f64>,
+    pub best_cost: Option<f64>,
+    pub tuner: TunerReport,
+}
+
 /// A learning run in progress.
 pub struct Learner {
     sc: Scenario,
@@ -157,7 +169,14 @@ impl Learner {
         let names: Vec<String> = (1..=n)
             .flat_map(|j| [format!("kp{j}"), format!("kd{j}")])
             .collect();
-        let es = ExtremumSeeking::new(cfg.es.clone(), nominal, &names)?;
+        let mut es_cfg = cfg.es.clone();
+        if es_cfg.scheme == Scheme::Spsa {
+            // The scenario's defaults: A a tenth of the gradient estimates, the plant's seed.
+            let sp = es_cfg.spsa.get_or_insert_with(SpsaConfig::default);
+            sp.stability.get_or_insert(cfg.iterations as f64 / 20.0);
+            sp.seed.get_or_insert(sc.config.plant.seed);
+        }
+        let es = ExtremumSeeking::new(es_cfg, nominal, &names)?;
         let fingerprint = sc.config.fingerprint();
         Ok(Learner {
             sc,
@@ -278,6 +297,19 @@ impl Learner {
             final_gains: FeedbackGains::from_flat(&self.es.estimate()),
             best: FeedbackGains::from_flat(&best),
             best_cost: st.best_cost.unwrap_or(f64::NAN),
+        }
+    }
+
+    /// `learning.json`.
+    pub fn report(&self) -> LearningReport {
+        let st = self.es.state();
+        LearningReport {
+            scenario: self.sc.config.name.clone(),
+            iterations: st.iteration,
+            first_cost: st.first_cost,
+            last_cost: self.rows.last().map(|r| r.cost).filter(|c| c.is_finite()),
+            best_cost: st.best_cost,
+            tuner: self.es.report(),
         }
     }
 

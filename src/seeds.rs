@@ -5,6 +5,11 @@
 //!   one stream id per purpose, so adding sensor noise does not change the disturbance).
 //! - A Monte-Carlo sample's plant seed: [`sample_seed`]`(sweep.seed, i)`.
 //! - A learning iteration's plant seed with `vary_seed`: [`sample_seed`]`(plant.seed, I)`.
+//! - SPSA's perturbation signs of gradient estimate k: [`rademacher`]`(seed, k, n)`, drawn
+//!   from [`rng`]`(`[`sample_seed`]`(seed, k), STREAM_SPSA)` (seed: `learning.es.spsa.seed`,
+//!   default the plant seed).
+//! - The search for an automatic dither set: [`rng`]`(0, STREAM_DITHER_SEARCH)`, fixed, so
+//!   the set depends only on the number of gains.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -13,6 +18,10 @@ use rand_chacha::ChaCha8Rng;
 pub const STREAM_DISTURBANCE: u64 = 1;
 /// Stream id of the plant's sensor noise.
 pub const STREAM_SENSOR: u64 = 2;
+/// Stream id of SPSA's perturbation signs.
+pub const STREAM_SPSA: u64 = 3;
+/// Stream id of the random starts of the automatic dither-set search.
+pub const STREAM_DITHER_SEARCH: u64 = 4;
 
 /// A seeded random stream.
 pub fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
@@ -34,6 +43,16 @@ pub fn sample_seed(base: u64, i: usize) -> u64 {
     mix(mix(base) ^ (i as u64).wrapping_mul(0xd1b54a32d192ed03))
 }
 
+/// `n` independent signs, +1 or -1 with probability 1/2 each (a Rademacher vector): SPSA's
+/// perturbation directions of gradient estimate `k`, seeded with `seed`.
+pub fn rademacher(seed: u64, k: u64, n: usize) -> Vec<f64> {
+    use rand::Rng;
+    let mut r = rng(sample_seed(seed, k as usize), STREAM_SPSA);
+    (0..n)
+        .map(|_| if r.gen::<bool>() { 1.0 } else { -1.0 })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -48,5 +67,11 @@ mod tests {
         assert_ne!(a, c);
         assert_ne!(sample_seed(1, 0), sample_seed(1, 1));
         assert_eq!(sample_seed(3, 5), sample_seed(3, 5));
+        let d = rademacher(4, 9, 1000);
+        assert_eq!(d, rademacher(4, 9, 1000));
+        assert_ne!(d, rademacher(4, 10, 1000));
+        assert!(d.iter().all(|x| x.abs() == 1.0));
+        let plus = d.iter().filter(|x| **x > 0.0).count();
+        assert!((400..600).contains(&plus), "{plus}");
     }
 }

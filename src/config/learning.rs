@@ -71,23 +71,117 @@ pub enum CostSignal {
     Log,
 }
 
+/// Which extremum-seeking scheme estimates the gradient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Scheme {
+    /// One sinusoidal dither per gain, demodulated (the paper's multi-parametric ES).
+    #[default]
+    Sinusoid,
+    /// Simultaneous perturbation (Spall's SPSA): all gains perturbed at once by random signs,
+    /// two runs per gradient estimate whatever the number of gains.
+    Spsa,
+}
+
+impl Scheme {
+    fn is_default(&self) -> bool {
+        *self == Scheme::Sinusoid
+    }
+}
+
+/// The word `auto` in `frequencies = "auto"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AutoWord {
+    Auto,
+}
+
+/// `frequencies`: an explicit list, or `"auto"` (the tool picks a non-resonant set).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum DitherFrequencies {
+    List(Vec<f64>),
+    Auto(AutoWord),
+}
+
+/// SPSA settings (`[learning.es.spsa]`): the step `a_k = a / (k + 1 + A)^alpha` and the
+/// perturbation `c_k = c / (k + 1)^gamma` of gradient estimate k (Spall's sequences).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpsaConfig {
+    /// Step gain `a`.
+    #[serde(default = "default_spsa_a")]
+    pub a: f64,
+    /// Perturbation size `c` (log units for log parametrisation, gain units for additive).
+    #[serde(default = "default_spsa_c")]
+    pub c: f64,
+    /// Stability constant `A`; default a tenth of the gradient estimates the run makes
+    /// (`iterations / 20`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stability: Option<f64>,
+    #[serde(default = "default_spsa_alpha")]
+    pub alpha: f64,
+    #[serde(default = "default_spsa_gamma")]
+    pub gamma: f64,
+    /// Seed of the perturbation signs; default the plant seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
+
+impl Default for SpsaConfig {
+    fn default() -> Self {
+        SpsaConfig {
+            a: default_spsa_a(),
+            c: default_spsa_c(),
+            stability: None,
+            alpha: default_spsa_alpha(),
+            gamma: default_spsa_gamma(),
+            seed: None,
+        }
+    }
+}
+
+fn default_spsa_a() -> f64 {
+    0.5
+}
+
+fn default_spsa_c() -> f64 {
+    0.1
+}
+
+fn default_spsa_alpha() -> f64 {
+    0.602
+}
+
+fn default_spsa_gamma() -> f64 {
+    0.101
+}
+
 /// Extremum-seeking settings (`[learning.es]`). Vectors have one entry per tuned gain, in
 /// the order kp1, kd1, kp2, kd2, ...
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EsConfig {
+    /// `sinusoid` (default) or `spsa`.
+    #[serde(default, skip_serializing_if = "Scheme::is_default")]
+    pub scheme: Scheme,
     pub parametrization: Parametrization,
-    /// Dither amplitudes (gain units for additive, log units for log).
+    /// Dither amplitudes (gain units for additive, log units for log); sinusoid only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub amplitudes: Vec<f64>,
-    /// Dither frequencies: rad per iteration, or rad/s when `seconds_per_iteration` is set.
-    pub frequencies: Vec<f64>,
+    /// Dither frequencies: rad per iteration, or rad/s when `seconds_per_iteration` is set;
+    /// `"auto"` or absent: a non-resonant set chosen by the tool (sinusoid only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frequencies: Option<DitherFrequencies>,
     /// Dither time per iteration [s]; when set, `frequencies` are in rad/s and the per-iteration
     /// frequency is `w * seconds_per_iteration` folded into [0, pi].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seconds_per_iteration: Option<f64>,
-    /// Adaptation gains gamma (one per gain, or one for all).
+    /// Adaptation gains gamma (one per gain, or one for all); sinusoid only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub adaptation_gain: Vec<f64>,
     /// Washout filter coefficient h in (0, 1]; absent: no washout (the paper's plain form).
+    /// Sinusoid only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub washout: Option<f64>,
     pub cost_signal: CostSignal,
@@ -97,14 +191,17 @@ pub struct EsConfig {
     /// Cost of a diverged iteration, as a multiple of the first iteration's cost.
     #[serde(default = "default_penalty")]
     pub divergence_penalty: f64,
-    /// Largest change of each theta in one iteration (default: its dither amplitude), so
-    /// that a penalised or outlying iteration cannot throw the estimate far.
+    /// Largest change of each theta in one update (default: its dither amplitude, or SPSA's
+    /// `c`), so that a penalised or outlying iteration cannot throw the estimate far.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_step: Option<Vec<f64>>,
     /// Smallest allowed distance between dither frequencies and their sums, doubles and
-    /// aliases [rad/iteration].
+    /// aliases [rad/iteration]; an automatic set that cannot keep it is refused.
     #[serde(default = "default_separation")]
     pub min_separation: f64,
+    /// SPSA's sequences (scheme = "spsa" only; defaults when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spsa: Option<SpsaConfig>,
 }
 
 fn default_penalty() -> f64 {

@@ -30,6 +30,9 @@ pub fn learn_into(
 ) -> Result<Option<Learner>> {
     let sc = super::run::load_scenario(scenario)?;
     let mut learner = Learner::new(sc).context("setting up the learning")?;
+    if !learner.tuner().frequencies_listed() {
+        println!("{}", learner.tuner().describe());
+    }
     if opts.resume {
         let cp = read_checkpoint(checkpoint).context("resuming")?;
         learner
@@ -47,6 +50,10 @@ pub fn learn_into(
     let g = learner.gains_file();
     staging.write(&format!("{prefix}learning.csv"), learner.csv())?;
     staging.write(&format!("{prefix}gains.toml"), toml::to_string(&g)?)?;
+    staging.write(
+        &format!("{prefix}learning.json"),
+        serde_json::to_string_pretty(&learner.report())? + "\n",
+    )?;
     staging.write(
         &format!("{prefix}scenario.resolved.toml"),
         learner.scenario().resolved_toml()?,
