@@ -8,6 +8,7 @@ use std::path::Path;
 use cobot_track::control::FeedbackGains;
 use cobot_track::learn::{read_checkpoint, Learner};
 use cobot_track::scenario::{Scenario, ScenarioConfig};
+use cobot_track::tune::{Scheme, SpsaConfig};
 use common::{assert_clean_failure, root, run_in};
 
 fn learner_from(cfg: &ScenarioConfig, dir: &Path) -> Learner {
@@ -88,6 +89,61 @@ fn a_resumed_run_ends_with_the_same_gains_as_an_uninterrupted_one() {
     let mut l = learner_from(&other, &dir);
     let e = l.restore(serde_json::from_str(&text).unwrap()).unwrap_err();
     assert!(e.to_string().contains("different scenario"), "{e}");
+}
+
+/// The short paper scenario learned by SPSA instead of sinusoidal dithers.
+fn short_spsa(iterations: u64, tf: f64) -> (ScenarioConfig, std::path::PathBuf) {
+    let (mut cfg, dir) = short(iterations, tf);
+    let es = &mut cfg.learning.as_mut().unwrap().es;
+    es.scheme = Scheme::Spsa;
+    es.amplitudes.clear();
+    es.frequencies = None;
+    es.adaptation_gain.clear();
+    es.washout = None;
+    es.spsa = Some(SpsaConfig::default());
+    (cfg, dir)
+}
+
+#[test]
+fn an_spsa_run_resumed_between_its_plus_and_minus_runs_ends_like_an_uninterrupted_one() {
+    let (cfg, dir) = short_spsa(30, 1.0);
+    let mut straight = learner_from(&cfg, &dir);
+    while straight.done() < 30 {
+        straight.step().unwrap();
+    }
+    let mut first = learner_from(&cfg, &dir);
+    while first.done() < 13 {
+        first.step().unwrap();
+    }
+    let cp = first.checkpoint();
+    assert!(
+        cp.state.pending.is_some(),
+        "cut after a + run: its cost waits for the - run"
+    );
+    let text = serde_json::to_string(&cp).unwrap();
+    drop(first);
+    let mut resumed = learner_from(&cfg, &dir);
+    resumed
+        .restore(serde_json::from_str(&text).unwrap())
+        .unwrap();
+    while resumed.done() < 30 {
+        resumed.step().unwrap();
+    }
+    assert_eq!(
+        toml::to_string(&straight.gains_file()).unwrap(),
+        toml::to_string(&resumed.gains_file()).unwrap()
+    );
+    assert_eq!(straight.csv(), resumed.csv());
+    assert_eq!(straight.tuner().state(), resumed.tuner().state());
+    // The estimate moved: SPSA stepped 15 times.
+    assert_ne!(straight.gains_file().final_gains.kp, vec![10.0, 10.0]);
+    let r = straight.report();
+    assert_eq!(r.tuner.spsa.as_ref().unwrap().seed, 1, "the plant seed");
+    assert_eq!(
+        r.tuner.spsa.as_ref().unwrap().stability,
+        1.5,
+        "iterations / 20"
+    );
 }
 
 fn short_scenario_file(dir: &Path, iterations: u64, every: u64) -> String {
@@ -198,6 +254,16 @@ fn learn_refuses_bad_learning_settings() {
             "washout = 0.3",
             "washout = 1.5",
             "learning.es.washout = 1.5",
+        ),
+        (
+            "parametrization = \"log\"",
+            "scheme = \"spsa\"\nparametrization = \"log\"",
+            "learning.es.amplitudes: only with scheme = \"sinusoid\"",
+        ),
+        (
+            "frequencies = [1.97, 1.19, 2.75, 0.39]",
+            "frequencies = \"auto\"\nseconds_per_iteration = 1.0",
+            "automatic frequencies are per iteration already",
         ),
     ];
     for (from, to, needle) in cases {
