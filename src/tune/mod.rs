@@ -234,8 +234,8 @@ fn dither_set(cfg: &EsConfig, n: usize, names: &[String]) -> Result<(Vec<f64>, b
                 let spsa = "scheme = \"spsa\" (simultaneous perturbation: two runs per \
                             gradient estimate, whatever the number of gains)";
                 let why = match cfg.washout {
-                    Some(h) if 2.0 * washout_corner(h) > cfg.min_separation => format!(
-                        "below twice the corner of washout = {h} ({:.4} rad/iteration): the \
+                    Some(h) if washout_corner(h) > cfg.min_separation => format!(
+                        "below the -3 dB corner of washout = {h} ({:.4} rad/iteration): the \
                          washout would attenuate the lowest dither. Reduce washout, or \
                          use {spsa}",
                         washout_corner(h)
@@ -273,11 +273,14 @@ fn dither_set(cfg: &EsConfig, n: usize, names: &[String]) -> Result<(Vec<f64>, b
 }
 
 /// The separation an automatic dither set must reach: `min_separation`, and with a washout
-/// twice its -3 dB corner. The automatic set's lowest frequency is one separation above 0;
-/// at twice the corner the washout passes it with gain 0.98 (in-phase part 0.82 for
-/// `washout = 0.3`), at the corner only with 0.71 (0.42).
+/// its -3 dB corner ([`washout_corner`]). The automatic set's lowest frequency lies one
+/// separation above 0, and the washout scales that channel's average gradient by
+/// `Re HP(e^jw)`, about `w^2 / (w^2 + corner^2)` for a small h: one half at the corner
+/// (0.42 for h = 0.3), a fifth at half of it.
+/// (The paper scenario's listed set has its lowest frequency at 1.5 times the corner of its
+/// washout 0.3, where the factor is 0.65.)
 pub fn auto_threshold(cfg: &EsConfig) -> f64 {
-    let w = cfg.washout.map_or(0.0, |h| 2.0 * washout_corner(h));
+    let w = cfg.washout.map_or(0.0, washout_corner);
     cfg.min_separation.max(w)
 }
 
@@ -962,16 +965,13 @@ mod tests {
         assert!(e.contains("only 0.1308 rad/iteration apart"), "{e}");
         assert!(e.contains("below min_separation = 0.2"), "{e}");
         assert!(e.contains("scheme = \"spsa\""), "{e}");
-        // ... and below twice the corner of the paper scenario's washout (0.264).
+        // ... and below the corner of the paper scenario's washout (0.264).
         c.min_separation = 0.05;
         c.washout = Some(0.3);
         let e = ExtremumSeeking::new(c, vec![1.0; 12], &names(12))
             .unwrap_err()
             .to_string();
-        assert!(
-            e.contains("twice the corner of washout = 0.3 (0.2639"),
-            "{e}"
-        );
+        assert!(e.contains("corner of washout = 0.3 (0.2639"), "{e}");
         assert!(e.contains("scheme = \"spsa\""), "{e}");
     }
 
