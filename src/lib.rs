@@ -23,6 +23,7 @@ pub mod config;
 pub mod control;
 pub mod dynamics;
 pub mod error;
+pub mod fsguard;
 pub mod metrics;
 pub mod output;
 pub mod plant;

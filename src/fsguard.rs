@@ -1,0 +1,1153 @@
+//! Guards on everything the tool reads and writes, so that nothing of the user's is lost:
+//!
+//! - inputs are read only when they are regular files of bounded size ([`read_input`],
+//!   [`check_input`]), so `/dev/zero`, a FIFO or a folder give one clear line instead of
+//!   eating memory, blocking forever or confusing a parser;
+//! - an output path is compared with every input after resolving symbolic links
+//!   ([`check_output_vs_inputs`]): it may not be an input, hold one, or lie inside an input
+//!   file; a new folder inside an input folder stays allowed;
+//! - folders the tool writes carry a manifest ([`write_manifest`]), and `--force` may
+//!   replace only an empty folder or one whose every entry the manifest lists
+//!   ([`may_replace_dir`]);
+//! - single files are written atomically, never over an existing file without `--force`,
+//!   never over an input ([`write_file_atomic`]);
+//! - staging paths are registered while they exist ([`StagingGuard`]), so a signal handler
+//!   can remove them ([`cleanup_staging`]); staging left by dead processes is found by
+//!   [`stale_staging`];
+//! - counts the user gives are capped ([`cap_count`], [`cap_positive_f64`]);
+//! - checkpoints are tied to the content of their inputs ([`fingerprint_files`]), not to
+//!   their paths.
+//!
+//! This module builds on [`crate::output`]: its [`crate::output::Staging`] folder stays the
+//! way results are put in place; the functions here supply the checks it lacks.
+
+use std::io::{Read, Write};
+use std::path::{Component, Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Mutex;
+
+use serde::{Deserialize, Serialize};
+
+/// Most bytes of a scenario file: 4 MiB. Hand-written TOML is a few KiB; a waypoint
+/// reference of 50,000 points still fits.
+pub const MAX_SCENARIO_BYTES: u64 = 4 << 20;
+/// Most bytes of a model file (MJCF or URDF): 64 MiB, room for inline meshes.
+pub const MAX_MODEL_BYTES: u64 = 64 << 20;
+/// Most bytes of a small state file the tool reads back (gains.toml, tolerances.toml, a
+/// golden file, shard.json, sweep.toml, an output manifest): 16 MiB.
+pub const MAX_SMALL_STATE_BYTES: u64 = 16 << 20;
+/// Most bytes of a large state file (a learning or sweep checkpoint, a shard's
+/// samples.csv): 1 GiB.
+pub const MAX_STATE_BYTES: u64 = 1 << 30;
+
+/// Most worker threads (`sweep --threads`).
+pub const MAX_THREADS: u64 = 1024;
+/// Most learning iterations (`learn --iterations`, `learning.iterations`).
+pub const MAX_ITERATIONS: u64 = 1_000_000;
+/// Most frames per second of simulated time (`render --fps`).
+pub const MAX_FPS: f64 = 1000.0;
+/// Most pixels on a side of a rendered frame (`render --width`, `--height`).
+pub const MAX_IMAGE_SIDE: u64 = 8192;
+/// Most repetitions of a timing (`bench --repeat`).
+pub const MAX_REPEAT: u64 = 1000;
+
+/// Name of the manifest written into every output folder.
+pub const MANIFEST_NAME: &str = ".cobot-track-output";
+/// The `tool` field of a manifest.
+pub const TOOL_NAME: &str = "cobot-track";
+/// Longest file name most file systems take [bytes].
+const MAX_NAME_BYTES: usize = 255;
+
+/// How an output path meets an input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Relation {
+    /// The output is the input.
+    Same,
+    /// The output is a folder that holds the input.
+    Holds,
+    /// The output would lie inside an input file.
+    InsideFile,
+}
+
+/// What the guards refuse. Every message is one line that names the path and says why.
+#[derive(Debug, thiserror::Error)]
+pub enum GuardError {
+    #[error("cannot read {what} {}", path.display())]
+    Read {
+        what: String,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error("{what} {} is {kind}, not a regular file", path.display())]
+    NotRegular {
+        what: String,
+        path: PathBuf,
+        kind: &'static str,
+    },
+
+    #[error("{what} {} is larger than the {} limit{}", path.display(), human(*max),
+        size.map(|s| format!(" ({s} bytes)")).unwrap_or_default())]
+    TooLarge {
+        what: String,
+        path: PathBuf,
+        /// The size when known (a device may grow without end).
+        size: Option<u64>,
+        max: u64,
+    },
+
+    #[error("{what} {} is not UTF-8 text", path.display())]
+    NotText { what: String, path: PathBuf },
+
+    #[error("{}", relation_message(out, input, *relation))]
+    OutputHitsInput {
+        out: PathBuf,
+        input: PathBuf,
+        relation: Relation,
+    },
+
+    #[error("{} exists (pass --force to replace it)", path.display())]
+    Exists { path: PathBuf },
+
+    #[error("{} exists and is not {expected}", path.display())]
+    WrongKind {
+        path: PathBuf,
+        expected: &'static str,
+    },
+
+    #[error("output folder {} was not written by cobot-track: {reason}; remove it or choose another folder", path.display())]
+    NotOurs { path: PathBuf, reason: String },
+
+    #[error("{flag} {value}: at most {max}")]
+    Count {
+        flag: String,
+        value: String,
+        max: String,
+    },
+
+    #[error("{flag} {value}: must be a finite number > 0 and at most {max}")]
+    Rate { flag: String, value: f64, max: f64 },
+
+    #[error("cannot write {}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl From<GuardError> for crate::error::Error {
+    fn from(e: GuardError) -> Self {
+        match e {
+            GuardError::Read { path, source, .. } => crate::error::Error::Io { path, source },
+            GuardError::Write { path, source } => crate::error::Error::Write { path, source },
+            other => crate::error::Error::Config(other.to_string()),
+        }
+    }
+}
+
+fn relation_message(out: &Path, input: &Path, r: Relation) -> String {
+    match r {
+        Relation::Same => format!(
+            "output {} is the input {}; choose another output",
+            out.display(),
+            input.display()
+        ),
+        Relation::Holds => format!(
+            "output {} holds the input {}; writing there would delete it",
+            out.display(),
+            input.display()
+        ),
+        Relation::InsideFile => format!(
+            "output {} lies inside the input file {}",
+            out.display(),
+            input.display()
+        ),
+    }
+}
+
+/// A size in the unit that reads best.
+fn human(bytes: u64) -> String {
+    if bytes >= 1 << 30 && bytes % (1 << 30) == 0 {
+        format!("{} GiB", bytes >> 30)
+    } else if bytes >= 1 << 20 && bytes % (1 << 20) == 0 {
+        format!("{} MiB", bytes >> 20)
+    } else if bytes >= 1 << 10 && bytes % (1 << 10) == 0 {
+        format!("{} KiB", bytes >> 10)
+    } else {
+        format!("{bytes} bytes")
+    }
+}
+
+/// `text` cut to at most `max` characters, the cut marked with the full length, for echoing
+/// user input in messages (a 400 KB source line is not repeated whole).
+pub fn clip(text: &str, max: usize) -> String {
+    let n = text.chars().count();
+    if n <= max {
+        return text.to_string();
+    }
+    let head: String = text.chars().take(max.saturating_sub(1)).collect();
+    format!("{head}… ({n} characters)")
+}
+
+/// A number for a message: plain when short, in exponent form when its plain form would be
+/// long (`1e308` instead of 309 digits).
+pub fn short_number(v: f64) -> String {
+    let plain = format!("{v}");
+    if plain.len() > 24 {
+        format!("{v:e}")
+    } else {
+        plain
+    }
+}
+
+fn kind_of(ft: &std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if ft.is_dir() {
+        "a folder"
+    } else if ft.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if ft.is_socket() {
+        "a socket"
+    } else if ft.is_char_device() || ft.is_block_device() {
+        "a device"
+    } else if ft.is_symlink() {
+        "a symbolic link"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Checks, without opening it, that `path` (after resolving symbolic links) is a regular
+/// file of at most `max_bytes`; returns its size. For files another library opens itself
+/// (MuJoCo's model loader).
+pub fn check_input(path: &Path, what: &str, max_bytes: u64) -> Result<u64, GuardError> {
+    let md = std::fs::metadata(path).map_err(|e| GuardError::Read {
+        what: what.to_string(),
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    if !md.is_file() {
+        return Err(GuardError::NotRegular {
+            what: what.to_string(),
+            path: path.to_path_buf(),
+            kind: kind_of(&md.file_type()),
+        });
+    }
+    if md.len() > max_bytes {
+        return Err(GuardError::TooLarge {
+            what: what.to_string(),
+            path: path.to_path_buf(),
+            size: Some(md.len()),
+            max: max_bytes,
+        });
+    }
+    Ok(md.len())
+}
+
+/// Reads an input file: refuses anything but a regular file (checked after resolving
+/// symbolic links, before opening, so a FIFO never blocks) and anything larger than
+/// `max_bytes` (checked on the metadata, and again while reading at most `max_bytes + 1`
+/// bytes, so a file that grows cannot take memory). `what` names the file in messages
+/// ("scenario", "model", ...).
+pub fn read_input(path: &Path, what: &str, max_bytes: u64) -> Result<Vec<u8>, GuardError> {
+    let size = check_input(path, what, max_bytes)?;
+    let read_err = |e| GuardError::Read {
+        what: what.to_string(),
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let file = std::fs::File::open(path).map_err(read_err)?;
+    // The path may have been swapped between the check and the open.
+    let md = file.metadata().map_err(read_err)?;
+    if !md.is_file() {
+        return Err(GuardError::NotRegular {
+            what: what.to_string(),
+            path: path.to_path_buf(),
+            kind: kind_of(&md.file_type()),
+        });
+    }
+    let mut buf = Vec::with_capacity(size.min(max_bytes) as usize);
+    file.take(max_bytes.saturating_add(1))
+        .read_to_end(&mut buf)
+        .map_err(read_err)?;
+    if buf.len() as u64 > max_bytes {
+        return Err(GuardError::TooLarge {
+            what: what.to_string(),
+            path: path.to_path_buf(),
+            size: None,
+            max: max_bytes,
+        });
+    }
+    Ok(buf)
+}
+
+/// [`read_input`] for text files.
+pub fn read_input_text(path: &Path, what: &str, max_bytes: u64) -> Result<String, GuardError> {
+    String::from_utf8(read_input(path, what, max_bytes)?).map_err(|_| GuardError::NotText {
+        what: what.to_string(),
+        path: path.to_path_buf(),
+    })
+}
+
+/// Where `path` really is: absolute, every existing component resolved (symbolic links,
+/// `.` and `..`); the components that do not exist yet are appended as written (`..`
+/// among them removes the previous one).
+pub fn resolve(path: &Path) -> std::io::Result<PathBuf> {
+    let abs = std::path::absolute(path)?;
+    let mut cur = PathBuf::new();
+    let mut exists = true;
+    for c in abs.components() {
+        match c {
+            Component::Prefix(_) | Component::RootDir => cur.push(c.as_os_str()),
+            Component::CurDir => {}
+            Component::ParentDir => {
+                cur.pop();
+                exists = cur.exists();
+            }
+            Component::Normal(n) => {
+                cur.push(n);
+                if exists {
+                    match std::fs::canonicalize(&cur) {
+                        Ok(real) => cur = real,
+                        Err(_) => exists = false,
+                    }
+                }
+            }
+        }
+    }
+    Ok(cur)
+}
+
+/// How `out` meets `input` (both resolved); `None` when they are apart, or when `out` is a
+/// new entry inside the input folder.
+fn relation(out: &Path, input: &Path, input_is_dir: bool) -> Option<Relation> {
+    if out == input {
+        Some(Relation::Same)
+    } else if input.starts_with(out) {
+        Some(Relation::Holds)
+    } else if !input_is_dir && out.starts_with(input) {
+        Some(Relation::InsideFile)
+    } else {
+        None
+    }
+}
+
+/// Refuses an output path that is an input, holds one (file or folder), or lies inside an
+/// input file, after resolving symbolic links on both sides; an output inside an input
+/// folder is allowed. Give the working directory among `inputs` to refuse `.` and its
+/// parents. The message names both paths as the user gave them.
+pub fn check_output_vs_inputs(out: &Path, inputs: &[&Path]) -> Result<(), GuardError> {
+    let write_err = |e| GuardError::Write {
+        path: out.to_path_buf(),
+        source: e,
+    };
+    let o = resolve(out).map_err(write_err)?;
+    for input in inputs {
+        let i = resolve(input).map_err(|e| GuardError::Read {
+            what: "input".into(),
+            path: input.to_path_buf(),
+            source: e,
+        })?;
+        let is_dir = std::fs::metadata(&i).map(|m| m.is_dir()).unwrap_or(false);
+        if let Some(relation) = relation(&o, &i, is_dir) {
+            return Err(GuardError::OutputHitsInput {
+                out: out.to_path_buf(),
+                input: input.to_path_buf(),
+                relation,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// What the manifest of an output folder records.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Always [`TOOL_NAME`].
+    pub tool: String,
+    /// The version of the tool that wrote the folder.
+    pub version: String,
+    /// The command that wrote it (`run`, `learn`, ...).
+    pub command: String,
+    /// Every entry the tool wrote, relative to the folder, `/`-separated, sorted; the
+    /// manifest itself is not listed.
+    pub entries: Vec<String>,
+}
+
+fn list_entries(dir: &Path) -> std::io::Result<Vec<String>> {
+    fn walk(base: &Path, dir: &Path, out: &mut Vec<String>) -> std::io::Result<()> {
+        for e in std::fs::read_dir(dir)? {
+            let e = e?;
+            let p = e.path();
+            let rel = p.strip_prefix(base).unwrap_or(&p);
+            let rel = rel
+                .components()
+                .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                .collect::<Vec<_>>()
+                .join("/");
+            if rel == MANIFEST_NAME {
+                continue;
+            }
+            let is_dir = e.file_type()?.is_dir();
+            out.push(rel);
+            if is_dir {
+                walk(base, &p, out)?;
+            }
+        }
+        Ok(())
+    }
+    let mut v = Vec::new();
+    walk(dir, dir, &mut v)?;
+    v.sort();
+    Ok(v)
+}
+
+/// Writes the manifest into `dir`, listing everything in it now: call it on the complete
+/// staging folder, just before it is moved into place.
+pub fn write_manifest(dir: &Path, command: &str) -> Result<(), GuardError> {
+    let entries = list_entries(dir).map_err(|e| GuardError::Read {
+        what: "output folder".into(),
+        path: dir.to_path_buf(),
+        source: e,
+    })?;
+    let m = Manifest {
+        tool: TOOL_NAME.into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        command: command.into(),
+        entries,
+    };
+    let text = serde_json::to_string_pretty(&m).expect("a manifest serialises") + "\n";
+    let p = dir.join(MANIFEST_NAME);
+    std::fs::write(&p, text).map_err(|e| GuardError::Write { path: p, source: e })
+}
+
+/// The manifest of `dir`, `None` when it has none.
+pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>, GuardError> {
+    let p = dir.join(MANIFEST_NAME);
+    match std::fs::symlink_metadata(&p) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => {
+            return Err(GuardError::Read {
+                what: "manifest".into(),
+                path: p,
+                source: e,
+            })
+        }
+        Ok(md) if !md.is_file() => {
+            return Err(GuardError::NotRegular {
+                what: "manifest".into(),
+                path: p,
+                kind: kind_of(&md.file_type()),
+            })
+        }
+        Ok(_) => {}
+    }
+    let text = read_input_text(&p, "manifest", MAX_SMALL_STATE_BYTES)?;
+    let m: Manifest = serde_json::from_str(&text).map_err(|e| GuardError::NotOurs {
+        path: dir.to_path_buf(),
+        reason: format!("its {MANIFEST_NAME} is not a manifest ({e})"),
+    })?;
+    if m.tool != TOOL_NAME {
+        return Err(GuardError::NotOurs {
+            path: dir.to_path_buf(),
+            reason: format!("its {MANIFEST_NAME} names the tool '{}'", clip(&m.tool, 40)),
+        });
+    }
+    Ok(Some(m))
+}
+
+fn first_few(v: &[String]) -> String {
+    let mut s = v
+        .iter()
+        .take(3)
+        .map(|e| clip(e, 60))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if v.len() > 3 {
+        s.push_str(&format!(" and {} more", v.len() - 3));
+    }
+    s
+}
+
+/// Whether `--force` may replace `dir`: `Ok(false)` when there is nothing there, `Ok(true)`
+/// for an empty folder or one the tool wrote (its manifest lists every entry), and an
+/// error saying why for anything else: a file, a folder without a manifest, or a folder the
+/// user has added files to.
+pub fn may_replace_dir(dir: &Path) -> Result<bool, GuardError> {
+    let md = match std::fs::symlink_metadata(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
+        Err(e) => {
+            return Err(GuardError::Read {
+                what: "output folder".into(),
+                path: dir.to_path_buf(),
+                source: e,
+            })
+        }
+        Ok(md) => md,
+    };
+    if !md.is_dir() {
+        return Err(GuardError::WrongKind {
+            path: dir.to_path_buf(),
+            expected: "a folder",
+        });
+    }
+    let entries = list_entries(dir).map_err(|e| GuardError::Read {
+        what: "output folder".into(),
+        path: dir.to_path_buf(),
+        source: e,
+    })?;
+    let manifest = read_manifest(dir)?;
+    let Some(m) = manifest else {
+        if entries.is_empty() {
+            return Ok(true);
+        }
+        return Err(GuardError::NotOurs {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "it holds {} and no {MANIFEST_NAME} manifest",
+                first_few(&entries)
+            ),
+        });
+    };
+    let foreign: Vec<String> = entries
+        .into_iter()
+        .filter(|e| m.entries.binary_search(e).is_err())
+        .collect();
+    if !foreign.is_empty() {
+        return Err(GuardError::NotOurs {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "{} were added after it wrote the folder",
+                first_few(&foreign)
+            ),
+        });
+    }
+    Ok(true)
+}
+
+static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// Writes a file atomically: a temporary file in the same folder, renamed into place.
+/// Refuses an existing file unless `force`, a folder always, and any path that is, holds or
+/// lies inside one of `inputs` (compared after resolving symbolic links) even with `force`.
+/// The temporary file has a short name of its own (a long target name still works) and is
+/// removed when anything fails.
+pub fn write_file_atomic(
+    path: &Path,
+    bytes: &[u8],
+    force: bool,
+    inputs: &[&Path],
+) -> Result<(), GuardError> {
+    check_output_vs_inputs(path, inputs)?;
+    match std::fs::symlink_metadata(path) {
+        Ok(md) if md.is_dir() => {
+            return Err(GuardError::WrongKind {
+                path: path.to_path_buf(),
+                expected: "a file",
+            })
+        }
+        Ok(_) if !force => {
+            return Err(GuardError::Exists {
+                path: path.to_path_buf(),
+            })
+        }
+        _ => {}
+    }
+    let write_err = |p: &Path, e| GuardError::Write {
+        path: p.to_path_buf(),
+        source: e,
+    };
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let tmp = parent.join(format!(
+        ".cobot-track-{}-{}.tmp",
+        std::process::id(),
+        TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    let guard = StagingGuard::register(&tmp);
+    let res = (|| {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .map_err(|e| write_err(path, e))?;
+        f.write_all(bytes).map_err(|e| write_err(path, e))?;
+        f.sync_all().map_err(|e| write_err(path, e))?;
+        drop(f);
+        if force {
+            return std::fs::rename(&tmp, path).map_err(|e| write_err(path, e));
+        }
+        // Without --force, a file that appeared meanwhile is not replaced either: a hard
+        // link fails on an existing name. File systems without hard links fall back to a
+        // check and a rename.
+        match std::fs::hard_link(&tmp, path) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(GuardError::Exists {
+                path: path.to_path_buf(),
+            }),
+            Err(_) if std::fs::symlink_metadata(path).is_ok() => Err(GuardError::Exists {
+                path: path.to_path_buf(),
+            }),
+            Err(_) => std::fs::rename(&tmp, path).map_err(|e| write_err(path, e)),
+        }
+    })();
+    let _ = std::fs::remove_file(&tmp);
+    drop(guard);
+    res
+}
+
+/// Staging paths that exist now, for [`cleanup_staging`].
+static STAGING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+/// Raised by [`cleanup_staging`]: writers should stop creating files.
+static STOPPING: AtomicBool = AtomicBool::new(false);
+
+fn registry() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    STAGING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Registers a staging path (a folder or a temporary file) for as long as the guard lives.
+/// The guard does not delete anything: its owner removes or commits the path, then drops
+/// the guard. A path already renamed into place is gone from its staging name, so a
+/// cleanup that runs in between removes nothing.
+#[derive(Debug)]
+pub struct StagingGuard {
+    path: PathBuf,
+}
+
+impl StagingGuard {
+    pub fn register(path: &Path) -> Self {
+        let path = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        registry().push(path.clone());
+        StagingGuard { path }
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for StagingGuard {
+    fn drop(&mut self) {
+        let mut r = registry();
+        if let Some(i) = r.iter().rposition(|p| p == &self.path) {
+            r.remove(i);
+        }
+    }
+}
+
+/// The staging paths registered now.
+pub fn registered_staging() -> Vec<PathBuf> {
+    registry().clone()
+}
+
+/// Removes every registered staging path (for the SIGINT/SIGTERM handler, before it exits)
+/// and raises [`stopping`]. Returns how many paths were removed.
+pub fn cleanup_staging() -> usize {
+    STOPPING.store(true, Ordering::SeqCst);
+    let paths = registry().clone();
+    let mut n = 0;
+    for p in paths {
+        let removed = match std::fs::symlink_metadata(&p) {
+            Ok(md) if md.is_dir() => std::fs::remove_dir_all(&p).is_ok(),
+            Ok(_) => std::fs::remove_file(&p).is_ok(),
+            Err(_) => false,
+        };
+        n += usize::from(removed);
+    }
+    n
+}
+
+/// Whether a cleanup has run: a long loop that writes into staging should stop.
+pub fn stopping() -> bool {
+    STOPPING.load(Ordering::SeqCst)
+}
+
+/// Removes the registered staging, then ends the process with `code` (130 after SIGINT).
+pub fn exit_after_cleanup(code: i32) -> ! {
+    cleanup_staging();
+    std::process::exit(code)
+}
+
+/// The staging path of output `target`: `.NAME.partial-PID` beside it, NAME cut so that the
+/// whole name fits in 255 bytes (a long valid target name still works).
+pub fn staging_path_for(target: &Path) -> PathBuf {
+    let name = target
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let suffix = format!(".partial-{}", std::process::id());
+    let room = MAX_NAME_BYTES - 1 - suffix.len();
+    let mut cut = name.len().min(room);
+    while !name.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    target.with_file_name(format!(".{}{suffix}", &name[..cut]))
+}
+
+/// The process id a staging name carries (`….partial-PID`, `….partial-PID.old`,
+/// `.cobot-track-PID-N.tmp`).
+pub fn staging_pid(name: &str) -> Option<u32> {
+    if let Some(i) = name.rfind(".partial-") {
+        let rest = &name[i + ".partial-".len()..];
+        let rest = rest.strip_suffix(".old").unwrap_or(rest);
+        return rest.parse().ok();
+    }
+    let rest = name.strip_prefix(".cobot-track-")?.strip_suffix(".tmp")?;
+    rest.split_once('-')?.0.parse().ok()
+}
+
+/// Whether process `pid` is alive; `true` when it cannot be told (no /proc), so that
+/// nothing is removed on a guess.
+pub fn pid_alive(pid: u32) -> bool {
+    if !Path::new("/proc/self").exists() {
+        return true;
+    }
+    pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// Staging entries in `dir` left by processes that are no longer alive, to remove (or name)
+/// before writing a new output there.
+pub fn stale_staging(dir: &Path) -> Vec<PathBuf> {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut v: Vec<PathBuf> = rd
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            matches!(staging_pid(&name), Some(pid) if !pid_alive(pid))
+        })
+        .map(|e| e.path())
+        .collect();
+    v.sort();
+    v
+}
+
+/// Removes [`stale_staging`] of `dir`; returns what was removed.
+pub fn remove_stale_staging(dir: &Path) -> Vec<PathBuf> {
+    stale_staging(dir)
+        .into_iter()
+        .filter(|p| match std::fs::symlink_metadata(p) {
+            Ok(md) if md.is_dir() => std::fs::remove_dir_all(p).is_ok(),
+            Ok(_) => std::fs::remove_file(p).is_ok(),
+            Err(_) => false,
+        })
+        .collect()
+}
+
+/// Caps a count the user gives: `value` itself, or an error naming the flag and the limit.
+pub fn cap_count(flag: &str, value: u64, max: u64) -> Result<u64, GuardError> {
+    if value > max {
+        return Err(GuardError::Count {
+            flag: flag.into(),
+            value: value.to_string(),
+            max: max.to_string(),
+        });
+    }
+    Ok(value)
+}
+
+/// Caps a rate the user gives (frames per second, ...): finite, > 0 and at most `max`.
+pub fn cap_positive_f64(flag: &str, value: f64, max: f64) -> Result<f64, GuardError> {
+    if !(value.is_finite() && value > 0.0 && value <= max) {
+        return Err(GuardError::Rate {
+            flag: flag.into(),
+            value,
+            max,
+        });
+    }
+    Ok(value)
+}
+
+/// 64-bit FNV-1a, a simple stable hash for fingerprints (not for security).
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv64(u64);
+
+impl Default for Fnv64 {
+    fn default() -> Self {
+        Fnv64(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv64 {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    pub fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 ^= u64::from(*b);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
+    pub fn finish(&self) -> u64 {
+        self.0
+    }
+
+    /// The hash as 16 hexadecimal digits.
+    pub fn hex(&self) -> String {
+        format!("{:016x}", self.0)
+    }
+}
+
+/// A fingerprint of the contents of `files`, in the order given (each file's length, then
+/// its bytes), as 16 hexadecimal digits. Paths do not enter it: moving a project keeps its
+/// fingerprint, editing any byte of any file changes it. Each file is read through
+/// [`read_input`] with the [`MAX_STATE_BYTES`] cap.
+pub fn fingerprint_files(files: &[&Path]) -> Result<String, GuardError> {
+    let mut h = Fnv64::new();
+    for f in files {
+        let bytes = read_input(f, "input", MAX_STATE_BYTES)?;
+        h.write(&(bytes.len() as u64).to_le_bytes());
+        h.write(&bytes);
+    }
+    Ok(h.hex())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, Instant};
+
+    /// Tests that register staging take this lock: `cleanup_staging` removes every
+    /// registered path of the process.
+    static REGISTRY: Mutex<()> = Mutex::new(());
+
+    fn lock() -> std::sync::MutexGuard<'static, ()> {
+        REGISTRY.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn tmp() -> tempfile::TempDir {
+        tempfile::tempdir().unwrap()
+    }
+
+    fn mkfifo(p: &Path) {
+        let st = std::process::Command::new("mkfifo")
+            .arg(p)
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+
+    #[test]
+    fn inputs_must_be_regular_files_of_bounded_size() {
+        let d = tmp();
+        let f = d.path().join("s.toml");
+        std::fs::write(&f, "name = \"x\"\n").unwrap();
+        assert_eq!(
+            read_input_text(&f, "scenario", 100).unwrap(),
+            "name = \"x\"\n"
+        );
+        // A folder, a FIFO (no blocking), a device, a symlink to a folder.
+        let sub = d.path().join("sub");
+        std::fs::create_dir(&sub).unwrap();
+        let fifo = d.path().join("pipe");
+        mkfifo(&fifo);
+        let link = d.path().join("link");
+        std::os::unix::fs::symlink(&sub, &link).unwrap();
+        let t0 = Instant::now();
+        for (p, kind) in [
+            (&sub, "a folder"),
+            (&fifo, "a FIFO"),
+            (&PathBuf::from("/dev/zero"), "a device"),
+            (&link, "a folder"),
+        ] {
+            let e = read_input(p, "model", 1 << 20).unwrap_err();
+            let m = e.to_string();
+            assert!(matches!(e, GuardError::NotRegular { .. }), "{m}");
+            assert!(
+                m.contains(kind) && m.contains(&p.display().to_string()),
+                "{m}"
+            );
+            assert!(m.starts_with("model "), "{m}");
+        }
+        assert!(t0.elapsed() < Duration::from_secs(2));
+        // Over the cap, by metadata (a sparse file takes no disk).
+        let big = d.path().join("big");
+        std::fs::File::create(&big)
+            .unwrap()
+            .set_len(MAX_SCENARIO_BYTES + 1)
+            .unwrap();
+        let e = read_input(&big, "scenario", MAX_SCENARIO_BYTES).unwrap_err();
+        assert!(e.to_string().contains("4 MiB limit"), "{e}");
+        assert!(check_input(&big, "scenario", MAX_SCENARIO_BYTES).is_err());
+        assert_eq!(check_input(&f, "scenario", 100).unwrap(), 11);
+        // Missing, and not UTF-8.
+        let e = read_input(&d.path().join("nope"), "gains file", 10).unwrap_err();
+        assert!(matches!(e, GuardError::Read { .. }));
+        assert!(e.to_string().contains("nope"));
+        std::fs::write(&f, [0xff, 0xfe]).unwrap();
+        assert!(matches!(
+            read_input_text(&f, "scenario", 10),
+            Err(GuardError::NotText { .. })
+        ));
+        // Into the crate's error: reading stays an Io error, the rest a one-line message.
+        let e: crate::Error = read_input(&sub, "model", 10).unwrap_err().into();
+        assert!(e.to_string().contains("is a folder"), "{e}");
+    }
+
+    #[test]
+    fn outputs_may_not_be_hold_or_lie_inside_inputs() {
+        let d = tmp();
+        let proj = d.path().join("proj");
+        std::fs::create_dir(&proj).unwrap();
+        let s = proj.join("s.toml");
+        std::fs::write(&s, "x").unwrap();
+        let models = d.path().join("models");
+        std::fs::create_dir(&models).unwrap();
+        let inputs: [&Path; 2] = [&s, &models];
+        let rel = |out: &Path| match check_output_vs_inputs(out, &inputs) {
+            Ok(()) => None,
+            Err(GuardError::OutputHitsInput { relation, .. }) => Some(relation),
+            Err(e) => panic!("{e}"),
+        };
+        assert_eq!(rel(&s), Some(Relation::Same));
+        assert_eq!(rel(&proj), Some(Relation::Holds));
+        assert_eq!(rel(d.path()), Some(Relation::Holds));
+        assert_eq!(rel(&s.join("res")), Some(Relation::InsideFile));
+        assert_eq!(rel(&models), Some(Relation::Same));
+        // A new folder inside an input folder, or beside the inputs, is fine.
+        assert_eq!(rel(&models.join("res")), None);
+        assert_eq!(rel(&proj.join("res")), None);
+        assert_eq!(rel(&d.path().join("res")), None);
+        // Through symbolic links, and with `..` in a path that does not exist yet.
+        let link = d.path().join("lnk");
+        std::os::unix::fs::symlink(&proj, &link).unwrap();
+        assert_eq!(rel(&link), Some(Relation::Holds));
+        assert_eq!(rel(&link.join("s.toml")), Some(Relation::Same));
+        assert_eq!(rel(&d.path().join("new/../proj")), Some(Relation::Holds));
+        assert_eq!(rel(&d.path().join("new/../other")), None);
+        let via_link: [&Path; 1] = [&link.join("s.toml")];
+        assert!(check_output_vs_inputs(&proj, &via_link).is_err());
+        // The message names both paths.
+        let m = check_output_vs_inputs(&proj, &inputs)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            m.contains(&proj.display().to_string()) && m.contains("s.toml"),
+            "{m}"
+        );
+        assert!(m.contains("holds"), "{m}");
+        // The working directory as an input refuses `.` and its parents.
+        let cwd = std::env::current_dir().unwrap();
+        let here: [&Path; 1] = [&cwd];
+        assert!(check_output_vs_inputs(Path::new("."), &here).is_err());
+        assert!(check_output_vs_inputs(Path::new(".."), &here).is_err());
+        assert!(check_output_vs_inputs(Path::new("res-new"), &here).is_ok());
+    }
+
+    #[test]
+    fn force_replaces_only_empty_folders_and_folders_the_tool_wrote() {
+        let d = tmp();
+        let res = d.path().join("res");
+        assert!(!may_replace_dir(&res).unwrap());
+        std::fs::create_dir(&res).unwrap();
+        assert!(may_replace_dir(&res).unwrap());
+        std::fs::write(res.join("notes.txt"), "mine").unwrap();
+        let e = may_replace_dir(&res).unwrap_err().to_string();
+        assert!(
+            e.contains("notes.txt") && e.contains("not written by"),
+            "{e}"
+        );
+        // A folder the tool wrote.
+        std::fs::remove_file(res.join("notes.txt")).unwrap();
+        std::fs::create_dir_all(res.join("figures")).unwrap();
+        std::fs::write(res.join("metrics.json"), "{}").unwrap();
+        std::fs::write(res.join("figures/a.png"), "png").unwrap();
+        write_manifest(&res, "run").unwrap();
+        let m = read_manifest(&res).unwrap().unwrap();
+        assert_eq!(m.entries, ["figures", "figures/a.png", "metrics.json"]);
+        assert_eq!((m.tool.as_str(), m.command.as_str()), (TOOL_NAME, "run"));
+        assert!(may_replace_dir(&res).unwrap());
+        // ... to which the user added a file is the user's again.
+        std::fs::write(res.join("figures/mine.txt"), "x").unwrap();
+        let e = may_replace_dir(&res).unwrap_err().to_string();
+        assert!(e.contains("figures/mine.txt"), "{e}");
+        // A file, and a manifest that is not ours.
+        let f = d.path().join("f.txt");
+        std::fs::write(&f, "x").unwrap();
+        assert!(may_replace_dir(&f)
+            .unwrap_err()
+            .to_string()
+            .contains("not a folder"));
+        let other = d.path().join("other");
+        std::fs::create_dir(&other).unwrap();
+        std::fs::write(other.join(MANIFEST_NAME), "{\"tool\": \"x\"}").unwrap();
+        assert!(may_replace_dir(&other).is_err());
+    }
+
+    #[test]
+    fn single_files_are_atomic_and_never_replace_inputs() {
+        let _l = lock();
+        let d = tmp();
+        let s = d.path().join("s.toml");
+        std::fs::write(&s, "scenario").unwrap();
+        let inputs: [&Path; 1] = [&s];
+        let out = d.path().join("inv.json");
+        write_file_atomic(&out, b"1", false, &inputs).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"1");
+        let e = write_file_atomic(&out, b"2", false, &inputs).unwrap_err();
+        assert!(matches!(e, GuardError::Exists { .. }), "{e}");
+        assert!(e.to_string().contains("--force"));
+        write_file_atomic(&out, b"2", true, &inputs).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"2");
+        // An input, directly or through a symlink, even with --force.
+        let link = d.path().join("link.json");
+        std::os::unix::fs::symlink(&s, &link).unwrap();
+        for p in [&s, &link] {
+            let e = write_file_atomic(p, b"x", true, &inputs).unwrap_err();
+            assert!(matches!(e, GuardError::OutputHitsInput { .. }), "{e}");
+        }
+        assert_eq!(std::fs::read(&s).unwrap(), b"scenario");
+        // A folder, and a missing parent; no temporary file is left.
+        assert!(write_file_atomic(d.path(), b"x", true, &[]).is_err());
+        assert!(write_file_atomic(&d.path().join("no/x.json"), b"x", true, &[]).is_err());
+        // A long name works: the temporary name is short.
+        let long = d.path().join("n".repeat(250));
+        write_file_atomic(&long, b"x", false, &[]).unwrap();
+        let mut names: Vec<String> = std::fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["inv.json", "link.json", &"n".repeat(250), "s.toml"]);
+        assert!(!registered_staging().iter().any(|p| p.starts_with(d.path())));
+    }
+
+    #[test]
+    fn staging_is_registered_cleaned_and_found_when_stale() {
+        let _l = lock();
+        let d = tmp();
+        let a = d.path().join(".res.partial-1");
+        let b = d.path().join(".x.json.partial-2");
+        std::fs::create_dir_all(a.join("frames")).unwrap();
+        std::fs::write(&b, "x").unwrap();
+        let ga = StagingGuard::register(&a);
+        {
+            let _gb = StagingGuard::register(&b);
+            assert!(registered_staging().iter().any(|p| p == &b));
+        }
+        assert!(!registered_staging().iter().any(|p| p == &b));
+        assert_eq!(ga.path(), a.as_path());
+        assert!(cleanup_staging() >= 1);
+        assert!(stopping());
+        assert!(
+            !a.exists() && b.exists(),
+            "only registered paths are removed"
+        );
+        drop(ga);
+
+        // Stale: names carrying the PID of a process that is gone.
+        let me = std::process::id();
+        for n in [
+            ".res.partial-4194999".to_string(),
+            ".res.partial-4194999.old".into(),
+            ".cobot-track-4194998-3.tmp".into(),
+            format!(".res.partial-{me}"),
+            ".live.partial-1".into(),
+            "res".into(),
+        ] {
+            std::fs::create_dir_all(d.path().join(n)).unwrap();
+        }
+        let stale: Vec<String> = stale_staging(d.path())
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            stale,
+            [
+                ".cobot-track-4194998-3.tmp",
+                ".res.partial-4194999",
+                ".res.partial-4194999.old"
+            ]
+        );
+        assert_eq!(remove_stale_staging(d.path()).len(), 3);
+        assert!(stale_staging(d.path()).is_empty());
+        assert!(d.path().join(".live.partial-1").exists());
+        assert_eq!(staging_pid(".x.partial-12"), Some(12));
+        assert_eq!(staging_pid("plain"), None);
+    }
+
+    #[test]
+    fn staging_names_fit_a_long_target() {
+        let t = Path::new("/tmp").join("o".repeat(254));
+        let s = staging_path_for(&t);
+        let name = s.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(name.len() <= 255, "{}", name.len());
+        assert_eq!(staging_pid(&name), Some(std::process::id()));
+        assert_eq!(s.parent(), Some(Path::new("/tmp")));
+        let short = staging_path_for(Path::new("out/res"));
+        assert_eq!(
+            short,
+            PathBuf::from(format!("out/.res.partial-{}", std::process::id()))
+        );
+        // Cutting never splits a character.
+        let t = Path::new("é".repeat(127).as_str()).to_path_buf();
+        assert!(staging_path_for(&t).to_str().is_some());
+    }
+
+    #[test]
+    fn counts_and_rates_are_capped_with_the_flag_and_limit_named() {
+        assert_eq!(cap_count("--threads", 8, MAX_THREADS).unwrap(), 8);
+        let e = cap_count("--threads", 100_000, MAX_THREADS)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "--threads 100000: at most 1024");
+        assert_eq!(cap_positive_f64("--fps", 25.0, MAX_FPS).unwrap(), 25.0);
+        for v in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e9] {
+            let e = cap_positive_f64("--fps", v, MAX_FPS)
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with("--fps ") && e.contains("at most 1000"), "{e}");
+        }
+    }
+
+    #[test]
+    fn fingerprints_follow_contents_not_paths() {
+        let d = tmp();
+        let (a, b) = (d.path().join("a"), d.path().join("b"));
+        std::fs::create_dir_all(&a).unwrap();
+        std::fs::create_dir_all(&b).unwrap();
+        for dir in [&a, &b] {
+            std::fs::write(dir.join("s.toml"), "scenario").unwrap();
+            std::fs::write(dir.join("m.xml"), "<mujoco/>").unwrap();
+        }
+        let fp =
+            |dir: &Path| fingerprint_files(&[&dir.join("s.toml"), &dir.join("m.xml")]).unwrap();
+        assert_eq!(fp(&a), fp(&b));
+        assert_eq!(fp(&a).len(), 16);
+        std::fs::write(b.join("m.xml"), "<mujoco />").unwrap();
+        assert_ne!(fp(&a), fp(&b));
+        // Order and boundaries count: "ab"+"c" differs from "a"+"bc".
+        std::fs::write(a.join("x"), "ab").unwrap();
+        std::fs::write(a.join("y"), "c").unwrap();
+        std::fs::write(b.join("x"), "a").unwrap();
+        std::fs::write(b.join("y"), "bc").unwrap();
+        let two = |dir: &Path| fingerprint_files(&[&dir.join("x"), &dir.join("y")]).unwrap();
+        assert_ne!(two(&a), two(&b));
+        assert!(fingerprint_files(&[&a.join("missing")]).is_err());
+        // FNV-1a test vector.
+        let mut h = Fnv64::new();
+        h.write(b"a");
+        assert_eq!(h.finish(), 0xaf63_dc4c_8601_ec8c);
+    }
+
+    #[test]
+    fn messages_are_clipped() {
+        assert_eq!(clip("short", 10), "short");
+        let c = clip(&"x".repeat(400_000), 80);
+        assert!(
+            c.chars().count() < 110 && c.contains("400000 characters"),
+            "{c}"
+        );
+        assert_eq!(short_number(0.5), "0.5");
+        assert_eq!(short_number(1e308), "1e308");
+        assert_eq!(short_number(-3.0), "-3");
+    }
+}
