@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::error::{Error, Result};
+use crate::fsguard;
 
 /// Relative and absolute tolerance of one metric.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -68,20 +69,207 @@ impl Default for Tolerances {
     }
 }
 
+/// The metrics of one joint in a metrics document, with the names of a revolute joint;
+/// a prismatic joint's `*_deg` and `*_rad` are named `*_mm` and `*_m`.
+pub const METRICS: [&str; 16] = [
+    "rmse_deg",
+    "rmse_rad",
+    "max_abs_deg",
+    "max_abs_rad",
+    "ss_mean_abs_deg",
+    "ss_mean_abs_rad",
+    "ss_max_abs_deg",
+    "ss_max_abs_rad",
+    "iae",
+    "itae",
+    "settling_time_s",
+    "rise_time_s",
+    "overshoot_pct",
+    "effort",
+    "peak_torque",
+    "saturation_time_s",
+];
+
+/// Whether `name` is a metric of a metrics document (either unit of a joint).
+pub fn is_metric(name: &str) -> bool {
+    let base = if let Some(b) = name.strip_suffix("_mm") {
+        format!("{b}_deg")
+    } else if let Some(b) = name.strip_suffix("_m") {
+        format!("{b}_rad")
+    } else {
+        name.to_string()
+    };
+    METRICS.contains(&base.as_str())
+}
+
 impl Tolerances {
-    /// `DIR/tolerances.toml` if present, else the defaults.
+    /// `DIR/tolerances.toml` if present (a regular file of at most
+    /// [`crate::fsguard::MAX_SMALL_STATE_BYTES`]), else the defaults.
     pub fn load(dir: &Path) -> Result<Self> {
         let p = dir.join("tolerances.toml");
-        match std::fs::read_to_string(&p) {
-            Ok(text) => toml::from_str(&text).map_err(|e| Error::from_toml(&p, &text, &e)),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
-            Err(e) => Err(Error::io(&p, e)),
+        match std::fs::symlink_metadata(&p) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
+            Err(e) => return Err(Error::io(&p, e)),
+            Ok(_) => {}
         }
+        let text = fsguard::read_input_text(&p, "tolerances file", fsguard::MAX_SMALL_STATE_BYTES)?;
+        Self::parse(&p, &text)
+    }
+
+    /// Parses and checks the text of a tolerances file; `path` names it in messages.
+    pub fn parse(path: &Path, text: &str) -> Result<Self> {
+        let t: Tolerances = toml::from_str(text).map_err(|e| Error::from_toml(path, text, &e))?;
+        t.check()
+            .map_err(|m| Error::Config(format!("{}: {m}", path.display())))?;
+        Ok(t)
+    }
+
+    /// Every tolerance finite and >= 0, every metric named one of [`METRICS`] (in either
+    /// unit).
+    pub fn check(&self) -> std::result::Result<(), String> {
+        let one = |key: &str, t: &Tolerance| {
+            for (k, v) in [("rel", t.rel), ("abs", t.abs)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(format!(
+                        "{key}.{k} = {}: must be a finite number >= 0",
+                        crate::validate::show(v)
+                    ));
+                }
+            }
+            Ok(())
+        };
+        one("default", &self.default)?;
+        for (name, t) in &self.metrics {
+            if !is_metric(name) {
+                return Err(format!(
+                    "metrics.{}: not a metric (the metrics are {})",
+                    fsguard::clip(name, 60),
+                    METRICS.join(", ")
+                ));
+            }
+            one(&format!("metrics.{name}"), t)?;
+        }
+        Ok(())
     }
 
     fn get(&self, metric: &str) -> Tolerance {
         self.metrics.get(metric).copied().unwrap_or(self.default)
     }
+}
+
+fn golden_err(path: &Path, at: &str, m: impl std::fmt::Display) -> Error {
+    Error::Config(format!("golden file {}: {at}: {m}", path.display()))
+}
+
+/// Checks a golden file (a metrics document) as strictly as a scenario: only the keys a
+/// metrics document has, of their types; the scenario named as the file is; every
+/// controller with its joints, whose metrics are known names with numbers >= 0 or null.
+pub fn check_golden(path: &Path, doc: &Value, scenario: &str) -> Result<()> {
+    let top = doc
+        .as_object()
+        .ok_or_else(|| golden_err(path, "the document", "must be a JSON object"))?;
+    const TOP: [&str; 5] = [
+        "scenario",
+        "joints",
+        "control_period_s",
+        "steady_state_window_s",
+        "controllers",
+    ];
+    if let Some(k) = top.keys().find(|k| !TOP.contains(&k.as_str())) {
+        return Err(golden_err(path, &fsguard::clip(k, 60), "not a key of a metrics document"));
+    }
+    if let Some(v) = top.get("scenario") {
+        if v.as_str() != Some(scenario) {
+            return Err(golden_err(
+                path,
+                "scenario",
+                format!("must be \"{scenario}\", the scenario it is the golden file of"),
+            ));
+        }
+    }
+    if let Some(v) = top.get("joints") {
+        if !v.as_array().is_some_and(|a| a.iter().all(Value::is_string)) {
+            return Err(golden_err(path, "joints", "must be a list of joint names"));
+        }
+    }
+    for k in ["control_period_s", "steady_state_window_s"] {
+        if let Some(v) = top.get(k) {
+            if !v.as_f64().is_some_and(|x| x.is_finite() && x > 0.0) {
+                return Err(golden_err(path, k, "must be a number > 0"));
+            }
+        }
+    }
+    let controllers = top
+        .get("controllers")
+        .and_then(Value::as_object)
+        .ok_or_else(|| golden_err(path, "controllers", "must be an object of controllers"))?;
+    if controllers.is_empty() {
+        return Err(golden_err(path, "controllers", "names no controller"));
+    }
+    for (name, c) in controllers {
+        check_golden_controller(path, &format!("controllers.{}", fsguard::clip(name, 60)), c)?;
+    }
+    Ok(())
+}
+
+fn check_golden_controller(path: &Path, key: &str, c: &Value) -> Result<()> {
+    const KEYS: [&str; 6] = [
+        "joints",
+        "diverged",
+        "mujoco_warnings",
+        "steps",
+        "simulated_time_s",
+        "lyapunov",
+    ];
+    let c = c
+        .as_object()
+        .ok_or_else(|| golden_err(path, key, "must be an object"))?;
+    if let Some(k) = c.keys().find(|k| !KEYS.contains(&k.as_str())) {
+        return Err(golden_err(
+            path,
+            &format!("{key}.{}", fsguard::clip(k, 60)),
+            "not a key of a controller's metrics",
+        ));
+    }
+    match c.get("diverged") {
+        None | Some(Value::Null) => {}
+        Some(Value::Object(d))
+            if d.get("time").and_then(Value::as_f64).is_some()
+                && d.get("reason").is_some_and(Value::is_string) => {}
+        Some(_) => {
+            return Err(golden_err(
+                path,
+                &format!("{key}.diverged"),
+                "must be null or {time, reason}",
+            ))
+        }
+    }
+    if let Some(v) = c.get("steps") {
+        if v.as_u64().is_none() {
+            return Err(golden_err(path, &format!("{key}.steps"), "must be a whole number >= 0"));
+        }
+    }
+    let joints = c
+        .get("joints")
+        .and_then(Value::as_array)
+        .ok_or_else(|| golden_err(path, &format!("{key}.joints"), "must be a list of joints"))?;
+    for (j, m) in joints.iter().enumerate() {
+        let at = format!("{key}.joint{}", j + 1);
+        let m = m
+            .as_object()
+            .ok_or_else(|| golden_err(path, &at, "must be an object of metrics"))?;
+        for (k, v) in m {
+            let at = format!("{at}.{}", fsguard::clip(k, 60));
+            if !is_metric(k) {
+                return Err(golden_err(path, &at, "not a metric"));
+            }
+            let ok = v.is_null() || v.as_f64().is_some_and(|x| x.is_finite() && x >= 0.0);
+            if !ok {
+                return Err(golden_err(path, &at, "must be a number >= 0 or null"));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// One compared value.
@@ -157,9 +345,14 @@ pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) ->
         }
         for (j, (ga, na)) in gj.iter().zip(nj).enumerate() {
             let Some(ga) = ga.as_object() else { continue };
+            let empty_now = serde_json::Map::new();
+            let na_obj = na.as_object().unwrap_or(&empty_now);
             for (metric, gv) in ga {
                 let key = format!("joint{}.{metric}", j + 1);
-                let nv = &na[metric.as_str()];
+                let Some(nv) = na_obj.get(metric.as_str()) else {
+                    out.push(row(name, key, num(gv), None, 0.0, false, "not in the run's metrics"));
+                    continue;
+                };
                 let t = tol.get(metric);
                 match (num(gv), num(nv)) {
                     (Some(a), Some(b)) => {
@@ -170,6 +363,11 @@ pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) ->
                     (None, None) => out.push(row(name, key, None, None, 0.0, true, "")),
                     (a, b) => out.push(row(name, key, a, b, 0.0, false, "null on one side")),
                 }
+            }
+            // A metric the run produces must be in the golden file too.
+            for (metric, nv) in na_obj.iter().filter(|(m, _)| !ga.contains_key(*m)) {
+                let key = format!("joint{}.{metric}", j + 1);
+                out.push(row(name, key, None, num(nv), 0.0, false, "missing in the golden file"));
             }
         }
     }
@@ -241,11 +439,15 @@ fn xml_escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// How every JUnit report of [`junit`] begins: an existing file that begins so was written
+/// by `check` and may be replaced by the next one.
+pub const JUNIT_HEAD: &str = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"cobot-track check\" ";
+
 /// JUnit XML: one test case per compared value.
 pub fn junit(rows: &[Comparison]) -> String {
     let failures = rows.iter().filter(|r| !r.passed).count();
     let mut s = format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"cobot-track check\" tests=\"{}\" failures=\"{failures}\" errors=\"0\">\n",
+        "{JUNIT_HEAD}tests=\"{}\" failures=\"{failures}\" errors=\"0\">\n",
         rows.len()
     );
     for r in rows {

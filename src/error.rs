@@ -71,11 +71,24 @@ impl Error {
         }
     }
 
-    /// A TOML error as one line: file, line, column, message and the offending line's text.
+    /// A TOML error as one line: file, line, column, the table and key at fault, the
+    /// message and the offending line's text (long values and lines clipped).
     pub fn from_toml(path: &std::path::Path, text: &str, e: &toml::de::Error) -> Self {
-        let (line, column, snippet) = match e.span() {
+        Self::from_toml_with_key(path, text, e, None)
+    }
+
+    /// [`Self::from_toml`] with the table and key at fault when the caller found them
+    /// (`controllers[1].kappa`): an error inside an internally tagged table points at the
+    /// header of the table's array, not at the key.
+    pub fn from_toml_with_key(
+        path: &std::path::Path,
+        text: &str,
+        e: &toml::de::Error,
+        found: Option<&str>,
+    ) -> Self {
+        let (line, column, snippet, at) = match e.span() {
             Some(span) => {
-                let before = &text[..span.start.min(text.len())];
+                let before = &text[..floor_char(text, span.start)];
                 let line = before.matches('\n').count() + 1;
                 let start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
                 let column = before[start..].chars().count() + 1;
@@ -89,13 +102,23 @@ impl Error {
                     .unwrap_or("")
                     .trim()
                     .to_string();
-                (line, column, code)
+                let (table, line_key) = toml_location(text, span.start);
+                let at = match (table, line_key, found) {
+                    (Some(t), Some(k), _) => Some(format!("{t}.{k}")),
+                    (None, Some(k), _) => Some(k),
+                    (_, None, Some(f)) => Some(f.to_string()),
+                    (t, None, None) => t,
+                };
+                (line, column, code, at)
             }
-            None => (0, 0, String::new()),
+            None => (0, 0, String::new(), None),
         };
-        let mut message = e.message().replace('\n', " ").trim().to_string();
+        let mut message = clip(e.message().replace('\n', " ").trim(), 160);
+        if let Some(at) = at {
+            message = format!("{}: {message}", clip(&at, 60));
+        }
         if !snippet.is_empty() {
-            message = format!("{message} (at `{snippet}`)");
+            message = format!("{message} (at `{}`)", clip(&snippet, 60));
         }
         Error::Parse {
             path: path.to_path_buf(),
@@ -104,6 +127,75 @@ impl Error {
             message,
         }
     }
+}
+
+/// `text` cut to at most `max` characters, the cut marked with the full length, for echoing
+/// user input in messages (a 400 KB source line is not repeated whole).
+pub fn clip(text: &str, max: usize) -> String {
+    let n = text.chars().count();
+    if n <= max {
+        return text.to_string();
+    }
+    let head: String = text.chars().take(max.saturating_sub(1)).collect();
+    format!("{head}… ({n} characters)")
+}
+
+/// The largest char boundary of `text` at or below `i`.
+fn floor_char(text: &str, i: usize) -> usize {
+    let mut i = i.min(text.len());
+    while !text.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+/// The name of a table header line (`[a.b]` or `[[a.b]]`) and whether it is an array of
+/// tables; `None` for any other line.
+fn header(line: &str) -> Option<(String, bool)> {
+    let t = line.split('#').next().unwrap_or("").trim();
+    let (inner, array) = if let Some(r) = t.strip_prefix("[[") {
+        (r.strip_suffix("]]")?, true)
+    } else {
+        (t.strip_prefix('[')?.strip_suffix(']')?, false)
+    };
+    let ok = !inner.is_empty()
+        && inner
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.\" ".contains(c));
+    ok.then(|| (inner.replace([' ', '"'], ""), array))
+}
+
+/// Where byte `offset` of a TOML text lies: the table it is in (`controllers[1]`, counting
+/// arrays of tables from 0 as in the messages of the tool's checks) and the key of its line
+/// when the line is `key = value`.
+pub fn toml_location(text: &str, offset: usize) -> (Option<String>, Option<String>) {
+    let upto = &text[..floor_char(text, offset)];
+    let line_start = upto.rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let line_end = text[line_start..]
+        .find('\n')
+        .map(|i| line_start + i)
+        .unwrap_or(text.len());
+    let mut counts: std::collections::BTreeMap<String, usize> = Default::default();
+    let mut table = None;
+    for l in text[..line_end].lines() {
+        if let Some((name, array)) = header(l) {
+            if array {
+                let n = counts.entry(name.clone()).or_insert(0);
+                table = Some(format!("{name}[{n}]"));
+                *n += 1;
+            } else {
+                table = Some(name);
+            }
+        }
+    }
+    let line = &text[line_start..line_end];
+    let key = match line.split_once('=') {
+        Some((k, _)) if header(line).is_none() && !k.trim().is_empty() => {
+            Some(k.trim().trim_matches('"').to_string())
+        }
+        _ => None,
+    };
+    (table, key)
 }
 
 impl Error {

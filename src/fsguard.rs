@@ -50,6 +50,12 @@ pub const MAX_FPS: f64 = 1000.0;
 pub const MAX_IMAGE_SIDE: u64 = 8192;
 /// Most repetitions of a timing (`bench --repeat`).
 pub const MAX_REPEAT: u64 = 1000;
+/// Most frames of one render (`render`: duration x fps).
+pub const MAX_FRAMES: u64 = 100_000;
+/// Most samples of a sweep (`sweep --samples`, over all shards).
+pub const MAX_SAMPLES: u64 = 1_000_000_000;
+/// Longest controller name [bytes]: it names the file `NAME.csv` of a run's output.
+pub const MAX_NAME_LEN: usize = MAX_NAME_BYTES - ".csv".len();
 
 /// Name of the manifest written into every output folder.
 pub const MANIFEST_NAME: &str = ".cobot-track-output";
@@ -142,7 +148,7 @@ impl From<GuardError> for crate::error::Error {
         match e {
             GuardError::Read { path, source, .. } => crate::error::Error::Io { path, source },
             GuardError::Write { path, source } => crate::error::Error::Write { path, source },
-            other => crate::error::Error::Config(other.to_string()),
+            other => crate::error::Error::Usage(other.to_string()),
         }
     }
 }
@@ -180,16 +186,7 @@ fn human(bytes: u64) -> String {
     }
 }
 
-/// `text` cut to at most `max` characters, the cut marked with the full length, for echoing
-/// user input in messages (a 400 KB source line is not repeated whole).
-pub fn clip(text: &str, max: usize) -> String {
-    let n = text.chars().count();
-    if n <= max {
-        return text.to_string();
-    }
-    let head: String = text.chars().take(max.saturating_sub(1)).collect();
-    format!("{head}… ({n} characters)")
-}
+pub use crate::error::clip;
 
 /// A number for a message: plain when short, in exponent form when its plain form would be
 /// long (`1e308` instead of 309 digits).
@@ -350,8 +347,11 @@ pub fn check_output_vs_inputs(out: &Path, inputs: &[&Path]) -> Result<(), GuardE
             path: input.to_path_buf(),
             source: e,
         })?;
-        let is_dir = std::fs::metadata(&i).map(|m| m.is_dir()).unwrap_or(false);
-        if let Some(relation) = relation(&o, &i, is_dir) {
+        // An input that does not exist (yet) cannot be damaged.
+        let Ok(md) = std::fs::metadata(&i) else {
+            continue;
+        };
+        if let Some(relation) = relation(&o, &i, md.is_dir()) {
             return Err(GuardError::OutputHitsInput {
                 out: out.to_path_buf(),
                 input: input.to_path_buf(),
@@ -569,13 +569,22 @@ pub fn write_file_atomic(
         std::process::id(),
         TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
-    let guard = StagingGuard::register(&tmp);
-    let res = (|| {
-        let mut f = std::fs::OpenOptions::new()
+    let created = critical(|| {
+        if stopping() {
+            return Err(GuardError::Write {
+                path: path.to_path_buf(),
+                source: std::io::Error::other("interrupted"),
+            });
+        }
+        let f = std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&tmp)
             .map_err(|e| write_err(path, e))?;
+        Ok((f, StagingGuard::register(&tmp)))
+    });
+    let (mut f, guard) = created?;
+    let res = (|| {
         f.write_all(bytes).map_err(|e| write_err(path, e))?;
         f.sync_all().map_err(|e| write_err(path, e))?;
         drop(f);
@@ -645,21 +654,59 @@ pub fn registered_staging() -> Vec<PathBuf> {
     registry().clone()
 }
 
+/// Held while an output is moved into place, so that a signal handler's cleanup never runs
+/// between moving old results aside and moving the new ones in.
+static CRITICAL: Mutex<()> = Mutex::new(());
+
+/// Runs `f` with cleanups held off (they wait for it to end). For the few file-system
+/// steps that must not be cut in two: committing an output, creating a staging path (check
+/// [`stopping`] inside, so that nothing is created after a cleanup).
+pub fn critical<T>(f: impl FnOnce() -> T) -> T {
+    let _held = CRITICAL.lock().unwrap_or_else(|e| e.into_inner());
+    f()
+}
+
+fn remove_path(p: &Path) -> bool {
+    // A writer may add a file between listing a folder and removing it: try again.
+    for _ in 0..50 {
+        let gone = match std::fs::symlink_metadata(p) {
+            Ok(md) if md.is_dir() => std::fs::remove_dir_all(p).is_ok(),
+            Ok(_) => std::fs::remove_file(p).is_ok(),
+            Err(_) => return false,
+        };
+        if gone {
+            return true;
+        }
+    }
+    false
+}
+
 /// Removes every registered staging path (for the SIGINT/SIGTERM handler, before it exits)
-/// and raises [`stopping`]. Returns how many paths were removed.
+/// and raises [`stopping`]. Returns how many paths were removed. Waits for a
+/// [`critical`] section to end first.
 pub fn cleanup_staging() -> usize {
+    let _held = CRITICAL.lock().unwrap_or_else(|e| e.into_inner());
+    cleanup_locked()
+}
+
+fn cleanup_locked() -> usize {
     STOPPING.store(true, Ordering::SeqCst);
     let paths = registry().clone();
-    let mut n = 0;
-    for p in paths {
-        let removed = match std::fs::symlink_metadata(&p) {
-            Ok(md) if md.is_dir() => std::fs::remove_dir_all(&p).is_ok(),
-            Ok(_) => std::fs::remove_file(&p).is_ok(),
-            Err(_) => false,
-        };
-        n += usize::from(removed);
-    }
-    n
+    paths.iter().filter(|p| remove_path(p)).count()
+}
+
+/// Unit tests that create staging, or run a cleanup, take this lock: a cleanup removes every
+/// registered path of the process and raises [`stopping`] (the test lowers it again).
+#[cfg(test)]
+pub(crate) fn test_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Lowers [`stopping`] again after a test's cleanup.
+#[cfg(test)]
+pub(crate) fn reset_stopping() {
+    STOPPING.store(false, Ordering::SeqCst);
 }
 
 /// Whether a cleanup has run: a long loop that writes into staging should stop.
@@ -667,10 +714,22 @@ pub fn stopping() -> bool {
     STOPPING.load(Ordering::SeqCst)
 }
 
+extern "C" {
+    /// POSIX `_exit`: ends the process at once, without running `atexit` handlers or
+    /// library destructors that other threads (a simulation, a renderer) may still use.
+    fn _exit(code: std::os::raw::c_int) -> !;
+}
+
 /// Removes the registered staging, then ends the process with `code` (130 after SIGINT).
+/// Cleanups wait for a running [`critical`] section, and the lock is kept until the end, so
+/// no output is half moved into place.
 pub fn exit_after_cleanup(code: i32) -> ! {
-    cleanup_staging();
-    std::process::exit(code)
+    let _held = CRITICAL.lock().unwrap_or_else(|e| e.into_inner());
+    cleanup_locked();
+    let _ = std::io::stdout().flush();
+    let _ = std::io::stderr().flush();
+    // SAFETY: `_exit` takes no pointers and never returns; the process ends here.
+    unsafe { _exit(code) }
 }
 
 /// The staging path of output `target`: `.NAME.partial-PID` beside it, NAME cut so that the
@@ -681,7 +740,9 @@ pub fn staging_path_for(target: &Path) -> PathBuf {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
     let suffix = format!(".partial-{}", std::process::id());
-    let room = MAX_NAME_BYTES - 1 - suffix.len();
+    // Room for the leading dot and for `.old`, the name of the results a forced replacement
+    // moves aside.
+    let room = MAX_NAME_BYTES - 1 - suffix.len() - ".old".len();
     let mut cut = name.len().min(room);
     while !name.is_char_boundary(cut) {
         cut -= 1;
@@ -815,13 +876,7 @@ mod tests {
     use super::*;
     use std::time::{Duration, Instant};
 
-    /// Tests that register staging take this lock: `cleanup_staging` removes every
-    /// registered path of the process.
-    static REGISTRY: Mutex<()> = Mutex::new(());
-
-    fn lock() -> std::sync::MutexGuard<'static, ()> {
-        REGISTRY.lock().unwrap_or_else(|e| e.into_inner())
-    }
+    use super::test_lock as lock;
 
     fn tmp() -> tempfile::TempDir {
         tempfile::tempdir().unwrap()
@@ -1037,6 +1092,7 @@ mod tests {
         assert_eq!(ga.path(), a.as_path());
         assert!(cleanup_staging() >= 1);
         assert!(stopping());
+        reset_stopping();
         assert!(
             !a.exists() && b.exists(),
             "only registered paths are removed"

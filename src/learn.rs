@@ -6,8 +6,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::learning::Parametrization;
 use crate::control::FeedbackGains;
 use crate::error::{Error, Result};
+use crate::fsguard::MAX_ITERATIONS;
+use crate::scenario::{combined_print, describe_change, input_prints, InputPrint};
+use crate::validate::{show, Kind, Sign};
 use crate::plant::Plant;
 use crate::run::{simulate, Observer, StepRecord};
 use crate::scenario::Scenario;
@@ -90,10 +94,14 @@ pub struct LearnRow {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Checkpoint {
-    /// Fingerprint of the resolved scenario; resuming another scenario is refused.
+    /// Fingerprint of the scenario's settings and of the content of every file it reads
+    /// ([`crate::scenario::input_prints`]); resuming after any of them changed is refused.
     pub fingerprint: String,
     pub state: EsState,
     pub rows: Vec<LearnRow>,
+    /// The parts of the fingerprint, to say which input changed.
+    #[serde(default)]
+    pub inputs: Vec<InputPrint>,
 }
 
 /// A learning run in progress.
@@ -104,6 +112,9 @@ pub struct Learner {
     es: ExtremumSeeking,
     rows: Vec<LearnRow>,
     fingerprint: String,
+    inputs: Vec<InputPrint>,
+    /// The starting gains, flat.
+    nominal: Vec<f64>,
 }
 
 impl Learner {
@@ -135,30 +146,27 @@ impl Learner {
             )));
         }
         for (k, v) in [("learning.c1", &cfg.c1), ("learning.c2", &cfg.c2)] {
-            if v.len() != n {
-                return Err(Error::Config(format!(
-                    "{k} has {} entries but the arm has {n} joints",
-                    v.len()
-                )));
-            }
-            if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
-                return Err(Error::Config(format!(
-                    "{k}[{i}] = {}: must be a finite number >= 0",
-                    v[i]
-                )));
-            }
+            // Joints count from 1, as everywhere else.
+            crate::validate::vector(k, v, Some(n), Sign::NonNegative, Kind::Config)?;
         }
         if cfg.iterations == 0 {
             return Err(Error::Config(
                 "learning.iterations = 0: must be at least 1".into(),
             ));
         }
+        if cfg.iterations > MAX_ITERATIONS {
+            return Err(Error::Config(format!(
+                "learning.iterations = {}: at most {MAX_ITERATIONS}",
+                cfg.iterations
+            )));
+        }
         let nominal = sc.controllers[ctrl].1.gains().to_flat();
         let names: Vec<String> = (1..=n)
             .flat_map(|j| [format!("kp{j}"), format!("kd{j}")])
             .collect();
-        let es = ExtremumSeeking::new(cfg.es.clone(), nominal, &names)?;
-        let fingerprint = sc.config.fingerprint();
+        let es = ExtremumSeeking::new(cfg.es.clone(), nominal.clone(), &names)?;
+        let inputs = input_prints(&sc.config, &sc.dir)?;
+        let fingerprint = combined_print(&inputs);
         Ok(Learner {
             sc,
             cfg,
@@ -166,6 +174,8 @@ impl Learner {
             es,
             rows: Vec::new(),
             fingerprint,
+            inputs,
+            nominal,
         })
     }
 
@@ -244,24 +254,106 @@ impl Learner {
             fingerprint: self.fingerprint.clone(),
             state: self.es.state().clone(),
             rows: self.rows.clone(),
+            inputs: self.inputs.clone(),
         }
     }
 
-    /// Continues from a checkpoint of the same scenario.
+    /// Continues from a checkpoint of the same scenario, with the same inputs, after
+    /// checking every field of it ([`Self::check_checkpoint`]).
     pub fn restore(&mut self, cp: Checkpoint) -> Result<()> {
         if cp.fingerprint != self.fingerprint {
-            return Err(Error::Config(
-                "the checkpoint was written for a different scenario (or different settings)"
-                    .into(),
-            ));
+            return Err(Error::Config(format!(
+                "the checkpoint does not match the scenario: {} (pass --force to start over)",
+                describe_change(&cp.inputs, &self.inputs)
+            )));
         }
-        if cp.rows.len() as u64 != cp.state.iteration {
-            return Err(Error::Config(
-                "the checkpoint is inconsistent (rows vs iterations)".into(),
-            ));
-        }
+        self.check_checkpoint(&cp)?;
         self.es.restore(cp.state)?;
         self.rows = cp.rows;
+        Ok(())
+    }
+
+    /// The range of theta of gain `i`: the tuner keeps the estimate inside the gain bounds.
+    fn theta_range(&self, i: usize) -> (f64, f64) {
+        let es = &self.cfg.es;
+        match es.parametrization {
+            Parametrization::Additive => (es.min[i] - self.nominal[i], es.max[i] - self.nominal[i]),
+            Parametrization::Log => (
+                (es.min[i] / self.nominal[i]).ln(),
+                (es.max[i] / self.nominal[i]).ln(),
+            ),
+        }
+    }
+
+    /// Checks a checkpoint as strictly as a scenario: the iteration count within its cap
+    /// and equal to the rows; theta, the best gains and every row's gains of the tuned size
+    /// and inside their bounds; the costs non-negative and consistent with the rows.
+    pub fn check_checkpoint(&self, cp: &Checkpoint) -> Result<()> {
+        let st = &cp.state;
+        let n = self.nominal.len();
+        let bad = |m: String| Err(Error::Config(format!("the checkpoint's {m}")));
+        if st.iteration > MAX_ITERATIONS {
+            return bad(format!("state.iteration = {}: at most {MAX_ITERATIONS}", st.iteration));
+        }
+        if cp.rows.len() as u64 != st.iteration {
+            return bad(format!(
+                "state.iteration = {} but it holds {} rows",
+                st.iteration,
+                cp.rows.len()
+            ));
+        }
+        let lo_hi: Vec<(f64, f64)> = (0..n).map(|i| self.theta_range(i)).collect();
+        let gain_bounds: Vec<(f64, f64)> = (0..n)
+            .map(|i| (self.cfg.es.min[i], self.cfg.es.max[i]))
+            .collect();
+        check_within("state.theta", &st.theta, &lo_hi).or_else(bad)?;
+        if let Some(g) = &st.best_gains {
+            check_within("state.best_gains", g, &gain_bounds).or_else(bad)?;
+        }
+        for (k, v) in [
+            ("state.mean", st.mean),
+            ("state.first_cost", st.first_cost),
+            ("state.best_cost", st.best_cost),
+        ] {
+            if let Some(v) = v {
+                let ok = v.is_finite() && (k == "state.mean" || v >= 0.0);
+                if !ok {
+                    return bad(format!("{k} = {}: must be a finite number{}", show(v),
+                        if k == "state.mean" { "" } else { " >= 0" }));
+                }
+            }
+        }
+        if st.best_cost.is_some() != st.best_gains.is_some() {
+            return bad("state.best_cost and state.best_gains: one is set without the other".into());
+        }
+        for (k, r) in cp.rows.iter().enumerate() {
+            check_row(k, r, &gain_bounds, &lo_hi).or_else(bad)?;
+        }
+        self.check_consistency(cp).or_else(bad)
+    }
+
+    /// The state must be what the rows lead to: theta the last row's, the first cost the
+    /// first finite one, the best cost the lowest of the healthy iterations.
+    fn check_consistency(&self, cp: &Checkpoint) -> std::result::Result<(), String> {
+        let st = &cp.state;
+        if let Some(last) = cp.rows.last() {
+            if last.theta.iter().zip(&st.theta).any(|(a, b)| a.to_bits() != b.to_bits()) {
+                return Err("state.theta differs from the last row's theta".into());
+            }
+        }
+        let first = cp.rows.iter().map(|r| r.cost).find(|c| c.is_finite());
+        if first != st.first_cost {
+            return Err("state.first_cost differs from the first finite cost of the rows".into());
+        }
+        let best = cp
+            .rows
+            .iter()
+            .filter(|r| !r.diverged)
+            .map(|r| r.cost)
+            .fold(None, |m: Option<f64>, c| Some(m.map_or(c, |m| m.min(c))));
+        if best != st.best_cost {
+            return Err("state.best_cost differs from the lowest cost of the rows".into());
+        }
         Ok(())
     }
 
@@ -313,6 +405,59 @@ impl Learner {
     }
 }
 
+/// Checks a vector of the tuned size whose entries lie within their bounds.
+fn check_within(key: &str, v: &[f64], bounds: &[(f64, f64)]) -> std::result::Result<(), String> {
+    if v.len() != bounds.len() {
+        return Err(format!(
+            "{key} has {} entries but {} gains are tuned",
+            v.len(),
+            bounds.len()
+        ));
+    }
+    // Room for rounding at the bounds.
+    let slack = |x: f64| 1e-9 * x.abs().max(1.0);
+    for (i, (x, (lo, hi))) in v.iter().zip(bounds).enumerate() {
+        if !(x.is_finite() && *x >= lo - slack(*lo) && *x <= hi + slack(*hi)) {
+            return Err(format!(
+                "{key}, entry {} = {}: must be a finite number in [{}, {}]",
+                i + 1,
+                show(*x),
+                show(*lo),
+                show(*hi)
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks row `k` of a checkpoint.
+fn check_row(
+    k: usize,
+    r: &LearnRow,
+    gains: &[(f64, f64)],
+    theta: &[(f64, f64)],
+) -> std::result::Result<(), String> {
+    let key = format!("rows[{k}]");
+    if r.iteration != k as u64 + 1 {
+        return Err(format!(
+            "{key}.iteration = {}: must be {}",
+            r.iteration,
+            k + 1
+        ));
+    }
+    if !(r.cost >= 0.0) || (r.cost.is_infinite() && !r.diverged) {
+        return Err(format!(
+            "{key}.cost = {}: must be a number >= 0 (infinite only for a diverged iteration)",
+            show(r.cost)
+        ));
+    }
+    if r.highpass.is_infinite() || r.signal.is_infinite() {
+        return Err(format!("{key}: the tuner's signals must not be infinite"));
+    }
+    check_within(&format!("{key}.gains"), &r.gains, gains)?;
+    check_within(&format!("{key}.theta"), &r.theta, theta)
+}
+
 /// Where `learn --out DIR` keeps its checkpoint: `DIR.checkpoint.json`, beside the folder.
 pub fn checkpoint_path(out: &Path) -> PathBuf {
     // `file_name` ignores a trailing slash: `res/` keeps its checkpoint beside it too.
@@ -329,9 +474,20 @@ pub fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<()> {
     crate::output::write_atomic(path, text.as_bytes())
 }
 
-/// Reads a checkpoint.
+/// Reads a checkpoint (a regular file of at most [`crate::fsguard::MAX_STATE_BYTES`]); its
+/// fields are checked against the learner by [`Learner::restore`].
 pub fn read_checkpoint(path: &Path) -> Result<Checkpoint> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    serde_json::from_str(&text)
-        .map_err(|e| Error::Config(format!("{}: not a checkpoint: {e}", path.display())))
+    let text = crate::fsguard::read_input_text(path, "checkpoint", crate::fsguard::MAX_STATE_BYTES)?;
+    parse_checkpoint(path, &text)
+}
+
+/// Parses the text of a checkpoint; `path` names it in messages.
+pub fn parse_checkpoint(path: &Path, text: &str) -> Result<Checkpoint> {
+    serde_json::from_str(text).map_err(|e| {
+        Error::Config(format!(
+            "{}: not a checkpoint: {}",
+            path.display(),
+            crate::fsguard::clip(&e.to_string(), 200)
+        ))
+    })
 }

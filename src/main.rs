@@ -12,6 +12,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 use cobot_track::config::sweep::Shard;
+use cobot_track::fsguard;
 use cobot_track::pipeline::{self, Outcome};
 
 #[derive(Parser)]
@@ -22,7 +23,7 @@ use cobot_track::pipeline::{self, Outcome};
 )]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
@@ -189,6 +190,10 @@ struct CheckArgs {
     /// Also write the comparison as JUnit XML.
     #[arg(long)]
     junit: Option<PathBuf>,
+    /// Replace an existing --junit file, or an existing file at a golden file's path, that
+    /// the tool did not write.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -198,6 +203,9 @@ struct InventoryArgs {
     /// Also write the inventory as JSON to this file.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Replace an existing --out file.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -227,6 +235,7 @@ fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
 }
 
 fn cmd_bench(a: &BenchArgs) -> Result<Outcome> {
+    fsguard::cap_count("--repeat", a.repeat as u64, fsguard::MAX_REPEAT)?;
     let opts = pipeline::bench::BenchOptions {
         repeat: a.repeat,
         reproduce: !a.no_reproduce,
@@ -301,6 +310,7 @@ fn dispatch(command: &Command) -> Result<Outcome> {
             let opts = pipeline::check::CheckOptions {
                 update: a.update,
                 junit: a.junit.clone(),
+                force: a.force,
             };
             pipeline::check::check(&a.scenarios, &a.baseline, &opts)?
         }
@@ -311,52 +321,116 @@ fn dispatch(command: &Command) -> Result<Outcome> {
             Outcome::Done
         }
         Command::Inventory(a) => {
-            pipeline::run::inventory_of(&a.scenario, a.out.as_deref())
+            pipeline::run::inventory_of(&a.scenario, a.out.as_deref(), a.force)
                 .context("writing the inventory")?;
             Outcome::Done
         }
     })
 }
 
+/// Most characters of an error line; longer ones are cut (the cut is marked).
+const MAX_MESSAGE: usize = 400;
+
+/// `text` with every quoted value ('...' or "...") longer than `max` characters clipped:
+/// a 100 KB command-line value is not echoed whole.
+fn clip_quoted(text: &str, max: usize) -> String {
+    let mut out = String::new();
+    let mut rest = text;
+    while let Some(i) = rest.find(['\'', '"']) {
+        let q = rest[i..].chars().next().unwrap_or('\'');
+        out.push_str(&rest[..=i]);
+        let after = &rest[i + 1..];
+        match after.find(q) {
+            Some(j) => {
+                out.push_str(&fsguard::clip(&after[..j], max));
+                out.push(q);
+                rest = &after[j + 1..];
+            }
+            None => {
+                out.push_str(&fsguard::clip(after, max));
+                rest = "";
+            }
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
 /// One line for a clap error, like every other error of the tool.
 fn usage_error(e: &clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(
+        e.kind(),
+        ErrorKind::MissingSubcommand | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        eprintln!("error: a command is required (see cobot-track --help)");
+        return ExitCode::from(2);
+    }
     let text = e.to_string();
     let para: Vec<&str> = text
         .lines()
         .take_while(|l| !l.trim().is_empty())
         .map(str::trim)
         .collect();
-    let first = para.join(" ");
+    let first = clip_quoted(&para.join(" "), 60);
     eprintln!(
         "error: {} (see cobot-track --help)",
-        first.trim_start_matches("error: ")
+        fsguard::clip(first.trim_start_matches("error: "), MAX_MESSAGE)
     );
     ExitCode::from(2)
 }
 
+/// Prints one `error:` line, its length capped.
+fn print_error(msg: &str) {
+    let one_line = msg.lines().map(str::trim).collect::<Vec<_>>().join(" ");
+    eprintln!("error: {}", fsguard::clip(&one_line, MAX_MESSAGE));
+}
+
+/// `first, second, ... and N more`.
+fn listed(names: &[String]) -> String {
+    const SHOWN: usize = 10;
+    let mut s = names
+        .iter()
+        .take(SHOWN)
+        .map(|n| fsguard::clip(n, 80))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > SHOWN {
+        s.push_str(&format!(" and {} more", names.len() - SHOWN));
+    }
+    s
+}
+
 fn main() -> ExitCode {
+    // Signals are answered from the start: during set-up and runs they remove the staging
+    // and end the process; learning and sweep loops stop at a checkpoint.
+    pipeline::install_interrupt_handler();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version
         Err(e) => return usage_error(&e),
     };
-    match dispatch(&cli.command) {
+    let Some(command) = &cli.command else {
+        eprintln!("error: a command is required (see cobot-track --help)");
+        return ExitCode::from(2);
+    };
+    match dispatch(command) {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::Interrupted) => ExitCode::from(130),
         Ok(Outcome::Diverged(names)) => {
-            eprintln!("error: diverged: {}", names.join(", "));
+            print_error(&format!("diverged: {}", listed(&names)));
             ExitCode::FAILURE
         }
         Ok(Outcome::CheckFailed(failed)) => {
-            eprintln!(
-                "error: {} values outside tolerance: {}",
+            print_error(&format!(
+                "{} values outside tolerance or missing: {}",
                 failed.len(),
-                failed.join(", ")
-            );
+                listed(&failed)
+            ));
             ExitCode::FAILURE
         }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            print_error(&format!("{e:#}"));
             ExitCode::FAILURE
         }
     }

@@ -1,17 +1,30 @@
 //! Safe output folders: results are written into a staging folder beside the target and
 //! renamed into place only when complete, so a failed run never leaves half-written output
 //! and never destroys earlier results.
+//!
+//! The checks come first, before anything is created: the output may not be, hold or lie
+//! inside an input ([`crate::fsguard::check_output_vs_inputs`]); an existing folder is
+//! replaced only with `--force` and only when the tool wrote it (its manifest lists every
+//! entry, [`crate::fsguard::may_replace_dir`]). The staging folder is registered for the
+//! signal handler's cleanup while it exists, and gets the manifest just before it is moved
+//! into place. Staging that a process now gone left beside the target is removed (or, when
+//! it is not this output's, named).
 
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::fsguard::{self, StagingGuard};
 
 /// A staging folder that becomes `target` on [`Staging::commit`].
 pub struct Staging {
     target: PathBuf,
+    /// The target as the user gave it, for messages.
+    shown: PathBuf,
     dir: PathBuf,
     force: bool,
+    command: String,
     committed: bool,
+    _guard: StagingGuard,
 }
 
 fn write_err(path: &Path, e: std::io::Error) -> Error {
@@ -21,82 +34,171 @@ fn write_err(path: &Path, e: std::io::Error) -> Error {
     }
 }
 
-/// Writes a file through a temporary sibling renamed into place; the temporary file is
-/// removed when anything fails.
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(format!(".partial-{}", std::process::id()));
-    let tmp = PathBuf::from(tmp);
-    let res = std::fs::write(&tmp, contents)
-        .map_err(|e| write_err(&tmp, e))
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| write_err(path, e)));
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res
+fn refuse(target: &Path, why: &str) -> Error {
+    Error::Usage(format!("output folder {}: {why}", target.display()))
 }
 
-/// Where an output folder `target` really is: an absolute path with a file name, whose
-/// parent exists. `.`, `..`, `/` and any folder holding the current directory are refused:
-/// replacing them would delete the user's work.
+/// Writes a file atomically through a short-named temporary sibling renamed into place (the
+/// temporary file is registered for the signal handler and removed when anything fails).
+/// Replaces an existing file: for the tool's own state files (checkpoints).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    fsguard::write_file_atomic(path, contents, true, &[]).map_err(Error::from)
+}
+
+/// The first existing folder on the way to `dir` must be a folder: `f.txt/res` with a file
+/// `f.txt` is refused up front.
+fn check_parents(target: &Path, dir: &Path) -> Result<()> {
+    for a in dir.ancestors().filter(|a| !a.as_os_str().is_empty()) {
+        if let Ok(md) = std::fs::metadata(a) {
+            if !md.is_dir() {
+                return Err(refuse(
+                    target,
+                    &format!("{} is a file, not a folder", a.display()),
+                ));
+            }
+            return Ok(());
+        }
+    }
+    Ok(())
+}
+
+/// Where an output folder `target` really is: an absolute path with a file name, symbolic
+/// links of its parents resolved. `.`, `..`, `/` and any folder holding the current
+/// directory are refused: replacing them would delete the user's work. Nothing is created.
 pub fn resolve_target(target: &Path) -> Result<PathBuf> {
-    let refuse = |why: &str| {
-        Err(Error::Config(format!(
-            "output folder {}: {why}",
-            target.display()
-        )))
-    };
     let name = match target.components().next_back() {
         Some(std::path::Component::Normal(n)) => n.to_owned(),
-        _ => return refuse("name a folder of its own (not ., .. or /)"),
+        _ => return Err(refuse(target, "name a folder of its own (not ., .. or /)")),
     };
     let parent = match target.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    std::fs::create_dir_all(&parent).map_err(|e| write_err(&parent, e))?;
-    let parent = std::fs::canonicalize(&parent).map_err(|e| write_err(&parent, e))?;
-    let abs = parent.join(name);
+    check_parents(target, &parent)?;
+    let abs = fsguard::resolve(&parent)
+        .map_err(|e| write_err(&parent, e))?
+        .join(name);
     if let Ok(cwd) = std::env::current_dir().and_then(std::fs::canonicalize) {
         if cwd.starts_with(&abs) {
-            return refuse("it holds the current directory");
+            return Err(refuse(target, "it holds the current directory"));
         }
     }
     Ok(abs)
 }
 
-impl Staging {
-    /// Refuses an existing non-empty `target` unless `force`.
-    pub fn new(target: &Path, force: bool) -> Result<Self> {
-        let abs = resolve_target(target)?;
-        if let Ok(mut entries) = std::fs::read_dir(&abs) {
-            if entries.next().is_some() && !force {
-                return Err(Error::Config(format!(
-                    "output folder {} exists and is not empty (pass --force to replace it)",
-                    target.display()
-                )));
+/// Whether the folder at `abs` (given as `target`) may be written: nothing there, an empty
+/// folder, or with `force` a folder the tool wrote. A folder that is not the tool's is
+/// refused with or without `force`, and says why.
+fn check_existing(target: &Path, abs: &Path, force: bool) -> Result<()> {
+    let md = match std::fs::symlink_metadata(abs) {
+        Err(_) => return Ok(()),
+        Ok(md) => md,
+    };
+    if md.file_type().is_symlink() {
+        return Err(refuse(
+            target,
+            "it is a symbolic link; name the folder itself",
+        ));
+    }
+    if !md.is_dir() {
+        return Err(Error::Usage(format!(
+            "{} exists and is not a folder",
+            target.display()
+        )));
+    }
+    let empty = std::fs::read_dir(abs)
+        .map_err(|e| Error::io(abs, e))?
+        .next()
+        .is_none();
+    if empty {
+        return Ok(());
+    }
+    fsguard::may_replace_dir(target)?;
+    if !force {
+        return Err(Error::Usage(format!(
+            "output folder {} exists and is not empty (pass --force to replace it)",
+            target.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Removes staging of `abs`'s output left by processes that are gone (restoring results a
+/// forced replacement had moved aside when the target is missing), removes the tool's
+/// stale temporary files, and names any other stale staging in the folder.
+fn clear_stale(abs: &Path) {
+    let Some(parent) = abs.parent() else { return };
+    let own = fsguard::staging_path_for(abs);
+    let own = own.file_name().unwrap_or_default().to_string_lossy();
+    let prefix = match own.rfind(".partial-") {
+        Some(i) => own[..i + ".partial-".len()].to_string(),
+        None => return,
+    };
+    for p in fsguard::stale_staging(parent) {
+        let name = p.file_name().unwrap_or_default().to_string_lossy().into_owned();
+        let pid = fsguard::staging_pid(&name).unwrap_or(0);
+        let shown = fsguard::clip(&name, 80);
+        let ours = name.starts_with(&prefix);
+        let temp = name.starts_with(".cobot-track-") && name.ends_with(".tmp");
+        if ours && name.ends_with(".old") && std::fs::symlink_metadata(abs).is_err() {
+            if std::fs::rename(&p, abs).is_ok() {
+                eprintln!(
+                    "note: restored {} from {shown}, moved aside by process {pid} that ended before replacing it",
+                    abs.display()
+                );
             }
-        } else if abs.exists() {
-            return Err(Error::Config(format!(
-                "{} exists and is not a folder",
-                target.display()
-            )));
+        } else if ours || temp {
+            let removed = if p.is_dir() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+            if removed.is_ok() {
+                eprintln!("note: removed {shown}, left by process {pid} that is no longer running");
+            }
+        } else {
+            eprintln!(
+                "note: {shown} looks like staging left by process {pid}, which is no longer running; remove it if it is not needed"
+            );
         }
-        let name = abs
-            .file_name()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
+    }
+}
+
+impl Staging {
+    /// A staging folder for `target`, with no inputs to protect and `output` as the command.
+    pub fn new(target: &Path, force: bool) -> Result<Self> {
+        Self::create(target, force, "output", &[])
+    }
+
+    /// Checks `target` (see the module doc), then creates its staging folder. `command`
+    /// names the writer in the manifest; `inputs` are every file and folder the command
+    /// reads.
+    pub fn create(target: &Path, force: bool, command: &str, inputs: &[&Path]) -> Result<Self> {
+        let abs = resolve_target(target)?;
+        fsguard::check_output_vs_inputs(target, inputs)?;
+        check_existing(target, &abs, force)?;
+        clear_stale(&abs);
         let parent = abs.parent().map(Path::to_path_buf).unwrap_or_default();
-        let dir = parent.join(format!(".{name}.partial-{}", std::process::id()));
-        if dir.exists() {
-            std::fs::remove_dir_all(&dir).map_err(|e| write_err(&dir, e))?;
-        }
-        std::fs::create_dir_all(&dir).map_err(|e| write_err(&dir, e))?;
+        std::fs::create_dir_all(&parent).map_err(|e| write_err(&parent, e))?;
+        let dir = fsguard::staging_path_for(&abs);
+        let guard = fsguard::critical(|| {
+            if fsguard::stopping() {
+                return Err(Error::msg("interrupted"));
+            }
+            if dir.exists() {
+                std::fs::remove_dir_all(&dir).map_err(|e| write_err(&dir, e))?;
+            }
+            std::fs::create_dir(&dir).map_err(|e| write_err(&dir, e))?;
+            Ok(StagingGuard::register(&dir))
+        })?;
         Ok(Staging {
             target: abs,
+            shown: target.to_path_buf(),
             dir,
             force,
+            command: command.to_string(),
             committed: false,
+            _guard: guard,
         })
     }
 
@@ -105,31 +207,63 @@ impl Staging {
         &self.dir
     }
 
+    /// Creates a folder inside the staging folder (never the staging folder itself once a
+    /// cleanup has removed it).
+    pub fn create_dir(&self, rel: &Path) -> Result<PathBuf> {
+        let p = self.dir.join(rel);
+        fsguard::critical(|| {
+            if fsguard::stopping() || !self.dir.is_dir() {
+                return Err(Error::msg("interrupted"));
+            }
+            std::fs::create_dir_all(&p).map_err(|e| write_err(&p, e))
+        })?;
+        Ok(p)
+    }
+
     /// Writes a file into the staging folder.
     pub fn write(&self, name: &str, contents: impl AsRef<[u8]>) -> Result<()> {
         let p = self.dir.join(name);
         if let Some(parent) = p.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| write_err(parent, e))?;
+            if parent != self.dir {
+                let rel = parent.strip_prefix(&self.dir).unwrap_or(parent);
+                self.create_dir(rel)?;
+            }
         }
         std::fs::write(&p, contents).map_err(|e| write_err(&p, e))
     }
 
-    /// Moves the staging folder into place. A forced replacement first moves the old folder
-    /// aside and deletes it only once the new one is in place, so a failure keeps the old
-    /// results.
+    /// Moves the staging folder into place, with its manifest. A forced replacement first
+    /// checks again that the old folder is still the tool's (nothing was added meanwhile),
+    /// moves it aside and deletes it only once the new one is in place, so a failure keeps
+    /// the old results. A signal's cleanup waits until this is done.
     pub fn commit(mut self) -> Result<PathBuf> {
+        fsguard::critical(|| self.commit_locked())?;
+        self.committed = true;
+        Ok(self.target.clone())
+    }
+
+    fn commit_locked(&self) -> Result<()> {
+        if fsguard::stopping() {
+            return Err(Error::msg("interrupted"));
+        }
+        fsguard::write_manifest(&self.dir, &self.command)?;
         let mut old = None;
-        if self.target.exists() {
+        if std::fs::symlink_metadata(&self.target).is_ok() {
             let non_empty = std::fs::read_dir(&self.target)
                 .map(|mut d| d.next().is_some())
                 .unwrap_or(true);
-            if !self.force && non_empty {
-                return Err(Error::Config(format!(
-                    "output folder {} appeared meanwhile",
-                    self.target.display()
-                )));
+            if non_empty {
+                if !self.force {
+                    return Err(Error::Usage(format!(
+                        "output folder {} appeared meanwhile",
+                        self.shown.display()
+                    )));
+                }
+                fsguard::may_replace_dir(&self.target)?;
             }
-            let aside = self.dir.with_extension("old");
+            let mut aside = self.dir.clone().into_os_string();
+            aside.push(".old");
+            let aside = PathBuf::from(aside);
             std::fs::rename(&self.target, &aside).map_err(|e| write_err(&self.target, e))?;
             old = Some(aside);
         }
@@ -139,11 +273,10 @@ impl Staging {
             }
             return Err(write_err(&self.target, e));
         }
-        self.committed = true;
         if let Some(aside) = old {
             let _ = std::fs::remove_dir_all(aside);
         }
-        Ok(self.target.clone())
+        Ok(())
     }
 }
 
@@ -158,9 +291,11 @@ impl Drop for Staging {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fsguard::test_lock;
 
     #[test]
     fn the_current_folder_and_its_parents_are_never_targets() {
+        let _l = test_lock();
         let root = tempfile::tempdir().unwrap();
         let here = std::env::current_dir().unwrap();
         for t in [".", "..", "/", "x/.."] {
@@ -179,12 +314,14 @@ mod tests {
 
     #[test]
     fn commit_moves_and_drop_cleans_up() {
+        let _l = test_lock();
         let root = tempfile::tempdir().unwrap();
         let target = root.path().join("res");
         let s = Staging::new(&target, false).unwrap();
         s.write("a.txt", "1").unwrap();
         s.commit().unwrap();
         assert_eq!(std::fs::read_to_string(target.join("a.txt")).unwrap(), "1");
+        assert!(target.join(fsguard::MANIFEST_NAME).is_file());
         // Non-empty target refused without force; a dropped staging leaves the old results.
         assert!(Staging::new(&target, false).is_err());
         {
@@ -195,8 +332,44 @@ mod tests {
         let leftovers: Vec<_> = std::fs::read_dir(root.path()).unwrap().collect();
         assert_eq!(leftovers.len(), 1);
         let s = Staging::new(&target, true).unwrap();
-        s.write("b.txt", "2").unwrap();
+        s.write("sub/b.txt", "2").unwrap();
         s.commit().unwrap();
-        assert!(!target.join("a.txt").exists() && target.join("b.txt").exists());
+        assert!(!target.join("a.txt").exists() && target.join("sub/b.txt").exists());
+    }
+
+    #[test]
+    fn force_never_replaces_a_folder_of_the_users() {
+        let _l = test_lock();
+        let root = tempfile::tempdir().unwrap();
+        let target = root.path().join("res");
+        std::fs::create_dir(&target).unwrap();
+        std::fs::write(target.join("notes.txt"), "mine").unwrap();
+        let e = Staging::new(&target, true).err().unwrap().to_string();
+        assert!(e.contains("not written by cobot-track"), "{e}");
+        // Nor one the tool wrote to which the user then added a file.
+        let ours = root.path().join("ours");
+        Staging::new(&ours, false).unwrap().commit().unwrap();
+        std::fs::write(ours.join("mine.txt"), "x").unwrap();
+        assert!(Staging::new(&ours, true).is_err());
+        assert_eq!(std::fs::read_to_string(target.join("notes.txt")).unwrap(), "mine");
+    }
+
+    #[test]
+    fn outputs_through_a_file_or_onto_inputs_are_refused_before_anything_is_created() {
+        let _l = test_lock();
+        let root = tempfile::tempdir().unwrap();
+        let f = root.path().join("f.txt");
+        std::fs::write(&f, "x").unwrap();
+        let e = Staging::new(&f.join("res"), false).err().unwrap().to_string();
+        assert!(e.contains("is a file, not a folder"), "{e}");
+        let input = root.path().join("proj/s.toml");
+        std::fs::create_dir_all(input.parent().unwrap()).unwrap();
+        std::fs::write(&input, "x").unwrap();
+        let proj = root.path().join("proj");
+        assert!(Staging::create(&proj, true, "run", &[&input]).is_err());
+        // Through a folder that does not exist yet: refused, and nothing is created.
+        let via_new = root.path().join("new/deeper/../../proj");
+        assert!(Staging::create(&via_new, true, "run", &[&input]).is_err());
+        assert!(!root.path().join("new").exists());
     }
 }

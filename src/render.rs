@@ -23,6 +23,7 @@ use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
 use crate::error::{Error, Result};
+use crate::fsguard;
 use crate::plant::{MujocoPlant, Plant};
 use crate::run::RunLog;
 use crate::validate::{vector, Kind, Sign};
@@ -180,7 +181,7 @@ const TRACE_GEOMS: usize = 600;
 /// shows as a translucent sheath instead of flickering through it.
 const GHOST_INFLATE: f64 = 1.15;
 /// Most frames one [`render_run`] writes.
-const MAX_FRAMES: usize = 100_000;
+const MAX_FRAMES: u64 = fsguard::MAX_FRAMES;
 /// Camera azimuth in degrees: looking along +y, so x points right and z up.
 const CAMERA_AZIMUTH: f64 = 90.0;
 /// Camera elevation in degrees: slightly from above.
@@ -569,7 +570,13 @@ pub fn render_run(
     let mut r = Renderer::new(plant, opts.width, opts.height)?;
 
     let frames_dir = dir.join("frames");
-    std::fs::create_dir_all(&frames_dir).map_err(|e| write_err(&frames_dir, e))?;
+    // Never recreate a staging folder that a signal's cleanup has just removed.
+    fsguard::critical(|| {
+        if fsguard::stopping() {
+            return Err(Error::msg("interrupted"));
+        }
+        std::fs::create_dir_all(&frames_dir).map_err(|e| write_err(&frames_dir, e))
+    })?;
     remove_old_frames(&frames_dir)?;
 
     // End-effector path, at most ~4000 points over the whole run.
@@ -587,6 +594,9 @@ pub fn render_run(
 
     let mut trace = Vec::with_capacity(path.len() + 1);
     for f in 0..count {
+        if fsguard::stopping() {
+            return Err(Error::msg("interrupted"));
+        }
         let tf = t0 + f as f64 / opts.fps;
         let k = log.t.partition_point(|&t| t <= tf + 1e-9).saturating_sub(1);
         let (q, q_ref) = (&log.q[k * n..(k + 1) * n], &log.q_ref[k * n..(k + 1) * n]);

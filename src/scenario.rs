@@ -14,6 +14,8 @@ use crate::reference::Trajectory;
 use crate::run::{simulate, Divergence, JointUnit, Observer, Outcome, RunLog, RunOptions};
 use crate::validate::{self, show, Sign};
 
+use serde::{Deserialize, Serialize};
+
 pub use crate::config::scenario::{
     InitialConfig, MetricsConfig, NominalConfig, NominalKind, Provenance, ScenarioConfig,
 };
@@ -22,6 +24,86 @@ pub use crate::config::scenario::{
 pub const MAX_CONTROL_STEPS: u64 = 10_000_000;
 /// Most physics steps in one run.
 pub const MAX_PHYSICS_STEPS: u64 = 1_000_000_000;
+
+/// One part of what a checkpoint or a sweep shard is tied to: the scenario's settings, or
+/// the content of one file it reads. Paths do not enter it, so a project moved elsewhere
+/// keeps its prints; editing any input changes one.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputPrint {
+    /// `settings`, or the key and the file name: `plant.model two_link.xml`.
+    pub what: String,
+    /// 16 hexadecimal digits.
+    pub hash: String,
+}
+
+/// The prints of a scenario configuration whose paths are relative to `dir` (or absolute):
+/// first its settings (the TOML without provenance and with the paths it names left out),
+/// then the content of the nominal URDF, the plant model and each gains file.
+pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>> {
+    let mut c = cfg.clone();
+    c.provenance = None;
+    c.nominal.urdf = PathBuf::new();
+    c.plant.model = PathBuf::new();
+    let mut files = vec![
+        ("nominal.urdf".to_string(), dir.join(&cfg.nominal.urdf)),
+        ("plant.model".to_string(), cfg.plant.model_path(dir)),
+    ];
+    for (i, ctrl) in c.controllers.iter_mut().enumerate() {
+        if let ControllerConfig::Pdrf { gains, .. } = ctrl {
+            files.push((format!("controllers[{i}].gains"), dir.join(&*gains)));
+            *gains = PathBuf::new();
+        }
+    }
+    let text = toml::to_string(&c).map_err(|e| cfg_err(format!("fingerprint: {e}")))?;
+    let mut h = crate::fsguard::Fnv64::new();
+    h.write(text.as_bytes());
+    let mut out = vec![InputPrint {
+        what: "settings".into(),
+        hash: h.hex(),
+    }];
+    for (key, path) in files {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        out.push(InputPrint {
+            what: format!("{key} {}", crate::fsguard::clip(&name, 80)),
+            hash: crate::fsguard::fingerprint_files(&[&path])?,
+        });
+    }
+    Ok(out)
+}
+
+/// One fingerprint of all the prints.
+pub fn combined_print(prints: &[InputPrint]) -> String {
+    let mut h = crate::fsguard::Fnv64::new();
+    for p in prints {
+        h.write(p.what.as_bytes());
+        h.write(&[0]);
+        h.write(p.hash.as_bytes());
+        h.write(&[0]);
+    }
+    h.hex()
+}
+
+/// What differs between the prints a checkpoint recorded and those of the inputs now: the
+/// files first (a changed model also changes the settings it fills in), then the settings.
+pub fn describe_change(old: &[InputPrint], now: &[InputPrint]) -> String {
+    let changed: Vec<&str> = now
+        .iter()
+        .filter(|p| p.what != "settings")
+        .filter(|p| !old.iter().any(|o| o.what == p.what && o.hash == p.hash))
+        .map(|p| p.what.as_str())
+        .collect();
+    if !changed.is_empty() && !old.is_empty() {
+        return format!(
+            "{} changed since it was written",
+            crate::fsguard::clip(&changed.join(", "), 200)
+        );
+    }
+    "it was written for a different scenario (its settings or inputs differ)".into()
+}
 
 /// A built scenario, ready to run.
 pub struct Scenario {
@@ -50,6 +132,18 @@ pub struct ControllerRun {
 
 fn cfg(msg: String) -> Error {
     Error::Config(msg)
+}
+
+fn cfg_err(msg: String) -> Error {
+    Error::Config(msg)
+}
+
+/// `key: ` before a configuration error's message.
+fn prefix_error(key: &str, e: Error) -> Error {
+    match e {
+        Error::Config(m) => Error::Config(format!("{key}: {m}")),
+        other => other,
+    }
 }
 
 /// Pieces of a scenario checked and built one step at a time.
@@ -101,6 +195,7 @@ impl ScenarioConfig {
     /// The controllers' model of the arm.
     fn nominal_model(&self, dir: &Path) -> Result<(ChainModel, Arc<dyn Dynamics>)> {
         let urdf = dir.join(&self.nominal.urdf);
+        crate::fsguard::check_input(&urdf, "nominal URDF", crate::fsguard::MAX_MODEL_BYTES)?;
         let chain = ChainModel::from_urdf_file(&urdf)?;
         let nominal: Arc<dyn Dynamics> = match self.nominal.dynamics {
             NominalKind::Chain => Arc::new(SerialChain::new(chain.clone())),
@@ -218,10 +313,24 @@ impl ScenarioConfig {
         let mut controllers: Vec<(String, Box<dyn Controller>)> = Vec::new();
         for (i, c) in self.controllers.iter().enumerate() {
             let name = c.name().to_string();
+            if name.len() > crate::fsguard::MAX_NAME_LEN {
+                return Err(cfg(format!(
+                    "controllers[{i}].name = '{}': {} bytes; at most {} (it names the file NAME.csv)",
+                    crate::fsguard::clip(&name, 40),
+                    name.len(),
+                    crate::fsguard::MAX_NAME_LEN
+                )));
+            }
             if controllers.iter().any(|(n, _)| n == &name) {
                 return Err(cfg(format!(
-                    "controllers[{i}].name = '{name}' is used twice"
+                    "controllers[{i}].name = '{}' is used twice",
+                    crate::fsguard::clip(&name, 40)
                 )));
+            }
+            if let ControllerConfig::Pdrf { gains, .. } = c {
+                let path = dir.join(gains);
+                crate::config::learning::GainsFile::read_checked(&path, &nominal.joint_names())
+                    .map_err(|e| prefix_error(&format!("controllers[{i}].gains"), e))?;
             }
             let built = c.build(nominal.clone(), &format!("controllers[{i}]"), dir)?;
             controllers.push((name, built));

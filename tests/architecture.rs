@@ -149,7 +149,7 @@ fn a_cycle_is_found_when_there_is_one() {
 #[test]
 fn the_layers_use_only_what_is_below_them() {
     let g = module_graph();
-    let foundation = ["error", "validate", "seeds", "output"];
+    let foundation = ["error", "validate", "seeds", "output", "fsguard"];
     let core = [
         "config",
         "dynamics",

@@ -386,7 +386,7 @@ fn cases() -> Vec<Case> {
             what: "unreadable scenario (a folder)",
             files: vec![("s.toml/keep", String::new())],
             args: args(&["run", "s.toml", "--out", "res"]),
-            needle: "cannot read s.toml".into(),
+            needle: "scenario s.toml is a folder, not a regular file".into(),
         },
         Case {
             what: "output path is a file",

@@ -271,16 +271,29 @@ fn malformed_toml_and_missing_scenario() {
 fn non_empty_output_folder_is_refused_unless_forced() {
     let dir = tempfile::tempdir().unwrap();
     let sc = write_scenario(dir.path(), NOISY);
+    // A folder of the user's own files is never replaced, not even with --force.
     std::fs::create_dir(dir.path().join("res")).unwrap();
     std::fs::write(dir.path().join("res/keep.txt"), "old").unwrap();
-    let r = run_in(dir.path(), &["run", &sc, "--out", "res"]);
-    assert_clean_failure(&r, "--force");
-    assert!(dir.path().join("res/keep.txt").exists());
-    let r = run_in(dir.path(), &["run", &sc, "--out", "res", "--force"]);
+    for force in [false, true] {
+        let mut args = vec!["run", sc.as_str(), "--out", "res"];
+        if force {
+            args.push("--force");
+        }
+        let r = run_in(dir.path(), &args);
+        assert_clean_failure(&r, "not written by cobot-track");
+        assert_eq!(
+            std::fs::read_to_string(dir.path().join("res/keep.txt")).unwrap(),
+            "old"
+        );
+    }
+    // A folder an earlier run wrote is refused without --force and replaced with it.
+    let r = run_in(dir.path(), &["run", &sc, "--out", "ours"]);
     assert_eq!(r.code, 0, "{}", r.stderr);
-    assert!(
-        !dir.path().join("res/keep.txt").exists() && dir.path().join("res/metrics.json").exists()
-    );
+    let r = run_in(dir.path(), &["run", &sc, "--out", "ours"]);
+    assert_clean_failure(&r, "--force");
+    let r = run_in(dir.path(), &["run", &sc, "--out", "ours", "--force"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(dir.path().join("ours/metrics.json").exists());
 }
 
 #[test]

@@ -13,6 +13,7 @@
 //!
 //! The cases are grouped by the classes of the issue, one `#[test]` per class; each prints
 //! `data safety: N cases tried, M passed` (run with `--nocapture` to see the counts).
+#![cfg(feature = "mujoco")]
 
 mod common;
 
@@ -2515,6 +2516,54 @@ fn every_class_has_cases() {
         classes.len()
     );
     assert!(total >= 45, "{total} cases");
+}
+
+/// `n` as docs/safety.md writes it: thousands separators from 10,000 on.
+fn grouped(n: u64) -> String {
+    let s = n.to_string();
+    if n < 10_000 {
+        return s;
+    }
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+#[test]
+fn docs_safety_states_every_cap() {
+    use cobot_track::fsguard as g;
+    let doc = repo_text("docs/safety.md");
+    let mib = |b: u64| format!("{} MiB", b >> 20);
+    let mut stated = vec![
+        mib(g::MAX_SCENARIO_BYTES),
+        mib(g::MAX_MODEL_BYTES),
+        mib(g::MAX_SMALL_STATE_BYTES),
+        format!("{} GiB", g::MAX_STATE_BYTES >> 30),
+        format!("{} bytes", g::MAX_NAME_LEN),
+        format!("{}", g::MAX_FPS),
+    ];
+    for n in [
+        g::MAX_THREADS,
+        g::MAX_SAMPLES,
+        g::MAX_ITERATIONS,
+        g::MAX_IMAGE_SIDE,
+        g::MAX_FRAMES,
+        g::MAX_REPEAT,
+        cobot_track::sweep::MAX_SAMPLES_PER_RUN as u64,
+        cobot_track::scenario::MAX_CONTROL_STEPS,
+        cobot_track::scenario::MAX_PHYSICS_STEPS,
+    ] {
+        stated.push(grouped(n));
+    }
+    stated.push(g::MANIFEST_NAME.to_string());
+    for s in &stated {
+        assert!(doc.contains(s.as_str()), "docs/safety.md does not state {s}");
+    }
 }
 
 #[test]

@@ -1,9 +1,14 @@
 //! `[learning]` of a scenario file (extremum-seeking settings) and the gains file that
 //! learning writes (`gains.toml`). Declarations only.
 
+use std::path::Path;
+
 use serde::{Deserialize, Serialize};
 
 use super::controller::FeedbackGains;
+use crate::error::{Error, Result};
+use crate::fsguard::{self, MAX_ITERATIONS, MAX_SMALL_STATE_BYTES};
+use crate::validate::{self, Kind, Sign};
 
 /// `[learning]` of a scenario.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -47,6 +52,83 @@ pub struct GainsFile {
     /// The gains of the cheapest iteration.
     pub best: FeedbackGains,
     pub best_cost: f64,
+}
+
+/// Most joints a gains file may name.
+const MAX_GAIN_JOINTS: usize = 1000;
+
+impl GainsFile {
+    /// Reads a gains file (a regular file of at most
+    /// [`crate::fsguard::MAX_SMALL_STATE_BYTES`]) for an arm with these joints, and checks
+    /// every field ([`Self::check`]).
+    pub fn read_checked(path: &Path, joints: &[String]) -> Result<Self> {
+        let text = fsguard::read_input_text(path, "gains file", MAX_SMALL_STATE_BYTES)?;
+        Self::parse(path, &text, joints)
+    }
+
+    /// Parses and checks the text of a gains file for an arm with these joints; `path`
+    /// names it in messages.
+    pub fn parse(path: &Path, text: &str, joints: &[String]) -> Result<Self> {
+        let g: GainsFile = toml::from_str(text).map_err(|e| Error::from_toml(path, text, &e))?;
+        if g.joints != joints {
+            return Err(Error::Config(format!(
+                "{}: the gains are for joints {}, but the arm has {:?}",
+                path.display(),
+                fsguard::clip(&format!("{:?}", g.joints), 120),
+                joints
+            )));
+        }
+        g.check()
+            .map_err(|e| Error::Config(format!("{}: {}", path.display(), plain(e))))?;
+        Ok(g)
+    }
+
+    /// Checks every field as strictly as a scenario: joint names present and distinct,
+    /// 1..=[`MAX_ITERATIONS`] iterations, costs finite and >= 0, gains one per joint, finite
+    /// and > 0.
+    pub fn check(&self) -> Result<()> {
+        let n = self.joints.len();
+        if n == 0 || n > MAX_GAIN_JOINTS {
+            return Err(validate::config(format!(
+                "joints: {n} names; must be 1..={MAX_GAIN_JOINTS}"
+            )));
+        }
+        for (i, j) in self.joints.iter().enumerate() {
+            if j.is_empty() || self.joints[..i].contains(j) {
+                return Err(validate::config(format!(
+                    "joints, entry {} = '{}': empty or named twice",
+                    i + 1,
+                    fsguard::clip(j, 40)
+                )));
+            }
+        }
+        if self.iterations == 0 || self.iterations > MAX_ITERATIONS {
+            return Err(validate::config(format!(
+                "iterations = {}: must be in 1..={MAX_ITERATIONS}",
+                self.iterations
+            )));
+        }
+        for (k, v) in [
+            ("first_cost", self.first_cost),
+            ("last_cost", self.last_cost),
+            ("best_cost", self.best_cost),
+        ] {
+            validate::number(k, v, Sign::NonNegative)?;
+        }
+        for (k, g) in [("final", &self.final_gains), ("best", &self.best)] {
+            validate::vector(&format!("{k}.kp"), &g.kp, Some(n), Sign::Positive, Kind::Config)?;
+            validate::vector(&format!("{k}.kd"), &g.kd, Some(n), Sign::Positive, Kind::Config)?;
+        }
+        Ok(())
+    }
+}
+
+/// The message of a configuration error, without the variant's prefix.
+fn plain(e: Error) -> String {
+    match e {
+        Error::Config(m) => m,
+        other => other.to_string(),
+    }
 }
 
 /// How gains are parametrised around their nominal values.

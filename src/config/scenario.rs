@@ -10,6 +10,7 @@ use super::controller::ControllerConfig;
 use super::plant::PlantConfig;
 use super::reference::ReferenceConfig;
 use crate::error::{Error, Result};
+use crate::fsguard;
 
 /// Which implementation of the nominal dynamics the controllers use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -108,11 +109,27 @@ impl ScenarioConfig {
         format!("{h:016x}")
     }
 
-    /// Reads a scenario file. Returns the configuration and the folder it lives in.
+    /// The files the scenario reads besides itself, resolved against its folder `dir`: the
+    /// nominal URDF, the plant model and the gains files of PDRF controllers.
+    pub fn input_files(&self, dir: &Path) -> Vec<PathBuf> {
+        let mut v = vec![dir.join(&self.nominal.urdf), self.plant.model_path(dir)];
+        for c in &self.controllers {
+            if let ControllerConfig::Pdrf { gains, .. } = c {
+                v.push(dir.join(gains));
+            }
+        }
+        v
+    }
+
+    /// Reads a scenario file (a regular file of at most
+    /// [`crate::fsguard::MAX_SCENARIO_BYTES`]). Returns the configuration and the folder it
+    /// lives in.
     pub fn load(path: &Path) -> Result<(Self, PathBuf)> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut c: ScenarioConfig =
-            toml::from_str(&text).map_err(|e| Error::from_toml(path, &text, &e))?;
+        let text = fsguard::read_input_text(path, "scenario", fsguard::MAX_SCENARIO_BYTES)?;
+        let mut c: ScenarioConfig = toml::from_str(&text).map_err(|e| {
+            let key = culprit_key(&text, &e);
+            Error::from_toml_with_key(path, &text, &e, key.as_deref())
+        })?;
         if c.name.is_empty() {
             c.name = path
                 .file_stem()
@@ -121,5 +138,103 @@ impl ScenarioConfig {
         }
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Ok((c, dir))
+    }
+}
+
+/// How serde names a TOML value in "invalid type" and "invalid value" messages.
+fn unexpected(v: &toml::Value) -> Option<String> {
+    Some(match v {
+        toml::Value::String(s) => format!("string {s:?}"),
+        toml::Value::Integer(i) => format!("integer `{i}`"),
+        toml::Value::Float(f) => {
+            let t = f.to_string();
+            if t.contains(['.', 'e', 'E', 'N', 'i']) {
+                format!("floating point `{t}`")
+            } else {
+                format!("floating point `{t}.0`")
+            }
+        }
+        toml::Value::Boolean(b) => format!("boolean `{b}`"),
+        _ => return None,
+    })
+}
+
+/// Whether `v`, or an entry of it, is what the message `m` complains about.
+fn blamed(v: &toml::Value, m: &str) -> bool {
+    match v {
+        toml::Value::Array(a) => a.iter().any(|x| blamed(x, m)),
+        toml::Value::Table(_) => false,
+        _ => unexpected(v).is_some_and(|u| {
+            m.contains(&format!("invalid type: {u}"))
+                || m.contains(&format!("invalid value: {u}"))
+                || matches!(v, toml::Value::String(s) if m.contains(&format!("unknown variant `{s}`")))
+        }),
+    }
+}
+
+/// The table and key at fault (`controllers[1].kappa`) in an error that points at a
+/// table's header: serde reads internally tagged tables (`[[controllers]]` by `type`) as a
+/// whole, and the error then points at the header of the first table of the array and names
+/// no key. Found as the one key, among the tables of that array, whose value the message
+/// names.
+fn culprit_key(text: &str, e: &toml::de::Error) -> Option<String> {
+    let span = e.span()?;
+    let (table, key) = crate::error::toml_location(text, span.start);
+    if key.is_some() {
+        return None;
+    }
+    let doc: toml::Table = text.parse().ok()?;
+    let table = table?;
+    let parts: Vec<&str> = table.split('.').collect();
+    let mut cur = &doc;
+    let mut prefix = Vec::new();
+    for (k, part) in parts.iter().enumerate() {
+        let (name, index) = match part.split_once('[') {
+            Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().ok()?)),
+            None => (*part, None),
+        };
+        let last = k + 1 == parts.len();
+        match (cur.get(name)?, index) {
+            (toml::Value::Table(t), None) => cur = t,
+            (toml::Value::Array(a), Some(_)) if last => {
+                // Every table of the array.
+                let m = e.message();
+                let hits: Vec<String> = a
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, v)| Some((i, v.as_table()?)))
+                    .flat_map(|(i, t)| {
+                        t.iter()
+                            .filter(|(_, v)| blamed(v, m))
+                            .map(move |(key, _)| format!("{name}[{i}].{key}"))
+                    })
+                    .collect();
+                return match hits.as_slice() {
+                    [one] => Some(prefixed(&prefix, one)),
+                    _ => None,
+                };
+            }
+            (toml::Value::Array(a), Some(i)) => cur = a.get(i)?.as_table()?,
+            _ => return None,
+        }
+        prefix.push(*part);
+    }
+    let m = e.message();
+    let hits: Vec<&String> = cur
+        .iter()
+        .filter(|(_, v)| blamed(v, m))
+        .map(|(k, _)| k)
+        .collect();
+    match hits.as_slice() {
+        [one] => Some(prefixed(&prefix, one)),
+        _ => None,
+    }
+}
+
+fn prefixed(prefix: &[&str], rest: &str) -> String {
+    if prefix.is_empty() {
+        rest.to_string()
+    } else {
+        format!("{}.{rest}", prefix.join("."))
     }
 }

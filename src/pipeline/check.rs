@@ -4,11 +4,12 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use super::Outcome;
+use super::{refs, Outcome};
 use crate::bail;
-use crate::check::{compare, junit, table, Comparison, Tolerances};
+use crate::check::{check_golden, compare, junit, table, Comparison, Tolerances, JUNIT_HEAD};
 use crate::error::{Context, Error, Result};
-use crate::output::write_atomic;
+use crate::fsguard::{self, MAX_SMALL_STATE_BYTES};
+use crate::scenario::Scenario;
 use crate::tables::metrics_document;
 
 /// Options of a check.
@@ -18,6 +19,8 @@ pub struct CheckOptions {
     pub update: bool,
     /// Also write the comparison as JUnit XML here.
     pub junit: Option<PathBuf>,
+    /// Replace an existing JUnit file or golden-file path that the tool did not write.
+    pub force: bool,
 }
 
 /// A scenario name must be usable as a golden file name.
@@ -28,7 +31,7 @@ fn check_name(path: &Path, name: &str, names: &mut BTreeSet<String>) -> Result<(
             .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
         || name.starts_with('.')
     {
-        bail!("{}: scenario name '{name}' cannot name a golden file (use letters, digits, '_', '-', '.')", path.display());
+        bail!("{}: scenario name '{}' cannot name a golden file (use letters, digits, '_', '-', '.')", path.display(), fsguard::clip(name, 60));
     }
     if !names.insert(name.to_string()) {
         bail!("two scenarios are named '{name}'; their golden files would collide");
@@ -36,49 +39,117 @@ fn check_name(path: &Path, name: &str, names: &mut BTreeSet<String>) -> Result<(
     Ok(())
 }
 
-fn read_golden(path: &Path) -> Result<serde_json::Value> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::io(path, e))
+/// Reads a golden file (a regular file of at most [`MAX_SMALL_STATE_BYTES`]) and checks it
+/// ([`check_golden`]).
+pub fn read_golden(path: &Path, scenario: &str) -> Result<serde_json::Value> {
+    let text = fsguard::read_input_text(path, "golden file", MAX_SMALL_STATE_BYTES)
+        .map_err(Error::from)
         .with_context(|| {
             format!(
                 "reading golden file {} (create it with --update)",
                 path.display()
             )
         })?;
-    serde_json::from_str(&text)
-        .map_err(Error::from)
-        .with_context(|| format!("{} is not valid JSON", path.display()))
+    let doc: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Error::msg(fsguard::clip(&e.to_string(), 200)))
+        .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    check_golden(path, &doc, scenario)?;
+    Ok(doc)
+}
+
+/// Whether the existing file `path` may be replaced without `--force`: it is the tool's
+/// own output of the kind being written (`ours` says so from its first bytes).
+fn check_replace(path: &Path, force: bool, what: &str, ours: impl Fn(&str) -> bool) -> Result<()> {
+    if force || std::fs::symlink_metadata(path).is_err() {
+        return Ok(());
+    }
+    let text = fsguard::read_input_text(path, what, MAX_SMALL_STATE_BYTES).unwrap_or_default();
+    if !ours(&text) {
+        bail!(
+            "{} exists and is not a {what} the tool wrote (pass --force to replace it)",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// The scenarios of a check, loaded and named; the inputs they read.
+fn load_all(scenarios: &[PathBuf]) -> Result<(Vec<Scenario>, Vec<PathBuf>)> {
+    let mut names = BTreeSet::new();
+    let mut out = Vec::new();
+    let mut inputs = Vec::new();
+    for path in scenarios {
+        let sc = super::run::load_scenario(path)?;
+        check_name(path, &sc.config.name, &mut names)?;
+        inputs.extend(super::run::inputs_of(path, &sc));
+        out.push(sc);
+    }
+    Ok((out, inputs))
+}
+
+/// Refuses, before anything runs, outputs that would hit an input or replace a file the
+/// tool did not write.
+fn check_outputs(
+    scs: &[Scenario],
+    baseline: &Path,
+    opts: &CheckOptions,
+    inputs: &[PathBuf],
+) -> Result<()> {
+    if let Some(j) = &opts.junit {
+        fsguard::check_output_vs_inputs(j, &refs(inputs))?;
+        check_replace(j, opts.force, "JUnit report", |t| t.starts_with(JUNIT_HEAD))?;
+    }
+    if opts.update {
+        for sc in scs {
+            let name = &sc.config.name;
+            let p = baseline.join(format!("{name}.json"));
+            fsguard::check_output_vs_inputs(&p, &refs(inputs))?;
+            check_replace(&p, opts.force, "golden file", |t| {
+                serde_json::from_str::<serde_json::Value>(t)
+                    .is_ok_and(|d| check_golden(&p, &d, name).is_ok())
+            })?;
+        }
+    }
+    Ok(())
 }
 
 /// `cobot-track check`: runs each scenario and compares it with `baseline/<name>.json`.
 pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Result<Outcome> {
     let tol = Tolerances::load(baseline)?;
+    let (scs, mut inputs) = load_all(scenarios)?;
+    inputs.push(baseline.to_path_buf());
+    inputs.push(baseline.join("tolerances.toml"));
+    let goldens: Vec<PathBuf> = scs
+        .iter()
+        .map(|sc| baseline.join(format!("{}.json", sc.config.name)))
+        .collect();
+    if !opts.update {
+        inputs.extend(goldens.iter().cloned());
+    }
+    check_outputs(&scs, baseline, opts, &inputs)?;
     let mut rows: Vec<Comparison> = Vec::new();
     let mut docs = Vec::new();
-    let mut names = BTreeSet::new();
-    for path in scenarios {
-        let mut sc = super::run::load_scenario(path)?;
-        check_name(path, &sc.config.name, &mut names)?;
+    for (mut sc, golden) in scs.into_iter().zip(goldens) {
         let runs = sc.run_all().context("running the scenario")?;
         let doc = metrics_document(&sc, &runs);
-        let golden = baseline.join(format!("{}.json", sc.config.name));
         if opts.update {
             docs.push((golden, serde_json::to_string_pretty(&doc)? + "\n"));
             continue;
         }
-        rows.extend(compare(&sc.config.name, &read_golden(&golden)?, &doc, &tol));
+        let g = read_golden(&golden, &sc.config.name)?;
+        rows.extend(compare(&sc.config.name, &g, &doc, &tol));
     }
     if opts.update {
         std::fs::create_dir_all(baseline).map_err(|e| Error::io(baseline, e))?;
         for (p, text) in &docs {
-            write_atomic(p, text.as_bytes())?;
+            fsguard::write_file_atomic(p, text.as_bytes(), true, &refs(&inputs))?;
             println!("updated {}", p.display());
         }
         return Ok(Outcome::Done);
     }
     print!("{}", table(&rows));
     if let Some(j) = &opts.junit {
-        write_atomic(j, junit(&rows).as_bytes())?;
+        fsguard::write_file_atomic(j, junit(&rows).as_bytes(), true, &refs(&inputs))?;
     }
     let failed: Vec<String> = rows
         .iter()

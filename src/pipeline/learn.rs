@@ -2,12 +2,16 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{install_interrupt_handler, interrupted, progress_bar, write_figures, Outcome};
+use super::{
+    install_interrupt_handler, interrupted, progress_bar, refs, write_figures, Graceful, Outcome,
+};
 use crate::bail;
 use crate::error::{Context, Result};
 use crate::figures::{self, Figure};
+use crate::fsguard::{self, MAX_ITERATIONS};
 use crate::learn::{checkpoint_path, read_checkpoint, write_checkpoint, LearnRow, Learner};
 use crate::output::Staging;
+use crate::scenario::Scenario;
 
 /// Options of a learning run.
 #[derive(Debug, Clone, Default)]
@@ -18,31 +22,53 @@ pub struct LearnOptions {
     pub iterations: Option<u64>,
 }
 
-/// Learns on `scenario`; writes learning.csv, gains.toml, the resolved scenario and figures
-/// under `prefix` in the staging folder. Returns `None` when interrupted (after writing a
-/// checkpoint).
+/// Checks `--iterations` against its cap before anything is loaded.
+fn check_iterations(opts: &LearnOptions) -> Result<()> {
+    if let Some(n) = opts.iterations {
+        if n == 0 {
+            bail!("--iterations 0: at least one iteration is needed");
+        }
+        fsguard::cap_count("--iterations", n, MAX_ITERATIONS)?;
+    }
+    Ok(())
+}
+
+/// Learns on the built scenario `sc`; writes learning.csv, gains.toml, the resolved scenario
+/// and figures under `prefix` in the staging folder. Returns `None` when interrupted (after
+/// writing a checkpoint).
 pub fn learn_into(
-    scenario: &Path,
+    sc: Scenario,
     staging: &Staging,
     prefix: &str,
     checkpoint: &Path,
     opts: &LearnOptions,
 ) -> Result<Option<Learner>> {
-    let sc = super::run::load_scenario(scenario)?;
+    check_iterations(opts)?;
     let mut learner = Learner::new(sc).context("setting up the learning")?;
     if opts.resume {
         let cp = read_checkpoint(checkpoint).context("resuming")?;
         learner
             .restore(cp)
             .with_context(|| format!("resuming from {}", checkpoint.display()))?;
-        eprintln!("resuming at iteration {}", learner.done());
     }
     let total = opts.iterations.unwrap_or(learner.config().iterations);
-    if total == 0 {
-        bail!("--iterations 0: at least one iteration is needed");
+    if total < learner.done() {
+        bail!(
+            "--iterations {total}: the checkpoint {} is already at iteration {}; give at least that many, or --force to start over",
+            checkpoint.display(),
+            learner.done()
+        );
+    }
+    if opts.resume {
+        eprintln!("resuming at iteration {}", learner.done());
     }
     if !iterate(&mut learner, total, checkpoint)? {
         return Ok(None);
+    }
+    if learner.tuner().state().first_cost.is_none() {
+        bail!(
+            "every one of the {total} learning iterations diverged before any finite cost; no gains were learned"
+        );
     }
     let g = learner.gains_file();
     staging.write(&format!("{prefix}learning.csv"), learner.csv())?;
@@ -60,6 +86,7 @@ pub fn learn_into(
 fn iterate(learner: &mut Learner, total: u64, checkpoint: &Path) -> Result<bool> {
     let every = learner.config().checkpoint_every;
     install_interrupt_handler();
+    let _graceful = Graceful::begin();
     let bar = progress_bar(total, "learning {pos}/{len} [{bar:30}] {msg} eta {eta}");
     bar.set_position(learner.done());
     while learner.done() < total {
@@ -108,23 +135,35 @@ pub fn print_learning(l: &Learner) {
     );
 }
 
-/// The checkpoint path and staging folder of a resumable command; refuses to silently start
-/// over when a checkpoint exists.
-pub fn resumable_output(out: &Path, resume: bool, force: bool) -> Result<(PathBuf, Staging)> {
+/// The checkpoint path and staging folder of a resumable command (`command` names it in
+/// the output's manifest); refuses to silently start over when a checkpoint exists, and
+/// refuses an output folder or checkpoint that is, holds or lies inside one of `inputs`.
+pub fn resumable_output(
+    out: &Path,
+    resume: bool,
+    force: bool,
+    command: &str,
+    inputs: &[PathBuf],
+) -> Result<(PathBuf, Staging)> {
     let checkpoint = checkpoint_path(out);
+    fsguard::check_output_vs_inputs(&checkpoint, &refs(inputs))?;
     if checkpoint.exists() && !resume && !force {
         bail!(
             "a checkpoint {} exists: pass --resume to continue it or --force to start over",
             checkpoint.display()
         );
     }
-    Ok((checkpoint, Staging::new(out, force)?))
+    let staging = Staging::create(out, force, command, &refs(inputs))?;
+    Ok((checkpoint, staging))
 }
 
 /// `cobot-track learn`: learns into the folder `out` (checkpoint beside it).
 pub fn learn(scenario: &Path, out: &Path, force: bool, opts: &LearnOptions) -> Result<Outcome> {
-    let (checkpoint, staging) = resumable_output(out, opts.resume, force)?;
-    match learn_into(scenario, &staging, "", &checkpoint, opts)? {
+    check_iterations(opts)?;
+    let sc = super::run::load_scenario(scenario)?;
+    let inputs = super::run::inputs_of(scenario, &sc);
+    let (checkpoint, staging) = resumable_output(out, opts.resume, force, "learn", &inputs)?;
+    match learn_into(sc, &staging, "", &checkpoint, opts)? {
         None => Ok(Outcome::Interrupted),
         Some(l) => {
             let dir = staging.commit()?;

@@ -23,12 +23,15 @@ pub mod reproduce;
 pub mod run;
 pub mod sweep;
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::error::Result;
+use crate::config::scenario::ScenarioConfig;
 use crate::figures::{self, Figure};
+use crate::fsguard;
 use crate::output::Staging;
 use crate::report::Block;
 use crate::scenario::ControllerRun;
@@ -65,13 +68,57 @@ impl Outcome {
 /// Set by SIGINT / SIGTERM; long loops check it between iterations.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
-/// Routes SIGINT and SIGTERM to [`INTERRUPTED`]. A second call is harmless.
+/// How many [`Graceful`] sections are running.
+static GRACEFUL: AtomicUsize = AtomicUsize::new(0);
+
+/// Routes SIGINT and SIGTERM: inside a [`Graceful`] section the first signal only raises
+/// [`INTERRUPTED`] (the loop writes a checkpoint and stops); anywhere else, or on a second
+/// signal, the registered staging is removed and the process ends with 130 at once, so
+/// that a signal during set-up, a run or a render is answered and leaves nothing behind. A
+/// second call is harmless.
 pub fn install_interrupt_handler() {
-    let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
+    let _ = ctrlc::set_handler(|| {
+        let first = !INTERRUPTED.swap(true, Ordering::SeqCst);
+        if first && GRACEFUL.load(Ordering::SeqCst) > 0 {
+            return;
+        }
+        eprintln!("interrupted; partial output removed");
+        fsguard::exit_after_cleanup(130);
+    });
+}
+
+/// While one lives, a signal asks the running loop to stop at its next check (it writes a
+/// checkpoint) instead of ending the process.
+pub(crate) struct Graceful(());
+
+impl Graceful {
+    pub(crate) fn begin() -> Self {
+        GRACEFUL.fetch_add(1, Ordering::SeqCst);
+        Graceful(())
+    }
+}
+
+impl Drop for Graceful {
+    fn drop(&mut self) {
+        GRACEFUL.fetch_sub(1, Ordering::SeqCst);
+    }
 }
 
 pub(crate) fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// Every file a scenario reads: the scenario itself, its nominal URDF, its plant model and
+/// its gains files, for the checks of the outputs against the inputs.
+pub fn scenario_inputs(path: &Path, cfg: &ScenarioConfig, dir: &Path) -> Vec<PathBuf> {
+    let mut v = vec![path.to_path_buf()];
+    v.extend(cfg.input_files(dir));
+    v
+}
+
+/// The paths of `v` as slices, for the guards.
+pub(crate) fn refs(v: &[PathBuf]) -> Vec<&Path> {
+    v.iter().map(PathBuf::as_path).collect()
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).

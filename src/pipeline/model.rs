@@ -8,6 +8,7 @@ use serde_json::json;
 use crate::bail;
 use crate::dynamics::{check_state, Dynamics, SerialChain};
 use crate::error::{Context, Error, Result};
+use crate::fsguard;
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     (0..m.nrows())
@@ -36,6 +37,10 @@ pub fn model(
     qd: &[f64],
     mujoco: Option<&Path>,
 ) -> Result<serde_json::Value> {
+    for f in std::iter::once(urdf).chain(mujoco) {
+        fsguard::check_input(f, "model", fsguard::MAX_MODEL_BYTES)
+            .context("loading the nominal model")?;
+    }
     let chain = SerialChain::from_urdf(urdf).context("loading the nominal model")?;
     check_state(&chain, q, qd).context("checking --q and --qd")?;
     let (qv, qdv) = (
@@ -72,6 +77,11 @@ pub fn model(
                 mj.joints.len(),
                 urdf.display()
             );
+        }
+        if let Some(v) = mj.mass.iter().chain(&mj.bias).find(|v| !v.is_finite()) {
+            return Err(Error::State(format!(
+                "MuJoCo's dynamics at this state are not finite ({v}); the state is out of range"
+            )));
         }
         let mm = DMatrix::from_row_slice(n, n, &mj.mass);
         let diff = max_abs_diff(mm.iter().chain(mj.bias.iter()), h.iter().chain(bias.iter()));

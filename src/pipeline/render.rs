@@ -2,17 +2,24 @@
 
 use std::path::{Path, PathBuf};
 
+use super::refs;
 use crate::bail;
 use crate::error::{Context, Result};
+use crate::fsguard::{self, MAX_FPS, MAX_FRAMES, MAX_IMAGE_SIDE};
 use crate::output::Staging;
 use crate::plant::Plant;
 use crate::render::{render_run, RenderOptions, RenderSummary};
 use crate::run::RunLog;
+use crate::validate::show;
 
-/// Checks the frame rate and size of a render.
+/// Checks the frame rate and size of a render against their caps.
 pub fn render_options(fps: f64, width: u32, height: u32) -> Result<RenderOptions> {
-    if !(fps.is_finite() && fps > 0.0) {
-        bail!("--fps {fps}: must be a positive number");
+    fsguard::cap_positive_f64("--fps", fps, MAX_FPS)?;
+    for (flag, v) in [("--width", width), ("--height", height)] {
+        if v == 0 {
+            bail!("{flag} 0: a frame needs at least one pixel");
+        }
+        fsguard::cap_count(flag, u64::from(v), MAX_IMAGE_SIDE)?;
     }
     Ok(RenderOptions { width, height, fps })
 }
@@ -29,11 +36,30 @@ pub fn render(
     let Some(k) = sc.controller_index(controller) else {
         let names: Vec<&str> = sc.controllers.iter().map(|(n, _)| n.as_str()).collect();
         bail!(
-            "--controller {controller}: the scenario has {}",
+            "--controller {}: the scenario has {}",
+            fsguard::clip(controller, 60),
             names.join(", ")
         );
     };
-    let staging = Staging::new(out, force)?;
+    // Frames between control steps would repeat the same logged state.
+    let rate = 1.0 / sc.plant.control_period();
+    if opts.fps > rate * (1.0 + 1e-9) {
+        bail!(
+            "--fps {}: at most {} (the control rate, 1 / plant.control_period)",
+            show(opts.fps),
+            show(rate)
+        );
+    }
+    let frames = (sc.options.duration * opts.fps).floor() + 1.0;
+    if frames > MAX_FRAMES as f64 {
+        bail!(
+            "--fps {}: {} s would take {frames} frames; at most {MAX_FRAMES} (lower --fps)",
+            show(opts.fps),
+            show(sc.options.duration)
+        );
+    }
+    let inputs = super::run::inputs_of(scenario, &sc);
+    let staging = Staging::create(out, force, "render", &refs(&inputs))?;
     let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
     let outcome = sc.simulate(k, &mut log).context("running the scenario")?;
     if let Some(d) = &outcome.diverged {

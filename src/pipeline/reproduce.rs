@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use super::learn::{learn_into, print_learning, LearnOptions};
 use super::run::{run_into, RunOutput};
-use super::{image_blocks, write_figures, Outcome};
+use super::{image_blocks, refs, write_figures, Outcome};
 use crate::claims::{self, Claim};
 use crate::config::controller::ControllerConfig;
 use crate::config::scenario::ScenarioConfig;
@@ -31,40 +31,68 @@ pub struct ReproduceOptions {
     pub video: bool,
 }
 
-/// Loads a bundled scenario and points its PDRF controllers at freshly learned gains.
-fn with_learned_gains(path: &Path, gains: &Path) -> Result<Scenario> {
-    let (mut cfg, dir) = ScenarioConfig::load(path).context("loading the scenario")?;
+/// Points the PDRF controllers of a loaded bundled scenario at freshly learned gains, and
+/// builds it.
+fn with_learned_gains(
+    mut cfg: ScenarioConfig,
+    dir: &Path,
+    path: &Path,
+    gains: &Path,
+) -> Result<Scenario> {
     for c in cfg.controllers.iter_mut() {
         if let ControllerConfig::Pdrf { gains: g, .. } = c {
             *g = gains.to_path_buf();
         }
     }
-    cfg.build(&dir)
+    cfg.build(dir)
         .with_context(|| format!("loading scenario {}", path.display()))
+}
+
+/// The comparisons of the reproduction: (name, path, configuration, folder).
+type Comparisons = Vec<(&'static str, PathBuf, ScenarioConfig, PathBuf)>;
+
+/// Loads the three paper scenarios; returns the learning scenario, the comparisons and every
+/// input (the scenarios folder, the scenarios and the files they read).
+fn load_paper(scenarios: &Path) -> Result<(Scenario, Comparisons, Vec<PathBuf>)> {
+    let learn_path = scenarios.join("paper_learn.toml");
+    let learn_sc = super::run::load_scenario(&learn_path)?;
+    let mut inputs = vec![scenarios.to_path_buf()];
+    inputs.extend(super::run::inputs_of(&learn_path, &learn_sc));
+    let mut comparisons = Vec::new();
+    for (name, file) in [("step", "paper_step.toml"), ("sine", "paper_sine.toml")] {
+        let path = scenarios.join(file);
+        let (cfg, dir) = ScenarioConfig::load(&path).context("loading the scenario")?;
+        inputs.extend(super::scenario_inputs(&path, &cfg, &dir));
+        comparisons.push((name, path, cfg, dir));
+    }
+    Ok((learn_sc, comparisons, inputs))
 }
 
 /// `cobot-track reproduce` into the folder `out`.
 pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     let started = std::time::Instant::now();
+    let (learn_sc, comparisons, inputs) = load_paper(&opts.scenarios)?;
     let checkpoint = checkpoint_path(out);
-    let staging = Staging::new(out, opts.force)?;
-    let learn_sc = opts.scenarios.join("paper_learn.toml");
-    println!("== learning PDRF's gains ({})", learn_sc.display());
+    crate::fsguard::check_output_vs_inputs(&checkpoint, &refs(&inputs))?;
+    let staging = Staging::create(out, opts.force, "reproduce", &refs(&inputs))?;
+    println!(
+        "== learning PDRF's gains ({})",
+        opts.scenarios.join("paper_learn.toml").display()
+    );
     let learn_opts = LearnOptions {
         resume: opts.resume,
         iterations: None,
     };
-    let Some(learner) = learn_into(&learn_sc, &staging, "learn/", &checkpoint, &learn_opts)? else {
+    let Some(learner) = learn_into(learn_sc, &staging, "learn/", &checkpoint, &learn_opts)? else {
         return Ok(Outcome::Interrupted);
     };
     print_learning(&learner);
     let gains = std::path::absolute(staging.path().join("learn/gains.toml"))
         .map_err(|e| crate::error::Error::io(staging.path(), e))?;
     let mut all = Vec::new();
-    for (name, file) in [("step", "paper_step.toml"), ("sine", "paper_sine.toml")] {
-        let path = opts.scenarios.join(file);
+    for (name, path, cfg, dir) in comparisons {
         println!("== {name} comparison ({})", path.display());
-        let sc = with_learned_gains(&path, &gains)?;
+        let sc = with_learned_gains(cfg, &dir, &path, &gains)?;
         all.push(run_into(sc, &staging, &format!("{name}/"))?);
     }
     let (step, sine) = (&all[0], &all[1]);
@@ -156,7 +184,7 @@ fn render_pdrf(sine: &RunOutput, staging: &Staging) -> Result<()> {
         return Ok(());
     };
     println!("== rendering the PDRF sine run");
-    let render_dir = staging.path().join("render");
+    let render_dir = staging.create_dir(Path::new("render"))?;
     let opts = RenderOptions {
         width: 480,
         height: 360,

@@ -2,10 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{image_blocks, write_figures, Outcome};
+use super::{image_blocks, refs, write_figures, Outcome};
 use crate::error::{Context, Result};
 use crate::figures;
-use crate::output::{write_atomic, Staging};
+use crate::fsguard;
+use crate::output::Staging;
 use crate::plant::inventory::{inventory, Inventory};
 use crate::report::{self, Block, Report};
 use crate::scenario::{ControllerRun, Scenario};
@@ -64,11 +65,17 @@ pub fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<Run
     })
 }
 
+/// The files a built scenario read, for the checks of the outputs.
+pub fn inputs_of(path: &Path, sc: &Scenario) -> Vec<PathBuf> {
+    super::scenario_inputs(path, &sc.config, &sc.dir)
+}
+
 /// `cobot-track run`: runs every controller of the scenario file into the folder `out`.
 /// Returns the folder written and whether any controller diverged.
 pub fn run(scenario: &Path, out: &Path, force: bool) -> Result<(PathBuf, Outcome)> {
     let sc = load_scenario(scenario)?;
-    let staging = Staging::new(out, force)?;
+    let inputs = inputs_of(scenario, &sc);
+    let staging = Staging::create(out, force, "run", &refs(&inputs))?;
     let runs = run_into(sc, &staging, "")?.runs;
     let dir = staging.commit()?;
     println!("wrote {}", dir.display());
@@ -76,13 +83,25 @@ pub fn run(scenario: &Path, out: &Path, force: bool) -> Result<(PathBuf, Outcome
 }
 
 /// `cobot-track inventory`: prints every nominal-vs-plant difference, optionally writes it
-/// as JSON.
-pub fn inventory_of(scenario: &Path, out: Option<&Path>) -> Result<()> {
+/// as JSON to `out` (atomically; an existing file only with `force`, never an input).
+pub fn inventory_of(scenario: &Path, out: Option<&Path>, force: bool) -> Result<()> {
     let sc = load_scenario(scenario)?;
+    let inputs = inputs_of(scenario, &sc);
+    if let Some(out) = out {
+        // Refuse before printing anything.
+        fsguard::check_output_vs_inputs(out, &refs(&inputs))?;
+        if !force && std::fs::symlink_metadata(out).is_ok() {
+            return Err(fsguard::GuardError::Exists {
+                path: out.to_path_buf(),
+            }
+            .into());
+        }
+    }
     let inv = inventory(&sc.chain, &sc.plant);
     print!("{inv}");
     if let Some(out) = out {
-        write_atomic(out, (serde_json::to_string_pretty(&inv)? + "\n").as_bytes())?;
+        let text = serde_json::to_string_pretty(&inv)? + "\n";
+        fsguard::write_file_atomic(out, text.as_bytes(), force, &refs(&inputs))?;
     }
     Ok(())
 }

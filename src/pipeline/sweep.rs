@@ -12,15 +12,21 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::learn::resumable_output;
-use super::{install_interrupt_handler, interrupted, progress_bar, write_figures, Outcome};
+use super::{
+    install_interrupt_handler, interrupted, progress_bar, refs, write_figures, Graceful, Outcome,
+};
 use crate::bail;
 use crate::config::scenario::ScenarioConfig;
 use crate::config::sweep::{Shard, SweepConfig};
 use crate::error::{Context, Error, Result};
 use crate::figures;
+use crate::fsguard::{
+    self, MAX_SAMPLES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES, MAX_THREADS,
+};
 use crate::output::{write_atomic, Staging};
 use crate::plant::Plant;
-use crate::sweep::{self as mc, SampleRow, MAX_SAMPLES_PER_RUN};
+use crate::scenario::{combined_print, describe_change, input_prints, InputPrint};
+use crate::sweep::{self as mc, RowsSpec, SampleRow, MAX_SAMPLES_PER_RUN};
 use crate::tables;
 
 /// What a sweep shard records beside its samples, for merging and resuming.
@@ -28,11 +34,42 @@ use crate::tables;
 #[serde(deny_unknown_fields)]
 pub struct SweepMeta {
     pub scenario: String,
+    /// Of the scenario's settings and of the content of every file it reads.
     pub fingerprint: String,
     pub samples: usize,
     pub shard: Shard,
     pub parameters: usize,
     pub joints: usize,
+    /// The parts of the fingerprint, to say which input changed.
+    #[serde(default)]
+    pub inputs: Vec<InputPrint>,
+}
+
+impl SweepMeta {
+    /// Checks a record read back from a file.
+    fn check(&self) -> Result<()> {
+        let max = MAX_SAMPLES as usize;
+        if self.samples == 0 || self.samples > max {
+            bail!("samples = {}: must be in 1..={max}", self.samples);
+        }
+        if self.shard.count == 0 || self.shard.index >= self.shard.count {
+            bail!(
+                "shard = {}/{}: expected I/K with 0 <= I < K",
+                self.shard.index,
+                self.shard.count
+            );
+        }
+        if self.joints == 0 || self.joints > 1000 {
+            bail!("joints = {}: must be in 1..=1000", self.joints);
+        }
+        if self.fingerprint.len() != 16 || !self.fingerprint.bytes().all(|b| b.is_ascii_hexdigit()) {
+            bail!(
+                "fingerprint = '{}': not a fingerprint (16 hexadecimal digits)",
+                fsguard::clip(&self.fingerprint, 40)
+            );
+        }
+        Ok(())
+    }
 }
 
 /// The finished samples travel as samples.csv text, which keeps NaN and infinities exactly
@@ -49,7 +86,7 @@ pub struct SweepCheckpoint {
 pub struct SweepOptions {
     /// Sampled plants over all shards.
     pub samples: usize,
-    /// Worker threads (`None`: one per core).
+    /// Worker threads (`None`: one per core), at most [`MAX_THREADS`].
     pub threads: Option<usize>,
     pub shard: Shard,
     pub force: bool,
@@ -84,18 +121,26 @@ struct Plan {
     sw: SweepConfig,
     meta: SweepMeta,
     steps_per_sample: usize,
+    /// The scenario's controllers, in order.
+    controllers: Vec<String>,
+    /// Every file the sweep reads.
+    inputs: Vec<PathBuf>,
 }
 
 fn plan(scenario: &Path, opts: &SweepOptions) -> Result<Plan> {
+    if let Some(t) = opts.threads {
+        fsguard::cap_count("--threads", t as u64, MAX_THREADS)?;
+    }
+    if opts.samples == 0 {
+        bail!("--samples 0: at least one sample is needed");
+    }
+    fsguard::cap_count("--samples", opts.samples as u64, MAX_SAMPLES)?;
     let (cfg, dir) = ScenarioConfig::load(scenario).context("loading the scenario")?;
     let sw = cfg
         .sweep
         .clone()
         .context("the scenario has no [sweep] table")?;
     sw.check(&cfg.plant).context("checking [sweep]")?;
-    if opts.samples == 0 {
-        bail!("--samples 0: at least one sample is needed");
-    }
     // Build once up front: a scenario that does not build fails here, not in a worker.
     let probe = cfg.build(&dir).context("loading the scenario")?;
     let shard = opts.shard;
@@ -109,40 +154,64 @@ fn plan(scenario: &Path, opts: &SweepOptions) -> Result<Plan> {
             opts.samples
         );
     }
+    let prints = input_prints(&cfg, &dir)?;
     let meta = SweepMeta {
         scenario: cfg.name.clone(),
-        fingerprint: cfg.fingerprint(),
+        fingerprint: combined_print(&prints),
         samples: opts.samples,
         shard,
         parameters: sw.parameters.len(),
         joints: probe.plant.dof(),
+        inputs: prints,
     };
     let steps_per_sample = probe.steps() * probe.plant.substeps() * probe.controllers.len();
+    let controllers = probe.controllers.iter().map(|(n, _)| n.clone()).collect();
+    let inputs = super::scenario_inputs(scenario, &cfg, &dir);
     Ok(Plan {
         cfg,
         dir,
         sw,
         meta,
         steps_per_sample,
+        controllers,
+        inputs,
     })
 }
 
-/// The rows of an interrupted sweep of the same plan.
-fn resume_rows(checkpoint: &Path, meta: &SweepMeta) -> Result<Vec<SampleRow>> {
-    let text = std::fs::read_to_string(checkpoint).map_err(|e| Error::io(checkpoint, e))?;
+/// The rows of an interrupted sweep of the same plan, checked.
+fn resume_rows(checkpoint: &Path, p: &Plan) -> Result<Vec<SampleRow>> {
+    let meta = &p.meta;
+    let text = fsguard::read_input_text(checkpoint, "sweep checkpoint", MAX_STATE_BYTES)?;
     let cp: SweepCheckpoint = serde_json::from_str(&text)
-        .map_err(Error::from)
+        .map_err(|e| Error::msg(fsguard::clip(&e.to_string(), 200)))
         .with_context(|| format!("{} is not a sweep checkpoint", checkpoint.display()))?;
-    if cp.meta.fingerprint != meta.fingerprint
-        || cp.meta.samples != meta.samples
-        || cp.meta.shard != meta.shard
-    {
+    if cp.meta.fingerprint != meta.fingerprint {
+        let why = describe_change(&cp.meta.inputs, &meta.inputs);
         bail!(
-            "the checkpoint {} belongs to another sweep (scenario, samples or shard differ)",
+            "the checkpoint {} belongs to another sweep: {why} (pass --force to start over)",
             checkpoint.display()
         );
     }
-    let rows = mc::from_csv(&cp.samples_csv, cp.meta.parameters, cp.meta.joints)
+    if cp.meta.samples != meta.samples
+        || cp.meta.shard != meta.shard
+        || cp.meta.parameters != meta.parameters
+        || cp.meta.joints != meta.joints
+        || cp.meta.scenario != meta.scenario
+    {
+        bail!(
+            "the checkpoint {} belongs to another sweep (samples, shard or scenario differ)",
+            checkpoint.display()
+        );
+    }
+    let spec = RowsSpec {
+        sweep: &p.sw,
+        samples: meta.samples,
+        shard: meta.shard,
+        controllers: Some(&p.controllers),
+        complete: false,
+    };
+    let rows = mc::from_csv_checked(&cp.samples_csv, &p.sw, meta.joints)
+        .and_then(|rows| mc::check_rows(&rows, &spec).map(|()| rows))
         .with_context(|| format!("reading {}", checkpoint.display()))?;
     let done: BTreeSet<usize> = rows.iter().map(|r| r.sample).collect();
     eprintln!("resuming with {} samples done", done.len());
@@ -152,9 +221,10 @@ fn resume_rows(checkpoint: &Path, meta: &SweepMeta) -> Result<Vec<SampleRow>> {
 /// `cobot-track sweep`: every controller on sampled plants, in parallel, into `out`.
 pub fn sweep(scenario: &Path, out: &Path, opts: &SweepOptions) -> Result<Outcome> {
     let p = plan(scenario, opts)?;
-    let (checkpoint, staging) = resumable_output(out, opts.resume, opts.force)?;
+    let (checkpoint, staging) =
+        resumable_output(out, opts.resume, opts.force, "sweep", &p.inputs)?;
     let mut rows = if opts.resume {
-        resume_rows(&checkpoint, &p.meta)?
+        resume_rows(&checkpoint, &p)?
     } else {
         Vec::new()
     };
@@ -167,6 +237,7 @@ pub fn sweep(scenario: &Path, out: &Path, opts: &SweepOptions) -> Result<Outcome
         .filter(|i| !done.contains(i))
         .collect();
     install_interrupt_handler();
+    let graceful = Graceful::begin();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.unwrap_or(0))
         .build()
@@ -195,6 +266,7 @@ pub fn sweep(scenario: &Path, out: &Path, opts: &SweepOptions) -> Result<Outcome
         );
         return Ok(Outcome::Interrupted);
     }
+    drop(graceful);
     write_sweep(&staging, &p.meta, &p.sw, &rows)?;
     let simulated = ran * p.steps_per_sample;
     let rate = simulated as f64 / elapsed.max(1e-9);
@@ -221,22 +293,39 @@ struct ShardDir {
 }
 
 fn read_shard(d: &Path) -> Result<ShardDir> {
-    let read = |name: &str| {
+    let read = |name: &str, max: u64| {
         let p = d.join(name);
-        std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))
+        fsguard::read_input_text(&p, "shard file", max).map_err(Error::from)
     };
-    let meta: SweepMeta = serde_json::from_str(&read("shard.json")?)
-        .map_err(Error::from)
+    let meta: SweepMeta = serde_json::from_str(&read("shard.json", MAX_SMALL_STATE_BYTES)?)
+        .map_err(|e| Error::msg(fsguard::clip(&e.to_string(), 200)))
+        .and_then(|m: SweepMeta| m.check().map(|()| m))
         .with_context(|| {
             format!(
                 "{} is not a sweep shard record",
                 d.join("shard.json").display()
             )
         })?;
-    let sweep: SweepConfig = toml::from_str(&read("sweep.toml")?)
-        .map_err(|e| Error::msg(e.to_string()))
+    let sweep: SweepConfig = toml::from_str(&read("sweep.toml", MAX_SMALL_STATE_BYTES)?)
+        .map_err(|e| Error::msg(fsguard::clip(&e.message().replace('\n', " "), 200)))
         .with_context(|| format!("{} is not a sweep table", d.join("sweep.toml").display()))?;
-    let rows = mc::from_csv(&read("samples.csv")?, meta.parameters, meta.joints)
+    if sweep.parameters.len() != meta.parameters {
+        bail!(
+            "{}: {} parameters where shard.json says {}",
+            d.join("sweep.toml").display(),
+            sweep.parameters.len(),
+            meta.parameters
+        );
+    }
+    let spec = RowsSpec {
+        sweep: &sweep,
+        samples: meta.samples,
+        shard: meta.shard,
+        controllers: None,
+        complete: true,
+    };
+    let rows = mc::from_csv_checked(&read("samples.csv", MAX_STATE_BYTES)?, &sweep, meta.joints)
+        .and_then(|rows| mc::check_rows(&rows, &spec).map(|()| rows))
         .with_context(|| format!("reading {}", d.join("samples.csv").display()))?;
     Ok(ShardDir { meta, sweep, rows })
 }
@@ -248,10 +337,12 @@ pub fn merge(shards: &[PathBuf], out: &Path, force: bool) -> Result<PathBuf> {
     let mut seen = BTreeSet::new();
     for d in shards {
         let s = read_shard(d)?;
-        if let Some((m0, _)) = &first {
+        if let Some((m0, sw0)) = &first {
             if m0.fingerprint != s.meta.fingerprint
                 || m0.samples != s.meta.samples
                 || m0.shard.count != s.meta.shard.count
+                || m0.joints != s.meta.joints
+                || sw0 != &s.sweep
             {
                 bail!(
                     "{} belongs to another sweep than {}",
@@ -281,7 +372,21 @@ pub fn merge(shards: &[PathBuf], out: &Path, force: bool) -> Result<PathBuf> {
         bail!("shards missing: {}", missing.join(", "));
     }
     rows.sort_by_key(|r| r.sample);
-    let staging = Staging::new(out, force)?;
+    let first_sample = rows.first().map(|r| r.sample);
+    let controllers: Vec<String> = rows
+        .iter()
+        .take_while(|r| Some(r.sample) == first_sample)
+        .map(|r| r.controller.clone())
+        .collect();
+    let spec = RowsSpec {
+        sweep: &sw,
+        samples: meta.samples,
+        shard: Shard { index: 0, count: 1 },
+        controllers: Some(&controllers),
+        complete: true,
+    };
+    mc::check_rows(&rows, &spec).context("merging the shards")?;
+    let staging = Staging::create(out, force, "sweep-merge", &refs(shards))?;
     let merged = SweepMeta {
         shard: Shard { index: 0, count: 1 },
         ..meta

@@ -54,12 +54,50 @@ pub struct FileValues {
     pub integrator: i32,
 }
 
-/// Loads a MuJoCo model (MJCF or URDF) from a file, with errors that name the file.
+/// Bytes of the buffer MuJoCo writes a load error into (mujoco-rs keeps only 100, which
+/// cuts the line number off most messages).
+const LOAD_ERROR_BYTES: usize = 4096;
+
+/// MuJoCo's error for a model file that failed to load, in full: the file is loaded once
+/// more with a large error buffer. `short` is what mujoco-rs kept.
+fn full_load_error(path: &Path, short: String) -> String {
+    let Some(c_path) = path
+        .to_str()
+        .and_then(|p| std::ffi::CString::new(p).ok())
+    else {
+        return short;
+    };
+    let mut buf = vec![0 as std::os::raw::c_char; LOAD_ERROR_BYTES];
+    // SAFETY: the path is a NUL-terminated string and the buffer is writable for its whole
+    // length, which MuJoCo is told; a model that loads after all is deleted at once.
+    let text = unsafe {
+        let m = mujoco_rs::mujoco_c::mj_loadXML(
+            c_path.as_ptr(),
+            std::ptr::null(),
+            buf.as_mut_ptr(),
+            LOAD_ERROR_BYTES as std::os::raw::c_int,
+        );
+        if !m.is_null() {
+            mujoco_rs::mujoco_c::mj_deleteModel(m);
+            return short;
+        }
+        std::ffi::CStr::from_ptr(buf.as_ptr())
+            .to_string_lossy()
+            .into_owned()
+    };
+    if text.trim().is_empty() {
+        short
+    } else {
+        text
+    }
+}
+
+/// Loads a MuJoCo model (MJCF or URDF) from a file, with errors that name the file: a
+/// regular file of at most [`crate::fsguard::MAX_MODEL_BYTES`] (checked before MuJoCo
+/// opens it, so a FIFO or a device never blocks it), MuJoCo's message in full on one line.
 pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
     quiet_mujoco_log();
-    if let Err(e) = std::fs::metadata(path) {
-        return Err(Error::io(path, e));
-    }
+    crate::fsguard::check_input(path, "model", crate::fsguard::MAX_MODEL_BYTES)?;
     if path.as_os_str().as_encoded_bytes().contains(&0) {
         return Err(Error::Config(format!(
             "model path {path:?} contains a NUL character"
@@ -69,7 +107,7 @@ pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
         path: path.to_path_buf(),
         // MuJoCo's messages span lines; keep the error on one.
         message: match e {
-            mujoco_rs::error::MjModelError::LoadFailed(m) => m
+            mujoco_rs::error::MjModelError::LoadFailed(m) => full_load_error(path, m)
                 .lines()
                 .map(str::trim)
                 .filter(|l| !l.is_empty())
@@ -478,8 +516,14 @@ fn check_moving_bodies(m: &MjModel) -> Result<()> {
     Ok(())
 }
 
-/// `[[plant.perturbation.disturbance]]`: every entry names a joint and has sane numbers.
-fn check_disturbances(list: &[DisturbanceConfig], joints: &[String]) -> Result<()> {
+/// The disturbance terms: joints that exist, finite values, and noise whose band fits the
+/// control rate (a cutoff above the Nyquist rate 1 / (2 control period) is refused: the
+/// controller could not see such noise, only its aliases).
+fn check_disturbances(
+    list: &[DisturbanceConfig],
+    joints: &[String],
+    control_period: f64,
+) -> Result<()> {
     for (i, d) in list.iter().enumerate() {
         let key = format!("plant.perturbation.disturbance[{i}]");
         if !joints.iter().any(|j| j == d.joint()) {
@@ -512,6 +556,16 @@ fn check_disturbances(list: &[DisturbanceConfig], joints: &[String]) -> Result<(
             } => {
                 check_num(&format!("{key}.std"), std, 0.0, false)?;
                 check_num(&format!("{key}.cutoff_hz"), cutoff_hz, 0.0, true)?;
+                let nyquist = 0.5 / control_period;
+                if cutoff_hz > nyquist * (1.0 + 1e-9) {
+                    return Err(cfg_err(format!(
+                        "{key}.cutoff_hz = {}: above the Nyquist rate {} Hz of the control period {} s (1 / (2 plant.control_period)); at most {} Hz",
+                        crate::validate::show(cutoff_hz),
+                        crate::validate::show(nyquist),
+                        crate::validate::show(control_period),
+                        crate::validate::show(nyquist)
+                    )));
+                }
                 if components == 0 || components > 10_000 {
                     return Err(cfg_err(format!(
                         "{key}.components = {components}: must be in 1..=10000"
@@ -555,7 +609,7 @@ impl MujocoPlant {
             add_payload(&mut m, pl)?;
         }
         check_moving_bodies(&m)?;
-        check_disturbances(&p.disturbance, &arm.names)?;
+        check_disturbances(&p.disturbance, &arm.names, m.opt().timestep * substeps as f64)?;
         let n = arm.names.len();
         let index = |name: &str| arm.names.iter().position(|j| j == name).unwrap_or(0);
         let disturbance = Disturbance::new(&p.disturbance, index, config.seed);
