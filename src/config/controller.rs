@@ -32,11 +32,43 @@ impl FeedbackGains {
 }
 
 /// One number for every joint, or one per joint.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum PerJoint {
     All(f64),
     Each(Vec<f64>),
+}
+
+impl<'de> Deserialize<'de> for PerJoint {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = PerJoint;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number, or a list of numbers with one per joint")
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<PerJoint, E> {
+                Ok(PerJoint::All(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<PerJoint, E> {
+                Ok(PerJoint::All(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<PerJoint, E> {
+                Ok(PerJoint::All(v as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut s: A,
+            ) -> Result<PerJoint, A::Error> {
+                let mut v = Vec::new();
+                while let Some(x) = s.next_element::<f64>()? {
+                    v.push(x);
+                }
+                Ok(PerJoint::Each(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl Default for PerJoint {

@@ -8,6 +8,7 @@ use serde_json::json;
 use crate::bail;
 use crate::dynamics::{check_state, tree, ChainModel, Dynamics, TreeModel};
 use crate::error::{Context, Error, Result};
+use crate::fsguard;
 use crate::validate::{vector, Kind, Sign};
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
@@ -45,6 +46,8 @@ pub const MAX_STATES: usize = 100_000;
 
 /// The nominal model the controllers would use: the URDF's tree with `armature`.
 fn nominal(urdf: &Path, armature: &[f64]) -> Result<TreeModel> {
+    fsguard::check_input(urdf, "nominal URDF", fsguard::MAX_MODEL_BYTES)
+        .context("loading the nominal model")?;
     let chain = ChainModel::from_urdf_file(urdf).context("loading the nominal model")?;
     if !armature.is_empty() {
         vector(
@@ -103,7 +106,7 @@ fn evaluate(m: &TreeModel, s: &State) -> Result<serde_json::Value> {
 /// `cobot-track model --states FILE`: every state of a JSON array, evaluated.
 pub fn model_states(urdf: &Path, armature: &[f64], file: &Path) -> Result<serde_json::Value> {
     let m = nominal(urdf, armature)?;
-    let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
+    let text = fsguard::read_input_text(file, "states file", fsguard::MAX_STATE_BYTES)?;
     let states: Vec<State> = serde_json::from_str(&text)
         .map_err(Error::from)
         .with_context(|| format!("{} is not a JSON array of states", file.display()))?;
