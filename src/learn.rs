@@ -490,7 +490,7 @@ fn check_row(
             k + 1
         ));
     }
-    if !(r.cost >= 0.0) || (r.cost.is_infinite() && !r.diverged) {
+    if r.cost.is_nan() || r.cost < 0.0 || (r.cost.is_infinite() && !r.diverged) {
         return Err(format!(
             "{key}.cost = {}: must be a number >= 0 (infinite only for a diverged iteration)",
             show(r.cost)
