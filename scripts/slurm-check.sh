@@ -328,10 +328,12 @@ submit_merge() { # RUN_DIR SHARDS_DIR DEPENDENCY: submits merge.sbatch; sets job
     jobs_submitted+=("$job_id")
 }
 
-same_result() { # REFERENCE MERGED: every file of the merge equals the single run's
+same_result() { # REFERENCE MERGED: every result file of the merge equals the single run's
+    # (timing.json and the tool's folder manifest .cobot-track-output, which records the
+    # command that wrote the folder, are not results)
     local ref=$1 got=$2 want have f
-    want="$(cd "$ref" && find . -type f ! -name timing.json | sort)"
-    have="$(cd "$got" && find . -type f | sort)"
+    want="$(cd "$ref" && find . -type f ! -name timing.json ! -name .cobot-track-output | sort)"
+    have="$(cd "$got" && find . -type f ! -name .cobot-track-output | sort)"
     [[ $want == "$have" ]] || die "the merge wrote other files than the single run:
 $(diff <(echo "$want") <(echo "$have"))"
     for f in $have; do
@@ -405,9 +407,14 @@ until [[ $(task_state "$victim") == CANCELLED ]]; do
     sleep 0.2
 done
 checkpoint="$run2/shards/1.checkpoint.json"
-[[ -f $checkpoint ]] || fail_job "$array2" "the cancelled task left no checkpoint $checkpoint"
 [[ ! -e $run2/shards/1 ]] || fail_job "$array2" "the cancelled task completed its shard"
-log "task $victim: CANCELLED, checkpoint $(basename "$checkpoint") written"
+if [[ -f $checkpoint ]]; then
+    log "task $victim: CANCELLED, checkpoint $(basename "$checkpoint") written"
+else
+    # Cancelled before its first sample finished: nothing to keep, the requeued task starts
+    # its shard over (the merge must still be identical).
+    log "task $victim: CANCELLED before a sample finished (no checkpoint); the requeue starts over"
+fi
 # A cancelled task fails the afterok dependency on the array for good: Slurm 22.05 leaves
 # the merge DependencyNeverSatisfied even once the requeued task has succeeded. The pending
 # merge is told to wait for the tasks one by one instead.
@@ -427,6 +434,11 @@ resumed_check() { # TASK WHAT: the task's log shows WHAT, then a resume from mid
     local task=$1 what=$2 out resumed n per_shard
     per_shard=$(((samples - ${task##*_} + shards - 1) / shards)) # samples i % shards == index
     out="$(field StdOut "$(job_lines "$task")")"
+    if ! grep -q "$what" "$out" && grep -q "partial output removed" "$out"; then
+        # Stopped before its first sample finished: no checkpoint, the shard ran again.
+        log "task $task was stopped before a sample finished; it ran its shard again"
+        return 0
+    fi
     grep -q "$what" "$out" || fail_job "$array2" "the log of $task does not show '$what'"
     resumed="$(grep -o 'resuming with [0-9]* samples done' "$out" | head -n 1 || true)"
     [[ -n $resumed ]] || fail_job "$array2" "task $task did not resume from its checkpoint"
