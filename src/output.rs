@@ -152,7 +152,9 @@ fn clear_stale(abs: &Path) {
                 );
             }
         } else if ours || temp {
-            let removed = if p.is_dir() {
+            // A symbolic link is removed itself, never what it points to.
+            let is_dir = std::fs::symlink_metadata(&p).is_ok_and(|m| m.is_dir());
+            let removed = if is_dir {
                 std::fs::remove_dir_all(&p)
             } else {
                 std::fs::remove_file(&p)
