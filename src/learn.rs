@@ -377,14 +377,20 @@ impl Learner {
         if first != st.first_cost {
             return Err("state.first_cost differs from the first finite cost of the rows".into());
         }
-        let best = cp
+        // The best cost is the cheapest healthy iteration's. (A healthy iteration whose
+        // cost was not finite is recorded with the penalty, which is never the best.)
+        let healthy: Vec<f64> = cp
             .rows
             .iter()
             .filter(|r| !r.diverged)
             .map(|r| r.cost)
-            .fold(None, |m: Option<f64>, c| Some(m.map_or(c, |m| m.min(c))));
-        if best != st.best_cost {
-            return Err("state.best_cost differs from the lowest cost of the rows".into());
+            .collect();
+        let consistent = match st.best_cost {
+            Some(b) => healthy.contains(&b) && healthy.iter().all(|c| b <= *c),
+            None => first.is_none(),
+        };
+        if !consistent {
+            return Err("state.best_cost is not the lowest cost of the rows".into());
         }
         Ok(())
     }
@@ -490,9 +496,10 @@ fn check_row(
             k + 1
         ));
     }
-    if r.cost.is_nan() || r.cost < 0.0 || (r.cost.is_infinite() && !r.diverged) {
+    // Infinite when no finite cost existed yet to scale a penalty by.
+    if r.cost.is_nan() || r.cost < 0.0 {
         return Err(format!(
-            "{key}.cost = {}: must be a number >= 0 (infinite only for a diverged iteration)",
+            "{key}.cost = {}: must be a number >= 0",
             show(r.cost)
         ));
     }
