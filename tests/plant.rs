@@ -329,3 +329,26 @@ fn urdf_and_mjcf_plants_of_the_same_arm_move_alike() {
     }
     assert!(a[0].abs() > 1e-2, "the arm moved");
 }
+
+#[test]
+fn the_bench_replay_follows_the_closed_loop_bit_for_bit() {
+    // `bench` times bare mj_step replaying a closed-loop run's forces (applied torque minus
+    // the disturbance at each physics step): it must retrace the run exactly, or the two
+    // timings would compare different physics. Paper scenario: disturbance and substeps.
+    use cobot_track::run::RunLog;
+    use cobot_track::scenario::Scenario;
+    let mut sc = Scenario::from_file(&root("scenarios/paper_sine.toml")).unwrap();
+    assert!(!sc.plant.disturbance().is_empty());
+    let k = sc.controller_index("PDR").unwrap();
+    let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
+    sc.simulate(k, &mut log).unwrap();
+    let q_end = sc.plant.true_state().q;
+    let (q0, qd0) = (sc.options.q0.clone(), sc.options.qd0.clone());
+    let replay = sc.plant.time_replay(&q0, &qd0, &log.tau).unwrap();
+    assert_eq!(replay.q_end, q_end);
+    // Forces off by 1e-9 N m on one step end elsewhere: the comparison can fail.
+    let mut undisturbed = log.tau.clone();
+    undisturbed[0] += 1e-9;
+    let off = sc.plant.time_replay(&q0, &qd0, &undisturbed).unwrap();
+    assert_ne!(off.q_end, q_end);
+}

@@ -164,7 +164,13 @@ pub struct TreeModel {
     damping: Vec<f64>,
     armature: Vec<f64>,
     gravity: Vector3<f64>,
+    /// Identity of the parameters (copied by `clone`, which copies them unchanged), so a
+    /// workspace knows whose transforms it caches.
+    id: u64,
 }
+
+/// Source of [`TreeModel`] identities.
+static NEXT_MODEL_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 /// Workspace of the algorithms for one [`TreeModel`]: every per-body buffer, allocated once.
 /// After [`forward_kinematics`] it holds the bodies' world poses; after any other algorithm
@@ -173,6 +179,10 @@ pub struct TreeModel {
 pub struct TreeData {
     /// Parent-to-body transforms at the last `q`.
     xup: Vec<Xform>,
+    /// The `q` and model the transforms were computed for: a second algorithm at the same
+    /// configuration (the Lyapunov function after the control torque) reuses them.
+    xup_q: Vec<f64>,
+    xup_model: u64,
     /// World orientation and position of each body frame.
     world_rot: Vec<Matrix3<f64>>,
     world_pos: Vec<Vector3<f64>>,
@@ -267,6 +277,7 @@ impl TreeModel {
             bodies,
             links,
             gravity: Vector3::new(0.0, 0.0, -GRAVITY),
+            id: NEXT_MODEL_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         })
     }
 
@@ -358,6 +369,8 @@ impl TreeData {
         let n = model.dof();
         TreeData {
             xup: vec![Xform::identity(); n],
+            xup_q: vec![0.0; n],
+            xup_model: 0,
             world_rot: vec![Matrix3::identity(); n],
             world_pos: vec![Vector3::zeros(); n],
             v: vec![Vector6::zeros(); n],
@@ -441,10 +454,22 @@ fn joint_xform(link: &Link, qi: f64) -> Xform {
     }
 }
 
+/// Parent-to-body transforms at `q`, unless the workspace already holds this model's at the
+/// same `q` (compared bit for bit).
 fn update_xforms(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
+    let same_q = data
+        .xup_q
+        .iter()
+        .zip(q)
+        .all(|(a, b)| a.to_bits() == b.to_bits());
+    if data.xup_model == model.id && same_q {
+        return;
+    }
     for (i, link) in model.links.iter().enumerate() {
         data.xup[i] = joint_xform(link, q[i]);
     }
+    data.xup_q.copy_from_slice(q);
+    data.xup_model = model.id;
 }
 
 /// Spatial acceleration of the world used as the base of the recursions: `(0, -g)`.

@@ -35,24 +35,60 @@ fn physics_steps(sc: &Scenario) -> usize {
     sc.steps() * sc.plant.substeps()
 }
 
+/// Closed loop of controller `k` with its full log against bare `mj_step` replaying the same
+/// run. The two are timed in alternation, `repeat` pairs, so a slow spell of the machine hits
+/// both halves of a pair alike: the ratio is the median of the pairs' ratios, the times the
+/// best of each.
+struct LoopTiming {
+    /// Closed loop [s per physics step].
+    closed: f64,
+    /// Bare replay [s per physics step].
+    bare: f64,
+    /// Median over the pairs of closed / bare.
+    ratio: f64,
+    /// Whether the replay ended where the closed loop did, bit for bit (it should: same
+    /// forces into a deterministic engine).
+    same_path: bool,
+}
+
+fn time_loop(sc: &mut Scenario, k: usize, repeat: usize) -> Result<LoopTiming> {
+    let (q0, qd0) = (sc.options.q0.clone(), sc.options.qd0.clone());
+    let mut best = LoopTiming {
+        closed: f64::INFINITY,
+        bare: f64::INFINITY,
+        ratio: f64::NAN,
+        same_path: true,
+    };
+    let mut ratios = Vec::with_capacity(repeat.max(1));
+    for _ in 0..repeat.max(1) {
+        let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
+        let t0 = std::time::Instant::now();
+        sc.simulate(k, &mut log)?;
+        let closed = t0.elapsed().as_secs_f64();
+        let q_end = sc.plant.true_state().q;
+        let steps = (log.len() * sc.plant.substeps()).max(1) as f64;
+        let replay = sc.plant.time_replay(&q0, &qd0, &log.tau)?;
+        let bare = replay.elapsed.as_secs_f64();
+        best.closed = best.closed.min(closed / steps);
+        best.bare = best.bare.min(bare / steps);
+        best.same_path &= replay.q_end == q_end;
+        ratios.push(closed / bare);
+    }
+    ratios.sort_by(f64::total_cmp);
+    best.ratio = ratios[ratios.len() / 2];
+    Ok(best)
+}
+
 /// Bare `mj_step` and the closed loop of PDR with its full log, per physics step.
 fn closed_loop(sc: &mut Scenario, repeat: usize, out: &mut serde_json::Value) -> Result<()> {
-    let steps = physics_steps(sc);
-    let bare = best_of(repeat, || {
-        Ok(sc.plant.time_bare_steps(steps)?.as_secs_f64())
-    })? / steps as f64;
     let pdr = sc
         .controller_index("PDR")
         .context("paper_sine.toml has no controller named PDR")?;
-    let closed = best_of(repeat, || {
-        let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
-        let t0 = std::time::Instant::now();
-        sc.simulate(pdr, &mut log)?;
-        Ok(t0.elapsed().as_secs_f64())
-    })? / steps as f64;
-    out["bare_us_per_step"] = json!(bare * 1e6);
-    out["closed_loop_us_per_step"] = json!(closed * 1e6);
-    out["closed_over_bare"] = json!(closed / bare);
+    let t = time_loop(sc, pdr, repeat)?;
+    out["bare_us_per_step"] = json!(t.bare * 1e6);
+    out["closed_loop_us_per_step"] = json!(t.closed * 1e6);
+    out["closed_over_bare"] = json!(t.ratio);
+    out["replay_same_path"] = json!(t.same_path);
     Ok(())
 }
 
@@ -111,20 +147,24 @@ pub fn bench(scenarios: &Path, opts: &BenchOptions) -> Result<serde_json::Value>
 }
 
 /// Time per call of the nominal model torque `H a + C v + G + D qd` at seeded random
-/// states [ns].
+/// states, through the workspace the controllers use [ns].
 fn model_torque_ns(sc: &Scenario, calls: usize) -> f64 {
-    use nalgebra::DVector;
+    use crate::dynamics::ModelTorqueArgs;
     use rand::Rng;
     let n = sc.nominal.dof();
     let mut rng = crate::seeds::rng(1, 0);
-    let states: Vec<[DVector<f64>; 4]> = (0..64)
-        .map(|_| std::array::from_fn(|_| DVector::from_fn(n, |_, _| rng.gen_range(-1.5..1.5))))
+    let states: Vec<[Vec<f64>; 4]> = (0..64)
+        .map(|_| std::array::from_fn(|_| (0..n).map(|_| rng.gen_range(-1.5..1.5)).collect()))
         .collect();
+    let mut ws = sc.nominal.workspace();
+    let mut tau = vec![0.0; n];
     let mut sink = 0.0;
     let t0 = std::time::Instant::now();
     for k in 0..calls {
         let [q, qd, v, a] = &states[k % states.len()];
-        sink += sc.nominal.model_torque(q, qd, v, a)[0];
+        let x = ModelTorqueArgs { q, qd, v, a };
+        sc.nominal.model_torque_into(&mut ws, x, &mut tau);
+        sink += tau[0];
     }
     let ns = t0.elapsed().as_secs_f64() * 1e9 / calls as f64;
     std::hint::black_box(sink);
@@ -132,35 +172,23 @@ fn model_torque_ns(sc: &Scenario, calls: usize) -> f64 {
 }
 
 /// `cobot-track bench --scenario FILE`: per physics step, the closed loop of each controller
-/// with the full log against bare `mj_step` replaying that run's torques open loop (the same
-/// trajectory, so the same physics work), and the nominal model torque per call.
+/// with the full log against bare `mj_step` replaying that run's generalized forces open loop
+/// (the same trajectory, so the same physics work), timed in alternation; and the nominal
+/// model torque per call.
 pub fn bench_scenario(path: &Path, repeat: usize) -> Result<serde_json::Value> {
     let mut sc = super::run::load_scenario(path)?;
     let steps = physics_steps(&sc);
     let mut controllers = serde_json::Map::new();
     let mut bare_all = f64::INFINITY;
     for k in 0..sc.controllers.len() {
-        let mut log = RunLog::new(0);
-        let closed = best_of(repeat, || {
-            log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
-            let t0 = std::time::Instant::now();
-            sc.simulate(k, &mut log)?;
-            Ok(t0.elapsed().as_secs_f64())
-        })? / steps as f64;
-        // The same trajectory open loop: the logged torques replayed on bare mj_step.
-        let (q0, qd0) = (sc.options.q0.clone(), sc.options.qd0.clone());
-        let replayed = (log.len() * sc.plant.substeps()).max(1);
-        let bare = best_of(repeat, || {
-            Ok(sc.plant.time_replay(&q0, &qd0, &log.tau)?.as_secs_f64())
-        })? / replayed as f64;
-        bare_all = bare_all.min(bare);
+        let t = time_loop(&mut sc, k, repeat)?;
+        bare_all = bare_all.min(t.bare);
         controllers.insert(
             sc.controllers[k].0.clone(),
-            json!({"closed_loop_us_per_step": closed * 1e6, "bare_us_per_step": bare * 1e6,
-                   "closed_over_bare": closed / bare}),
+            json!({"closed_loop_us_per_step": t.closed * 1e6, "bare_us_per_step": t.bare * 1e6,
+                   "closed_over_bare": t.ratio, "replay_same_path": t.same_path}),
         );
     }
-    let bare = bare_all;
     let mt = (0..repeat.max(1))
         .map(|_| model_torque_ns(&sc, 200_000))
         .fold(f64::INFINITY, f64::min);
@@ -170,7 +198,7 @@ pub fn bench_scenario(path: &Path, repeat: usize) -> Result<serde_json::Value> {
         "joints": sc.plant.dof(),
         "timestep_s": sc.plant.timestep(),
         "steps_per_run": steps,
-        "bare_us_per_step": bare * 1e6,
+        "bare_us_per_step": bare_all * 1e6,
         "controllers": controllers,
         "model_torque_ns_per_call": mt,
     }))
@@ -194,11 +222,16 @@ pub fn bench_scenario_table(b: &serde_json::Value) -> String {
     if let Some(obj) = b["controllers"].as_object() {
         for (name, c) in obj {
             s += &format!(
-                "closed loop {:<12} + full log: {:>8.3} us/step  (bare replay {:.3} us: {:.3} x)\n",
+                "closed loop {:<12} + full log: {:>8.3} us/step  (bare replay {:.3} us; median ratio {:.3} x){}\n",
                 name,
                 f(&c["closed_loop_us_per_step"]),
                 f(&c["bare_us_per_step"]),
-                f(&c["closed_over_bare"])
+                f(&c["closed_over_bare"]),
+                if c["replay_same_path"] == json!(false) {
+                    "  [replay left the closed loop's path]"
+                } else {
+                    ""
+                }
             );
         }
     }

@@ -162,6 +162,15 @@ fn find(m: &MjModel, ty: MjtObjBase, key: &str, name: &str, count: usize) -> Res
     })
 }
 
+/// What [`MujocoPlant::time_replay`] measured.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    /// Wall time of the replay's MuJoCo steps.
+    pub elapsed: std::time::Duration,
+    /// Joint positions at the end of the replay.
+    pub q_end: Vec<f64>,
+}
+
 /// MuJoCo plant with declared perturbations, sensor noise, torque limits and zero-order hold.
 pub struct MujocoPlant {
     data: MjData<Arc<MjModel>>,
@@ -874,29 +883,39 @@ impl MujocoPlant {
 
     /// Wall time of bare `mj_step` calls that replay a run open loop: from `(q0, qd0)`, each
     /// control period's applied torques `taus` (row-major, one row per control step) held
-    /// for the substeps, with no controller, disturbance, sensing or logging. The physics
-    /// follows the same trajectory as the closed loop did (joint limits, contacts and all),
-    /// so the two timings compare like with like. The plant is reset afterwards.
-    pub fn time_replay(
-        &mut self,
-        q0: &[f64],
-        qd0: &[f64],
-        taus: &[f64],
-    ) -> Result<std::time::Duration> {
+    /// for the substeps, minus the plant's disturbance at each physics step, exactly the
+    /// generalized force the closed loop wrote. MuJoCo is deterministic, so the replay
+    /// follows the closed loop's trajectory bit for bit (joint limits, contacts and all) and
+    /// the two timings compare like with like. The forces are computed before the clock
+    /// starts: the timed loop is the MuJoCo step and the write of its input. The plant is
+    /// reset afterwards; the joint positions the replay ended at are returned with the time.
+    pub fn time_replay(&mut self, q0: &[f64], qd0: &[f64], taus: &[f64]) -> Result<Replay> {
         let n = self.dof();
         self.reset(q0, qd0)?;
-        let t0 = std::time::Instant::now();
+        let dt = self.timestep();
+        let mut forces = Vec::with_capacity(taus.len() * self.substeps);
+        let mut xi = vec![0.0; n];
+        // MjData's clock: a running sum of timesteps, as the closed loop read it.
+        let mut t = self.data.time();
         for row in taus.chunks_exact(n) {
-            for (i, &a) in self.dof_adr.iter().enumerate() {
-                self.data.qfrc_applied_mut()[a] = row[i];
-            }
             for _ in 0..self.substeps {
-                self.data.step();
+                self.disturbance.eval(t, &mut xi);
+                t += dt;
+                forces.extend(row.iter().zip(&xi).map(|(a, x)| a - x));
             }
         }
-        let dt = t0.elapsed();
+        let t0 = std::time::Instant::now();
+        for row in forces.chunks_exact(n) {
+            let qfrc = self.data.qfrc_applied_mut();
+            for (i, &a) in self.dof_adr.iter().enumerate() {
+                qfrc[a] = row[i];
+            }
+            self.data.step();
+        }
+        let elapsed = t0.elapsed();
+        let q_end = self.true_state().q;
         self.reset(q0, qd0)?;
-        Ok(dt)
+        Ok(Replay { elapsed, q_end })
     }
 
     /// Index of the MuJoCo dof of each arm joint.

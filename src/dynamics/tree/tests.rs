@@ -398,3 +398,33 @@ fn rotation_of_the_transform_is_orthonormal_at_large_angles() {
         assert!((x.e.determinant() - 1.0).abs() < 1e-13);
     }
 }
+
+#[test]
+fn cached_transforms_belong_to_one_model_and_one_q() {
+    // One workspace used by two models of the same size, and at two configurations: every
+    // result must equal the one from a fresh workspace (the transform cache is keyed by the
+    // model and by q, bit for bit).
+    let mut rng = ChaCha8Rng::seed_from_u64(29);
+    let a = TreeModel::new(rand_tree(&mut rng, 5, true)).unwrap();
+    let b = TreeModel::new(rand_tree(&mut rng, 5, true)).unwrap();
+    let (q1, q2) = (rand_state(&mut rng, 5, 2.0), rand_state(&mut rng, 5, 2.0));
+    let qd = rand_state(&mut rng, 5, 2.0);
+    let fresh = |m: &TreeModel, q: &[f64]| {
+        let mut t = vec![0.0; 5];
+        passivity_rnea(m, &mut m.make_data(), q, &qd, &qd, &qd, &mut t);
+        t
+    };
+    let mut shared = a.make_data();
+    for (m, q) in [(&a, &q1), (&b, &q1), (&b, &q2), (&a, &q2), (&a, &q1)] {
+        let mut t = vec![0.0; 5];
+        passivity_rnea(m, &mut shared, q, &qd, &qd, &qd, &mut t);
+        assert_eq!(t, fresh(m, q));
+        let s = kinetic_form(m, &mut shared, q, &qd);
+        assert_eq!(s, kinetic_form(m, &mut m.make_data(), q, &qd));
+    }
+    // A clone has the same parameters, so it may share the cache.
+    let c = a.clone();
+    let mut t = vec![0.0; 5];
+    passivity_rnea(&c, &mut shared, &q1, &qd, &qd, &qd, &mut t);
+    assert_eq!(t, fresh(&a, &q1));
+}
