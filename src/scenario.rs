@@ -163,8 +163,14 @@ impl ScenarioConfig {
         check_ranges(reference.as_ref(), &plant, self.duration)?;
         let (q0, qd0) = self.initial_state(reference.as_ref(), &plant)?;
         let ss_window = self.steady_state_window(&plant)?;
-        let controllers = self.build_controllers(&nominal, dir)?;
-        let config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
+        let (controllers, declared) = self.build_controllers(&nominal, dir, &q0)?;
+        let mut config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
+        for (c, d) in config.controllers.iter_mut().zip(declared) {
+            // The gains a bandwidth rule gave, beside the rule; PDRF keeps its absolute path.
+            if !matches!(d, ControllerConfig::Pdrf { .. }) {
+                *c = d;
+            }
+        }
         Ok(Scenario {
             config,
             dir: dir.to_path_buf(),
@@ -334,18 +340,25 @@ impl ScenarioConfig {
         Ok(w)
     }
 
+    /// The controllers, and their declarations with gains from a bandwidth rule filled in
+    /// (at the start pose `q0`).
+    #[allow(clippy::type_complexity)]
     fn build_controllers(
         &self,
         nominal: &Arc<dyn Dynamics>,
         dir: &Path,
-    ) -> Result<Vec<(String, Box<dyn Controller>)>> {
+        q0: &[f64],
+    ) -> Result<(Vec<(String, Box<dyn Controller>)>, Vec<ControllerConfig>)> {
         if self.controllers.is_empty() {
             return Err(cfg(
                 "controllers: the scenario declares no controller".into()
             ));
         }
         let mut controllers: Vec<(String, Box<dyn Controller>)> = Vec::new();
+        let mut declared = Vec::new();
         for (i, c) in self.controllers.iter().enumerate() {
+            let key = format!("controllers[{i}]");
+            let c = &c.with_rule_gains(&key, nominal.as_ref(), q0)?;
             let name = c.name().to_string();
             if name.len() > crate::fsguard::MAX_NAME_LEN {
                 return Err(cfg(format!(
@@ -366,10 +379,11 @@ impl ScenarioConfig {
                 crate::config::learning::GainsFile::read_checked(&path, &nominal.joint_names())
                     .map_err(|e| prefix_error(&format!("controllers[{i}].gains"), e))?;
             }
-            let built = c.build(nominal.clone(), &format!("controllers[{i}]"), dir)?;
+            let built = c.build(nominal.clone(), &key, dir)?;
             controllers.push((name, built));
+            declared.push(c.clone());
         }
-        Ok(controllers)
+        Ok((controllers, declared))
     }
 
     /// The configuration with every default filled in and provenance recorded. It records

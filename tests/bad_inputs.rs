@@ -184,6 +184,43 @@ fn cases() -> Vec<Case> {
             "missing.urdf",
         ),
         scenario_case(
+            "bandwidth zero",
+            edit(
+                "type = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]",
+                "type = \"pd\"\ngains = { bandwidth = 0.0, damping_ratio = 1.0 }",
+            ),
+            "controllers[0] (PD).gains.bandwidth = 0: must be a number > 0",
+        ),
+        scenario_case(
+            "negative bandwidth",
+            edit(
+                "type = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]",
+                "type = \"pd\"\ngains = { bandwidth = -8.0, damping_ratio = 1.0 }",
+            ),
+            "gains.bandwidth = -8",
+        ),
+        scenario_case(
+            "gain rule without damping ratio",
+            edit(
+                "type = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]",
+                "type = \"pd\"\ngains = { bandwidth = 8.0 }",
+            ),
+            "damping_ratio",
+        ),
+        scenario_case(
+            "neither gains nor a rule",
+            edit("type = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]", "type = \"pd\""),
+            "give kp and kd",
+        ),
+        scenario_case(
+            "gains disagreeing with their rule",
+            edit(
+                "type = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]",
+                "type = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]\ngains = { bandwidth = 8.0, damping_ratio = 1.0 }",
+            ),
+            "disagree",
+        ),
+        scenario_case(
             "control period not a multiple",
             edit("control_period = 0.002", "control_period = 0.0025"),
             "plant.control_period = 0.0025",

@@ -21,6 +21,7 @@ fn pdr(kappa: f64) -> ControllerConfig {
         name: format!("PDR_k{}", kappa * 10.0),
         kp: vec![10.0, 10.0],
         kd: vec![5.0, 5.0],
+        gains: None,
         s: vec![5.0, 5.0],
         kappa: PerJoint::All(kappa),
         bound: BoundConfig {
@@ -83,6 +84,7 @@ fn exact_model_errors_stay_within_the_zero_order_hold_bound() {
             name: "PD".into(),
             kp: vec![10.0, 10.0],
             kd: vec![5.0, 5.0],
+            gains: None,
             gravity_compensation: false,
         },
         pdr(0.5),
@@ -90,6 +92,7 @@ fn exact_model_errors_stay_within_the_zero_order_hold_bound() {
             name: "CT".into(),
             kp: vec![10.0, 10.0],
             kd: vec![5.0, 5.0],
+            gains: None,
         },
     ];
     let (sc, runs) = run(&cfg, &dir);
@@ -322,6 +325,7 @@ fn a_diverged_run_has_no_steady_state_metrics_but_a_time_late_in_the_run() {
         name: "wild".into(),
         kp: vec![1e9, 1e9],
         kd: vec![1.0, 1.0],
+        gains: None,
         gravity_compensation: false,
     }];
     let mut sc = cfg.build(&dir).unwrap();

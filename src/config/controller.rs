@@ -100,6 +100,16 @@ pub struct BoundConfig {
     pub d2: PerJoint,
 }
 
+/// Gains from one rule for the whole arm instead of `kp`/`kd` lists: a closed-loop bandwidth
+/// `W` [rad/s] and damping ratio `zeta`, applied to the inertia each joint sees at the start
+/// pose (docs/control.md#gains-from-a-bandwidth).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainRule {
+    pub bandwidth: f64,
+    pub damping_ratio: f64,
+}
+
 /// Which gains of a gains file a PDRF controller uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -116,16 +126,27 @@ pub enum ControllerConfig {
     /// Traditional PD (optionally with gravity compensation).
     Pd {
         name: String,
+        /// Proportional gains, one per joint (or give `gains`).
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
         kp: Vec<f64>,
+        /// Derivative gains, one per joint (or give `gains`).
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
         kd: Vec<f64>,
+        /// `kp`, `kd` from a bandwidth rule.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        gains: Option<GainRule>,
         #[serde(default)]
         gravity_compensation: bool,
     },
     /// The paper's robust PD (Eq. 22).
     Pdr {
         name: String,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
         kp: Vec<f64>,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
         kd: Vec<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        gains: Option<GainRule>,
         /// Diagonal of S (sliding-surface slopes) [1/s].
         s: Vec<f64>,
         /// Robust gain kappa > 0 (one for every joint, or one per joint).
@@ -149,8 +170,12 @@ pub enum ControllerConfig {
     /// Computed torque (paper Eq. 11, 14-15 without the robust term).
     ComputedTorque {
         name: String,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
         kp: Vec<f64>,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
         kd: Vec<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        gains: Option<GainRule>,
     },
 }
 

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use super::laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 use super::{check_positive_vec, Controller, FeedbackGains};
-use crate::config::controller::{BoundConfig, ControllerConfig, PerJoint, WhichGains};
+use crate::config::controller::{BoundConfig, ControllerConfig, GainRule, PerJoint, WhichGains};
 use crate::config::learning::GainsFile;
 use crate::dynamics::Dynamics;
 use crate::error::{Error, Result};
@@ -42,7 +42,121 @@ fn robust_terms(
     Ok((kappa, bound))
 }
 
+/// Largest bandwidth a gain rule accepts [rad/s] (a 1 ms control period cannot realise more
+/// than a few hundred; the cap only stops absurd values).
+pub const MAX_BANDWIDTH: f64 = 1e4;
+/// Largest damping ratio a gain rule accepts.
+pub const MAX_DAMPING_RATIO: f64 = 100.0;
+
+/// The gains a bandwidth rule gives (docs/control.md#gains-from-a-bandwidth). With
+/// `m_i = H_ii(q0)`, the nominal inertia joint i sees at the start pose, armature included:
+///
+/// - laws whose feedback is a torque (PD, PDR): `kp_i = m_i W^2`, `kd_i = 2 zeta m_i W`, so
+///   each joint, alone and with the rest of the arm held, is a second-order loop of
+///   bandwidth W and damping ratio zeta;
+/// - computed torque, which multiplies its feedback by H itself: `kp_i = W^2`,
+///   `kd_i = 2 zeta W`, the same loop for every joint exactly.
+pub fn rule_gains(
+    key: &str,
+    rule: &GainRule,
+    inertia_scaled: bool,
+    nominal: &dyn Dynamics,
+    q0: &[f64],
+) -> Result<FeedbackGains> {
+    let w = rule.bandwidth;
+    let z = rule.damping_ratio;
+    if !(w.is_finite() && w > 0.0 && w <= MAX_BANDWIDTH) {
+        return Err(Error::Config(format!(
+            "{key}.gains.bandwidth = {}: must be a number > 0 and <= {MAX_BANDWIDTH} rad/s",
+            validate::show(w)
+        )));
+    }
+    if !(z.is_finite() && z > 0.0 && z <= MAX_DAMPING_RATIO) {
+        return Err(Error::Config(format!(
+            "{key}.gains.damping_ratio = {}: must be a number > 0 and <= {MAX_DAMPING_RATIO}",
+            validate::show(z)
+        )));
+    }
+    let n = nominal.dof();
+    let m: Vec<f64> = if inertia_scaled {
+        let h = nominal.mass_matrix(&nalgebra::DVector::from_column_slice(q0));
+        (0..n).map(|i| h[(i, i)]).collect()
+    } else {
+        vec![1.0; n]
+    };
+    if let Some(i) = m.iter().position(|&mi| !(mi.is_finite() && mi > 0.0)) {
+        return Err(Error::Config(format!(
+            "{key}.gains: joint {} sees an inertia of {} at the start pose; a bandwidth rule \
+             needs a positive one (give kp and kd)",
+            i + 1,
+            validate::show(m[i])
+        )));
+    }
+    Ok(FeedbackGains {
+        kp: m.iter().map(|mi| mi * w * w).collect(),
+        kd: m.iter().map(|mi| 2.0 * z * mi * w).collect(),
+    })
+}
+
+/// `kp`/`kd` given, or a rule, not both and not neither.
+fn pick_gains(
+    key: &str,
+    kp: &[f64],
+    kd: &[f64],
+    rule: Option<&GainRule>,
+    derived: impl FnOnce(&GainRule) -> Result<FeedbackGains>,
+) -> Result<Option<FeedbackGains>> {
+    match (kp.is_empty() && kd.is_empty(), rule) {
+        (true, Some(r)) => derived(r).map(Some),
+        (true, None) => Err(Error::Config(format!(
+            "{key}: give kp and kd (one per joint), or gains = {{ bandwidth = W, damping_ratio = Z }}"
+        ))),
+        (false, Some(r)) => {
+            // The resolved scenario records both: the numbers must be the rule's.
+            let g = derived(r)?;
+            let same = |a: &[f64], b: &[f64]| {
+                a.len() == b.len()
+                    && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * y.abs().max(1e-12))
+            };
+            if !(same(kp, &g.kp) && same(kd, &g.kd)) {
+                return Err(Error::Config(format!(
+                    "{key}: kp/kd and gains = {{ bandwidth, damping_ratio }} disagree (the rule \
+                     gives kp = {:?}, kd = {:?}); give one of them",
+                    g.kp, g.kd
+                )));
+            }
+            Ok(None)
+        }
+        (false, None) => Ok(None),
+    }
+}
+
 impl ControllerConfig {
+    /// The declaration with `kp`/`kd` filled in from its `gains` rule, if it has one, on the
+    /// nominal model at the start pose `q0` (the rule stays beside the numbers, so the
+    /// resolved scenario records both). Errors when neither or a disagreeing pair is given.
+    pub fn with_rule_gains(
+        &self,
+        key: &str,
+        nominal: &dyn Dynamics,
+        q0: &[f64],
+    ) -> Result<ControllerConfig> {
+        let key = format!("{key} ({})", self.name());
+        let mut out = self.clone();
+        let (kp, kd, rule, scaled) = match &mut out {
+            ControllerConfig::Pd { kp, kd, gains, .. }
+            | ControllerConfig::Pdr { kp, kd, gains, .. } => (kp, kd, gains, true),
+            ControllerConfig::ComputedTorque { kp, kd, gains, .. } => (kp, kd, gains, false),
+            ControllerConfig::Pdrf { .. } => return Ok(out),
+        };
+        let derived = |r: &GainRule| rule_gains(&key, r, scaled, nominal, q0);
+        if let Some(g) = pick_gains(&key, kp, kd, rule.as_ref(), derived)? {
+            *kp = g.kp;
+            *kd = g.kd;
+        }
+        Ok(out)
+    }
+
     /// Checks the declaration (`key` names it in messages) and builds the controller on the
     /// nominal model. `base` is the folder relative paths are resolved against.
     pub fn build(
@@ -64,6 +178,12 @@ impl ControllerConfig {
         }
         let key = format!("{key} ({name})");
         let gains = |kp: &Vec<f64>, kd: &Vec<f64>| -> Result<FeedbackGains> {
+            if kp.is_empty() && kd.is_empty() {
+                return Err(Error::Config(format!(
+                    "{key}: give kp and kd (one per joint), or gains = {{ bandwidth = W, \
+                     damping_ratio = Z }} in a scenario"
+                )));
+            }
             let g = FeedbackGains {
                 kp: kp.clone(),
                 kd: kd.clone(),
@@ -133,5 +253,102 @@ impl GainsFile {
             v.check(&format!("{}: {k}", path.display()), joints.len())?;
         }
         Ok(g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::TwoLink;
+    use crate::dynamics::TwoLinkParams;
+
+    fn pd(kp: Vec<f64>, kd: Vec<f64>, gains: Option<GainRule>) -> ControllerConfig {
+        ControllerConfig::Pd {
+            name: "PD".into(),
+            kp,
+            kd,
+            gains,
+            gravity_compensation: false,
+        }
+    }
+
+    fn gains_of(c: &ControllerConfig) -> (Vec<f64>, Vec<f64>) {
+        match c {
+            ControllerConfig::Pd { kp, kd, .. }
+            | ControllerConfig::Pdr { kp, kd, .. }
+            | ControllerConfig::ComputedTorque { kp, kd, .. } => (kp.clone(), kd.clone()),
+            ControllerConfig::Pdrf { .. } => unreachable!(),
+        }
+    }
+
+    const RULE: GainRule = GainRule {
+        bandwidth: 8.0,
+        damping_ratio: 0.7,
+    };
+
+    #[test]
+    fn a_bandwidth_rule_scales_by_the_inertia_each_joint_sees() {
+        let arm = TwoLink::new(TwoLinkParams::paper());
+        let q0 = [0.3, -0.8];
+        let h = arm.mass_matrix(&nalgebra::DVector::from_column_slice(&q0));
+        let c = pd(vec![], vec![], Some(RULE))
+            .with_rule_gains("c", &arm, &q0)
+            .unwrap();
+        let (kp, kd) = gains_of(&c);
+        for i in 0..2 {
+            assert!((kp[i] - h[(i, i)] * 64.0).abs() < 1e-12 * kp[i]);
+            assert!((kd[i] - 2.0 * 0.7 * h[(i, i)] * 8.0).abs() < 1e-12 * kd[i]);
+        }
+        // The inertia depends on the pose: another start gives other gains for joint 1.
+        let c2 = pd(vec![], vec![], Some(RULE))
+            .with_rule_gains("c", &arm, &[0.3, 0.9])
+            .unwrap();
+        assert_ne!(gains_of(&c2).0[0], kp[0]);
+        // Computed torque multiplies by H itself: W^2 and 2 zeta W on every joint.
+        let ct = ControllerConfig::ComputedTorque {
+            name: "CT".into(),
+            kp: vec![],
+            kd: vec![],
+            gains: Some(RULE),
+        };
+        let (kp, kd) = gains_of(&ct.with_rule_gains("c", &arm, &q0).unwrap());
+        assert_eq!(kp, vec![64.0, 64.0]);
+        assert!(kd.iter().all(|k| (k - 11.2).abs() < 1e-12));
+    }
+
+    #[test]
+    fn rules_and_numbers_are_checked() {
+        let arm = TwoLink::new(TwoLinkParams::paper());
+        let q0 = [0.0, 0.0];
+        let err = |c: ControllerConfig| c.with_rule_gains("c", &arm, &q0).unwrap_err().to_string();
+        for (w, z, needle) in [
+            (0.0, 1.0, "bandwidth = 0"),
+            (-3.0, 1.0, "bandwidth = -3"),
+            (f64::NAN, 1.0, "bandwidth = NaN"),
+            (1e5, 1.0, "<= 10000"),
+            (8.0, 0.0, "damping_ratio = 0"),
+            (8.0, f64::INFINITY, "damping_ratio = inf"),
+        ] {
+            let rule = GainRule {
+                bandwidth: w,
+                damping_ratio: z,
+            };
+            let e = err(pd(vec![], vec![], Some(rule)));
+            assert!(e.contains(needle), "{e}");
+        }
+        let e = err(pd(vec![], vec![], None));
+        assert!(e.contains("give kp and kd"), "{e}");
+        // Numbers beside the rule must be the rule's (a resolved scenario records both).
+        let derived = pd(vec![], vec![], Some(RULE))
+            .with_rule_gains("c", &arm, &q0)
+            .unwrap();
+        let (kp, kd) = gains_of(&derived);
+        assert!(derived.with_rule_gains("c", &arm, &q0).is_ok());
+        let e = err(pd(vec![kp[0] * 1.01, kp[1]], kd, Some(RULE)));
+        assert!(e.contains("disagree"), "{e}");
+        // Plain numbers pass through untouched.
+        let plain = pd(vec![1.0, 2.0], vec![3.0, 4.0], None);
+        let same = plain.with_rule_gains("c", &arm, &q0).unwrap();
+        assert_eq!(gains_of(&same), (vec![1.0, 2.0], vec![3.0, 4.0]));
     }
 }
