@@ -58,6 +58,9 @@ pub struct RenderSummary {
     pub gif: PathBuf,
     /// The MP4, when an `ffmpeg` executable was found on PATH.
     pub mp4: Option<PathBuf>,
+    /// What the renderer drew in place of the model's own geoms, if anything (a model
+    /// without visible geoms on its moving bodies gets capsules between its joints).
+    pub notice: Option<String>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -177,6 +180,10 @@ const GHOST_ALPHA: f32 = 0.3;
 const TRACE_RGBA: [f32; 4] = [0.85, 0.1, 0.45, 1.0];
 /// Geoms the scene reserves for the trace; longer traces are subsampled to fit.
 const TRACE_GEOMS: usize = 600;
+/// Colour of the capsules drawn for a model whose moving bodies show no geom.
+const SKELETON_RGBA: [f32; 4] = [0.35, 0.55, 0.8, 1.0];
+/// A frame whose every channel is below this is black: an error, not an output.
+const BLACK_LEVEL: u8 = 8;
 /// Radius factor of the ghost's round geoms, so that a ghost that coincides with the arm
 /// shows as a translucent sheath instead of flickering through it.
 const GHOST_INFLATE: f64 = 1.15;
@@ -210,9 +217,84 @@ pub struct Renderer {
     model: Arc<MjModel>,
     qpos_adr: Vec<usize>,
     tip: Tip,
+    /// Segments (parent point, child point) of a capsule skeleton, when the model's moving
+    /// bodies show no geom of their own.
+    skeleton: Option<Skeleton>,
     width: u32,
     height: u32,
     rgb: Vec<u8>,
+}
+
+/// Where a skeleton segment ends: a joint's anchor, a body's centre of mass or origin.
+#[derive(Debug, Clone, Copy)]
+enum Point {
+    Anchor(usize),
+    Com(usize),
+    Origin(usize),
+}
+
+/// Capsules between the joint anchors of a model without visible geoms on its moving bodies.
+#[derive(Debug, Clone)]
+struct Skeleton {
+    segments: Vec<(Point, Point)>,
+    radius: f64,
+}
+
+/// Whether geom `g` is drawn with the default visibility (groups 0-2, not transparent).
+fn geom_visible(model: &MjModel, g: usize) -> bool {
+    let group = model.geom_group()[g];
+    (0..3).contains(&group) && model.geom_rgba()[g][3] > 0.0
+}
+
+/// The skeleton of a model whose moving bodies show no geom (`None` if one does): a capsule
+/// from each jointed body's nearest jointed ancestor (or its parent's origin) to its first
+/// joint's anchor, and from each jointed leaf to its centre of mass.
+fn skeleton_of(model: &MjModel, reach: f64) -> Option<Skeleton> {
+    let weld = model.body_weldid();
+    let moving = |b: usize| weld.get(b).is_some_and(|&w| w != 0);
+    let shown = (0..model.ngeom() as usize)
+        .any(|g| moving(model.geom_bodyid()[g] as usize) && geom_visible(model, g));
+    if shown {
+        return None;
+    }
+    let nbody = model.nbody() as usize;
+    let parent = model.body_parentid();
+    let first_joint =
+        |b: usize| (model.body_jntnum()[b] > 0).then(|| model.body_jntadr()[b] as usize);
+    let mut segments = Vec::new();
+    let mut has_jointed_child = vec![false; nbody];
+    for b in 1..nbody {
+        let Some(j) = first_joint(b) else { continue };
+        let mut a = parent[b] as usize;
+        while a != 0 && first_joint(a).is_none() {
+            a = parent[a] as usize;
+        }
+        let from = match first_joint(a) {
+            Some(ja) if a != 0 => Point::Anchor(ja),
+            _ => Point::Origin(parent[b] as usize),
+        };
+        if a != 0 {
+            has_jointed_child[a] = true;
+        }
+        segments.push((from, Point::Anchor(j)));
+    }
+    for b in 1..nbody {
+        if let (Some(j), false) = (first_joint(b), has_jointed_child[b]) {
+            segments.push((Point::Anchor(j), Point::Com(b)));
+        }
+    }
+    (!segments.is_empty()).then_some(Skeleton {
+        segments,
+        radius: (reach / 40.0).clamp(0.002, 0.1),
+    })
+}
+
+fn point_of(data: &MjData<Arc<MjModel>>, p: Point) -> [f64; 3] {
+    match p {
+        Point::Anchor(j) => data.xanchor()[j],
+        Point::Com(b) => data.xipos()[b],
+        Point::Origin(b) => data.xpos()[b],
+    }
 }
 
 impl Renderer {
@@ -273,6 +355,7 @@ impl Renderer {
         let mut data = MjData::new(model.clone());
         data.fwd_position();
         let cam = side_camera(&model, &data);
+        let skeleton = skeleton_of(&model, cam.distance / 3.05);
         let ghost = MjData::new(model.clone());
 
         let tip = match model.name_to_id(MjtObjBase::mjOBJ_SITE, "tip") {
@@ -291,10 +374,49 @@ impl Renderer {
             qpos_adr: plant.qpos_addresses().to_vec(),
             model,
             tip,
+            skeleton,
             width,
             height,
             rgb: vec![0; width as usize * height as usize * 3],
         })
+    }
+
+    /// What is drawn in place of the model's own geoms, if anything.
+    pub fn notice(&self) -> Option<String> {
+        self.skeleton.as_ref().map(|_| {
+            "the model shows no geom on its moving bodies: the arm is drawn as capsules \
+             between its joints"
+                .to_string()
+        })
+    }
+
+    /// Appends the skeleton capsules at the pose in `data` (or the ghost's), with `alpha`.
+    fn add_skeleton(&mut self, ghost: bool) {
+        let Some(sk) = &self.skeleton else { return };
+        let data = if ghost { &self.ghost } else { &self.data };
+        let mut rgba = SKELETON_RGBA;
+        let mut radius = sk.radius;
+        if ghost {
+            rgba[3] *= GHOST_ALPHA;
+            radius *= GHOST_INFLATE;
+        }
+        for &(a, b) in &sk.segments {
+            let (pa, pb) = (point_of(data, a), point_of(data, b));
+            let d2: f64 = (0..3).map(|k| (pa[k] - pb[k]).powi(2)).sum();
+            if d2 < 1e-12 {
+                continue;
+            }
+            // SAFETY: as for the trace: mjv_initGeom's "none" material and texture, not a
+            // flex or skin, so the renderer reads no model-indexed array for it.
+            let geom = unsafe {
+                self.scene
+                    .try_create_geom(MjtGeom::mjGEOM_CAPSULE, None, None, None, Some(rgba))
+            };
+            match geom {
+                Ok(g) => g.connect(radius, pa, pb),
+                Err(_) => break,
+            }
+        }
     }
 
     /// Frame width in pixels.
@@ -336,6 +458,7 @@ impl Renderer {
         self.data.fwd_position();
         self.scene
             .update(&mut self.data, &self.opt, &self.pert, &mut self.cam);
+        self.add_skeleton(false);
 
         if let Some(r) = q_ref {
             set_pose(&mut self.ghost, &self.qpos_adr, r);
@@ -368,6 +491,7 @@ impl Renderer {
                     g.size[0] *= GHOST_INFLATE as f32;
                 }
             }
+            self.add_skeleton(true);
         }
 
         self.add_trace(trace);
@@ -388,6 +512,13 @@ impl Renderer {
         self.con
             .read_pixels(Some(&mut self.rgb), None, &vp)
             .map_err(|e| Error::Model(format!("OSMesa: reading the frame failed: {e}")))?;
+        if self.rgb.iter().all(|&v| v < BLACK_LEVEL) {
+            return Err(Error::Model(
+                "the rendered frame is black: nothing of the model is lit or visible from the \
+                 camera (check the model's <light> and <visual> settings and geom groups)"
+                    .into(),
+            ));
+        }
         Ok(flip_rows(&self.rgb, self.width as usize * 3))
     }
 
@@ -481,6 +612,12 @@ fn side_camera(model: &MjModel, data: &MjData<Arc<MjModel>>) -> MjvCamera {
     for (s, &body) in model.site_bodyid().iter().enumerate() {
         if weld.get(body as usize).is_some_and(|&w| w != 0) {
             reach = reach.max(dist(&data.site_xpos()[s]));
+        }
+    }
+    // Bodies too: a model without geoms still has its frames and centres of mass.
+    for b in 0..model.nbody() as usize {
+        if weld.get(b).is_some_and(|&w| w != 0) {
+            reach = reach.max(dist(&data.xpos()[b])).max(dist(&data.xipos()[b]));
         }
     }
     if !(reach.is_finite() && reach > 1e-3) {
@@ -637,6 +774,7 @@ pub fn render_run(
         frames: count,
         gif: gif_path,
         mp4,
+        notice: r.notice(),
     })
 }
 

@@ -140,3 +140,49 @@ fn render_run_writes_png_frames_and_a_gif() {
     let zero_fps = RenderOptions { fps: 0.0, ..opts };
     assert!(render_run(&plant, &log, &zero_fps, dir.path()).is_err());
 }
+
+fn plant_of(model: &str) -> MujocoPlant {
+    use cobot_track::plant::config::PerturbationConfig;
+    use cobot_track::plant::PlantConfig;
+    let cfg = PlantConfig {
+        model: model.into(),
+        seed: 1,
+        timestep: None,
+        integrator: None,
+        control_period: None,
+        perturbation: PerturbationConfig::default(),
+    };
+    cfg.build(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/models"))
+        .unwrap()
+}
+
+#[test]
+fn a_model_without_geoms_is_drawn_as_capsules_between_its_joints() {
+    let bare = plant_of("no_geoms.xml");
+    let mut r = Renderer::new(&bare, W, H).unwrap();
+    assert!(r.notice().unwrap().contains("capsules"));
+    let a = r.frame(&[0.0, 0.0, 0.0], None, &[], "").unwrap();
+    let b = r.frame(&[0.9, -0.7, 0.5], None, &[], "").unwrap();
+    // Lit capsules on a dark background: many colours, and the pose shows.
+    for img in [&a, &b] {
+        let distinct = distinct_pixels(img);
+        assert!(distinct > 20, "only {distinct} distinct colours");
+    }
+    let f = differing_fraction(&a, &b);
+    assert!(f > 0.01, "only {:.2} % of the pixels differ", 100.0 * f);
+    // The ghost gets its skeleton too.
+    let g = r
+        .frame(&[0.9, -0.7, 0.5], Some(&[0.0, 0.0, 0.0]), &[], "")
+        .unwrap();
+    assert!(differing_fraction(&b, &g) > 0.005);
+    // A model with geoms gets no skeleton and no notice.
+    assert!(Renderer::new(&plant(), W, H).unwrap().notice().is_none());
+}
+
+#[test]
+fn a_black_frame_is_an_error_not_an_output() {
+    let plant = plant_of("black.xml");
+    let mut r = Renderer::new(&plant, W, H).unwrap();
+    let e = r.frame(&[0.3], None, &[], "").unwrap_err().to_string();
+    assert!(e.contains("frame is black"), "{e}");
+}

@@ -69,6 +69,9 @@ pub fn render(
         );
     }
     let summary = render_run(&sc.plant, &log, opts, staging.path()).context("rendering")?;
+    if let Some(n) = &summary.notice {
+        eprintln!("note: {n}");
+    }
     let dir = staging.commit()?;
     Ok((dir, summary))
 }
