@@ -278,8 +278,8 @@ fn skeleton_of(model: &MjModel, reach: f64) -> Option<Skeleton> {
         }
         segments.push((from, Point::Anchor(j)));
     }
-    for b in 1..nbody {
-        if let (Some(j), false) = (first_joint(b), has_jointed_child[b]) {
+    for (b, &inner) in has_jointed_child.iter().enumerate().skip(1) {
+        if let (Some(j), false) = (first_joint(b), inner) {
             segments.push((Point::Anchor(j), Point::Com(b)));
         }
     }
