@@ -24,6 +24,11 @@ use cobot_track::pipeline::{self, Outcome};
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// Folder to search for ROS packages named by `package://` mesh URIs in URDF files
+    /// (repeatable; searched before ROS_PACKAGE_PATH). Meshes that cannot be found are dropped
+    /// with a notice: the dynamics come from the links' inertials.
+    #[arg(long, global = true, value_name = "DIR")]
+    package_path: Vec<std::path::PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -448,6 +453,11 @@ fn main() -> ExitCode {
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version
         Err(e) => return usage_error(&e),
     };
+    #[cfg(feature = "mujoco")]
+    {
+        cobot_track::plant::urdf_files::set_package_paths(cli.package_path.clone());
+        cobot_track::plant::urdf_files::set_notice_sink(|n| eprintln!("note: {n}"));
+    }
     let Some(command) = &cli.command else {
         eprintln!("error: a command is required (see cobot-track --help)");
         return ExitCode::from(2);

@@ -55,13 +55,16 @@ pub struct FileValues {
     pub integrator: i32,
 }
 
+/// Name of a rewritten URDF in the virtual file system it is loaded from.
+const URDF_IN_VFS: &str = "cobot-track-prepared.urdf";
+
 /// Bytes of the buffer MuJoCo writes a load error into (mujoco-rs keeps only 100, which
 /// cuts the line number off most messages).
 const LOAD_ERROR_BYTES: usize = 4096;
 
 /// MuJoCo's error for a model file that failed to load, in full: the file is loaded once
-/// more with a large error buffer. `short` is what mujoco-rs kept.
-fn full_load_error(path: &Path, short: String) -> String {
+/// more with a large error buffer (from `vfs` when given). `short` is what mujoco-rs kept.
+fn full_load_error(path: &Path, vfs: Option<&mujoco_rs::wrappers::MjVfs>, short: String) -> String {
     let Some(c_path) = path.to_str().and_then(|p| std::ffi::CString::new(p).ok()) else {
         return short;
     };
@@ -71,7 +74,7 @@ fn full_load_error(path: &Path, short: String) -> String {
     let text = unsafe {
         let m = mujoco_rs::mujoco_c::mj_loadXML(
             c_path.as_ptr(),
-            std::ptr::null(),
+            vfs.map_or(std::ptr::null(), |v| v.ffi()),
             buf.as_mut_ptr(),
             LOAD_ERROR_BYTES as std::os::raw::c_int,
         );
@@ -101,11 +104,51 @@ pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
             "model path {path:?} contains a NUL character"
         )));
     }
-    MjModel::from_xml(path).map_err(|e| Error::MujocoLoad {
+    let is_urdf = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
+    let loaded = if is_urdf {
+        let text = crate::fsguard::read_input_text(path, "model", crate::fsguard::MAX_MODEL_BYTES)?;
+        if text.contains("xmlns:xacro") {
+            return Err(Error::Config(format!(
+                "{} is a xacro macro file: expand it to a URDF first (`xacro FILE > arm.urdf`, from ROS) and give that",
+                path.display()
+            )));
+        }
+        let prepared = super::urdf_files::prepare_urdf(path, &text)?;
+        for n in &prepared.notices {
+            super::urdf_files::notice(n);
+        }
+        // The rewritten text, under a fixed name, in a virtual file system; its meshes have
+        // absolute paths, which MuJoCo reads from disk.
+        let mut vfs = mujoco_rs::wrappers::MjVfs::new();
+        vfs.add_from_buffer(URDF_IN_VFS, prepared.text.as_bytes())
+            .map_err(|e| Error::Model(format!("{}: {e}", path.display())))?;
+        MjModel::from_xml_vfs(URDF_IN_VFS, &vfs).map_err(|e| match e {
+            mujoco_rs::error::MjModelError::LoadFailed(m) => {
+                mujoco_rs::error::MjModelError::LoadFailed(full_load_error(
+                    Path::new(URDF_IN_VFS),
+                    Some(&vfs),
+                    m,
+                ))
+            }
+            other => other,
+        })
+    } else {
+        MjModel::from_xml(path)
+    };
+    loaded.map_err(|e| Error::MujocoLoad {
         path: path.to_path_buf(),
         // MuJoCo's messages span lines; keep the error on one.
         message: match e {
-            mujoco_rs::error::MjModelError::LoadFailed(m) => full_load_error(path, m)
+            // A URDF's error was taken in full from its rewritten text already.
+            mujoco_rs::error::MjModelError::LoadFailed(m) if is_urdf => m
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect::<Vec<_>>()
+                .join("; "),
+            mujoco_rs::error::MjModelError::LoadFailed(m) => full_load_error(path, None, m)
                 .lines()
                 .map(str::trim)
                 .filter(|l| !l.is_empty())
