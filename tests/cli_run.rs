@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{assert_clean_failure, root, run_in};
+use common::{assert_clean_failure, root, run, run_in};
 
 fn paper(name: &str) -> String {
     root(&format!("scenarios/{name}"))
@@ -320,5 +320,45 @@ fn the_resolved_scenario_reruns_to_the_same_numbers() {
                 == std::fs::read(dir.path().join("b").join(f)).unwrap(),
             "{f} differs"
         );
+    }
+}
+
+#[test]
+fn an_unknown_payload_costs_every_controller_on_the_6_dof_arm() {
+    // cobot_payload is cobot_sine plus a 3 kg payload the controllers do not know.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut ss = Vec::new();
+    for name in ["cobot_sine", "cobot_payload"] {
+        let out = tmp.path().join(name);
+        let r = run(&[
+            "run",
+            &root(&format!("scenarios/{name}.toml")).display().to_string(),
+            "--out",
+            &out.display().to_string(),
+        ]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
+                .unwrap();
+        let per: Vec<Vec<f64>> = ["PD", "PDR", "CT"]
+            .iter()
+            .map(|c| {
+                let j = m["controllers"][c]["joints"].as_array().unwrap();
+                assert_eq!(j.len(), 6);
+                j.iter().map(|x| x["ss_max_abs_deg"].as_f64().unwrap()).collect()
+            })
+            .collect();
+        ss.push(per);
+        if name == "cobot_payload" {
+            let inv = std::fs::read_to_string(out.join("inventory.json")).unwrap();
+            assert!(inv.contains("link6.mass"), "{inv}");
+        }
+    }
+    // The shoulder and elbow carry the payload's weight: every controller's steady-state error
+    // there grows, by more than a degree.
+    for c in 0..3 {
+        for j in [1, 2] {
+            assert!(ss[1][c][j] > ss[0][c][j] + 1.0, "controller {c} joint {}: {:?}", j + 1, ss);
+        }
     }
 }
