@@ -214,9 +214,9 @@ struct InventoryArgs {
 
 #[derive(clap::Args)]
 struct ModelArgs {
-    /// URDF of the nominal model.
-    #[arg(long)]
-    urdf: PathBuf,
+    /// The nominal model: an MJCF (.xml) or a URDF (.urdf). `--urdf` is the old name.
+    #[arg(long, visible_alias = "urdf")]
+    nominal: PathBuf,
     /// Joint angles, comma separated [rad or m].
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     q: Vec<f64>,
@@ -226,10 +226,12 @@ struct ModelArgs {
     /// Also evaluate MuJoCo's M and qfrc_bias on the same model.
     #[arg(long)]
     mujoco: bool,
-    /// Model file for the MuJoCo side (default: the URDF itself). Implies --mujoco.
-    #[arg(long)]
-    mjcf: Option<PathBuf>,
-    /// Rotor inertia per joint added to the nominal H's diagonal, comma separated.
+    /// Model file for the MuJoCo side (MJCF or URDF; default: the nominal file itself).
+    /// Implies --mujoco. `--mjcf` is the old name.
+    #[arg(long, visible_alias = "mjcf")]
+    plant: Option<PathBuf>,
+    /// Rotor inertia per joint of the nominal H's diagonal (replacing an MJCF's), comma
+    /// separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     armature: Vec<f64>,
     /// With --a: also print the one-pass model torque H a + C v + G + D qd (v: comma separated).
@@ -240,25 +242,28 @@ struct ModelArgs {
     a: Vec<f64>,
     /// Evaluate many states at once: a JSON array of {"q", "qd", "v"?, "a"?}; prints a JSON
     /// array (without the MuJoCo side).
-    #[arg(long, conflicts_with_all = ["q", "qd", "v", "a", "mujoco", "mjcf"])]
+    #[arg(long, conflicts_with_all = ["q", "qd", "v", "a", "mujoco", "plant"])]
     states: Option<PathBuf>,
 }
 
 fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
     use pipeline::model::{model, model_states, State};
     if let Some(file) = &a.states {
-        let out = model_states(&a.urdf, &a.armature, file)?;
+        let out = model_states(&a.nominal, &a.armature, file)?;
         println!("{}", serde_json::to_string(&out)?);
         return Ok(Outcome::Done);
     }
-    let mujoco = a.mjcf.as_deref().or(a.mujoco.then_some(a.urdf.as_path()));
+    let mujoco = a
+        .plant
+        .as_deref()
+        .or(a.mujoco.then_some(a.nominal.as_path()));
     let state = State {
         q: a.q.clone(),
         qd: a.qd.clone(),
         v: (!a.v.is_empty()).then(|| a.v.clone()),
         a: (!a.a.is_empty()).then(|| a.a.clone()),
     };
-    let out = model(&a.urdf, &a.armature, &state, mujoco)?;
+    let out = model(&a.nominal, &a.armature, &state, mujoco)?;
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(Outcome::Done)
 }

@@ -198,8 +198,9 @@ impl ScenarioConfig {
     /// The controllers' model of the arm.
     fn nominal_model(&self, dir: &Path) -> Result<(ChainModel, Arc<dyn Dynamics>)> {
         let urdf = dir.join(&self.nominal.urdf);
-        crate::fsguard::check_input(&urdf, "nominal URDF", crate::fsguard::MAX_MODEL_BYTES)?;
-        let mut chain = ChainModel::from_urdf_file(&urdf)?;
+        let file = crate::plant::read_nominal(&urdf, "nominal model")
+            .map_err(|e| prefix_error("nominal.model", e))?;
+        let (mut chain, gravity) = (file.chain, file.gravity);
         let n = chain.dof();
         if let Some(d) = &self.nominal.damping {
             let d = validate::joints("nominal.damping", d, n, Sign::NonNegative)?;
@@ -215,8 +216,16 @@ impl ScenarioConfig {
             }
         }
         let nominal: Arc<dyn Dynamics> = match self.nominal.dynamics {
-            NominalKind::Chain => Arc::new(TreeModel::from_chain_model(&chain, &[])?),
+            NominalKind::Chain => {
+                Arc::new(TreeModel::from_chain_model(&chain, &[])?.with_gravity(gravity))
+            }
             NominalKind::ClosedForm => {
+                if gravity != nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY) {
+                    return Err(cfg(format!(
+                        "nominal.dynamics = \"closed_form\": the closed-form model has gravity 9.81 \
+                         along -z, the model file {gravity:?} (use dynamics = \"chain\")"
+                    )));
+                }
                 if armature.iter().any(|a| *a != 0.0) {
                     return Err(cfg(
                         "nominal.armature: the closed-form 2-link model has no armature (use dynamics = \"chain\")".into(),

@@ -188,3 +188,153 @@ fn mjcf_with_a_different_number_of_joints() {
     ]);
     assert_clean_failure(&r, "has 2 joints but the nominal model");
 }
+
+fn json(r: &common::Run) -> serde_json::Value {
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    serde_json::from_str(&r.stdout).unwrap()
+}
+
+const UR5E_Q: &str = "0.1,-1.2,1.3,-1,-1.5,0.3";
+const UR5E_QD: &str = "0.2,0.1,-0.3,0.4,0.5,-0.2";
+
+/// `--nominal` takes an MJCF: H includes the file's armature and equals MuJoCo's M on the
+/// same file; the plant's file, when the same arm, agrees to rounding.
+#[test]
+fn nominal_mjcf_matches_mujoco_on_the_same_file() {
+    let v = json(&run(&[
+        "model",
+        "--nominal",
+        "models/ur5e_class.xml",
+        "--q",
+        UR5E_Q,
+        "--qd",
+        UR5E_QD,
+        "--mujoco",
+    ]));
+    let d = v["max_abs_diff"].as_f64().unwrap();
+    assert!(d <= 1e-9, "max_abs_diff {d}");
+    assert_eq!(v["difference_sources"][0], "none: the two models agree");
+    // The damping and the armature are the file's.
+    assert_eq!(v["D"], serde_json::json!([1.0, 1.0, 1.0, 0.3, 0.3, 0.3]));
+    assert_eq!(
+        v["breakdown"]["armature"]["nominal"],
+        serde_json::json!([0.15, 0.15, 0.15, 0.03, 0.03, 0.03])
+    );
+    // The URDF nominal against the MJCF plant: armature is named as the only source.
+    let v = json(&run(&[
+        "model",
+        "--nominal",
+        "models/ur5e_class.urdf",
+        "--plant",
+        "models/ur5e_class.xml",
+        "--q",
+        UR5E_Q,
+        "--qd",
+        UR5E_QD,
+    ]));
+    assert!(v["max_abs_diff"].as_f64().unwrap() > 0.1);
+    let s = v["difference_sources"].as_array().unwrap();
+    assert_eq!(s.len(), 1, "{s:?}");
+    assert!(
+        s[0].as_str()
+            .unwrap()
+            .starts_with("armature (H's diagonal): nominal [0.0"),
+        "{s:?}"
+    );
+    let rest = v["breakdown"]["with_plant_armature"]["max_abs_diff_H"]
+        .as_f64()
+        .unwrap();
+    assert!(rest <= 1e-9, "{rest}");
+}
+
+/// A plant with other damping, armature and link masses: each source is named, and the
+/// bodies that differ are listed.
+#[test]
+fn plant_differences_are_named_by_source() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(common::root("models/two_link.xml")).unwrap();
+    std::fs::write(dir.path().join("nominal.xml"), &text).unwrap();
+    let plant = text
+        .replace("mass=\"0.7134\"", "mass=\"0.9\"")
+        .replace("damping=\"0.1\"", "damping=\"0.7\" armature=\"0.02\"");
+    assert_ne!(plant, text);
+    std::fs::write(dir.path().join("plant.xml"), plant).unwrap();
+    let v = json(&run_in(
+        dir.path(),
+        &[
+            "model",
+            "--nominal",
+            "nominal.xml",
+            "--plant",
+            "plant.xml",
+            "--q",
+            "0.3,-0.7",
+            "--qd",
+            "1.1,-0.4",
+        ],
+    ));
+    let s: Vec<String> = v["difference_sources"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(s.len(), 3, "{s:?}");
+    assert!(s[0].starts_with("armature"), "{s:?}");
+    assert!(s[1].starts_with("damping") && s[1].contains("0.7"), "{s:?}");
+    assert!(
+        s[2].starts_with("masses, inertias or kinematics") && s[2].contains("mass"),
+        "{s:?}"
+    );
+    assert_eq!(
+        v["breakdown"]["damping"]["plant"],
+        serde_json::json!([0.2, 0.7])
+    );
+    assert_eq!(
+        v["breakdown"]["armature"]["plant"],
+        serde_json::json!([0.0, 0.02])
+    );
+    assert_eq!(v["breakdown"]["bodies"][0]["joint"], 2);
+    assert_eq!(
+        v["breakdown"]["bodies"][0]["mass"],
+        serde_json::json!([0.7134, 0.9])
+    );
+    assert_eq!(v["breakdown"]["bodies"].as_array().unwrap().len(), 1);
+}
+
+/// The old flags keep working with an MJCF too, and `--states` takes an MJCF nominal.
+#[test]
+fn old_flags_and_states_with_an_mjcf() {
+    let v = json(&run(&[
+        "model",
+        "--urdf",
+        "models/two_link.urdf",
+        "--mjcf",
+        "models/two_link.xml",
+        "--q",
+        "0.3,-0.7",
+        "--qd",
+        "1.1,-0.4",
+    ]));
+    assert!(v["max_abs_diff"].as_f64().unwrap() <= 1e-9);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("s.json"),
+        r#"[{"q": [0.3, -0.7], "qd": [1.1, -0.4]}]"#,
+    )
+    .unwrap();
+    let xml = common::root("models/two_link.xml");
+    let r = run_in(
+        dir.path(),
+        &[
+            "model",
+            "--nominal",
+            xml.to_str().unwrap(),
+            "--states",
+            "s.json",
+        ],
+    );
+    let v = json(&r);
+    assert_eq!(v.as_array().unwrap().len(), 1);
+    assert_eq!(v[0]["H"].as_array().unwrap().len(), 2);
+}

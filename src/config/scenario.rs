@@ -27,17 +27,18 @@ pub enum NominalKind {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NominalConfig {
-    /// URDF, relative to the scenario file (the key `model` is accepted too).
-    #[serde(alias = "model")]
+    /// The model file, relative to the scenario file: `.xml` is read as MJCF (compiled by
+    /// MuJoCo, unperturbed), `.urdf` as URDF. The key `urdf` is accepted too.
+    #[serde(rename = "model", alias = "urdf")]
     pub urdf: PathBuf,
     #[serde(default)]
     pub dynamics: NominalKind,
-    /// Rotor inertia of each joint [kg m^2], added to H's diagonal (a URDF has no field for
-    /// it); default none.
+    /// Rotor inertia of each joint [kg m^2 or kg], on H's diagonal; default the file's (an
+    /// MJCF's `armature`, none for a URDF, which has no field for it). Replaces the file's.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub armature: Vec<f64>,
-    /// Viscous damping of each joint [N m s/rad or N s/m], replacing the URDF's
-    /// `<dynamics damping>`; default the URDF's.
+    /// Viscous damping of each joint [N m s/rad or N s/m], replacing the file's (an MJCF's
+    /// `damping`, a URDF's `<dynamics damping>`); default the file's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub damping: Option<Vec<f64>>,
 }

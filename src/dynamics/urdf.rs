@@ -174,7 +174,7 @@ impl ChainModel {
         if text.contains("<mujoco") {
             return Err(urdf_err(
                 path,
-                "is an MJCF (MuJoCo) file: the nominal model is read from a URDF; give the arm's URDF (the MJCF can be the plant)",
+                "is an MJCF (MuJoCo) file: give it a .xml extension to read it as an MJCF (a .urdf is read as a URDF)",
             ));
         }
         Self::from_urdf_str(&text, path)

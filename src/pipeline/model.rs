@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
 use crate::bail;
-use crate::dynamics::{check_state, tree, ChainModel, Dynamics, TreeModel};
+use crate::dynamics::{check_state, tree, Dynamics, TreeBody, TreeModel};
 use crate::error::{Context, Error, Result};
 use crate::fsguard;
 use crate::validate::{vector, Kind, Sign};
@@ -44,21 +44,21 @@ pub struct State {
 /// Most states of one `--states` file.
 pub const MAX_STATES: usize = 100_000;
 
-/// The nominal model the controllers would use: the URDF's tree with `armature`.
-fn nominal(urdf: &Path, armature: &[f64]) -> Result<TreeModel> {
-    fsguard::check_input(urdf, "nominal URDF", fsguard::MAX_MODEL_BYTES)
-        .context("loading the nominal model")?;
-    let chain = ChainModel::from_urdf_file(urdf).context("loading the nominal model")?;
+/// The nominal model the controllers would use: the file's tree (MJCF or URDF, by its
+/// extension) with `armature` (replacing the file's, when given) and the file's gravity.
+fn nominal(path: &Path, armature: &[f64]) -> Result<TreeModel> {
+    let file =
+        crate::plant::read_nominal(path, "nominal model").context("loading the nominal model")?;
     if !armature.is_empty() {
         vector(
             "--armature",
             armature,
-            Some(chain.dof()),
+            Some(file.chain.dof()),
             Sign::NonNegative,
             Kind::Config,
         )?;
     }
-    TreeModel::from_chain_model(&chain, armature)
+    Ok(TreeModel::from_chain_model(&file.chain, armature)?.with_gravity(file.gravity))
 }
 
 /// H, C, G, D, the bias and (with `v`, `a`) the controllers' one-pass model torque
@@ -104,8 +104,12 @@ fn evaluate(m: &TreeModel, s: &State) -> Result<serde_json::Value> {
 }
 
 /// `cobot-track model --states FILE`: every state of a JSON array, evaluated.
-pub fn model_states(urdf: &Path, armature: &[f64], file: &Path) -> Result<serde_json::Value> {
-    let m = nominal(urdf, armature)?;
+pub fn model_states(
+    nominal_file: &Path,
+    armature: &[f64],
+    file: &Path,
+) -> Result<serde_json::Value> {
+    let m = nominal(nominal_file, armature)?;
     let text = fsguard::read_input_text(file, "states file", fsguard::MAX_STATE_BYTES)?;
     let states: Vec<State> = serde_json::from_str(&text)
         .map_err(Error::from)
@@ -125,16 +129,16 @@ pub fn model_states(urdf: &Path, armature: &[f64], file: &Path) -> Result<serde_
     Ok(serde_json::Value::Array(out?))
 }
 
-/// `cobot-track model`: H, C, G and the bias of the URDF (with `armature`) at a state;
-/// with `mujoco`, also MuJoCo's M and bias on `mujoco` (the URDF itself or an MJCF twin),
-/// the largest difference, and where it comes from.
+/// `cobot-track model`: H, C, G and the bias of the nominal file (MJCF or URDF, with
+/// `armature`) at a state; with `mujoco`, also MuJoCo's M and bias on `mujoco` (the plant:
+/// the nominal file itself or another), the largest difference, and where it comes from.
 pub fn model(
-    urdf: &Path,
+    nominal_file: &Path,
     armature: &[f64],
     s: &State,
     mujoco: Option<&Path>,
 ) -> Result<serde_json::Value> {
-    let m = nominal(urdf, armature)?;
+    let m = nominal(nominal_file, armature)?;
     let mut out = evaluate(&m, s)?;
     let Some(file) = mujoco else {
         return Ok(out);
@@ -147,7 +151,7 @@ pub fn model(
             "{} has {} joints but the nominal model {} has {n}",
             file.display(),
             mj.joints.len(),
-            urdf.display()
+            nominal_file.display()
         );
     }
     let (qv, qdv) = (
@@ -160,8 +164,147 @@ pub fn model(
     let diff = max_abs_diff(mm.iter().chain(mj.bias.iter()), h.iter().chain(bias.iter()));
     out["mujoco"] = json!({ "file": file.display().to_string(), "M": rows(&mm), "bias": mj.bias });
     out["max_abs_diff"] = json!(diff);
-    out["difference_sources"] = json!(sources(&h, &mm, &bias, &mj.bias));
+    match crate::plant::mjcf_nominal(file) {
+        Ok(plant) => {
+            let (sources, breakdown) = breakdown(&m, &plant, s, &mm, &mj.bias, &bias)?;
+            out["difference_sources"] = json!(sources);
+            out["breakdown"] = breakdown;
+        }
+        // A plant the tree cannot describe (e.g. a body with two joints): H and the bias only.
+        Err(_) => out["difference_sources"] = json!(sources(&h, &mm, &bias, &mj.bias)),
+    }
     Ok(out)
+}
+
+/// Relative tolerance below which two parameters or results count as equal.
+const SAME: f64 = 1e-9;
+
+fn differ(a: &[f64], b: &[f64]) -> bool {
+    let scale = a
+        .iter()
+        .chain(b)
+        .fold(0.0f64, |m, x| m.max(x.abs()))
+        .max(1e-12);
+    max_abs_diff(a.iter(), b.iter()) > SAME * scale
+}
+
+/// Per moving body (matched by position in the joint order): what of its mass, centre of
+/// mass, inertia and kinematics (joint origin and axis) differs between nominal and plant.
+fn body_differences(m: &TreeModel, plant: &[TreeBody]) -> Vec<serde_json::Value> {
+    let mut out = Vec::new();
+    for (i, (a, b)) in m.bodies().iter().zip(plant).enumerate() {
+        let mut what = serde_json::Map::new();
+        if differ(&[a.mass], &[b.mass]) {
+            what.insert("mass".into(), json!([a.mass, b.mass]));
+        }
+        if differ(a.com.as_slice(), b.com.as_slice()) {
+            what.insert("com".into(), json!([a.com.as_slice(), b.com.as_slice()]));
+        }
+        if differ(a.inertia.as_slice(), b.inertia.as_slice()) {
+            let d = max_abs_diff(a.inertia.iter(), b.inertia.iter());
+            what.insert("inertia_max_abs_diff".into(), json!(d));
+        }
+        let (ta, tb) = (a.origin.translation.vector, b.origin.translation.vector);
+        let (ra, rb) = (
+            a.origin.rotation.to_rotation_matrix(),
+            b.origin.rotation.to_rotation_matrix(),
+        );
+        if differ(ta.as_slice(), tb.as_slice())
+            || differ(ra.matrix().as_slice(), rb.matrix().as_slice())
+            || differ(a.axis.as_slice(), b.axis.as_slice())
+            || a.kind != b.kind
+        {
+            what.insert("kinematics".into(), json!("joint origin, axis or type"));
+        }
+        if !what.is_empty() {
+            what.insert("joint".into(), json!(i + 1));
+            what.insert("name".into(), json!(a.joint));
+            out.push(serde_json::Value::Object(what));
+        }
+    }
+    out
+}
+
+/// Names each source of a nominal-vs-plant difference: armature and damping (per joint,
+/// both sides), gravity, and what is left of H and the bias once the nominal takes the
+/// plant's armature (masses, inertias, kinematics), with the bodies that differ.
+fn breakdown(
+    m: &TreeModel,
+    plant: &crate::plant::MjcfNominal,
+    s: &State,
+    mm: &DMatrix<f64>,
+    mj_bias: &[f64],
+    bias: &DVector<f64>,
+) -> Result<(Vec<String>, serde_json::Value)> {
+    let p_arm: Vec<f64> = plant.bodies.iter().map(|b| b.armature).collect();
+    let p_damp: Vec<f64> = plant.bodies.iter().map(|b| b.damping).collect();
+    let mut same_arm = m.bodies().to_vec();
+    for (b, a) in same_arm.iter_mut().zip(&p_arm) {
+        b.armature = *a;
+    }
+    let with_arm = TreeModel::new(same_arm)?.with_gravity(m.gravity_vector());
+    let h2 = with_arm.mass_matrix(&DVector::from_column_slice(&s.q));
+    let rest_h = max_abs_diff(mm.iter(), h2.iter());
+    let rest_bias = max_abs_diff(mj_bias.iter(), bias.iter());
+    let bodies = body_differences(m, &plant.bodies);
+    let (g_nom, g_plant) = (m.gravity_vector(), plant.gravity);
+    let mut out = Vec::new();
+    if differ(m.armature(), &p_arm) {
+        out.push(format!(
+            "armature (H's diagonal): nominal {:?}, plant {p_arm:?}",
+            m.armature()
+        ));
+    }
+    if differ(m.damping(), &p_damp) {
+        out.push(format!(
+            "damping (D, outside H and the bias): nominal {:?}, plant {p_damp:?}",
+            m.damping()
+        ));
+    }
+    if differ(g_nom.as_slice(), g_plant.as_slice()) {
+        out.push(format!(
+            "gravity: nominal {:?}, plant {:?}",
+            g_nom.as_slice(),
+            g_plant.as_slice()
+        ));
+    }
+    let scale = mm
+        .amax()
+        .max(mj_bias.iter().fold(0.0f64, |a, x| a.max(x.abs())))
+        .max(1e-12);
+    if rest_h > SAME * scale || rest_bias > SAME * scale || !bodies.is_empty() {
+        let names: Vec<String> = bodies
+            .iter()
+            .map(|b| {
+                let keys: Vec<&str> = b
+                    .as_object()
+                    .map(|o| {
+                        o.keys()
+                            .filter(|k| *k != "joint" && *k != "name")
+                            .map(String::as_str)
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                format!("{} ({})", b["name"].as_str().unwrap_or(""), keys.join(", "))
+            })
+            .collect();
+        out.push(format!(
+            "masses, inertias or kinematics: with the plant's armature H still differs by {rest_h:.3e} \
+             and the bias by {rest_bias:.3e}; bodies that differ: {}",
+            if names.is_empty() { "none".into() } else { names.join("; ") }
+        ));
+    }
+    if out.is_empty() {
+        out.push("none: the two models agree".into());
+    }
+    let detail = json!({
+        "armature": { "nominal": m.armature(), "plant": p_arm },
+        "damping": { "nominal": m.damping(), "plant": p_damp },
+        "gravity": { "nominal": g_nom.as_slice(), "plant": g_plant.as_slice() },
+        "with_plant_armature": { "max_abs_diff_H": rest_h, "max_abs_diff_bias": rest_bias },
+        "bodies": bodies,
+    });
+    Ok((out, detail))
 }
 
 /// Names where a nominal-vs-MuJoCo difference comes from: H's diagonal alone (armature), the

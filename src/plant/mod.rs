@@ -8,10 +8,14 @@ pub mod disturbance;
 #[cfg(feature = "mujoco")]
 pub mod inventory;
 #[cfg(feature = "mujoco")]
+pub mod mjcf_nominal;
+#[cfg(feature = "mujoco")]
 mod mujoco;
 
 pub use crate::config::plant as config;
 pub use crate::config::plant::{Integrator, PerturbationConfig, PlantConfig};
+#[cfg(feature = "mujoco")]
+pub use mjcf_nominal::{mjcf_nominal, read_nominal, MjcfNominal, NominalFile, NominalFormat};
 #[cfg(feature = "mujoco")]
 pub use mujoco::{
     integrator_name, mujoco_dynamics, mujoco_version, FileValues, MujocoDynamics, MujocoPlant,
