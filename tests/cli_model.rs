@@ -338,3 +338,43 @@ fn old_flags_and_states_with_an_mjcf() {
     assert_eq!(v.as_array().unwrap().len(), 1);
     assert_eq!(v[0]["H"].as_array().unwrap().len(), 2);
 }
+
+/// A nominal MJCF whose visual mesh is missing loads, and the output says what was left out.
+#[test]
+fn missing_visual_mesh_is_a_notice() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(common::root("models/two_link.xml"))
+        .unwrap()
+        .replace("<asset>", "<asset>\n    <mesh name=\"shell\" file=\"meshes/shell.stl\"/>")
+        .replace(
+            "<joint name=\"joint2\"",
+            "<geom type=\"mesh\" mesh=\"shell\" contype=\"0\" conaffinity=\"0\"/>\n<joint name=\"joint2\"",
+        );
+    assert!(text.contains("shell.stl") && text.contains("mesh=\"shell\""));
+    std::fs::write(dir.path().join("arm.xml"), text).unwrap();
+    let v = json(&run_in(
+        dir.path(),
+        &[
+            "model",
+            "--nominal",
+            "arm.xml",
+            "--q",
+            "0.3,-0.7",
+            "--qd",
+            "1.1,-0.4",
+        ],
+    ));
+    let n = v["notices"][0].as_str().unwrap();
+    assert!(n.contains("shell.stl") && n.contains("1 geom(s)"), "{n}");
+    let plain = json(&run(&[
+        "model",
+        "--nominal",
+        "models/two_link.xml",
+        "--q",
+        "0.3,-0.7",
+        "--qd",
+        "1.1,-0.4",
+    ]));
+    assert_eq!(v["H"], plain["H"]);
+    assert_eq!(v["bias"], plain["bias"]);
+}

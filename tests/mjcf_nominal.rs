@@ -249,3 +249,80 @@ fn mesh_inertia_with_the_mesh_missing_is_refused() {
         assert!(e.contains(needle), "{needle:?} not in: {e}");
     }
 }
+
+/// `cobot_sine.toml` with its nominal model read from `file` (absolute paths, other
+/// `[nominal]` keys from `extra`), built.
+fn cobot_with_nominal(
+    file: &str,
+    extra: &str,
+) -> cobot_track::Result<cobot_track::scenario::Scenario> {
+    let text = std::fs::read_to_string(root("scenarios/cobot_sine.toml")).unwrap();
+    let mut out = String::new();
+    let mut in_nominal = false;
+    for line in text.lines() {
+        if line.starts_with('[') {
+            in_nominal = line.trim() == "[nominal]";
+            out.push_str(line);
+            out.push('\n');
+            if in_nominal {
+                out.push_str(&format!(
+                    "model = {:?}\n{extra}\n",
+                    root(file).display().to_string()
+                ));
+            }
+            continue;
+        }
+        if in_nominal {
+            continue;
+        }
+        out.push_str(&line.replace("\"../", &format!("\"{}/", root("").display())));
+        out.push('\n');
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.toml");
+    std::fs::write(&path, out).unwrap();
+    cobot_track::scenario::Scenario::from_file(&path)
+}
+
+/// A scenario's `[nominal] model` takes the MJCF: its armature and damping are the file's
+/// (so the inventory lists no model-file armature), `[nominal] armature`/`damping` replace
+/// them, and the URDF with the armature given in the scenario is the same nominal.
+#[test]
+fn scenario_nominal_from_the_mjcf() {
+    let from_mjcf = cobot_with_nominal("models/ur5e_class.xml", "").unwrap();
+    let from_urdf = cobot_with_nominal(
+        "models/ur5e_class.urdf",
+        "armature = [0.15, 0.15, 0.15, 0.03, 0.03, 0.03]",
+    )
+    .unwrap();
+    let q = DVector::from_vec(vec![0.1, -1.2, 1.3, -1.0, -1.5, 0.3]);
+    let a = from_mjcf.nominal.mass_matrix(&q);
+    let b = from_urdf.nominal.mass_matrix(&q);
+    assert!(rel(a.as_slice(), b.as_slice()) < 1e-12);
+    let inv = cobot_track::plant::inventory::inventory(&from_mjcf.chain, &from_mjcf.plant);
+    assert!(
+        !inv.differences.iter().any(|e| e.item.contains("armature")),
+        "{:?}",
+        inv.differences
+    );
+    let replaced = cobot_with_nominal(
+        "models/ur5e_class.xml",
+        "armature = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\ndamping = [2.0, 2.0, 2.0, 0.5, 0.5, 0.5]",
+    )
+    .unwrap();
+    let c = replaced.nominal.mass_matrix(&q);
+    assert!((a[(0, 0)] - c[(0, 0)] - 0.15).abs() < 1e-12);
+    let d: Vec<f64> = replaced
+        .nominal
+        .damping()
+        .diagonal()
+        .iter()
+        .copied()
+        .collect();
+    assert_eq!(d, [2.0, 2.0, 2.0, 0.5, 0.5, 0.5]);
+    let e = cobot_with_nominal("models/ur5e_class.xml", "armature = [0.1, 0.1]")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("nominal.armature"), "{e}");
+}

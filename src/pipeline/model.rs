@@ -46,7 +46,7 @@ pub const MAX_STATES: usize = 100_000;
 
 /// The nominal model the controllers would use: the file's tree (MJCF or URDF, by its
 /// extension) with `armature` (replacing the file's, when given) and the file's gravity.
-fn nominal(path: &Path, armature: &[f64]) -> Result<TreeModel> {
+fn nominal(path: &Path, armature: &[f64]) -> Result<(TreeModel, Vec<String>)> {
     let file =
         crate::plant::read_nominal(path, "nominal model").context("loading the nominal model")?;
     if !armature.is_empty() {
@@ -58,7 +58,8 @@ fn nominal(path: &Path, armature: &[f64]) -> Result<TreeModel> {
             Kind::Config,
         )?;
     }
-    Ok(TreeModel::from_chain_model(&file.chain, armature)?.with_gravity(file.gravity))
+    let m = TreeModel::from_chain_model(&file.chain, armature)?.with_gravity(file.gravity);
+    Ok((m, file.notices))
 }
 
 /// H, C, G, D, the bias and (with `v`, `a`) the controllers' one-pass model torque
@@ -109,7 +110,7 @@ pub fn model_states(
     armature: &[f64],
     file: &Path,
 ) -> Result<serde_json::Value> {
-    let m = nominal(nominal_file, armature)?;
+    let (m, _) = nominal(nominal_file, armature)?;
     let text = fsguard::read_input_text(file, "states file", fsguard::MAX_STATE_BYTES)?;
     let states: Vec<State> = serde_json::from_str(&text)
         .map_err(Error::from)
@@ -138,8 +139,11 @@ pub fn model(
     s: &State,
     mujoco: Option<&Path>,
 ) -> Result<serde_json::Value> {
-    let m = nominal(nominal_file, armature)?;
+    let (m, notices) = nominal(nominal_file, armature)?;
     let mut out = evaluate(&m, s)?;
+    if !notices.is_empty() {
+        out["notices"] = json!(notices);
+    }
     let Some(file) = mujoco else {
         return Ok(out);
     };
