@@ -242,7 +242,7 @@ impl ScenarioConfig {
         let n = plant.dof();
         if nominal.dof() != n {
             return Err(cfg(format!(
-                "nominal.urdf {} has {} joints but plant.model {} has {n}",
+                "nominal.model {} has {} joints but plant.model {} has {n}",
                 dir.join(&self.nominal.urdf).display(),
                 nominal.dof(),
                 plant.path().display()
@@ -250,7 +250,7 @@ impl ScenarioConfig {
         }
         if nominal.joint_names() != plant.joint_names() {
             return Err(cfg(format!(
-                "the joints of nominal.urdf {:?} and of plant.model {:?} differ; torques are applied by \
+                "the joints of nominal.model {:?} and of plant.model {:?} differ; torques are applied by \
                  position in these lists, so their names must match in order",
                 nominal.joint_names(),
                 plant.joint_names()

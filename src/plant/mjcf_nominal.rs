@@ -375,6 +375,18 @@ struct MissingMesh {
     file: PathBuf,
 }
 
+/// The name geoms use for a mesh asset: its name, or its file's stem when it has none.
+fn mesh_key(file: &str, name: &str) -> String {
+    if name.is_empty() {
+        Path::new(file)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    } else {
+        name.to_string()
+    }
+}
+
 /// The mesh assets of a specification whose files do not exist.
 fn missing_meshes(spec: &MjSpec, path: &Path) -> Vec<MissingMesh> {
     let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
@@ -398,15 +410,10 @@ fn missing_meshes(spec: &MjSpec, path: &Path) -> Vec<MissingMesh> {
         if full.exists() {
             continue;
         }
-        let name = if mesh.name().is_empty() {
-            Path::new(file)
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        } else {
-            mesh.name().to_string()
-        };
-        out.push(MissingMesh { name, file: full });
+        out.push(MissingMesh {
+            name: mesh_key(file, mesh.name()),
+            file: full,
+        });
     }
     out
 }
@@ -462,28 +469,15 @@ fn without_missing_meshes(path: &Path) -> Result<Option<(MjModel, String)>> {
     check_mesh_inertia(&spec, &missing, path)?;
     let is_missing = |name: &str| missing.iter().any(|mm| mm.name == name);
     let mut geoms = 0usize;
-    loop {
-        let Some(g) = spec.geom_iter_mut().find(|g| is_missing(g.meshname())) else {
-            break;
-        };
+    while let Some(g) = spec.geom_iter_mut().find(|g| is_missing(g.meshname())) {
         // SAFETY: the handle is dropped right after the deletion; the iteration restarts.
         unsafe { g.delete() }.map_err(|e| Error::Model(format!("{}: {e}", path.display())))?;
         geoms += 1;
     }
-    loop {
-        let Some(mesh) = spec.mesh_iter_mut().find(|mm| {
-            let stem = Path::new(mm.file())
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            is_missing(if mm.name().is_empty() {
-                &stem
-            } else {
-                mm.name()
-            })
-        }) else {
-            break;
-        };
+    while let Some(mesh) = spec
+        .mesh_iter_mut()
+        .find(|mm| is_missing(&mesh_key(mm.file(), mm.name())))
+    {
         // SAFETY: as above.
         unsafe { mesh.delete() }.map_err(|e| Error::Model(format!("{}: {e}", path.display())))?;
     }
