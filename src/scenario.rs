@@ -226,9 +226,9 @@ impl ScenarioConfig {
                          along -z, the model file {gravity:?} (use dynamics = \"chain\")"
                     )));
                 }
-                if armature.iter().any(|a| *a != 0.0) {
+                if chain.bodies.iter().any(|b| b.armature != 0.0) {
                     return Err(cfg(
-                        "nominal.armature: the closed-form 2-link model has no armature (use dynamics = \"chain\")".into(),
+                        "nominal.armature: the closed-form 2-link model has no armature (use dynamics = \"chain\", or set armature to zeros for an MJCF that has some)".into(),
                     ));
                 }
                 Arc::new(TwoLink::from_chain(&chain, &urdf)?)
