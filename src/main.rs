@@ -49,6 +49,24 @@ enum Command {
     Check(CheckArgs),
     /// Print (and optionally write as JSON) every difference between a scenario's nominal model and its plant.
     Inventory(InventoryArgs),
+    /// Check the robust bound along every PDR run (paper Eq. 19) and compare the predicted
+    /// ultimate bound with the measured error over a kappa sweep (paper Eqs. 42-47).
+    Bound(BoundArgs),
+}
+
+#[derive(clap::Args)]
+struct BoundArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Kappa values of the sweep, comma-separated (default 0.5,2,8,32,128).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    kappa: Vec<f64>,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -327,6 +345,14 @@ fn dispatch(command: &Command) -> Result<Outcome> {
     Ok(match command {
         Command::Model(a) => cmd_model(a)?,
         Command::Run(a) => pipeline::run::run(&a.scenario, &a.out, a.force)?.1,
+        Command::Bound(a) => {
+            let kappas = if a.kappa.is_empty() {
+                pipeline::bound::DEFAULT_KAPPAS.to_vec()
+            } else {
+                a.kappa.clone()
+            };
+            pipeline::bound::bound(&a.scenario, &a.out, a.force, &kappas)?.1
+        }
         Command::Learn(a) => {
             let opts = pipeline::learn::LearnOptions {
                 resume: a.resume,

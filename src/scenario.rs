@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use crate::config::controller::ControllerConfig;
 use crate::control::Controller;
+use crate::control::DerivedInputs;
 use crate::dynamics::{ChainModel, Dynamics, JointKind, TreeModel, TwoLink};
 use crate::error::{Error, Result};
 use crate::metrics::{joint_metrics, JointMetrics};
@@ -163,8 +164,9 @@ impl ScenarioConfig {
         check_ranges(reference.as_ref(), &plant, self.duration)?;
         let (q0, qd0) = self.initial_state(reference.as_ref(), &plant)?;
         let ss_window = self.steady_state_window(&plant)?;
-        let controllers = self.build_controllers(&nominal, dir)?;
-        let config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
+        let controllers = self.build_controllers(&nominal, dir, &plant, &chain)?;
+        let mut config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
+        crate::plant::uncertainty::record_derived(&mut config, &plant, &chain)?;
         Ok(Scenario {
             config,
             dir: dir.to_path_buf(),
@@ -338,6 +340,8 @@ impl ScenarioConfig {
         &self,
         nominal: &Arc<dyn Dynamics>,
         dir: &Path,
+        plant: &MujocoPlant,
+        chain: &ChainModel,
     ) -> Result<Vec<(String, Box<dyn Controller>)>> {
         if self.controllers.is_empty() {
             return Err(cfg(
@@ -366,7 +370,9 @@ impl ScenarioConfig {
                 crate::config::learning::GainsFile::read_checked(&path, &nominal.joint_names())
                     .map_err(|e| prefix_error(&format!("controllers[{i}].gains"), e))?;
             }
-            let built = c.build(nominal.clone(), &format!("controllers[{i}]"), dir)?;
+            let derived = crate::plant::uncertainty::derived_inputs(c, plant, chain)?;
+            let inputs = derived.as_ref().map(|r| DerivedInputs { chain, record: r });
+            let built = c.build_with(nominal.clone(), &format!("controllers[{i}]"), dir, inputs)?;
             controllers.push((name, built));
         }
         Ok(controllers)

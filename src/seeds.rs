@@ -22,6 +22,10 @@ pub const STREAM_SENSOR: u64 = 2;
 pub const STREAM_SPSA: u64 = 3;
 /// Stream id of the random starts of the automatic dither-set search.
 pub const STREAM_DITHER_SEARCH: u64 = 4;
+/// Stream id of the configurations sampled for H's eigenvalue range (the ultimate bound),
+/// drawn from [`rng`]`(0, STREAM_INERTIA_SAMPLES)`: fixed, so the range depends only on the
+/// model and the joint ranges.
+pub const STREAM_INERTIA_SAMPLES: u64 = 5;
 
 /// A seeded random stream.
 pub fn rng(seed: u64, stream: u64) -> ChaCha8Rng {

@@ -27,7 +27,8 @@ fn pdr(kappa: f64) -> ControllerConfig {
             d0: PerJoint::All(1.0),
             d1: PerJoint::All(0.0),
             d2: PerJoint::All(0.0),
-        },
+        }
+        .into(),
     }
 }
 

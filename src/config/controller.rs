@@ -100,6 +100,103 @@ pub struct BoundConfig {
     pub d2: PerJoint,
 }
 
+/// The `bound` key of a PDR / PDRF controller: coefficients `{ d0, d1, d2 }`, or
+/// `"derived"`: the bound is derived from the plant's declared perturbations
+/// (docs/control.md#derived-bound). A resolved scenario writes the derived case as
+/// `{ derived = { ... } }`, recording the ranges that were derived; reading that back derives
+/// afresh (the record is informational).
+#[derive(Debug, Clone, PartialEq)]
+pub enum BoundSpec {
+    Coefficients(BoundConfig),
+    Derived(Option<DerivedRecord>),
+}
+
+/// What `bound = "derived"` derived from the plant: the range of every uncertain parameter,
+/// between the nominal model's value and the plant's.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DerivedRecord {
+    #[serde(default)]
+    pub bodies: Vec<DerivedBody>,
+    #[serde(default)]
+    pub joints: Vec<DerivedJoint>,
+}
+
+/// The range of one body's mass and rotational-inertia scales (plant / nominal).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DerivedBody {
+    pub body: String,
+    /// Index of the body in the nominal chain (from 0).
+    pub index: usize,
+    pub mass_scale: [f64; 2],
+    pub inertia_scale: [f64; 2],
+}
+
+/// The ranges of one joint's uncertain parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DerivedJoint {
+    pub joint: String,
+    /// Range of the true viscous damping [N m s/rad].
+    pub damping: [f64; 2],
+    /// Range of the true armature [kg m^2].
+    pub armature: [f64; 2],
+    /// Largest Coulomb friction (MuJoCo frictionloss) [N m].
+    pub frictionloss: f64,
+    /// Largest |disturbance torque| on the joint [N m].
+    pub disturbance: f64,
+}
+
+impl Serialize for BoundSpec {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Recorded<'a> {
+            derived: &'a DerivedRecord,
+        }
+        match self {
+            BoundSpec::Coefficients(c) => c.serialize(s),
+            BoundSpec::Derived(None) => s.serialize_str("derived"),
+            BoundSpec::Derived(Some(r)) => Recorded { derived: r }.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for BoundSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error as _;
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Recorded {
+            derived: DerivedRecord,
+        }
+        let v = toml::Value::deserialize(d)?;
+        match v {
+            toml::Value::String(s) if s == "derived" => Ok(BoundSpec::Derived(None)),
+            toml::Value::String(s) => Err(D::Error::custom(format!(
+                "bound = \"{s}\": give \"derived\" or a table {{ d0, d1, d2 }}"
+            ))),
+            toml::Value::Table(t) if t.contains_key("derived") => {
+                let r: Recorded = toml::Value::Table(t).try_into().map_err(D::Error::custom)?;
+                Ok(BoundSpec::Derived(Some(r.derived)))
+            }
+            toml::Value::Table(t) => toml::Value::Table(t)
+                .try_into()
+                .map(BoundSpec::Coefficients)
+                .map_err(D::Error::custom),
+            other => Err(D::Error::custom(format!(
+                "bound = {other}: give \"derived\" or a table {{ d0, d1, d2 }}"
+            ))),
+        }
+    }
+}
+
+impl From<BoundConfig> for BoundSpec {
+    fn from(c: BoundConfig) -> Self {
+        BoundSpec::Coefficients(c)
+    }
+}
+
 /// Which gains of a gains file a PDRF controller uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -130,7 +227,7 @@ pub enum ControllerConfig {
         s: Vec<f64>,
         /// Robust gain kappa > 0 (one for every joint, or one per joint).
         kappa: PerJoint,
-        bound: BoundConfig,
+        bound: BoundSpec,
     },
     /// The paper's PDRF: the robust PD law of Eq. 22 with gains learned by extremum seeking,
     /// read from a gains file written by `cobot-track learn`.
@@ -144,7 +241,7 @@ pub enum ControllerConfig {
         which: WhichGains,
         s: Vec<f64>,
         kappa: PerJoint,
-        bound: BoundConfig,
+        bound: BoundSpec,
     },
     /// Computed torque (paper Eq. 11, 14-15 without the robust term).
     ComputedTorque {

@@ -2,6 +2,7 @@
 
 use std::sync::Arc;
 
+use super::bound::RobustBound;
 use super::{Controller, FeedbackGains, Sample};
 use crate::dynamics::{Dynamics, ModelTorqueArgs, Workspace};
 use crate::error::Result;
@@ -107,12 +108,14 @@ pub struct Pdr {
     lambda: Vec<f64>,
     /// Robust gain of each joint.
     kappa: Vec<f64>,
-    bound: UncertaintyBound,
+    bound: RobustBound,
     ws: Workspace,
     /// Reference velocity, acceleration and sliding variable, reused every step.
     qd_r: Vec<f64>,
     qdd_r: Vec<f64>,
     s: Vec<f64>,
+    /// The bound d_i at this step.
+    d: Vec<f64>,
 }
 
 impl Pdr {
@@ -121,7 +124,7 @@ impl Pdr {
         gains: FeedbackGains,
         lambda: Vec<f64>,
         kappa: Vec<f64>,
-        bound: UncertaintyBound,
+        bound: impl Into<RobustBound>,
     ) -> Result<Self> {
         let n = nominal.dof();
         gains.check("pdr", n)?;
@@ -131,11 +134,12 @@ impl Pdr {
             gains,
             lambda,
             kappa,
-            bound,
+            bound: bound.into(),
             ws,
             qd_r: vec![0.0; n],
             qdd_r: vec![0.0; n],
             s: vec![0.0; n],
+            d: vec![0.0; n],
         })
     }
 
@@ -153,7 +157,13 @@ impl Pdr {
 impl Controller for Pdr {
     fn torque(&mut self, x: &Sample, tau: &mut [f64]) {
         self.reference_and_sliding(x);
-        let qd_norm = x.qd.norm();
+        self.bound.eval_into(
+            x.q.as_slice(),
+            x.qd.as_slice(),
+            &self.qd_r,
+            &self.qdd_r,
+            &mut self.d,
+        );
         let args = ModelTorqueArgs {
             q: x.q.as_slice(),
             qd: x.qd.as_slice(),
@@ -163,7 +173,7 @@ impl Controller for Pdr {
         self.nominal.model_torque_into(&mut self.ws, args, tau);
         for (i, t) in tau.iter_mut().enumerate() {
             let (e, ed) = (x.q[i] - x.q_ref[i], x.qd[i] - x.qd_ref[i]);
-            let d = self.bound.eval(i, qd_norm);
+            let d = self.d[i];
             *t -= self.gains.kp[i] * e + self.gains.kd[i] * ed + self.kappa[i] * self.s[i] * d * d;
         }
     }

@@ -6,10 +6,15 @@
 //! `e_dot = qd - qd_ref`, `S = diag(lambda_i) > 0` (the slope matrix; `s = [...]` in files),
 //! `qd_r = qd_ref - S e`, `qdd_r = qdd_ref - S e_dot`, `s = e_dot + S e`.
 
+pub mod bound;
 mod build;
 mod laws;
 
-pub use crate::config::controller::{BoundConfig, ControllerConfig, FeedbackGains, WhichGains};
+pub use crate::config::controller::{
+    BoundConfig, BoundSpec, ControllerConfig, FeedbackGains, WhichGains,
+};
+pub use bound::{DerivedBound, RobustBound};
+pub use build::DerivedInputs;
 pub use laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 
 use nalgebra::DVector;

@@ -9,12 +9,14 @@
 //! | [`learn::learn`] | learning.csv, gains.toml, scenario.resolved.toml, figures/ |
 //! | [`reproduce::reproduce`] | learn/, step/, sine/ (as `run`), claims.json, claims.md, figures/, report.md, report.html, render/ |
 //! | [`sweep::sweep`], [`sweep::merge`] | samples.csv, summary.json, shard.json, sweep.toml, timing.json, figures/ |
+//! | [`bound::bound`] | bound.json, figures/ |
 //! | [`check::check`] | golden files (with `update`), JUnit XML |
 //! | [`render::render`] | PNG frames, a GIF, an MP4 when ffmpeg is on PATH |
 //! | [`bench::bench`] | nothing (prints timings) |
 //! | [`model::model`] | nothing (prints the dynamics as JSON) |
 
 pub mod bench;
+pub mod bound;
 pub mod check;
 pub mod learn;
 pub mod model;

@@ -106,6 +106,14 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     if opts.video {
         render_pdrf(sine, &staging)?;
     }
+    println!("== the robust bound (paper Eqs. 19, 42-47)");
+    let kappas = super::bound::DEFAULT_KAPPAS;
+    let entries = [sine, step]
+        .iter()
+        .map(|r| super::bound::analyse(&r.scenario, &r.runs, &kappas))
+        .collect::<Result<Vec<_>>>()?;
+    entries.iter().for_each(|e| super::bound::print_summary(&e.0));
+    super::bound::write_bound(&staging, "bound/", entries)?;
     let dir = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);
     println!("== claims");

@@ -9,6 +9,8 @@ pub mod disturbance;
 pub mod inventory;
 #[cfg(feature = "mujoco")]
 mod mujoco;
+#[cfg(feature = "mujoco")]
+pub mod uncertainty;
 
 pub use crate::config::plant as config;
 pub use crate::config::plant::{Integrator, PerturbationConfig, PlantConfig};
