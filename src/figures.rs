@@ -619,7 +619,9 @@ pub fn phi_norm_with_bound(scenario: &str, curves: &[PhiCurve]) -> Figure {
         });
     }
     Figure {
-        title: format!("{scenario}: ‖phi‖ = sqrt(‖e‖^2 + ‖e_dot‖^2) against the predicted ultimate bound"),
+        title: format!(
+            "{scenario}: ‖phi‖ = sqrt(‖e‖^2 + ‖e_dot‖^2) against the predicted ultimate bound"
+        ),
         panels: vec![Panel {
             title: "PDR with the derived bound".into(),
             x_label: "time [s]".into(),

@@ -97,7 +97,12 @@ fn part_model(chain: &ChainModel, body: usize, mass: bool) -> Result<TreeModel> 
     TreeModel::from_chain_model(&c, &[])
 }
 
-fn push_range(params: &mut Vec<Param>, range: [f64; 2], nominal: f64, coef: impl FnOnce() -> Result<Coefficient>) -> Result<()> {
+fn push_range(
+    params: &mut Vec<Param>,
+    range: [f64; 2],
+    nominal: f64,
+    coef: impl FnOnce() -> Result<Coefficient>,
+) -> Result<()> {
     let centre = 0.5 * (range[0] + range[1]) - nominal;
     let half = 0.5 * (range[1] - range[0]);
     if centre != 0.0 || half != 0.0 {
@@ -113,7 +118,11 @@ fn push_range(params: &mut Vec<Param>, range: [f64; 2], nominal: f64, coef: impl
 impl DerivedBound {
     /// Builds the bound for the nominal chain (`nominal` is the controller's model of the
     /// same arm) and the derived ranges.
-    pub fn new(chain: &ChainModel, nominal: Arc<dyn Dynamics>, record: &DerivedRecord) -> Result<Self> {
+    pub fn new(
+        chain: &ChainModel,
+        nominal: Arc<dyn Dynamics>,
+        record: &DerivedRecord,
+    ) -> Result<Self> {
         let n = chain.bodies.len();
         let mut params = Vec::new();
         for b in &record.bodies {
@@ -143,15 +152,22 @@ impl DerivedBound {
             let what = format!("joint {} ({})", j + 1, r.joint);
             check_range(&format!("{what} damping"), r.damping)?;
             check_range(&format!("{what} armature"), r.armature)?;
-            for (k, v) in [("frictionloss", r.frictionloss), ("disturbance", r.disturbance)] {
+            for (k, v) in [
+                ("frictionloss", r.frictionloss),
+                ("disturbance", r.disturbance),
+            ] {
                 if !(v.is_finite() && v >= 0.0) {
                     return Err(Error::Config(format!(
                         "bound = \"derived\": {what} {k} = {v}: must be finite and >= 0"
                     )));
                 }
             }
-            push_range(&mut params, r.damping, body.damping, || Ok(Coefficient::Damping(j)))?;
-            push_range(&mut params, r.armature, body.armature, || Ok(Coefficient::Armature(j)))?;
+            push_range(&mut params, r.damping, body.damping, || {
+                Ok(Coefficient::Damping(j))
+            })?;
+            push_range(&mut params, r.armature, body.armature, || {
+                Ok(Coefficient::Armature(j))
+            })?;
             constant[j] = r.frictionloss + r.disturbance;
         }
         Ok(DerivedBound {
@@ -264,7 +280,12 @@ fn joint_form_eigen(mu: f64, l: f64, k: f64) -> (f64, f64) {
 
 /// rho1, rho2, rho3, iota and the predicted ultimate bound for diagonal gains, slopes
 /// `lambda`, robust gains `kappa` and the eigenvalue range `mu = (mu_min, mu_max)` of H.
-pub fn ultimate_bound(g: &FeedbackGains, lambda: &[f64], kappa: &[f64], mu: (f64, f64)) -> Result<UltimateBound> {
+pub fn ultimate_bound(
+    g: &FeedbackGains,
+    lambda: &[f64],
+    kappa: &[f64],
+    mu: (f64, f64),
+) -> Result<UltimateBound> {
     let n = lambda.len();
     g.check("gains", n)?;
     super::check_positive_vec("s", lambda, n)?;
@@ -333,7 +354,13 @@ pub fn violation_fractions(xi: &[f64], d: &[f64], n: usize) -> (Vec<f64>, f64) {
         }
         any += hit as usize;
     }
-    let frac = |c: usize| if steps == 0 { 0.0 } else { c as f64 / steps as f64 };
+    let frac = |c: usize| {
+        if steps == 0 {
+            0.0
+        } else {
+            c as f64 / steps as f64
+        }
+    };
     (per.into_iter().map(frac).collect(), frac(any))
 }
 

@@ -39,8 +39,8 @@ fn robust_bound(
                      build the controller through its scenario"
                 )));
             };
-            let b = DerivedBound::new(inp.chain, nominal.clone(), inp.record)
-                .map_err(|e| match e {
+            let b =
+                DerivedBound::new(inp.chain, nominal.clone(), inp.record).map_err(|e| match e {
                     Error::Config(m) => Error::Config(format!("{key}.{m}")),
                     other => other,
                 })?;
@@ -111,8 +111,12 @@ impl ControllerConfig {
         derived: Option<DerivedInputs>,
     ) -> Result<Option<(Vec<f64>, Vec<f64>, RobustBound)>> {
         match self {
-            ControllerConfig::Pdr { s, kappa, bound, .. }
-            | ControllerConfig::Pdrf { s, kappa, bound, .. } => {
+            ControllerConfig::Pdr {
+                s, kappa, bound, ..
+            }
+            | ControllerConfig::Pdrf {
+                s, kappa, bound, ..
+            } => {
                 let (k, b) = robust_terms(key, nominal, s, kappa, bound, derived)?;
                 Ok(Some((s.clone(), k, b)))
             }

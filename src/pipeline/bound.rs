@@ -50,7 +50,12 @@ pub fn check_kappas(kappas: &[f64]) -> Result<()> {
 /// `|Xi|` and `d` along a run (row-major, n per step), with the law's slopes `lambda`:
 /// `Xi = tau^(q, qd, qd_r, qdd_r) - tau_plant(q, qd, qd_r, qdd_r) - Xi_ext(t)` at the logged
 /// true state.
-fn xi_and_d(sc: &Scenario, r: &ControllerRun, lambda: &[f64], bound: &RobustBound) -> Result<(Vec<f64>, Vec<f64>)> {
+fn xi_and_d(
+    sc: &Scenario,
+    r: &ControllerRun,
+    lambda: &[f64],
+    bound: &RobustBound,
+) -> Result<(Vec<f64>, Vec<f64>)> {
     let n = sc.plant.dof();
     let log = &r.log;
     let (mut a, mut b, mut qdd_ref) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -59,8 +64,12 @@ fn xi_and_d(sc: &Scenario, r: &ControllerRun, lambda: &[f64], bound: &RobustBoun
         let at = |v: &[f64]| v[k * n..(k + 1) * n].to_vec();
         let (q, qd, q_ref, qd_ref) = (at(&log.q), at(&log.qd), at(&log.q_ref), at(&log.qd_ref));
         sc.reference.eval(log.t[k], &mut a, &mut b, &mut qdd_ref);
-        let qd_r: Vec<f64> = (0..n).map(|i| qd_ref[i] - lambda[i] * (q[i] - q_ref[i])).collect();
-        let qdd_r: Vec<f64> = (0..n).map(|i| qdd_ref[i] - lambda[i] * (qd[i] - qd_ref[i])).collect();
+        let qd_r: Vec<f64> = (0..n)
+            .map(|i| qd_ref[i] - lambda[i] * (q[i] - q_ref[i]))
+            .collect();
+        let qdd_r: Vec<f64> = (0..n)
+            .map(|i| qdd_ref[i] - lambda[i] * (qd[i] - qd_ref[i]))
+            .collect();
         rows.extend(q.iter().chain(&qd).chain(&qd_r).chain(&qdd_r));
     }
     let plant = sc.plant.christoffel_torques(&rows)?;
@@ -135,7 +144,10 @@ fn sample_box(sc: &Scenario) -> Result<Vec<(f64, f64)>> {
 fn eq19_runs(sc: &Scenario, runs: &[ControllerRun]) -> Result<Vec<Value>> {
     let n = sc.plant.dof();
     let record = derived_record(&sc.plant, &sc.chain).ok();
-    let inputs = record.as_ref().map(|r| DerivedInputs { chain: &sc.chain, record: r });
+    let inputs = record.as_ref().map(|r| DerivedInputs {
+        chain: &sc.chain,
+        record: r,
+    });
     let mut out = Vec::new();
     for (c, r) in sc.config.controllers.iter().zip(runs) {
         let key = format!("controller '{}'", c.name());
@@ -176,9 +188,19 @@ struct SweepPoint {
     json: Value,
 }
 
-fn sweep_point(sc: &Scenario, template: &ControllerConfig, kappa: f64, mu: (f64, f64)) -> Result<SweepPoint> {
-    let ControllerConfig::Pdr { name, kp, kd, s, .. } = template else {
-        return Err(Error::Config("the kappa sweep needs a pdr controller".into()));
+fn sweep_point(
+    sc: &Scenario,
+    template: &ControllerConfig,
+    kappa: f64,
+    mu: (f64, f64),
+) -> Result<SweepPoint> {
+    let ControllerConfig::Pdr {
+        name, kp, kd, s, ..
+    } = template
+    else {
+        return Err(Error::Config(
+            "the kappa sweep needs a pdr controller".into(),
+        ));
     };
     let mut cfg = sc.config.clone();
     cfg.controllers = vec![ControllerConfig::Pdr {
@@ -189,7 +211,9 @@ fn sweep_point(sc: &Scenario, template: &ControllerConfig, kappa: f64, mu: (f64,
         kappa: PerJoint::All(kappa),
         bound: BoundSpec::Derived(None),
     }];
-    let mut one = cfg.build(&sc.dir).context("building the kappa sweep's PDR")?;
+    let mut one = cfg
+        .build(&sc.dir)
+        .context("building the kappa sweep's PDR")?;
     let run = one.run_controller(0)?;
     let n = one.plant.dof();
     let key = format!("controller '{name}_derived'");
@@ -214,16 +238,27 @@ fn sweep_point(sc: &Scenario, template: &ControllerConfig, kappa: f64, mu: (f64,
     Ok(SweepPoint { kappa, run, json })
 }
 
-fn derived_parts(sc: &Scenario, c: &ControllerConfig, key: &str) -> Result<(Vec<f64>, Vec<f64>, RobustBound)> {
+fn derived_parts(
+    sc: &Scenario,
+    c: &ControllerConfig,
+    key: &str,
+) -> Result<(Vec<f64>, Vec<f64>, RobustBound)> {
     let record = derived_record(&sc.plant, &sc.chain)?;
-    let inputs = DerivedInputs { chain: &sc.chain, record: &record };
+    let inputs = DerivedInputs {
+        chain: &sc.chain,
+        record: &record,
+    };
     c.robust_parts(&sc.nominal, key, Some(inputs))?
         .ok_or_else(|| Error::Config(format!("{key}: not a pdr controller")))
 }
 
 /// The bound analysis of a scenario that has run (`runs`: its controllers' runs, in order):
 /// the JSON entry of `bound.json` and its figures, named after the scenario.
-pub fn analyse(sc: &Scenario, runs: &[ControllerRun], kappas: &[f64]) -> Result<(Value, Vec<(String, Figure)>)> {
+pub fn analyse(
+    sc: &Scenario,
+    runs: &[ControllerRun],
+    kappas: &[f64],
+) -> Result<(Value, Vec<(String, Figure)>)> {
     check_kappas(kappas)?;
     let name = sc.config.name.clone();
     let template = sc
@@ -264,18 +299,30 @@ fn sweep_figures(name: &str, points: &[SweepPoint]) -> Vec<(String, Figure)> {
         .map(|p| figures::PhiCurve {
             kappa: p.kappa,
             norm: phi_norm(&p.run),
-            predicted: p.json["predicted_ultimate_bound"].as_f64().unwrap_or(f64::NAN),
+            predicted: p.json["predicted_ultimate_bound"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
             measured: p.json["measured_final_norm"].as_f64().unwrap_or(f64::NAN),
         })
         .collect();
     vec![
-        (format!("{name}_phi_norm"), figures::phi_norm_with_bound(name, &curves)),
-        (format!("{name}_kappa_sweep"), figures::kappa_sweep(name, &curves)),
+        (
+            format!("{name}_phi_norm"),
+            figures::phi_norm_with_bound(name, &curves),
+        ),
+        (
+            format!("{name}_kappa_sweep"),
+            figures::kappa_sweep(name, &curves),
+        ),
     ]
 }
 
 /// Runs the analysis of each scenario and writes `prefix`bound.json and `prefix`figures/.
-pub fn write_bound(staging: &Staging, prefix: &str, entries: Vec<(Value, Vec<(String, Figure)>)>) -> Result<()> {
+pub fn write_bound(
+    staging: &Staging,
+    prefix: &str,
+    entries: Vec<(Value, Vec<(String, Figure)>)>,
+) -> Result<()> {
     let mut docs = Vec::new();
     let mut figs = Vec::new();
     for (d, f) in entries {
@@ -283,13 +330,21 @@ pub fn write_bound(staging: &Staging, prefix: &str, entries: Vec<(Value, Vec<(St
         figs.extend(f);
     }
     let doc = json!({ "scenarios": docs });
-    staging.write(&format!("{prefix}bound.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
+    staging.write(
+        &format!("{prefix}bound.json"),
+        serde_json::to_string_pretty(&doc)? + "\n",
+    )?;
     write_figures(staging, prefix, figs)?;
     Ok(())
 }
 
 /// `cobot-track bound SCENARIO --out DIR [--kappa LIST]`.
-pub fn bound(scenario: &Path, out: &Path, force: bool, kappas: &[f64]) -> Result<(PathBuf, Outcome)> {
+pub fn bound(
+    scenario: &Path,
+    out: &Path,
+    force: bool,
+    kappas: &[f64],
+) -> Result<(PathBuf, Outcome)> {
     check_kappas(kappas)?;
     let mut sc = super::run::load_scenario(scenario)?;
     let inputs = super::run::inputs_of(scenario, &sc);
@@ -310,7 +365,10 @@ pub fn print_summary(doc: &Value) {
         println!(
             "{name} {}: Eq. 19 violated on {:.1} % of steps ({} bound)",
             r["controller"].as_str().unwrap_or(""),
-            100.0 * r["eq19_violation_fraction"]["overall"].as_f64().unwrap_or(f64::NAN),
+            100.0
+                * r["eq19_violation_fraction"]["overall"]
+                    .as_f64()
+                    .unwrap_or(f64::NAN),
             r["bound"].as_str().unwrap_or("")
         );
     }

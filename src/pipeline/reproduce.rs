@@ -112,7 +112,9 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         .iter()
         .map(|r| super::bound::analyse(&r.scenario, &r.runs, &kappas))
         .collect::<Result<Vec<_>>>()?;
-    entries.iter().for_each(|e| super::bound::print_summary(&e.0));
+    entries
+        .iter()
+        .for_each(|e| super::bound::print_summary(&e.0));
     super::bound::write_bound(&staging, "bound/", entries)?;
     let dir = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);

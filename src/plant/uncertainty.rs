@@ -7,7 +7,9 @@ use mujoco_rs::prelude::*;
 
 use super::mujoco::{body_inertia_matrix, MujocoPlant};
 use super::Plant;
-use crate::config::controller::{BoundSpec, ControllerConfig, DerivedBody, DerivedJoint, DerivedRecord};
+use crate::config::controller::{
+    BoundSpec, ControllerConfig, DerivedBody, DerivedJoint, DerivedRecord,
+};
 use crate::config::scenario::ScenarioConfig;
 use crate::dynamics::{ChainModel, GRAVITY};
 use crate::error::{Error, Result};
@@ -37,13 +39,18 @@ pub fn derived_record(plant: &MujocoPlant, chain: &ChainModel) -> Result<Derived
     let m = plant.model();
     let g = m.opt().gravity;
     if g[0] != 0.0 || g[1] != 0.0 || (g[2] + GRAVITY).abs() > 1e-12 {
-        return Err(refuse(format!("the plant's gravity {g:?} is not the nominal (0, 0, -{GRAVITY})")));
+        return Err(refuse(format!(
+            "the plant's gravity {g:?} is not the nominal (0, 0, -{GRAVITY})"
+        )));
     }
     let compiled = plant.compiled_values();
     let mut rec = DerivedRecord::default();
     for (index, b) in chain.bodies.iter().enumerate() {
         let Some(id) = plant.body_index(&b.name) else {
-            return Err(refuse(format!("body '{}' of the nominal model is not in the plant", b.name)));
+            return Err(refuse(format!(
+                "body '{}' of the nominal model is not in the plant",
+                b.name
+            )));
         };
         let com = m.body_ipos()[id];
         if (0..3).any(|a| (com[a] - b.com[a]).abs() > 1e-9) {
@@ -59,11 +66,18 @@ pub fn derived_record(plant: &MujocoPlant, chain: &ChainModel) -> Result<Derived
         } else if mass == 0.0 {
             1.0
         } else {
-            return Err(refuse(format!("body '{}' is massless in the nominal model", b.name)));
+            return Err(refuse(format!(
+                "body '{}' is massless in the nominal model",
+                b.name
+            )));
         };
         let inertia = body_inertia_matrix(m, id);
         let norm = b.inertia.abs().max();
-        let inertia_scale = if norm > 0.0 { inertia.trace() / b.inertia.trace() } else { 1.0 };
+        let inertia_scale = if norm > 0.0 {
+            inertia.trace() / b.inertia.trace()
+        } else {
+            1.0
+        };
         if (inertia - b.inertia * inertia_scale).abs().max() > 1e-9 * norm.max(1e-12) {
             return Err(refuse(format!(
                 "the rotational inertia of body '{}' is not a multiple of the nominal's",
@@ -108,18 +122,20 @@ pub fn derived_inputs(
         | ControllerConfig::Pdrf {
             bound: BoundSpec::Derived(_),
             ..
-        } => derived_record(plant, chain)
-            .map(Some)
-            .map_err(|e| match e {
-                Error::Config(m) => Error::Config(format!("controller '{}': {m}", c.name())),
-                other => other,
-            }),
+        } => derived_record(plant, chain).map(Some).map_err(|e| match e {
+            Error::Config(m) => Error::Config(format!("controller '{}': {m}", c.name())),
+            other => other,
+        }),
         _ => Ok(None),
     }
 }
 
 /// Writes what was derived into every `bound = "derived"` of a resolved scenario.
-pub fn record_derived(cfg: &mut ScenarioConfig, plant: &MujocoPlant, chain: &ChainModel) -> Result<()> {
+pub fn record_derived(
+    cfg: &mut ScenarioConfig,
+    plant: &MujocoPlant,
+    chain: &ChainModel,
+) -> Result<()> {
     for c in cfg.controllers.iter_mut() {
         if let ControllerConfig::Pdr { bound, .. } | ControllerConfig::Pdrf { bound, .. } = c {
             if let BoundSpec::Derived(r) = bound {
@@ -139,7 +155,10 @@ impl MujocoPlant {
         let n = self.dof();
         let model = self.model();
         let nv = model.nv() as usize;
-        let (qpos_adr, dof_adr) = (self.qpos_addresses().to_vec(), self.dof_addresses().to_vec());
+        let (qpos_adr, dof_adr) = (
+            self.qpos_addresses().to_vec(),
+            self.dof_addresses().to_vec(),
+        );
         let mut data = MjData::new(model);
         let damping = self.compiled_values().dof_damping;
         let mut full = vec![0.0; nv * nv];
@@ -161,9 +180,12 @@ impl MujocoPlant {
             let plus = bias_at(&|i| qd[i] + v[i]);
             let minus = bias_at(&|i| qd[i] - v[i]);
             let grav = bias_at(&|_| 0.0);
-            data.full_m(&mut full).map_err(|e| Error::Model(e.to_string()))?;
+            data.full_m(&mut full)
+                .map_err(|e| Error::Model(e.to_string()))?;
             for i in 0..n {
-                let ma: f64 = (0..n).map(|k| full[dof_adr[i] * nv + dof_adr[k]] * a[k]).sum();
+                let ma: f64 = (0..n)
+                    .map(|k| full[dof_adr[i] * nv + dof_adr[k]] * a[k])
+                    .sum();
                 let t = ma + 0.25 * (plus[i] - minus[i]) + grav[i] + damping[dof_adr[i]] * qd[i];
                 if !t.is_finite() {
                     return Err(Error::State(format!(
