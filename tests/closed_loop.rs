@@ -279,7 +279,9 @@ fn per_joint_robust_terms_equal_scalars_when_equal_and_act_per_joint() {
     {
         *name = "lists".into();
         *kappa = each(0.5);
-        bound.d0 = each(1.0);
+        if let cobot_track::control::BoundSpec::Coefficients(b) = bound {
+            b.d0 = each(1.0);
+        }
     }
     // A large robust gain on joint 2 only: joint 1 keeps the scalar run's behaviour.
     let mut joint2 = pdr(0.5);

@@ -22,6 +22,9 @@ pub struct DerivedInputs<'a> {
     pub record: &'a DerivedRecord,
 }
 
+/// The slopes S, the robust gains kappa and the bound of a PDR / PDRF declaration.
+pub type RobustParts = (Vec<f64>, Vec<f64>, RobustBound);
+
 /// The bound of a PDR / PDRF declaration.
 fn robust_bound(
     key: &str,
@@ -109,7 +112,7 @@ impl ControllerConfig {
         nominal: &Arc<dyn Dynamics>,
         key: &str,
         derived: Option<DerivedInputs>,
-    ) -> Result<Option<(Vec<f64>, Vec<f64>, RobustBound)>> {
+    ) -> Result<Option<RobustParts>> {
         match self {
             ControllerConfig::Pdr {
                 s, kappa, bound, ..
