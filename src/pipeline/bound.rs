@@ -11,6 +11,7 @@ use serde_json::{json, Value};
 
 use super::{refs, write_figures, Outcome};
 use crate::config::controller::{BoundSpec, ControllerConfig, PerJoint};
+use crate::config::scenario::ScenarioConfig;
 use crate::control::bound::{inertia_eigen_range, ultimate_bound, violation_fractions};
 use crate::control::{DerivedInputs, FeedbackGains, RobustBound};
 use crate::dynamics::JointKind;
@@ -189,7 +190,8 @@ struct SweepPoint {
 }
 
 fn sweep_point(
-    sc: &Scenario,
+    base: &ScenarioConfig,
+    dir: &Path,
     template: &ControllerConfig,
     kappa: f64,
     mu: (f64, f64),
@@ -202,7 +204,7 @@ fn sweep_point(
             "the kappa sweep needs a pdr controller".into(),
         ));
     };
-    let mut cfg = sc.config.clone();
+    let mut cfg = base.clone();
     cfg.controllers = vec![ControllerConfig::Pdr {
         name: format!("{name}_derived"),
         kp: kp.clone(),
@@ -211,9 +213,7 @@ fn sweep_point(
         kappa: PerJoint::All(kappa),
         bound: BoundSpec::Derived(None),
     }];
-    let mut one = cfg
-        .build(&sc.dir)
-        .context("building the kappa sweep's PDR")?;
+    let mut one = cfg.build(dir).context("building the kappa sweep's PDR")?;
     let run = one.run_controller(0)?;
     let n = one.plant.dof();
     let key = format!("controller '{name}_derived'");
@@ -236,6 +236,47 @@ fn sweep_point(
         "within_prediction": measured <= u.bound,
     });
     Ok(SweepPoint { kappa, run, json })
+}
+
+/// The sweep points in kappa order, computed on up to as many threads as there are cores
+/// (each point builds its own plant, so the numbers do not depend on the thread count).
+fn sweep(
+    base: &ScenarioConfig,
+    dir: &Path,
+    template: &ControllerConfig,
+    kappas: &[f64],
+    mu: (f64, f64),
+) -> Result<Vec<SweepPoint>> {
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let chunk = kappas.len().div_ceil(threads.clamp(1, kappas.len().max(1)));
+    println!(
+        "  {}: PDR with the derived bound, kappa = {kappas:?}",
+        base.name
+    );
+    let parts: Vec<Result<Vec<SweepPoint>>> = std::thread::scope(|s| {
+        let handles: Vec<_> = kappas
+            .chunks(chunk.max(1))
+            .map(|ks| {
+                s.spawn(move || {
+                    ks.iter()
+                        .map(|&k| sweep_point(base, dir, template, k, mu))
+                        .collect::<Result<Vec<_>>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(Error::Model("a kappa sweep thread panicked".into())))
+            })
+            .collect()
+    });
+    let mut points = Vec::new();
+    for p in parts {
+        points.extend(p?);
+    }
+    Ok(points)
 }
 
 fn derived_parts(
@@ -273,11 +314,7 @@ pub fn analyse(
         })?;
     let mu = inertia_eigen_range(sc.nominal.as_ref(), &sample_box(sc)?, INERTIA_SAMPLES);
     let eq19 = eq19_runs(sc, runs)?;
-    let mut points = Vec::new();
-    for &k in kappas {
-        println!("  {name}: PDR with the derived bound, kappa = {k}");
-        points.push(sweep_point(sc, template, k, mu)?);
-    }
+    let points = sweep(&sc.config, &sc.dir, template, kappas, mu)?;
     let record = derived_record(&sc.plant, &sc.chain).ok();
     let doc = json!({
         "scenario": name,
