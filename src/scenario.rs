@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use crate::config::controller::ControllerConfig;
 use crate::control::Controller;
+use crate::control::DerivedInputs;
 use crate::dynamics::{ChainModel, Dynamics, JointKind, TreeModel, TwoLink};
 use crate::error::{Error, Result};
 use crate::metrics::{joint_metrics, JointMetrics};
@@ -163,7 +164,7 @@ impl ScenarioConfig {
         check_ranges(reference.as_ref(), &plant, self.duration)?;
         let (q0, qd0) = self.initial_state(reference.as_ref(), &plant)?;
         let ss_window = self.steady_state_window(&plant)?;
-        let (controllers, declared) = self.build_controllers(&nominal, dir, &q0)?;
+        let (controllers, declared) = self.build_controllers(&nominal, dir, &q0, &plant, &chain)?;
         let mut config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
         for (c, d) in config.controllers.iter_mut().zip(declared) {
             // The gains a bandwidth rule gave, beside the rule; PDRF keeps its absolute path.
@@ -171,6 +172,7 @@ impl ScenarioConfig {
                 *c = d;
             }
         }
+        crate::plant::uncertainty::record_derived(&mut config, &plant, &chain)?;
         Ok(Scenario {
             config,
             dir: dir.to_path_buf(),
@@ -357,6 +359,8 @@ impl ScenarioConfig {
         nominal: &Arc<dyn Dynamics>,
         dir: &Path,
         q0: &[f64],
+        plant: &MujocoPlant,
+        chain: &ChainModel,
     ) -> Result<(Vec<(String, Box<dyn Controller>)>, Vec<ControllerConfig>)> {
         if self.controllers.is_empty() {
             return Err(cfg(
@@ -388,7 +392,9 @@ impl ScenarioConfig {
                 crate::config::learning::GainsFile::read_checked(&path, &nominal.joint_names())
                     .map_err(|e| prefix_error(&format!("controllers[{i}].gains"), e))?;
             }
-            let built = c.build(nominal.clone(), &key, dir)?;
+            let derived = crate::plant::uncertainty::derived_inputs(c, plant, chain)?;
+            let inputs = derived.as_ref().map(|r| DerivedInputs { chain, record: r });
+            let built = c.build_with(nominal.clone(), &key, dir, inputs)?;
             controllers.push((name, built));
             declared.push(c.clone());
         }

@@ -332,7 +332,9 @@ fn an_unknown_payload_costs_every_controller_on_the_6_dof_arm() {
         let out = tmp.path().join(name);
         let r = run(&[
             "run",
-            &root(&format!("scenarios/{name}.toml")).display().to_string(),
+            &root(&format!("scenarios/{name}.toml"))
+                .display()
+                .to_string(),
             "--out",
             &out.display().to_string(),
         ]);
@@ -345,7 +347,9 @@ fn an_unknown_payload_costs_every_controller_on_the_6_dof_arm() {
             .map(|c| {
                 let j = m["controllers"][c]["joints"].as_array().unwrap();
                 assert_eq!(j.len(), 6);
-                j.iter().map(|x| x["ss_max_abs_deg"].as_f64().unwrap()).collect()
+                j.iter()
+                    .map(|x| x["ss_max_abs_deg"].as_f64().unwrap())
+                    .collect()
             })
             .collect();
         ss.push(per);
@@ -358,7 +362,12 @@ fn an_unknown_payload_costs_every_controller_on_the_6_dof_arm() {
     // there grows, by more than a degree.
     for c in 0..3 {
         for j in [1, 2] {
-            assert!(ss[1][c][j] > ss[0][c][j] + 1.0, "controller {c} joint {}: {:?}", j + 1, ss);
+            assert!(
+                ss[1][c][j] > ss[0][c][j] + 1.0,
+                "controller {c} joint {}: {:?}",
+                j + 1,
+                ss
+            );
         }
     }
 }

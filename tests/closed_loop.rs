@@ -28,7 +28,8 @@ fn pdr(kappa: f64) -> ControllerConfig {
             d0: PerJoint::All(1.0),
             d1: PerJoint::All(0.0),
             d2: PerJoint::All(0.0),
-        },
+        }
+        .into(),
     }
 }
 
@@ -281,7 +282,9 @@ fn per_joint_robust_terms_equal_scalars_when_equal_and_act_per_joint() {
     {
         *name = "lists".into();
         *kappa = each(0.5);
-        bound.d0 = each(1.0);
+        if let cobot_track::control::BoundSpec::Coefficients(b) = bound {
+            b.d0 = each(1.0);
+        }
     }
     // A large robust gain on joint 2 only: joint 1 keeps the scalar run's behaviour.
     let mut joint2 = pdr(0.5);

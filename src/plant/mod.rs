@@ -12,6 +12,8 @@ pub mod mjcf_nominal;
 #[cfg(feature = "mujoco")]
 mod mujoco;
 #[cfg(feature = "mujoco")]
+pub mod uncertainty;
+#[cfg(feature = "mujoco")]
 pub mod urdf_files;
 
 pub use crate::config::plant as config;
