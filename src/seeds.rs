@@ -8,6 +8,12 @@
 //! - SPSA's perturbation signs of gradient estimate k: [`rademacher`]`(seed, k, n)`, drawn
 //!   from [`rng`]`(`[`sample_seed`]`(seed, k), STREAM_SPSA)` (seed: `learning.es.spsa.seed`,
 //!   default the plant seed).
+//! - Robust learning's plants and the held-out plants are sweep samples with indices in two
+//!   disjoint ranges far above any `sweep --samples` count: learning plant k is sample
+//!   [`learn_plant`]`(k)` = `LEARN_PLANTS + k`, held-out plant k is [`holdout_plant`]`(k)` =
+//!   `HOLDOUT_PLANTS + k` (k below [`PLANT_RANGE`]). Its drawn values come from stream
+//!   `1000 + index` of the sweep seed and its plant seed is [`sample_seed`]`(sweep.seed,
+//!   index)`, a bijection of the index, so no two of them share a seed.
 //! - The search for an automatic dither set: [`rng`]`(0, STREAM_DITHER_SEARCH)`, fixed, so
 //!   the set depends only on the number of gains.
 
@@ -22,6 +28,23 @@ pub const STREAM_SENSOR: u64 = 2;
 pub const STREAM_SPSA: u64 = 3;
 /// Stream id of the random starts of the automatic dither-set search.
 pub const STREAM_DITHER_SEARCH: u64 = 4;
+
+/// Width of each plant range: learning and held-out plants are numbered below it.
+pub const PLANT_RANGE: u64 = 1 << 40;
+/// First sweep index of the learning plants (above `sweep`'s own samples, at most 1e9).
+pub const LEARN_PLANTS: u64 = 1 << 40;
+/// First sweep index of the held-out plants.
+pub const HOLDOUT_PLANTS: u64 = 2 << 40;
+
+/// Sweep index of learning plant `k` (`k < PLANT_RANGE`).
+pub fn learn_plant(k: u64) -> usize {
+    (LEARN_PLANTS + k.min(PLANT_RANGE - 1)) as usize
+}
+
+/// Sweep index of held-out plant `k` (`k < PLANT_RANGE`).
+pub fn holdout_plant(k: u64) -> usize {
+    (HOLDOUT_PLANTS + k.min(PLANT_RANGE - 1)) as usize
+}
 
 /// A seeded random stream.
 pub fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
@@ -73,5 +96,23 @@ mod tests {
         assert!(d.iter().all(|x| x.abs() == 1.0));
         let plus = d.iter().filter(|x| **x > 0.0).count();
         assert!((400..600).contains(&plus), "{plus}");
+    }
+
+    #[test]
+    fn learning_and_held_out_plants_never_share_an_index_or_a_seed() {
+        let learn: std::collections::HashSet<u64> = (0..5000)
+            .map(|k| sample_seed(2026, learn_plant(k)))
+            .collect();
+        assert_eq!(learn.len(), 5000);
+        for k in 0..5000 {
+            assert!(!learn.contains(&sample_seed(2026, holdout_plant(k))));
+            assert!(learn_plant(k) >= 1_000_000_000, "above any sweep sample");
+        }
+        assert!(learn_plant(PLANT_RANGE + 7) < holdout_plant(0));
+        // sample_seed is a bijection of the index: distinct indices, distinct seeds.
+        assert_ne!(
+            sample_seed(1, learn_plant(0)),
+            sample_seed(1, holdout_plant(0))
+        );
     }
 }

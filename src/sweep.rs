@@ -239,6 +239,22 @@ fn apply(plant: &mut PlantConfig, target: &str, v: f64) -> std::result::Result<(
     Ok(())
 }
 
+/// The scenario of sample `i`: the drawn values applied to the plant and the plant seed
+/// `sample_seed(sweep.seed, i)`, as the sweep runs it. Returns the values too.
+pub fn sample_config(
+    cfg: &ScenarioConfig,
+    sweep: &SweepConfig,
+    i: usize,
+) -> Result<(ScenarioConfig, Vec<f64>)> {
+    let values = sweep.draw(i);
+    let mut c = cfg.clone();
+    for (p, v) in sweep.parameters.iter().zip(&values) {
+        apply(&mut c.plant, &p.target, *v).map_err(err)?;
+    }
+    c.plant.seed = crate::seeds::sample_seed(sweep.seed, i);
+    Ok((c, values))
+}
+
 /// Runs samples (in parallel on the current rayon pool); `None` for a sample means it was
 /// skipped because `stop` was raised.
 pub fn run_samples(

@@ -29,11 +29,161 @@ pub struct LearningConfig {
     /// Cost weights: `Q = integral of e^T C1 e + e_dot^T C2 e_dot dt`, diagonals.
     pub c1: Vec<f64>,
     pub c2: Vec<f64>,
+    /// Price of effort `rho` (dimensionless): each plant's cost is
+    /// `Q + rho (Q_0 / E_0) E`, with `E` the integral of the applied torque squared and
+    /// `Q_0`, `E_0` the tracking cost and effort of the start gains (docs/learning.md).
+    /// 0 (the default): the paper's cost, unchanged.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub effort_weight: f64,
+    /// Stopping rule besides the budget; absent: learning runs the whole budget.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<StopRule>,
+    /// Number of plants each iteration's gains are scored on: 1 (the default) is the
+    /// scenario's plant; more are drawn from the scenario's `[sweep]` ranges.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub plants: u64,
+    /// How the plants' costs combine: `"mean"` (the default) or `{ cvar = alpha }`.
+    #[serde(default, skip_serializing_if = "Risk::is_mean")]
+    pub risk: Risk,
     pub es: EsConfig,
 }
 
 fn default_checkpoint() -> u64 {
     50
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+fn one() -> u64 {
+    1
+}
+
+fn is_one(v: &u64) -> bool {
+    *v == 1
+}
+
+/// Most plants a learning iteration may score its gains on.
+pub const MAX_LEARN_PLANTS: u64 = 256;
+
+/// `[learning] stop = { window = W, rel_tol = x }`: stop when the relative change of the
+/// moving median of the cost over `W` iterations stays below `rel_tol` for `W` iterations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StopRule {
+    #[serde(default = "default_window")]
+    pub window: u64,
+    #[serde(default = "default_rel_tol")]
+    pub rel_tol: f64,
+}
+
+fn default_window() -> u64 {
+    25
+}
+
+fn default_rel_tol() -> f64 {
+    1e-3
+}
+
+impl Default for StopRule {
+    /// The rule by which a run without `stop` is judged (not stopped): W = 25, 1e-3.
+    fn default() -> Self {
+        StopRule {
+            window: default_window(),
+            rel_tol: default_rel_tol(),
+        }
+    }
+}
+
+/// The word `mean` in `risk = "mean"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MeanWord {
+    Mean,
+}
+
+/// The table `{ cvar = alpha }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cvar {
+    pub cvar: f64,
+}
+
+/// How the costs of several plants combine into one.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Risk {
+    /// The mean over the plants.
+    Mean(MeanWord),
+    /// CVaR_alpha: the mean of the worst `ceil(alpha K)` of the K plants' costs.
+    Cvar(Cvar),
+}
+
+impl Default for Risk {
+    fn default() -> Self {
+        Risk::Mean(MeanWord::Mean)
+    }
+}
+
+impl Risk {
+    fn is_mean(&self) -> bool {
+        matches!(self, Risk::Mean(_))
+    }
+
+    /// Combines per-plant costs (in plant order, so the result is the same whatever
+    /// evaluated them).
+    pub fn combine(&self, costs: &[f64]) -> f64 {
+        match self {
+            Risk::Mean(_) => costs.iter().sum::<f64>() / costs.len() as f64,
+            Risk::Cvar(Cvar { cvar }) => {
+                let mut v = costs.to_vec();
+                v.sort_by(|a, b| b.total_cmp(a));
+                let m = ((cvar * v.len() as f64).ceil() as usize).clamp(1, v.len());
+                v[..m].iter().sum::<f64>() / m as f64
+            }
+        }
+    }
+}
+
+impl LearningConfig {
+    /// Checks the keys of effort, stopping and robust learning.
+    pub fn check_extensions(&self) -> Result<()> {
+        let rho = self.effort_weight;
+        if !(rho.is_finite() && rho >= 0.0) {
+            return Err(validate::config(format!(
+                "learning.effort_weight = {rho}: must be a finite number >= 0"
+            )));
+        }
+        if let Some(s) = &self.stop {
+            if s.window == 0 || s.window > MAX_ITERATIONS {
+                return Err(validate::config(format!(
+                    "learning.stop.window = {}: must be in 1..={MAX_ITERATIONS}",
+                    s.window
+                )));
+            }
+            if !(s.rel_tol.is_finite() && s.rel_tol > 0.0 && s.rel_tol < 1.0) {
+                return Err(validate::config(format!(
+                    "learning.stop.rel_tol = {}: must be in (0, 1)",
+                    s.rel_tol
+                )));
+            }
+        }
+        if self.plants == 0 || self.plants > MAX_LEARN_PLANTS {
+            return Err(validate::config(format!(
+                "learning.plants = {}: must be in 1..={MAX_LEARN_PLANTS}",
+                self.plants
+            )));
+        }
+        if let Risk::Cvar(Cvar { cvar }) = self.risk {
+            if !(cvar > 0.0 && cvar <= 1.0) {
+                return Err(validate::config(format!(
+                    "learning.risk = {{ cvar = {cvar} }}: alpha must be in (0, 1]"
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// `gains.toml`.
@@ -52,6 +202,86 @@ pub struct GainsFile {
     /// The gains of the cheapest iteration.
     pub best: FeedbackGains,
     pub best_cost: f64,
+    /// Why learning ended: `converged` (the stopping rule held) or `budget` (the iterations
+    /// ran out). Absent in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<Stopped>,
+    /// Whether the stopping rule (the scenario's, or the default one that judges a run
+    /// without `stop`) holds at the last iteration.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub converged: Option<bool>,
+    /// The price of effort `rho` the gains were learned with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effort_weight: Option<f64>,
+    /// How many plants each iteration was scored on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plants: Option<u64>,
+    /// Where each final gain sits in its box, in log space.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub position: Vec<GainPosition>,
+}
+
+/// Why a learning run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stopped {
+    Converged,
+    Budget,
+}
+
+/// Where a final gain sits relative to its bounds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundSide {
+    Inside,
+    Lower,
+    Upper,
+}
+
+/// A final gain and its place in the box `[min, max]`: `fraction` =
+/// `ln(k / min) / ln(max / min)` (0 at the lower bound, 1 at the upper), `at` = `lower`
+/// below [`AT_BOUND`], `upper` above `1 - AT_BOUND`, else `inside`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainPosition {
+    pub gain: String,
+    pub value: f64,
+    pub min: f64,
+    pub max: f64,
+    pub fraction: f64,
+    pub at: BoundSide,
+}
+
+/// A gain within this fraction of its box (in log space) from a bound is at that bound.
+pub const AT_BOUND: f64 = 0.01;
+
+impl GainPosition {
+    /// The position of `value` in `[min, max]`.
+    pub fn of(gain: &str, value: f64, min: f64, max: f64) -> Self {
+        let fraction = if max > min {
+            ((value / min).ln() / (max / min).ln()).clamp(0.0, 1.0)
+        } else {
+            0.5
+        };
+        GainPosition {
+            gain: gain.to_string(),
+            value,
+            min,
+            max,
+            fraction,
+            at: side(fraction),
+        }
+    }
+}
+
+fn side(fraction: f64) -> BoundSide {
+    if fraction <= AT_BOUND {
+        BoundSide::Lower
+    } else if fraction >= 1.0 - AT_BOUND {
+        BoundSide::Upper
+    } else {
+        BoundSide::Inside
+    }
 }
 
 /// Most joints a gains file may name.
@@ -130,6 +360,61 @@ impl GainsFile {
                 Sign::Positive,
                 Kind::Config,
             )?;
+        }
+        self.check_summary()
+    }
+
+    /// Checks the learning summary: the stop reason against `converged`, the effort weight
+    /// and plant count, and each position against the final gain it describes.
+    fn check_summary(&self) -> Result<()> {
+        if self.stopped == Some(Stopped::Converged) && self.converged == Some(false) {
+            return Err(validate::config(
+                "stopped = \"converged\" but converged = false",
+            ));
+        }
+        if let Some(rho) = self.effort_weight {
+            validate::number("effort_weight", rho, Sign::NonNegative)?;
+        }
+        if let Some(k) = self.plants {
+            if k == 0 || k > MAX_LEARN_PLANTS {
+                return Err(validate::config(format!(
+                    "plants = {k}: must be in 1..={MAX_LEARN_PLANTS}"
+                )));
+            }
+        }
+        if self.position.is_empty() {
+            return Ok(());
+        }
+        let n = self.joints.len();
+        if self.position.len() != 2 * n {
+            return Err(validate::config(format!(
+                "position: {} entries; must be one per gain ({})",
+                self.position.len(),
+                2 * n
+            )));
+        }
+        for (i, p) in self.position.iter().enumerate() {
+            let (kind, j) = (if i % 2 == 0 { "kp" } else { "kd" }, i / 2);
+            let name = format!("{kind}{}", j + 1);
+            let key = format!("position, entry {} ({name})", i + 1);
+            let value = if i % 2 == 0 {
+                self.final_gains.kp[j]
+            } else {
+                self.final_gains.kd[j]
+            };
+            let ok_bounds = p.min.is_finite() && p.min > 0.0 && p.max.is_finite() && p.max >= p.min;
+            if p.gain != name || !ok_bounds || p.value.to_bits() != value.to_bits() {
+                return Err(validate::config(format!(
+                    "{key}: must name {name}, hold the final gain {value} and finite bounds 0 < min <= max"
+                )));
+            }
+            let want = GainPosition::of(&name, value, p.min, p.max);
+            if (p.fraction - want.fraction).abs() > 1e-9 || p.at != want.at {
+                return Err(validate::config(format!(
+                    "{key}: fraction = {}, at = {:?} do not follow from the gain and its bounds (fraction {}, {:?})",
+                    p.fraction, p.at, want.fraction, want.at
+                )));
+            }
         }
         Ok(())
     }
