@@ -572,6 +572,53 @@ pub fn sweep_ss_error(rows: &[SampleRow]) -> Figure {
     }
 }
 
+/// The Pareto front of learning with a price of effort: the learned gains' tracking cost
+/// against their effort, one point (a cross) per `rho`, joined in the order of `rho`.
+/// `points` are `(rho, effort, tracking)`.
+pub fn pareto(points: &[(f64, f64, f64)]) -> Figure {
+    let mut sorted = points.to_vec();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (x0, x1) = sorted
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.1), b.max(p.1))
+        });
+    let dx = 0.015 * (x1 - x0).max(x1.abs() * 0.05).max(1e-12);
+    let mut series_all = vec![Series {
+        label: "learned gains, in the order of rho".into(),
+        colour: RGBColor(127, 127, 127),
+        dashed: true,
+        points: sorted.iter().map(|p| (p.1, p.2)).collect(),
+    }];
+    for (rho, e, q) in &sorted {
+        let label = format!("rho = {rho}");
+        let f = 1.06;
+        series_all.push(Series {
+            colour: colour(&label),
+            label,
+            dashed: false,
+            points: vec![
+                (e - dx, q / f),
+                (e + dx, q * f),
+                (*e, *q),
+                (e - dx, q * f),
+                (e + dx, q / f),
+            ],
+        });
+    }
+    Figure {
+        title: "Tracking against effort: learning with a price of effort rho".into(),
+        panels: vec![Panel {
+            title: "final gains, without dither, on the learning plants".into(),
+            x_label: "effort, integral of tau^2 [N^2 m^2 s]".into(),
+            y_label: "tracking cost Q [rad^2 s]".into(),
+            log_y: true,
+            x_range: Some((x0 - 3.0 * dx, x1 + 3.0 * dx)),
+            series: series_all,
+        }],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -604,5 +651,24 @@ mod tests {
         let (png_bytes, svg) = render(&fig).unwrap();
         assert_eq!(&png_bytes[1..4], b"PNG");
         assert!(svg.contains("<svg") && svg.contains("x [s]") && svg.contains("PD"));
+    }
+
+    #[test]
+    fn the_pareto_figure_has_one_cross_per_rho() {
+        let fig = pareto(&[
+            (0.1, 1500.0, 0.02),
+            (0.0, 2000.0, 0.005),
+            (1.0, 1200.0, 0.3),
+        ]);
+        let s = &fig.panels[0].series;
+        assert_eq!(s.len(), 4);
+        assert_eq!(s[1].label, "rho = 0");
+        assert_eq!(
+            s[0].points[0],
+            (2000.0, 0.005),
+            "joined in the order of rho"
+        );
+        let (_, svg) = render(&fig).unwrap();
+        assert!(svg.contains("rho = 0.1"));
     }
 }

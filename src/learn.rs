@@ -6,7 +6,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::learning::GainPosition;
 use crate::config::learning::Parametrization;
+use crate::config::learning::Risk;
+use crate::config::learning::StopRule;
+use crate::config::learning::Stopped;
 use crate::control::FeedbackGains;
 use crate::error::{Error, Result};
 use crate::fsguard::MAX_ITERATIONS;
@@ -17,7 +21,8 @@ use crate::scenario::{combined_print, describe_change, input_prints, InputPrint}
 use crate::tune::{EsState, ExtremumSeeking, Scheme, SpsaConfig, TunerReport};
 use crate::validate::{show, Kind, Sign};
 
-pub use crate::config::learning::{GainsFile, LearningConfig};
+pub use crate::config::learning::GainsFile;
+pub use crate::config::learning::LearningConfig;
 
 /// Accumulates the iteration cost; keeps nothing per step.
 pub struct CostObserver {
@@ -25,6 +30,20 @@ pub struct CostObserver {
     c2: Vec<f64>,
     dt: f64,
     pub q: f64,
+    /// Integral of the applied torque squared, summed over the joints [N^2 m^2 s].
+    pub effort: f64,
+}
+
+impl CostObserver {
+    pub fn new(c1: &[f64], c2: &[f64], dt: f64) -> Self {
+        CostObserver {
+            c1: c1.to_vec(),
+            c2: c2.to_vec(),
+            dt,
+            q: 0.0,
+            effort: 0.0,
+        }
+    }
 }
 
 impl Observer for CostObserver {
@@ -36,6 +55,8 @@ impl Observer for CostObserver {
             acc += self.c1[j] * e * e + self.c2[j] * ed * ed;
         }
         self.q += acc * self.dt;
+        let t2: f64 = r.tau.iter().map(|t| t * t).sum();
+        self.effort += t2 * self.dt;
     }
 
     fn wants_lyapunov(&self) -> bool {
@@ -88,6 +109,16 @@ pub struct LearnRow {
     #[serde(with = "any_f64")]
     pub highpass: f64,
     pub theta: Vec<f64>,
+    /// The tuner's gradient estimate of this update, one per gain (empty in checkpoints
+    /// written before it was recorded).
+    #[serde(default)]
+    pub gradient: Vec<f64>,
+    /// Tracking cost Q and effort (integral of tau^2) of the iteration, means over the
+    /// plants; `None` when it diverged.
+    #[serde(default)]
+    pub tracking: Option<f64>,
+    #[serde(default)]
+    pub effort: Option<f64>,
 }
 
 /// Everything needed to continue a learning run exactly where it stopped.
@@ -102,6 +133,57 @@ pub struct Checkpoint {
     /// The parts of the fingerprint, to say which input changed.
     #[serde(default)]
     pub inputs: Vec<InputPrint>,
+    /// The cost's settings, to say which of them changed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settings: Option<CostSettings>,
+}
+
+/// What defines the cost a checkpoint was learning: the price of effort, the plants and
+/// how they combine.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CostSettings {
+    pub effort_weight: f64,
+    pub plants: u64,
+    pub risk: Risk,
+}
+
+/// One plant's tracking cost Q and effort E of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PlantScore {
+    pub q: f64,
+    pub effort: f64,
+}
+
+/// Gains scored on the learning plants.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    /// Per plant, `None` where the run diverged.
+    pub plants: Vec<Option<PlantScore>>,
+    /// The combined cost (`None` if any plant diverged).
+    pub cost: Option<f64>,
+    /// Means over the plants (`None` if any plant diverged).
+    pub tracking: Option<f64>,
+    pub effort: Option<f64>,
+}
+
+/// A learning plant: its sweep index, plant seed and drawn values (`learning.json`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LearnPlant {
+    pub sample: u64,
+    pub seed: u64,
+    pub values: Vec<f64>,
+}
+
+/// The start gains' run that prices effort: plant k costs
+/// `Q_k + lambda max(E_k - E0_k, 0)` with `lambda = rho Q_0 / E_0` (means over the plants).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EffortPrice {
+    pub q0: f64,
+    pub e0: f64,
+    pub lambda: f64,
+    /// Each plant's start-gain effort `E0_k`, the effort the motion costs anyway.
+    pub baseline: Vec<f64>,
 }
 
 /// `learning.json`: how the tuner was set up (scheme, automatic frequencies and their
@@ -114,6 +196,18 @@ pub struct LearningReport {
     pub last_cost: Option<f64>,
     pub best_cost: Option<f64>,
     pub tuner: TunerReport,
+    pub effort_weight: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub effort_price: Option<EffortPrice>,
+    pub risk: Risk,
+    /// The plants scored (empty: the scenario's own plant).
+    pub plants: Vec<LearnPlant>,
+    /// The stopping rule (`active`: it stops learning; otherwise it only judges the run).
+    pub stop: StopRule,
+    pub stop_active: bool,
+    pub stopped: Stopped,
+    pub converged: bool,
+    pub position: Vec<GainPosition>,
 }
 
 /// A learning run in progress.
@@ -127,6 +221,60 @@ pub struct Learner {
     inputs: Vec<InputPrint>,
     /// The starting gains, flat.
     nominal: Vec<f64>,
+    /// With `plants` > 1, the learning plants (the scenario's own plant is then unused).
+    pool: Vec<Scenario>,
+    drawn: Vec<LearnPlant>,
+    threads: Option<rayon::ThreadPool>,
+    price: Option<EffortPrice>,
+}
+
+/// Runs `gains` once on `sc`'s controller `ctrl`: Q and E, `None` if it diverged.
+fn run_plant(
+    sc: &mut Scenario,
+    ctrl: usize,
+    cfg: &LearningConfig,
+    gains: &FeedbackGains,
+) -> Result<Option<PlantScore>> {
+    let (_, c) = &mut sc.controllers[ctrl];
+    c.set_gains(gains.clone())?;
+    let mut obs = CostObserver::new(&cfg.c1, &cfg.c2, sc.plant.control_period());
+    let out = simulate(
+        &mut sc.plant,
+        c.as_mut(),
+        sc.reference.as_ref(),
+        &sc.options,
+        &mut obs,
+    )?;
+    Ok(out.diverged.is_none().then_some(PlantScore {
+        q: obs.q,
+        effort: obs.effort,
+    }))
+}
+
+/// Builds the `k` learning plants of a scenario from its `[sweep]`.
+fn learning_plants(sc: &Scenario, k: u64) -> Result<(Vec<Scenario>, Vec<LearnPlant>)> {
+    let Some(sweep) = &sc.config.sweep else {
+        return Err(Error::Config(format!(
+            "learning.plants = {k}: draws plants from the scenario's [sweep] ranges, and it has none"
+        )));
+    };
+    sweep.check(&sc.config.plant)?;
+    let mut pool = Vec::new();
+    let mut drawn = Vec::new();
+    for i in 0..k {
+        let index = crate::seeds::learn_plant(i);
+        let (c, values) = crate::sweep::sample_config(&sc.config, sweep, index)?;
+        let seed = c.plant.seed;
+        pool.push(c.build(&sc.dir).map_err(|e| {
+            Error::Config(format!("learning plant {} (values {values:?}): {e}", i + 1))
+        })?);
+        drawn.push(LearnPlant {
+            sample: index as u64,
+            seed,
+            values,
+        });
+    }
+    Ok((pool, drawn))
 }
 
 impl Learner {
@@ -161,6 +309,7 @@ impl Learner {
             // Joints count from 1, as everywhere else.
             crate::validate::vector(k, v, Some(n), Sign::NonNegative, Kind::Config)?;
         }
+        cfg.check_extensions()?;
         if cfg.iterations == 0 {
             return Err(Error::Config(
                 "learning.iterations = 0: must be at least 1".into(),
@@ -186,6 +335,11 @@ impl Learner {
         let es = ExtremumSeeking::new(es_cfg, nominal.clone(), &names)?;
         let inputs = input_prints(&sc.config, &sc.dir)?;
         let fingerprint = combined_print(&inputs);
+        let (pool, drawn) = if cfg.plants > 1 {
+            learning_plants(&sc, cfg.plants)?
+        } else {
+            (Vec::new(), Vec::new())
+        };
         Ok(Learner {
             sc,
             cfg,
@@ -195,7 +349,153 @@ impl Learner {
             fingerprint,
             inputs,
             nominal,
+            pool,
+            drawn,
+            threads: None,
+            price: None,
         })
+    }
+
+    /// Scores the plants on `threads` worker threads (default: rayon's global pool). The
+    /// results do not depend on it: each plant runs alone and they combine in plant order.
+    pub fn set_threads(&mut self, threads: usize) -> Result<()> {
+        crate::fsguard::cap_count("--threads", threads as u64, crate::fsguard::MAX_THREADS)?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| Error::msg(format!("starting the worker threads: {e}")))?;
+        self.threads = Some(pool);
+        Ok(())
+    }
+
+    /// The learning plants drawn from `[sweep]` (empty: the scenario's own plant).
+    pub fn plants(&self) -> &[LearnPlant] {
+        &self.drawn
+    }
+
+    /// Scores `gains` on every learning plant: Q and E per plant, the combined cost
+    /// `risk(Q_k + lambda E_k)` and the means.
+    pub fn evaluate_parts(&mut self, gains: &FeedbackGains) -> Result<Evaluation> {
+        let (ctrl, cfg) = (self.ctrl, &self.cfg);
+        let plants: Vec<Option<PlantScore>> = if self.pool.is_empty() {
+            vec![run_plant(&mut self.sc, ctrl, cfg, gains)?]
+        } else {
+            use rayon::prelude::*;
+            let pool = &mut self.pool;
+            let run = |pool: &mut Vec<Scenario>| {
+                pool.par_iter_mut()
+                    .map(|sc| run_plant(sc, ctrl, cfg, gains))
+                    .collect::<Result<Vec<_>>>()
+            };
+            match &self.threads {
+                Some(t) => t.install(|| run(pool))?,
+                None => run(pool)?,
+            }
+        };
+        let all: Option<Vec<PlantScore>> = plants.iter().copied().collect();
+        let (cost, tracking, effort) = match &all {
+            None => (None, None, None),
+            Some(v) => {
+                let costs: Vec<f64> = v
+                    .iter()
+                    .enumerate()
+                    .map(|(k, s)| match &self.price {
+                        Some(p) => s.q + p.lambda * (s.effort - p.baseline[k]).max(0.0),
+                        None => s.q,
+                    })
+                    .collect();
+                let n = v.len() as f64;
+                (
+                    Some(self.cfg.risk.combine(&costs)),
+                    Some(v.iter().map(|s| s.q).sum::<f64>() / n),
+                    Some(v.iter().map(|s| s.effort).sum::<f64>() / n),
+                )
+            }
+        };
+        Ok(Evaluation {
+            plants,
+            cost,
+            tracking,
+            effort,
+        })
+    }
+
+    /// With a price of effort, runs the start gains once on the learning plants:
+    /// `lambda = rho Q_0 / E_0` from their mean tracking cost and effort.
+    fn price_effort(&mut self) -> Result<()> {
+        let rho = self.cfg.effort_weight;
+        if rho == 0.0 || self.price.is_some() {
+            return Ok(());
+        }
+        let ev = self.evaluate_parts(&FeedbackGains::from_flat(&self.nominal))?;
+        let baseline: Vec<f64> = ev.plants.iter().flatten().map(|s| s.effort).collect();
+        let (Some(q0), Some(e0)) = (ev.tracking, ev.effort) else {
+            return Err(Error::Config(format!(
+                "learning.effort_weight = {rho}: the start gains diverge, and effort is priced by their run (Q_0 / E_0)"
+            )));
+        };
+        if !(e0 > 0.0 && e0.is_finite() && q0.is_finite()) {
+            return Err(Error::Config(format!(
+                "learning.effort_weight = {rho}: the start gains' run has effort {e0} and Q {q0}; effort is priced by Q_0 / E_0, which needs E_0 > 0"
+            )));
+        }
+        self.price = Some(EffortPrice {
+            q0,
+            e0,
+            lambda: rho * q0 / e0,
+            baseline,
+        });
+        Ok(())
+    }
+
+    /// The price of effort, once learning has started (`None` with `effort_weight = 0`).
+    pub fn effort_price(&self) -> Option<&EffortPrice> {
+        self.price.as_ref()
+    }
+
+    /// The rule that stops learning (the scenario's `stop`) or judges it (the default).
+    pub fn stop_rule(&self) -> StopRule {
+        self.cfg.stop.unwrap_or_default()
+    }
+
+    /// Whether the stopping rule holds on the costs so far.
+    pub fn converged(&self) -> bool {
+        let costs: Vec<f64> = self.rows.iter().map(|r| r.cost).collect();
+        stop_rule_holds(&costs, &self.stop_rule())
+    }
+
+    /// Whether learning should stop before its budget: a `stop` rule is set and holds.
+    pub fn should_stop(&self) -> bool {
+        self.cfg.stop.is_some() && self.converged()
+    }
+
+    /// Why learning ended (or would end now).
+    pub fn stopped(&self) -> Stopped {
+        if self.should_stop() {
+            Stopped::Converged
+        } else {
+            Stopped::Budget
+        }
+    }
+
+    /// Where each gain of the current estimate sits in its box, in log space.
+    pub fn positions(&self) -> Vec<GainPosition> {
+        let est = self.es.estimate();
+        est.iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let name = format!("{}{}", if i % 2 == 0 { "kp" } else { "kd" }, i / 2 + 1);
+                GainPosition::of(&name, *k, self.cfg.es.min[i], self.cfg.es.max[i])
+            })
+            .collect()
+    }
+
+    fn cost_settings(&self) -> CostSettings {
+        CostSettings {
+            effort_weight: self.cfg.effort_weight,
+            plants: self.cfg.plants,
+            risk: self.cfg.risk,
+        }
     }
 
     pub fn scenario(&self) -> &Scenario {
@@ -219,51 +519,40 @@ impl Learner {
         &self.rows
     }
 
-    /// Runs the closed loop once with `gains` and returns its cost, `None` if it diverged.
+    /// Runs the closed loop once with `gains` on every learning plant and returns the
+    /// combined cost (with the price of effort once learning has set it), `None` if a run
+    /// diverged.
     pub fn evaluate(&mut self, gains: &FeedbackGains) -> Result<Option<f64>> {
-        let (_, ctrl) = &mut self.sc.controllers[self.ctrl];
-        ctrl.set_gains(gains.clone())?;
-        let mut obs = CostObserver {
-            c1: self.cfg.c1.clone(),
-            c2: self.cfg.c2.clone(),
-            dt: self.sc.plant.control_period(),
-            q: 0.0,
-        };
-        let out = simulate(
-            &mut self.sc.plant,
-            ctrl.as_mut(),
-            self.sc.reference.as_ref(),
-            &self.sc.options,
-            &mut obs,
-        )?;
-        Ok(if out.diverged.is_some() {
-            None
-        } else {
-            Some(obs.q)
-        })
+        Ok(self.evaluate_parts(gains)?.cost)
     }
 
     /// One learning iteration.
     pub fn step(&mut self) -> Result<&LearnRow> {
+        self.price_effort()?;
         if self.cfg.vary_seed {
-            let seed = crate::seeds::sample_seed(
-                self.sc.config.plant.seed,
-                self.es.state().iteration as usize,
-            );
+            let it = self.es.state().iteration as usize;
+            let seed = crate::seeds::sample_seed(self.sc.config.plant.seed, it);
             self.sc.plant.reseed(seed);
+            for p in &mut self.pool {
+                let seed = crate::seeds::sample_seed(p.config.plant.seed, it);
+                p.plant.reseed(seed);
+            }
         }
         let gains = self.es.probe();
-        let cost = self.evaluate(&FeedbackGains::from_flat(&gains))?;
+        let ev = self.evaluate_parts(&FeedbackGains::from_flat(&gains))?;
         let it = self.es.state().iteration;
-        let s = self.es.update(cost);
+        let s = self.es.update(ev.cost);
         self.rows.push(LearnRow {
             iteration: it + 1,
             cost: s.cost,
-            diverged: cost.is_none(),
+            diverged: ev.cost.is_none(),
             gains,
             signal: s.signal,
             highpass: s.highpass,
             theta: self.es.state().theta.clone(),
+            gradient: s.gradient,
+            tracking: ev.tracking,
+            effort: ev.effort,
         });
         Ok(self.rows.last().expect("just pushed"))
     }
@@ -274,12 +563,34 @@ impl Learner {
             state: self.es.state().clone(),
             rows: self.rows.clone(),
             inputs: self.inputs.clone(),
+            settings: Some(self.cost_settings()),
         }
     }
 
     /// Continues from a checkpoint of the same scenario, with the same inputs, after
     /// checking every field of it ([`Self::check_checkpoint`]).
     pub fn restore(&mut self, cp: Checkpoint) -> Result<()> {
+        if let Some(old) = &cp.settings {
+            let now = self.cost_settings();
+            let change = |k: &str, a: String, b: String| {
+                Err(Error::Config(format!(
+                    "the checkpoint was learned with learning.{k} = {a}, the scenario now has {b}: its costs are of another objective (pass --force to start over)"
+                )))
+            };
+            if old.effort_weight.to_bits() != now.effort_weight.to_bits() {
+                return change(
+                    "effort_weight",
+                    old.effort_weight.to_string(),
+                    now.effort_weight.to_string(),
+                );
+            }
+            if old.plants != now.plants {
+                return change("plants", old.plants.to_string(), now.plants.to_string());
+            }
+            if old.risk != now.risk {
+                return change("risk", format!("{:?}", old.risk), format!("{:?}", now.risk));
+            }
+        }
         if cp.fingerprint != self.fingerprint {
             return Err(Error::Config(format!(
                 "the checkpoint does not match the scenario: {} (pass --force to start over)",
@@ -408,6 +719,11 @@ impl Learner {
             final_gains: FeedbackGains::from_flat(&self.es.estimate()),
             best: FeedbackGains::from_flat(&best),
             best_cost: st.best_cost.unwrap_or(f64::NAN),
+            stopped: Some(self.stopped()),
+            converged: Some(self.converged()),
+            effort_weight: Some(self.cfg.effort_weight),
+            plants: Some(self.cfg.plants),
+            position: self.positions(),
         }
     }
 
@@ -421,6 +737,15 @@ impl Learner {
             last_cost: self.rows.last().map(|r| r.cost).filter(|c| c.is_finite()),
             best_cost: st.best_cost,
             tuner: self.es.report(),
+            effort_weight: self.cfg.effort_weight,
+            effort_price: self.price.clone(),
+            risk: self.cfg.risk,
+            plants: self.drawn.clone(),
+            stop: self.stop_rule(),
+            stop_active: self.cfg.stop.is_some(),
+            stopped: self.stopped(),
+            converged: self.converged(),
+            position: self.positions(),
         }
     }
 
@@ -438,6 +763,13 @@ impl Learner {
             cols.push(format!("theta_kp{j}"));
             cols.push(format!("theta_kd{j}"));
         }
+        cols.push("tracking".into());
+        cols.push("effort".into());
+        for j in 1..=n {
+            cols.push(format!("grad_kp{j}"));
+            cols.push(format!("grad_kd{j}"));
+        }
+        let opt = |v: Option<f64>| v.map_or_else(String::new, |x| x.to_string());
         let mut out = cols.join(",") + "\n";
         for r in &self.rows {
             let mut row = vec![
@@ -449,11 +781,49 @@ impl Learner {
             row.push(r.signal.to_string());
             row.push(r.highpass.to_string());
             row.extend(r.theta.iter().map(|v| v.to_string()));
+            row.push(opt(r.tracking));
+            row.push(opt(r.effort));
+            row.extend(r.gradient.iter().map(|v| v.to_string()));
             out.push_str(&row.join(","));
             out.push('\n');
         }
         out
     }
+}
+
+/// Median of a non-empty slice (the mean of the middle two for an even length).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let m = s.len() / 2;
+    if s.len() % 2 == 1 {
+        s[m]
+    } else {
+        0.5 * (s[m - 1] + s[m])
+    }
+}
+
+/// The stopping rule on a cost history: with `s_t` the median of the last `W` costs up to
+/// iteration `t`, the relative change `|s_t - s_(t-1)| / |s_(t-1)|` has stayed below
+/// `rel_tol` for the last `W` iterations (so at least `2 W` costs are needed). A
+/// non-finite cost in the windows never counts as converged.
+pub fn stop_rule_holds(costs: &[f64], rule: &StopRule) -> bool {
+    let w = rule.window as usize;
+    if w == 0 || costs.len() < 2 * w {
+        return false;
+    }
+    let n = costs.len();
+    let smoothed = |t: usize| median(&costs[t + 1 - w..=t]);
+    let mut prev = smoothed(n - 1 - w);
+    for t in n - w..n {
+        let s = smoothed(t);
+        let rel = (s - prev).abs() / prev.abs();
+        if !(rel.is_finite() && rel < rule.rel_tol) {
+            return false;
+        }
+        prev = s;
+    }
+    true
 }
 
 /// Checks a vector of the tuned size whose entries lie within their bounds.
@@ -507,7 +877,21 @@ fn check_row(
         return Err(format!("{key}: the tuner's signals must not be infinite"));
     }
     check_within(&format!("{key}.gains"), &r.gains, gains)?;
-    check_within(&format!("{key}.theta"), &r.theta, theta)
+    check_within(&format!("{key}.theta"), &r.theta, theta)?;
+    if !(r.gradient.is_empty() || r.gradient.len() == gains.len())
+        || r.gradient.iter().any(|g| !g.is_finite())
+    {
+        return Err(format!(
+            "{key}.gradient: must hold {} finite numbers (or none, in older checkpoints)",
+            gains.len()
+        ));
+    }
+    for (k, v) in [("tracking", r.tracking), ("effort", r.effort)] {
+        if v.is_some_and(|x| !(x.is_finite() && x >= 0.0)) {
+            return Err(format!("{key}.{k}: must be a finite number >= 0"));
+        }
+    }
+    Ok(())
 }
 
 /// Where `learn --out DIR` keeps its checkpoint: `DIR.checkpoint.json`, beside the folder.
@@ -543,4 +927,53 @@ pub fn parse_checkpoint(path: &Path, text: &str) -> Result<Checkpoint> {
             crate::fsguard::clip(&e.to_string(), 200)
         ))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stop_rule_holds_on_a_settled_cost_and_not_on_a_falling_one() {
+        let rule = StopRule {
+            window: 5,
+            rel_tol: 1e-3,
+        };
+        // Falls geometrically, then settles at 1 with a dither-like wobble the median
+        // removes.
+        let settled: Vec<f64> = (0..60)
+            .map(|i| {
+                if i < 30 {
+                    2f64.powi(30 - i)
+                } else {
+                    1.0 + if i % 2 == 0 { 0.05 } else { -0.05 }
+                }
+            })
+            .collect();
+        assert!(stop_rule_holds(&settled, &rule));
+        assert!(!stop_rule_holds(&settled[..35], &rule), "still falling");
+        // Falling by 1 % per iteration never settles.
+        let falling: Vec<f64> = (0..200).map(|i| 0.99f64.powi(i)).collect();
+        assert!(!stop_rule_holds(&falling, &rule));
+        // Too short a history, and infinite costs, never count.
+        assert!(!stop_rule_holds(&[1.0; 9], &rule));
+        assert!(stop_rule_holds(&[1.0; 10], &rule));
+        let mut inf = vec![1.0; 20];
+        inf[17] = f64::INFINITY;
+        inf[18] = f64::INFINITY;
+        inf[19] = f64::INFINITY;
+        assert!(!stop_rule_holds(&inf, &rule));
+    }
+
+    #[test]
+    fn cvar_is_the_mean_of_the_worst_share() {
+        let c = [1.0, 4.0, 2.0, 3.0];
+        assert_eq!(Risk::default().combine(&c), 2.5);
+        let cvar = |a| Risk::Cvar(crate::config::learning::Cvar { cvar: a });
+        assert_eq!(cvar(0.25).combine(&c), 4.0);
+        assert_eq!(cvar(0.5).combine(&c), 3.5);
+        assert_eq!(cvar(0.3).combine(&c), 3.5, "ceil(0.3 * 4) = 2 plants");
+        assert_eq!(cvar(1.0).combine(&c), 2.5);
+        assert_eq!(cvar(0.2).combine(&[7.0]), 7.0);
+    }
 }

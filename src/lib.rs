@@ -11,7 +11,7 @@
 //! | foundation | [`error`], [`validate`], [`seeds`], [`output`] |
 //! | configuration | [`config`]: what scenario, gains and sweep files declare |
 //! | core (builds without MuJoCo) | [`dynamics`], [`control`], [`reference`], [`run`], [`metrics`], [`tune`], [`plant`]'s trait |
-//! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`sweep`], [`claims`], [`check`] |
+//! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`holdout`], [`sweep`], [`claims`], [`check`] |
 //! | presentation | [`tables`], [`figures`], [`report`], [`render`] |
 //! | pipeline | [`pipeline`]: every command as a library call |
 //!
@@ -39,6 +39,8 @@ pub mod check;
 pub mod claims;
 #[cfg(feature = "mujoco")]
 pub mod figures;
+#[cfg(feature = "mujoco")]
+pub mod holdout;
 #[cfg(feature = "mujoco")]
 pub mod learn;
 #[cfg(feature = "mujoco")]

@@ -80,6 +80,14 @@ struct LearnArgs {
     /// Override learning.iterations.
     #[arg(long)]
     iterations: Option<u64>,
+    /// Worker threads scoring the learning plants (default: one per core); the results
+    /// are the same at any count.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// A Pareto study: learn once per price of effort rho (comma-separated), writing
+    /// pareto.csv and figures/pareto.png beside each rho's learning.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    pareto: Option<Vec<f64>>,
 }
 
 #[derive(clap::Args)]
@@ -332,7 +340,12 @@ fn dispatch(command: &Command) -> Result<Outcome> {
                 resume: a.resume,
                 iterations: a.iterations,
             };
-            pipeline::learn::learn(&a.scenario, &a.out, a.force, &opts)?
+            match &a.pareto {
+                Some(rhos) => {
+                    pipeline::learn::pareto(&a.scenario, &a.out, a.force, &opts, rhos, a.threads)?
+                }
+                None => pipeline::learn::learn_on(&a.scenario, &a.out, a.force, &opts, a.threads)?,
+            }
         }
         Command::Reproduce(a) => {
             let opts = pipeline::reproduce::ReproduceOptions {

@@ -43,8 +43,24 @@ pub fn learn_into(
     checkpoint: &Path,
     opts: &LearnOptions,
 ) -> Result<Option<Learner>> {
+    learn_into_on(sc, staging, prefix, checkpoint, opts, None)
+}
+
+/// [`learn_into`] with the plants scored on `threads` worker threads (`None`: one per
+/// core); the results are the same at any thread count.
+pub fn learn_into_on(
+    sc: Scenario,
+    staging: &Staging,
+    prefix: &str,
+    checkpoint: &Path,
+    opts: &LearnOptions,
+    threads: Option<usize>,
+) -> Result<Option<Learner>> {
     check_iterations(opts)?;
     let mut learner = Learner::new(sc).context("setting up the learning")?;
+    if let Some(t) = threads {
+        learner.set_threads(t)?;
+    }
     if !learner.tuner().frequencies_listed() {
         println!("{}", learner.tuner().describe());
     }
@@ -65,7 +81,7 @@ pub fn learn_into(
     if opts.resume {
         eprintln!("resuming at iteration {}", learner.done());
     }
-    if !iterate(&mut learner, total, checkpoint)? {
+    if !iterate(&mut learner, total, Some(checkpoint))? {
         return Ok(None);
     }
     if learner.tuner().state().first_cost.is_none() {
@@ -88,30 +104,38 @@ pub fn learn_into(
     Ok(Some(learner))
 }
 
-/// Runs iterations up to `total`, with periodic checkpoints; `false` when interrupted (a
-/// checkpoint is then written).
-fn iterate(learner: &mut Learner, total: u64, checkpoint: &Path) -> Result<bool> {
+/// Runs iterations up to `total`, or until the stopping rule holds, with periodic
+/// checkpoints (when `checkpoint` is given); `false` when interrupted (a checkpoint is then
+/// written).
+fn iterate(learner: &mut Learner, total: u64, checkpoint: Option<&Path>) -> Result<bool> {
     let every = learner.config().checkpoint_every;
     install_interrupt_handler();
     let _graceful = Graceful::begin();
     let bar = progress_bar(total, "learning {pos}/{len} [{bar:30}] {msg} eta {eta}");
     bar.set_position(learner.done());
-    while learner.done() < total {
+    while learner.done() < total && !learner.should_stop() {
         if interrupted() {
             bar.abandon();
-            write_checkpoint(checkpoint, &learner.checkpoint())?;
-            eprintln!(
-                "interrupted at iteration {}; checkpoint written to {} (continue with --resume)",
-                learner.done(),
-                checkpoint.display()
-            );
+            match checkpoint {
+                Some(cp) => {
+                    write_checkpoint(cp, &learner.checkpoint())?;
+                    eprintln!(
+                        "interrupted at iteration {}; checkpoint written to {} (continue with --resume)",
+                        learner.done(),
+                        cp.display()
+                    );
+                }
+                None => eprintln!("interrupted at iteration {}", learner.done()),
+            }
             return Ok(false);
         }
         let row = learner.step()?;
         bar.set_message(format!("Q = {:.4}", row.cost));
         bar.inc(1);
-        if every > 0 && learner.done().is_multiple_of(every) && learner.done() < total {
-            write_checkpoint(checkpoint, &learner.checkpoint())?;
+        if let Some(cp) = checkpoint {
+            if every > 0 && learner.done().is_multiple_of(every) && learner.done() < total {
+                write_checkpoint(cp, &learner.checkpoint())?;
+            }
         }
     }
     bar.finish_and_clear();
@@ -127,7 +151,8 @@ pub fn learning_figures(rows: &[LearnRow]) -> Vec<(String, Figure)> {
     ]
 }
 
-/// One line summing up a learning run.
+/// Sums up a learning run: costs and gains, why it stopped, whether it converged, and
+/// where each gain sits in its box.
 pub fn print_learning(l: &Learner) {
     let g = l.gains_file();
     println!(
@@ -140,6 +165,25 @@ pub fn print_learning(l: &Learner) {
         g.final_gains.kd,
         g.best_cost
     );
+    let rule = l.stop_rule();
+    println!(
+        "stopped = {:?}, converged = {} (moving median over {} iterations, rel_tol {}{})",
+        l.stopped(),
+        l.converged(),
+        rule.window,
+        rule.rel_tol,
+        if l.config().stop.is_some() {
+            ""
+        } else {
+            "; judged only, learning.stop is not set"
+        }
+    );
+    let pos: Vec<String> = l
+        .positions()
+        .iter()
+        .map(|p| format!("{} {:?} ({:.3} of the box)", p.gain, p.at, p.fraction))
+        .collect();
+    println!("gains in their bounds (log space): {}", pos.join(", "));
 }
 
 /// The checkpoint path and staging folder of a resumable command (`command` names it in
@@ -166,11 +210,22 @@ pub fn resumable_output(
 
 /// `cobot-track learn`: learns into the folder `out` (checkpoint beside it).
 pub fn learn(scenario: &Path, out: &Path, force: bool, opts: &LearnOptions) -> Result<Outcome> {
+    learn_on(scenario, out, force, opts, None)
+}
+
+/// [`learn`] with the plants scored on `threads` worker threads.
+pub fn learn_on(
+    scenario: &Path,
+    out: &Path,
+    force: bool,
+    opts: &LearnOptions,
+    threads: Option<usize>,
+) -> Result<Outcome> {
     check_iterations(opts)?;
     let sc = super::run::load_scenario(scenario)?;
     let inputs = super::run::inputs_of(scenario, &sc);
     let (checkpoint, staging) = resumable_output(out, opts.resume, force, "learn", &inputs)?;
-    match learn_into(sc, &staging, "", &checkpoint, opts)? {
+    match learn_into_on(sc, &staging, "", &checkpoint, opts, threads)? {
         None => Ok(Outcome::Interrupted),
         Some(l) => {
             let dir = staging.commit()?;
@@ -180,4 +235,188 @@ pub fn learn(scenario: &Path, out: &Path, force: bool, opts: &LearnOptions) -> R
             Ok(Outcome::Done)
         }
     }
+}
+
+/// Most values of `--pareto`.
+pub const MAX_PARETO_POINTS: usize = 32;
+
+/// One point of a Pareto study: the gains learned at one `rho`, scored without dither.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParetoPoint {
+    pub rho: f64,
+    pub iterations: u64,
+    pub stopped: crate::config::learning::Stopped,
+    pub converged: bool,
+    /// Mean tracking cost Q and effort E over the learning plants.
+    pub tracking: f64,
+    pub effort: f64,
+    pub gains: crate::control::FeedbackGains,
+    /// How many gains end strictly inside their bounds.
+    pub inside: usize,
+}
+
+fn check_rhos(rhos: &[f64]) -> Result<()> {
+    if rhos.is_empty() || rhos.len() > MAX_PARETO_POINTS {
+        bail!(
+            "--pareto: {} values; give 1 to {MAX_PARETO_POINTS}, comma-separated",
+            rhos.len()
+        );
+    }
+    for (i, r) in rhos.iter().enumerate() {
+        if !(r.is_finite() && *r >= 0.0) {
+            bail!(
+                "--pareto, value {} = {r}: rho must be a finite number >= 0",
+                i + 1
+            );
+        }
+        if rhos[..i].iter().any(|x| x.to_bits() == r.to_bits()) {
+            bail!("--pareto, value {} = {r}: given twice", i + 1);
+        }
+    }
+    Ok(())
+}
+
+/// `pareto.csv`.
+fn pareto_csv(points: &[ParetoPoint]) -> String {
+    let n = points.first().map_or(0, |p| p.gains.kp.len());
+    let mut cols: Vec<String> = [
+        "rho",
+        "iterations",
+        "stopped",
+        "converged",
+        "tracking",
+        "effort",
+        "gains_inside",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for j in 1..=n {
+        cols.push(format!("kp{j}"));
+        cols.push(format!("kd{j}"));
+    }
+    let mut out = cols.join(",") + "\n";
+    for p in points {
+        let mut row = vec![
+            p.rho.to_string(),
+            p.iterations.to_string(),
+            format!("{:?}", p.stopped).to_lowercase(),
+            p.converged.to_string(),
+            p.tracking.to_string(),
+            p.effort.to_string(),
+            p.inside.to_string(),
+        ];
+        for j in 0..n {
+            row.push(p.gains.kp[j].to_string());
+            row.push(p.gains.kd[j].to_string());
+        }
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// Learns at one `rho` and scores the final gains; `None` when interrupted.
+fn pareto_point(
+    scenario: &Path,
+    rho: f64,
+    total: Option<u64>,
+    threads: Option<usize>,
+) -> Result<Option<(ParetoPoint, Learner)>> {
+    let (mut cfg, dir) = crate::scenario::ScenarioConfig::load(scenario)?;
+    if let Some(l) = cfg.learning.as_mut() {
+        l.effort_weight = rho;
+    }
+    let sc = cfg.build(&dir).context("loading the scenario")?;
+    let mut learner = Learner::new(sc).context("setting up the learning")?;
+    if let Some(t) = threads {
+        learner.set_threads(t)?;
+    }
+    let total = total.unwrap_or(learner.config().iterations);
+    if !iterate(&mut learner, total, None)? {
+        return Ok(None);
+    }
+    let g = learner.gains_file();
+    let ev = learner.evaluate_parts(&g.final_gains)?;
+    let (Some(tracking), Some(effort)) = (ev.tracking, ev.effort) else {
+        bail!("--pareto, rho = {rho}: the learned gains diverge without dither");
+    };
+    let inside = g
+        .position
+        .iter()
+        .filter(|p| p.at == crate::config::learning::BoundSide::Inside)
+        .count();
+    let point = ParetoPoint {
+        rho,
+        iterations: g.iterations,
+        stopped: learner.stopped(),
+        converged: learner.converged(),
+        tracking,
+        effort,
+        gains: g.final_gains,
+        inside,
+    };
+    Ok(Some((point, learner)))
+}
+
+/// `cobot-track learn SCENARIO --pareto RHO,... --out DIR`: learns once per price of effort
+/// `rho` (each from the start gains, `--iterations` or the scenario's budget, its stopping
+/// rule), and writes `rho<i>/` (learning.csv, gains.toml, learning.json), `pareto.csv` and
+/// `figures/pareto.png|svg`. Not resumable: an interrupted study writes nothing.
+pub fn pareto(
+    scenario: &Path,
+    out: &Path,
+    force: bool,
+    opts: &LearnOptions,
+    rhos: &[f64],
+    threads: Option<usize>,
+) -> Result<Outcome> {
+    check_iterations(opts)?;
+    check_rhos(rhos)?;
+    if opts.resume {
+        bail!("--resume: a Pareto study is not resumable; run it again (with --force)");
+    }
+    let sc = super::run::load_scenario(scenario)?;
+    let inputs = super::run::inputs_of(scenario, &sc);
+    drop(sc);
+    let staging = Staging::create(out, force, "learn", &refs(&inputs))?;
+    let mut points = Vec::new();
+    for (i, rho) in rhos.iter().enumerate() {
+        println!("== rho = {rho} ({} of {})", i + 1, rhos.len());
+        let Some((p, l)) = pareto_point(scenario, *rho, opts.iterations, threads)? else {
+            return Ok(Outcome::Interrupted);
+        };
+        print_learning(&l);
+        let prefix = format!("rho{}/", i + 1);
+        staging.write(&format!("{prefix}learning.csv"), l.csv())?;
+        staging.write(
+            &format!("{prefix}gains.toml"),
+            toml::to_string(&l.gains_file())?,
+        )?;
+        staging.write(
+            &format!("{prefix}learning.json"),
+            serde_json::to_string_pretty(&l.report())? + "\n",
+        )?;
+        points.push(p);
+    }
+    staging.write("pareto.csv", pareto_csv(&points))?;
+    let fig: Vec<(f64, f64, f64)> = points
+        .iter()
+        .map(|p| (p.rho, p.effort, p.tracking))
+        .collect();
+    write_figures(&staging, "", vec![("pareto".into(), figures::pareto(&fig))])?;
+    let dir = staging.commit()?;
+    for p in &points {
+        println!(
+            "rho = {}: tracking Q {:.5}, effort {:.1} N^2 m^2 s, {} of {} gains inside their bounds, stopped = {:?}",
+            p.rho,
+            p.tracking,
+            p.effort,
+            p.inside,
+            2 * p.gains.kp.len(),
+            p.stopped
+        );
+    }
+    println!("wrote {}", dir.display());
+    Ok(Outcome::Done)
 }
