@@ -583,7 +583,8 @@ pub fn pareto(points: &[(f64, f64, f64)]) -> Figure {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
             (a.min(p.1), b.max(p.1))
         });
-    let dx = 0.015 * (x1 - x0).max(x1.abs() * 0.05).max(1e-12);
+    let span = if x1 > x0 { x1 - x0 } else { x1.abs().max(1e-9) };
+    let dx = 0.012 * span;
     let mut series_all = vec![Series {
         label: "learned gains, in the order of rho".into(),
         colour: RGBColor(127, 127, 127),
@@ -613,7 +614,7 @@ pub fn pareto(points: &[(f64, f64, f64)]) -> Figure {
             x_label: "effort, integral of tau^2 [N^2 m^2 s]".into(),
             y_label: "tracking cost Q [rad^2 s]".into(),
             log_y: true,
-            x_range: Some((x0 - 3.0 * dx, x1 + 3.0 * dx)),
+            x_range: Some((x0 - 0.08 * span, x1 + 0.08 * span)),
             series: series_all,
         }],
     }

@@ -936,11 +936,11 @@ mod tests {
     #[test]
     fn the_stop_rule_holds_on_a_settled_cost_and_not_on_a_falling_one() {
         let rule = StopRule {
-            window: 5,
+            window: 4,
             rel_tol: 1e-3,
         };
-        // Falls geometrically, then settles at 1 with a dither-like wobble the median
-        // removes.
+        // Falls geometrically, then settles at 1 with a dither-like wobble the median (of
+        // an even window: the mean of the middle two) removes.
         let settled: Vec<f64> = (0..60)
             .map(|i| {
                 if i < 30 {
@@ -956,8 +956,8 @@ mod tests {
         let falling: Vec<f64> = (0..200).map(|i| 0.99f64.powi(i)).collect();
         assert!(!stop_rule_holds(&falling, &rule));
         // Too short a history, and infinite costs, never count.
-        assert!(!stop_rule_holds(&[1.0; 9], &rule));
-        assert!(stop_rule_holds(&[1.0; 10], &rule));
+        assert!(!stop_rule_holds(&[1.0; 7], &rule));
+        assert!(stop_rule_holds(&[1.0; 8], &rule));
         let mut inf = vec![1.0; 20];
         inf[17] = f64::INFINITY;
         inf[18] = f64::INFINITY;
