@@ -10,6 +10,7 @@
 //! [`Workspace`] of their own.
 
 mod chain;
+pub mod reduce;
 pub mod spatial;
 pub mod tree;
 mod tree_dynamics;
@@ -19,7 +20,7 @@ pub mod urdf;
 pub use chain::SerialChain;
 pub use tree::{TreeBody, TreeData, TreeModel};
 pub use two_link::{TwoLink, TwoLinkParams};
-pub use urdf::{ChainModel, JointKind};
+pub use urdf::{ChainModel, JointKind, Mimic};
 
 use nalgebra::{DMatrix, DVector};
 

@@ -2,7 +2,10 @@
 //!
 //! Fixed joints are merged away: a link attached by a fixed joint adds its mass and inertia
 //! to the nearest moving ancestor (MuJoCo does the same when it compiles a URDF). The moving
-//! joints must form a single serial chain; revolute, continuous and prismatic joints are
+//! joints may form a tree (an arm with a gripper's fingers) and may include mimic joints
+//! ([`ChainModel::read_tree_file`]); which of them the controllers drive is chosen later and
+//! the rest are fixed ([`crate::dynamics::reduce`]). [`ChainModel::from_urdf_file`] wants a
+//! serial chain without mimic joints. Revolute, continuous and prismatic joints are
 //! accepted, floating, planar and spherical joints are refused with a message.
 
 use std::collections::HashMap;
@@ -49,7 +52,18 @@ pub struct Body {
     pub friction: f64,
 }
 
-/// A URDF's moving chain.
+/// A URDF mimic joint: `q[joint] = multiplier * q[of] + offset`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mimic {
+    /// Body index of the mimic joint.
+    pub joint: usize,
+    /// Body index of the joint it follows.
+    pub of: usize,
+    pub multiplier: f64,
+    pub offset: f64,
+}
+
+/// A URDF's moving joints (a serial chain, or any tree in body order).
 #[derive(Debug, Clone)]
 pub struct ChainModel {
     pub name: String,
@@ -162,8 +176,97 @@ fn link_inertial(path: &Path, link: &urdf_rs::Link) -> Result<Inertial> {
 }
 
 impl ChainModel {
-    /// Reads and checks a URDF file.
+    /// Reads and checks a URDF file whose moving joints form one serial chain without mimic
+    /// joints; a tree is refused with the chains it has.
     pub fn from_urdf_file(path: &Path) -> Result<Self> {
+        let (chain, mimics) = Self::read_tree_file(path)?;
+        chain.require_chain(path, &mimics)?;
+        Ok(chain)
+    }
+
+    /// Fails unless the moving joints are one serial chain without mimic joints.
+    pub fn require_chain(&self, path: &Path, mimics: &[Mimic]) -> Result<()> {
+        if let Some(m) = mimics.first() {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "joint '{}' mimics joint '{}': a mimic joint cannot be controlled; give \
+                     [arm] joints = [...] without it (it is then fixed at its mimicked value)",
+                    self.bodies[m.joint].joint, self.bodies[m.of].joint
+                ),
+            ));
+        }
+        let parents: Vec<Option<usize>> = self.bodies.iter().map(|b| b.parent).collect();
+        if !crate::dynamics::reduce::is_chain(&parents) {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "the moving joints form a tree; give [arm] joints = [...]; chains from the root: {}",
+                    self.describe_chains()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The root-to-leaf chains of joint names, in a message.
+    pub fn describe_chains(&self) -> String {
+        let bodies = self.tree_bodies();
+        let names: Vec<Vec<String>> = crate::dynamics::reduce::chains(&bodies)
+            .into_iter()
+            .map(|c| c.into_iter().map(|i| bodies[i].joint.clone()).collect())
+            .collect();
+        crate::dynamics::reduce::describe_chains(&names)
+    }
+
+    /// The bodies as plain tree descriptors.
+    pub fn tree_bodies(&self) -> Vec<crate::dynamics::TreeBody> {
+        self.bodies
+            .iter()
+            .map(|b| crate::dynamics::TreeBody {
+                name: b.name.clone(),
+                joint: b.joint.clone(),
+                kind: b.kind,
+                parent: b.parent,
+                origin: b.origin,
+                axis: b.axis,
+                mass: b.mass,
+                com: b.com,
+                inertia: b.inertia,
+                damping: b.damping,
+                armature: b.armature,
+                friction: b.friction,
+            })
+            .collect()
+    }
+
+    /// A model of plain tree descriptors (e.g. a reduced tree).
+    pub fn from_tree_bodies(name: &str, bodies: Vec<crate::dynamics::TreeBody>) -> Self {
+        ChainModel {
+            name: name.to_string(),
+            bodies: bodies
+                .into_iter()
+                .map(|b| Body {
+                    name: b.name,
+                    joint: b.joint,
+                    kind: b.kind,
+                    parent: b.parent,
+                    origin: b.origin,
+                    axis: b.axis,
+                    mass: b.mass,
+                    com: b.com,
+                    inertia: b.inertia,
+                    damping: b.damping,
+                    armature: b.armature,
+                    friction: b.friction,
+                })
+                .collect(),
+        }
+    }
+
+    /// Reads and checks a URDF file whose moving joints may form a tree and include mimic
+    /// joints; returns the model and its mimic joints.
+    pub fn read_tree_file(path: &Path) -> Result<(Self, Vec<Mimic>)> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         if path.extension().is_some_and(|e| e == "xacro") || text.contains("xmlns:xacro") {
             return Err(urdf_err(
@@ -177,16 +280,23 @@ impl ChainModel {
                 "is an MJCF (MuJoCo) file: the nominal model is read from a URDF; give the arm's URDF (the MJCF can be the plant)",
             ));
         }
-        Self::from_urdf_str(&text, path)
+        Self::tree_from_urdf_str(&text, path)
     }
 
-    /// Parses URDF text; `path` only names the source in messages.
+    /// Parses URDF text of a serial chain; `path` only names the source in messages.
     pub fn from_urdf_str(text: &str, path: &Path) -> Result<Self> {
+        let (chain, mimics) = Self::tree_from_urdf_str(text, path)?;
+        chain.require_chain(path, &mimics)?;
+        Ok(chain)
+    }
+
+    /// Parses URDF text of a tree with its mimic joints.
+    pub fn tree_from_urdf_str(text: &str, path: &Path) -> Result<(Self, Vec<Mimic>)> {
         let robot = urdf_rs::read_from_string(text).map_err(|e| urdf_err(path, e.to_string()))?;
         Self::from_robot(&robot, path)
     }
 
-    fn from_robot(robot: &urdf_rs::Robot, path: &Path) -> Result<Self> {
+    fn from_robot(robot: &urdf_rs::Robot, path: &Path) -> Result<(Self, Vec<Mimic>)> {
         let topo = Topology::read(robot, path)?;
         let (mut bodies, inertials, visited) = walk(robot, &topo, path)?;
         if visited != robot.links.len() {
@@ -217,10 +327,14 @@ impl ChainModel {
             b.com = inl.com;
             b.inertia = inl.inertia;
         }
-        Ok(ChainModel {
-            name: robot.name.clone(),
-            bodies,
-        })
+        let mimics = mimics(robot, &bodies, path)?;
+        Ok((
+            ChainModel {
+                name: robot.name.clone(),
+                bodies,
+            },
+            mimics,
+        ))
     }
 
     /// Number of joints (degrees of freedom).
@@ -330,12 +444,6 @@ fn moving_joint(j: &urdf_rs::Joint, path: &Path) -> Result<Option<MovingJoint>> 
             format!("joint '{}' has a zero or non-finite axis", j.name),
         ));
     }
-    if j.mimic.is_some() {
-        return Err(urdf_err(
-            path,
-            format!("joint '{}': mimic joints are not supported", j.name),
-        ));
-    }
     let (damping, friction) = j
         .dynamics
         .as_ref()
@@ -384,19 +492,6 @@ fn walk(
                 stack.push((j.child.link.as_str(), anc, origin, depth + 1));
                 continue;
             };
-            let serial_ok = match anc {
-                None => bodies.is_empty(),
-                Some(p) => p + 1 == bodies.len(),
-            };
-            if !serial_ok {
-                return Err(urdf_err(
-                    path,
-                    format!(
-                        "joint '{}' branches the chain: the moving joints must form one serial chain",
-                        j.name
-                    ),
-                ));
-            }
             bodies.push(Body {
                 name: j.child.link.clone(),
                 joint: j.name.clone(),
@@ -421,4 +516,56 @@ fn walk(
         }
     }
     Ok((bodies, inertials, visited))
+}
+
+/// The mimic joints, as body indices: each follows a moving joint with finite factors.
+fn mimics(robot: &urdf_rs::Robot, bodies: &[Body], path: &Path) -> Result<Vec<Mimic>> {
+    let index = |name: &str| bodies.iter().position(|b| b.joint == name);
+    let mut out = Vec::new();
+    for j in &robot.joints {
+        let Some(m) = &j.mimic else { continue };
+        let Some(joint) = index(&j.name) else {
+            continue; // a fixed joint's mimic changes nothing
+        };
+        let Some(of) = index(&m.joint) else {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "joint '{}' mimics '{}', which is not a moving joint of the robot",
+                    j.name, m.joint
+                ),
+            ));
+        };
+        let (multiplier, offset) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
+        if !multiplier.is_finite() || !offset.is_finite() {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "joint '{}': mimic multiplier and offset must be finite",
+                    j.name
+                ),
+            ));
+        }
+        if of == joint {
+            return Err(urdf_err(path, format!("joint '{}' mimics itself", j.name)));
+        }
+        out.push(Mimic {
+            joint,
+            of,
+            multiplier,
+            offset,
+        });
+    }
+    for m in &out {
+        if out.iter().any(|o| o.joint == m.of) {
+            return Err(urdf_err(
+                path,
+                format!(
+                    "joint '{}' mimics '{}', which is itself a mimic joint",
+                    bodies[m.joint].joint, bodies[m.of].joint
+                ),
+            ));
+        }
+    }
+    Ok(out)
 }
