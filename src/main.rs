@@ -232,6 +232,12 @@ struct ModelArgs {
     /// Rotor inertia per joint added to the nominal H's diagonal, comma separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     armature: Vec<f64>,
+    /// The controlled joints of the MuJoCo file, comma separated (as `[arm] joints`).
+    #[arg(long, value_delimiter = ',')]
+    joints: Vec<String>,
+    /// Nominal joint = MuJoCo joint pairs, comma separated (as `[arm] joint_map`).
+    #[arg(long, value_delimiter = ',')]
+    joint_map: Vec<String>,
     /// With --a: also print the one-pass model torque H a + C v + G + D qd (v: comma separated).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     v: Vec<f64>,
@@ -258,7 +264,8 @@ fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
         v: (!a.v.is_empty()).then(|| a.v.clone()),
         a: (!a.a.is_empty()).then(|| a.a.clone()),
     };
-    let out = model(&a.urdf, &a.armature, &state, mujoco)?;
+    let arm = pipeline::model::arm_flags(&a.joints, &a.joint_map)?;
+    let out = model(&a.urdf, &a.armature, &state, mujoco, &arm)?;
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(Outcome::Done)
 }

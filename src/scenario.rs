@@ -6,7 +6,9 @@ use std::sync::Arc;
 
 use crate::config::controller::ControllerConfig;
 use crate::control::Controller;
-use crate::dynamics::{ChainModel, Dynamics, JointKind, TreeModel, TwoLink};
+use crate::dynamics::pairing::{pair_joints, Joints, Pairing};
+use crate::dynamics::reduce::reduce;
+use crate::dynamics::{ChainModel, Dynamics, JointKind, Mimic, TreeModel, TwoLink};
 use crate::error::{Error, Result};
 use crate::metrics::{joint_metrics, JointMetrics};
 use crate::plant::{MujocoPlant, Plant};
@@ -17,7 +19,8 @@ use crate::validate::{self, show, Sign};
 use serde::{Deserialize, Serialize};
 
 pub use crate::config::scenario::{
-    InitialConfig, MetricsConfig, NominalConfig, NominalKind, Provenance, ScenarioConfig,
+    ArmConfig, InitialConfig, JointPair, MetricsConfig, NominalConfig, NominalKind, Provenance,
+    ScenarioConfig,
 };
 
 /// Most control steps in one run (a log row each).
@@ -112,7 +115,10 @@ pub struct Scenario {
     /// Folder of the scenario file (paths are relative to it).
     pub dir: PathBuf,
     pub plant: MujocoPlant,
+    /// The nominal model reduced to the controlled joints.
     pub chain: ChainModel,
+    /// How the nominal joints were paired with the plant's.
+    pub pairing: Pairing,
     pub nominal: Arc<dyn Dynamics>,
     pub reference: Box<dyn Trajectory>,
     pub controllers: Vec<(String, Box<dyn Controller>)>,
@@ -151,8 +157,8 @@ impl ScenarioConfig {
     /// Checks everything and builds the runtime objects; `dir` is the scenario's folder.
     pub fn build(&self, dir: &Path) -> Result<Scenario> {
         let angle_limit = self.check_times()?;
-        let (chain, nominal) = self.nominal_model(dir)?;
-        let plant = self.plant.build(dir)?;
+        let plant = self.arm_plant(dir)?;
+        let (chain, nominal, pairing) = self.nominal_model(dir, &plant)?;
         self.check_pairing(nominal.as_ref(), &plant, dir)?;
         self.check_run_length(&plant)?;
         let n = plant.dof();
@@ -164,12 +170,15 @@ impl ScenarioConfig {
         let (q0, qd0) = self.initial_state(reference.as_ref(), &plant)?;
         let ss_window = self.steady_state_window(&plant)?;
         let controllers = self.build_controllers(&nominal, dir)?;
-        let config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
+        let mut config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
+        config.arm.joints = plant.joint_names().to_vec();
+        config.arm.pairing = pairing.rows.clone();
         Ok(Scenario {
             config,
             dir: dir.to_path_buf(),
             plant,
             chain,
+            pairing,
             nominal,
             reference,
             controllers,
@@ -195,11 +204,39 @@ impl ScenarioConfig {
         validate::number("angle_limit", angle_limit, Sign::Positive)
     }
 
+    /// The plant with the controlled joints of `[arm] joints`, holding the others at the
+    /// `[initial] keyframe` when one is given.
+    fn arm_plant(&self, dir: &Path) -> Result<MujocoPlant> {
+        let mut plant = self.plant.build_arm(dir, &self.arm.joints)?;
+        if let Some(k) = self.initial.as_ref().and_then(|i| i.keyframe.as_ref()) {
+            plant.hold_keyframe("initial.keyframe", k)?;
+        }
+        Ok(plant)
+    }
+
+    /// The nominal tree reduced to the plant's controlled joints (the others fixed at the
+    /// plant's initial positions), and the joint pairing.
+    fn controlled_nominal(
+        &self,
+        full: &ChainModel,
+        mimics: &[Mimic],
+        plant: &MujocoPlant,
+    ) -> Result<(ChainModel, Pairing)> {
+        let pairing = pair_with_plant(full, mimics, plant, &self.arm.joint_map)?;
+        let bodies = reduce(full.tree_bodies(), &pairing.kept, &pairing.fixed)?;
+        Ok((ChainModel::from_tree_bodies(&full.name, bodies), pairing))
+    }
+
     /// The controllers' model of the arm.
-    fn nominal_model(&self, dir: &Path) -> Result<(ChainModel, Arc<dyn Dynamics>)> {
+    fn nominal_model(
+        &self,
+        dir: &Path,
+        plant: &MujocoPlant,
+    ) -> Result<(ChainModel, Arc<dyn Dynamics>, Pairing)> {
         let urdf = dir.join(&self.nominal.urdf);
         crate::fsguard::check_input(&urdf, "nominal URDF", crate::fsguard::MAX_MODEL_BYTES)?;
-        let mut chain = ChainModel::from_urdf_file(&urdf)?;
+        let (full, mimics) = ChainModel::read_tree_file(&urdf)?;
+        let (mut chain, pairing) = self.controlled_nominal(&full, &mimics, plant)?;
         let n = chain.dof();
         if let Some(d) = &self.nominal.damping {
             let d = validate::joints("nominal.damping", d, n, Sign::NonNegative)?;
@@ -225,7 +262,7 @@ impl ScenarioConfig {
                 Arc::new(TwoLink::from_chain(&chain, &urdf)?)
             }
         };
-        Ok((chain, nominal))
+        Ok((chain, nominal, pairing))
     }
 
     /// Nominal and plant must be the same arm: same joints, same order.
@@ -237,14 +274,6 @@ impl ScenarioConfig {
                 dir.join(&self.nominal.urdf).display(),
                 nominal.dof(),
                 plant.path().display()
-            )));
-        }
-        if nominal.joint_names() != plant.joint_names() {
-            return Err(cfg(format!(
-                "the joints of nominal.urdf {:?} and of plant.model {:?} differ; torques are applied by \
-                 position in these lists, so their names must match in order",
-                nominal.joint_names(),
-                plant.joint_names()
             )));
         }
         Ok(())
@@ -396,10 +425,16 @@ impl ScenarioConfig {
         resolved.plant.timestep = Some(plant.timestep());
         resolved.plant.integrator = plant.integrator();
         resolved.plant.control_period = Some(plant.control_period());
+        // A keyframe stays named: it also holds the uncontrolled joints and their actuators.
+        let keyframe = self.initial.as_ref().and_then(|i| i.keyframe.clone());
         resolved.initial = Some(InitialConfig {
-            q: q0.to_vec(),
+            q: if keyframe.is_some() {
+                Vec::new()
+            } else {
+                q0.to_vec()
+            },
             qd: qd0.to_vec(),
-            keyframe: None,
+            keyframe,
         });
         resolved.metrics.steady_state_window = Some(ss_window);
         resolved.provenance = Some(Provenance {
@@ -410,6 +445,54 @@ impl ScenarioConfig {
         });
         resolved
     }
+}
+
+/// The one rule pairing a nominal tree's joints with a plant's (`[arm] joint_map`, equal
+/// names, position), shared by `run` and `model`: the plant's controlled joints, its joint
+/// tree and the positions its joints are held at.
+pub fn pair_with_plant(
+    full: &ChainModel,
+    mimics: &[Mimic],
+    plant: &MujocoPlant,
+    map: &std::collections::BTreeMap<String, String>,
+) -> Result<Pairing> {
+    let all = plant.all_joints();
+    let controlled: Vec<usize> = plant
+        .joint_names()
+        .iter()
+        .filter_map(|n| all.iter().position(|(a, _, _)| a == n))
+        .collect();
+    pair_tables(full, mimics, &all, &controlled, map)
+}
+
+/// [`pair_with_plant`] on a plant's joint table: (name, joint above, held position) per
+/// joint, and the controlled ones among them.
+pub fn pair_tables(
+    full: &ChainModel,
+    mimics: &[Mimic],
+    all: &[(String, Option<usize>, f64)],
+    controlled: &[usize],
+    map: &std::collections::BTreeMap<String, String>,
+) -> Result<Pairing> {
+    let nom_names: Vec<String> = full.bodies.iter().map(|b| b.joint.clone()).collect();
+    let nom_parent: Vec<Option<usize>> = full.bodies.iter().map(|b| b.parent).collect();
+    let pl_names: Vec<String> = all.iter().map(|(n, _, _)| n.clone()).collect();
+    let pl_parent: Vec<Option<usize>> = all.iter().map(|(_, p, _)| *p).collect();
+    let values: Vec<f64> = all.iter().map(|(_, _, v)| *v).collect();
+    pair_joints(
+        Joints {
+            names: &nom_names,
+            parent: &nom_parent,
+        },
+        Joints {
+            names: &pl_names,
+            parent: &pl_parent,
+        },
+        controlled,
+        &values,
+        mimics,
+        map,
+    )
 }
 
 /// A reference that leaves a joint's range (the model file's) is refused, naming the joint

@@ -2,6 +2,7 @@
 //! on them. TOML, unknown keys rejected, paths relative to the scenario file. Declarations
 //! only; the scenario module checks and builds them.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -40,6 +41,48 @@ pub struct NominalConfig {
     /// `<dynamics damping>`; default the URDF's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub damping: Option<Vec<f64>>,
+}
+
+/// `[arm]`: which joints of the plant the controllers drive, and how the nominal model's
+/// joints are named in the plant file.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmConfig {
+    /// The controlled joints, named as in the plant file, from the root outwards; default:
+    /// every moving joint, when they form one chain. The others are held (their actuators
+    /// stay on) and fixed in the nominal model at their initial position.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joints: Vec<String>,
+    /// Nominal joint name -> plant joint name; default: equal names, else by position.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub joint_map: BTreeMap<String, String>,
+    /// How each nominal joint was paired; written into the resolved scenario, ignored on
+    /// input.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pairing: Vec<JointPair>,
+}
+
+impl ArmConfig {
+    /// Nothing given (the resolved scenario omits the table then).
+    pub fn is_empty(&self) -> bool {
+        self.joints.is_empty() && self.joint_map.is_empty() && self.pairing.is_empty()
+    }
+}
+
+/// One row of the joint pairing: a nominal joint, its plant joint and how they were matched
+/// (`map`, `name`, `position`; `fixed` for a nominal joint not controlled).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointPair {
+    pub nominal: String,
+    /// Empty when the nominal joint has no plant joint.
+    pub plant: String,
+    pub matched: String,
+    /// Whether the controllers drive it (else it is fixed in the nominal model at `value`).
+    pub controlled: bool,
+    /// The position an uncontrolled joint is fixed at [rad or m].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
 }
 
 /// Initial state; default: at rest at the reference's start.
@@ -91,6 +134,8 @@ pub struct ScenarioConfig {
     pub angle_limit: Option<f64>,
     pub nominal: NominalConfig,
     pub plant: PlantConfig,
+    #[serde(default, skip_serializing_if = "ArmConfig::is_empty")]
+    pub arm: ArmConfig,
     pub reference: ReferenceConfig,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<InitialConfig>,

@@ -10,6 +10,7 @@
 //! [`Workspace`] of their own.
 
 mod chain;
+pub mod pairing;
 pub mod reduce;
 pub mod spatial;
 pub mod tree;

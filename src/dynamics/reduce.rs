@@ -133,23 +133,27 @@ pub fn reduce(bodies: Vec<TreeBody>, kept: &[usize], fixed: &[f64]) -> Result<Ve
 /// Every path from the root to a leaf of the tree, as body indices (a serial chain is one
 /// path). Bodies whose parent is the world each start a path.
 pub fn chains(bodies: &[TreeBody]) -> Vec<Vec<usize>> {
-    let n = bodies.len();
+    let parents: Vec<Option<usize>> = bodies.iter().map(|b| b.parent).collect();
+    chains_of(&parents)
+}
+
+/// [`chains`] of a tree given by its parent indices.
+pub fn chains_of(parents: &[Option<usize>]) -> Vec<Vec<usize>> {
+    let n = parents.len();
     let mut has_child = vec![false; n];
-    for b in bodies {
-        if let Some(p) = b.parent {
-            if p < n {
-                has_child[p] = true;
-            }
+    for p in parents.iter().flatten() {
+        if *p < n {
+            has_child[*p] = true;
         }
     }
     (0..n)
         .filter(|&i| !has_child[i])
         .map(|leaf| {
             let mut path = vec![leaf];
-            let mut cur = bodies[leaf].parent;
+            let mut cur = parents[leaf];
             while let Some(p) = cur.filter(|p| *p < n && !path.contains(p)) {
                 path.push(p);
-                cur = bodies[p].parent;
+                cur = parents[p];
             }
             path.reverse();
             path

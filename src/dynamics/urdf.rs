@@ -463,8 +463,19 @@ fn moving_joint(j: &urdf_rs::Joint, path: &Path) -> Result<Option<MovingJoint>> 
     Ok(Some((kind, a / norm, damping, friction)))
 }
 
-/// Walks the tree from the root, merging fixed children into their moving ancestor. Returns
-/// the bodies (inertials not yet set), their merged inertials and the links visited.
+/// A link still to visit: its name, its moving ancestor, the pose of its frame in the
+/// ancestor's frame, its depth, and the moving joint that attaches it (a new body).
+type Pending<'a> = (
+    &'a str,
+    Option<usize>,
+    Isometry3<f64>,
+    usize,
+    Option<(&'a urdf_rs::Joint, MovingJoint)>,
+);
+
+/// Walks the tree from the root depth first (children in file order, so the bodies come in
+/// the order MuJoCo numbers them), merging fixed children into their moving ancestor.
+/// Returns the bodies (inertials not yet set), their merged inertials and the links visited.
 fn walk(
     robot: &urdf_rs::Robot,
     topo: &Topology,
@@ -472,32 +483,20 @@ fn walk(
 ) -> Result<(Vec<Body>, Vec<Inertial>, usize)> {
     let mut bodies: Vec<Body> = Vec::new();
     let mut inertials: Vec<Inertial> = Vec::new();
-    // (link, moving ancestor, pose of link frame in the ancestor's frame, depth)
-    let mut stack: Vec<(&str, Option<usize>, Isometry3<f64>, usize)> =
-        vec![(topo.root, None, Isometry3::identity(), 0)];
+    let mut stack: Vec<Pending> = vec![(topo.root, None, Isometry3::identity(), 0, None)];
     let mut visited = 0usize;
-    while let Some((name, anc, t, depth)) = stack.pop() {
+    while let Some((name, mut anc, mut t, depth, joint)) = stack.pop() {
         visited += 1;
         if depth > robot.links.len() {
             return Err(urdf_err(path, "the joints form a cycle"));
         }
-        let inl = link_inertial(path, topo.links[name])?;
-        if let Some(a) = anc {
-            inertials[a].add(&inl, &t);
-        }
-        let kids = topo.children.get(name).map(|v| v.as_slice()).unwrap_or(&[]);
-        for j in kids.iter().rev() {
-            let origin = t * pose(&j.origin);
-            let Some((kind, axis, damping, friction)) = moving_joint(j, path)? else {
-                stack.push((j.child.link.as_str(), anc, origin, depth + 1));
-                continue;
-            };
+        if let Some((j, (kind, axis, damping, friction))) = joint {
             bodies.push(Body {
                 name: j.child.link.clone(),
                 joint: j.name.clone(),
                 kind,
                 parent: anc,
-                origin,
+                origin: t,
                 axis,
                 mass: 0.0,
                 com: Vector3::zeros(),
@@ -507,12 +506,18 @@ fn walk(
                 friction,
             });
             inertials.push(Inertial::zero());
-            stack.push((
-                j.child.link.as_str(),
-                Some(bodies.len() - 1),
-                Isometry3::identity(),
-                depth + 1,
-            ));
+            anc = Some(bodies.len() - 1);
+            t = Isometry3::identity();
+        }
+        let inl = link_inertial(path, topo.links[name])?;
+        if let Some(a) = anc {
+            inertials[a].add(&inl, &t);
+        }
+        let kids = topo.children.get(name).map(|v| v.as_slice()).unwrap_or(&[]);
+        for j in kids.iter().rev() {
+            let origin = t * pose(&j.origin);
+            let moving = moving_joint(j, path)?.map(|m| (*j, m));
+            stack.push((j.child.link.as_str(), anc, origin, depth + 1, moving));
         }
     }
     Ok((bodies, inertials, visited))

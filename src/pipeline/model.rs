@@ -5,10 +5,17 @@ use std::path::Path;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
+use std::collections::BTreeMap;
+
 use crate::bail;
+use crate::config::scenario::ArmConfig;
+use crate::dynamics::pairing::Pairing;
+use crate::dynamics::reduce::reduce;
 use crate::dynamics::{check_state, tree, ChainModel, Dynamics, TreeModel};
 use crate::error::{Context, Error, Result};
 use crate::fsguard;
+use crate::plant::MujocoReference;
+use crate::scenario::pair_tables;
 use crate::validate::{vector, Kind, Sign};
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
@@ -59,6 +66,60 @@ fn nominal(urdf: &Path, armature: &[f64]) -> Result<TreeModel> {
         )?;
     }
     TreeModel::from_chain_model(&chain, armature)
+}
+
+/// The nominal URDF's tree reduced to the joints paired with `reference`'s controlled
+/// joints, by the rule `run` uses ([`crate::scenario::pair_tables`]); the others are fixed at
+/// the file's `qpos0` (mimic joints at their mimicked value).
+fn paired_nominal(
+    urdf: &Path,
+    armature: &[f64],
+    reference: &MujocoReference,
+    map: &BTreeMap<String, String>,
+) -> Result<(TreeModel, Pairing)> {
+    fsguard::check_input(urdf, "nominal URDF", fsguard::MAX_MODEL_BYTES)
+        .context("loading the nominal model")?;
+    let (full, mimics) = ChainModel::read_tree_file(urdf).context("loading the nominal model")?;
+    let all = reference.all_joints();
+    let controlled: Vec<usize> = reference
+        .joints()
+        .iter()
+        .filter_map(|n| all.iter().position(|(a, _, _)| a == n))
+        .collect();
+    let pairing = pair_tables(&full, &mimics, &all, &controlled, map)?;
+    let bodies = reduce(full.tree_bodies(), &pairing.kept, &pairing.fixed)?;
+    let chain = ChainModel::from_tree_bodies(&full.name, bodies);
+    if !armature.is_empty() {
+        vector(
+            "--armature",
+            armature,
+            Some(chain.dof()),
+            Sign::NonNegative,
+            Kind::Config,
+        )?;
+    }
+    Ok((TreeModel::from_chain_model(&chain, armature)?, pairing))
+}
+
+/// `--joints` and `--joint-map NOMINAL=PLANT,...` as an `[arm]` table.
+pub fn arm_flags(joints: &[String], pairs: &[String]) -> Result<ArmConfig> {
+    let mut arm = ArmConfig {
+        joints: joints.to_vec(),
+        ..Default::default()
+    };
+    for pair in pairs {
+        let Some((n, p)) = pair.split_once('=') else {
+            bail!("--joint-map {pair}: give NOMINAL=PLANT pairs");
+        };
+        if arm
+            .joint_map
+            .insert(n.trim().into(), p.trim().into())
+            .is_some()
+        {
+            bail!("--joint-map: nominal joint '{}' is given twice", n.trim());
+        }
+    }
+    Ok(arm)
 }
 
 /// H, C, G, D, the bias and (with `v`, `a`) the controllers' one-pass model torque
@@ -127,20 +188,34 @@ pub fn model_states(urdf: &Path, armature: &[f64], file: &Path) -> Result<serde_
 
 /// `cobot-track model`: H, C, G and the bias of the URDF (with `armature`) at a state;
 /// with `mujoco`, also MuJoCo's M and bias on `mujoco` (the URDF itself or an MJCF twin),
-/// the largest difference, and where it comes from.
+/// the largest difference, and where it comes from. With `mujoco` the nominal joints are
+/// paired with the file's controlled joints (`arm.joints`, default all of them as one
+/// chain) by the rule of `run` (`arm.joint_map`, equal names, position); the pairing is in
+/// the output and, when names differ, printed on stderr.
 pub fn model(
     urdf: &Path,
     armature: &[f64],
     s: &State,
     mujoco: Option<&Path>,
+    arm: &ArmConfig,
 ) -> Result<serde_json::Value> {
-    let m = nominal(urdf, armature)?;
-    let mut out = evaluate(&m, s)?;
     let Some(file) = mujoco else {
-        return Ok(out);
+        if !arm.is_empty() {
+            bail!("--joints and --joint-map need the MuJoCo side (--mujoco or --mjcf)");
+        }
+        return evaluate(&nominal(urdf, armature)?, s);
     };
-    let mj =
-        crate::plant::mujoco_dynamics(file, &s.q, &s.qd).context("loading the MuJoCo model")?;
+    let reference =
+        MujocoReference::load_arm(file, &arm.joints).context("loading the MuJoCo model")?;
+    let (m, pairing) = paired_nominal(urdf, armature, &reference, &arm.joint_map)?;
+    if pairing.renamed() || pairing.rows.iter().any(|r| !r.controlled) {
+        eprint!("{}", pairing.table());
+    }
+    let mut out = evaluate(&m, s)?;
+    out["pairing"] = json!(pairing.rows);
+    let mj = reference
+        .dynamics(&s.q, &s.qd)
+        .context("loading the MuJoCo model")?;
     let n = m.dof();
     if mj.joints.len() != n {
         bail!(

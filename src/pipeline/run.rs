@@ -27,6 +27,9 @@ pub fn load_scenario(path: &Path) -> Result<Scenario> {
 /// Runs a built scenario and writes its outputs under `prefix` in the staging folder:
 /// metrics, logs, the resolved scenario, the inventory, figures and a report.
 pub fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<RunOutput> {
+    if sc.pairing.renamed() || sc.pairing.rows.iter().any(|r| !r.controlled) {
+        eprint!("joint pairing:\n{}", sc.pairing.table());
+    }
     let inv = inventory(&sc.chain, &sc.plant);
     print!("{inv}");
     let runs = sc.run_all().context("running the scenario")?;

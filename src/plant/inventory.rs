@@ -7,12 +7,12 @@
 
 use std::fmt;
 
-use mujoco_rs::wrappers::mj_model::MjtObjBase;
-use nalgebra::Matrix3;
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use super::mujoco::{body_inertia_matrix, FileValues, MujocoPlant};
+use super::mujoco::{FileValues, MujocoPlant};
 use super::Plant;
+use crate::dynamics::reduce::add_inertia;
 use crate::dynamics::{ChainModel, GRAVITY};
 use mujoco_rs::prelude::MjModel;
 
@@ -82,7 +82,7 @@ pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
     let file = plant.file_values();
     let mut c = Collector(Vec::new());
     gravity(&mut c, m);
-    bodies(&mut c, chain, m, file);
+    bodies(&mut c, chain, plant);
     kinematics(&mut c, chain, plant);
     joints(&mut c, chain, plant, file);
     let integ = super::integrator_name(m.opt().integrator);
@@ -105,39 +105,126 @@ fn gravity(c: &mut Collector, m: &MjModel) {
     }
 }
 
-/// Per body: mass, centre of mass and inertia, matched by name.
-fn bodies(c: &mut Collector, chain: &ChainModel, m: &MjModel, file: &FileValues) {
-    for b in &chain.bodies {
-        let found = (!b.name.contains('\0')).then(|| m.name_to_id(MjtObjBase::mjOBJ_BODY, &b.name));
-        let Some(id) = found.flatten() else {
+/// A body's mass, centre of mass and inertia about it, in a joint frame: origin at the joint
+/// anchor, world axes, at the reference pose (controlled joints at 0, the others where they
+/// are held).
+#[derive(Clone, Copy)]
+struct Lump {
+    mass: f64,
+    com: Vector3<f64>,
+    inertia: Matrix3<f64>,
+}
+
+/// Per controlled joint `k`, the lump of every plant body it moves without another controlled
+/// joint in between (its own body, fixed children, uncontrolled fingers), with inertials
+/// from `vals`: as the nominal model merges them.
+fn plant_lumps(plant: &MujocoPlant, vals: &FileValues) -> Vec<Lump> {
+    let m = plant.model();
+    let ids = plant.joint_ids();
+    let mut d = mujoco_rs::prelude::MjData::new(m);
+    d.qpos_mut().copy_from_slice(plant.held_qpos());
+    for &a in plant.qpos_addresses() {
+        d.qpos_mut()[a] = 0.0;
+    }
+    d.forward();
+    let nbody = m.nbody() as usize;
+    let owner_of = |mut b: usize| -> Option<usize> {
+        while b != 0 {
+            if let Some(k) = ids.iter().rposition(|&j| m.jnt_bodyid()[j] as usize == b) {
+                return Some(k);
+            }
+            b = m.body_parentid()[b] as usize;
+        }
+        None
+    };
+    let mut lumps: Vec<(f64, Vector3<f64>, Matrix3<f64>)> =
+        vec![(0.0, Vector3::zeros(), Matrix3::zeros()); ids.len()];
+    for b in 1..nbody {
+        let Some(k) = owner_of(b) else { continue };
+        let x = d.xmat()[b];
+        let rot = Matrix3::from_row_slice(&x);
+        let p = d.xpos()[b];
+        let frame = Isometry3::from_parts(
+            Translation3::new(p[0], p[1], p[2]),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rot)),
+        );
+        let (mm, c, i) = &mut lumps[k];
+        add_inertia(
+            (mm, c, i),
+            vals.body_mass[b],
+            &Vector3::from(vals.body_ipos[b]),
+            &vals.body_inertia[b],
+            &frame,
+        );
+    }
+    lumps
+        .into_iter()
+        .zip(&ids)
+        .map(|((mass, com, inertia), &j)| Lump {
+            mass,
+            com: com - Vector3::from(d.xanchor()[j]),
+            inertia,
+        })
+        .collect()
+}
+
+/// The nominal bodies' lumps in their joint frames at q = 0.
+fn nominal_lumps(chain: &ChainModel) -> Vec<Lump> {
+    let mut poses: Vec<Isometry3<f64>> = Vec::new();
+    chain
+        .bodies
+        .iter()
+        .map(|b| {
+            let parent = b
+                .parent
+                .map(|p| poses[p])
+                .unwrap_or_else(Isometry3::identity);
+            let frame = parent * b.origin;
+            poses.push(frame);
+            let r = frame.rotation.to_rotation_matrix().into_inner();
+            Lump {
+                mass: b.mass,
+                com: r * b.com,
+                inertia: r * b.inertia * r.transpose(),
+            }
+        })
+        .collect()
+}
+
+/// Per body: mass, centre of mass and inertia, matched through the joints (the body the k-th
+/// controlled joint moves on either side) and compared in joint frames, bodies merged on one
+/// side merged on the other too.
+fn bodies(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant) {
+    let nominal = nominal_lumps(chain);
+    let now = plant_lumps(plant, &plant.compiled_values());
+    let file = plant_lumps(plant, plant.file_values());
+    for (k, b) in chain.bodies.iter().enumerate() {
+        let (Some(nom), Some(got), Some(orig)) = (nominal.get(k), now.get(k), file.get(k)) else {
             c.push(b.name.clone(), "body".into(), "missing".into(), true);
             continue;
         };
-        let mass = m.body_mass()[id];
-        if differs(b.mass, mass) {
+        if differs(nom.mass, got.mass) {
             c.push(
                 format!("{}.mass [kg]", b.name),
-                format!("{:.6}", b.mass),
-                format!("{mass:.6}"),
-                !differs(mass, file.body_mass[id]),
+                format!("{:.6}", nom.mass),
+                format!("{:.6}", got.mass),
+                !differs(got.mass, orig.mass),
             );
         }
-        let com = m.body_ipos()[id];
-        if (0..3).any(|a| (com[a] - b.com[a]).abs() > 1e-9) {
+        if (got.com - nom.com).abs().max() > 1e-9 {
             c.push(
                 format!("{}.com [m]", b.name),
-                fmt_v(b.com.as_slice()),
-                fmt_v(&com),
-                (0..3).all(|a| com[a] == file.body_ipos[id][a]),
+                fmt_v(nom.com.as_slice()),
+                fmt_v(got.com.as_slice()),
+                (got.com - orig.com).abs().max() <= 1e-12,
             );
         }
-        let i = body_inertia_matrix(m, id);
-        if (i - b.inertia).abs().max() > 1e-9 * b.inertia.abs().max().max(1e-12) {
+        if (got.inertia - nom.inertia).abs().max() > 1e-9 * nom.inertia.abs().max().max(1e-12) {
             c.push(
                 format!("{}.inertia about COM [kg m^2]", b.name),
-                fmt_m(&b.inertia),
-                fmt_m(&i),
-                (i - file.body_inertia[id]).abs().max() <= 1e-12,
+                fmt_m(&nom.inertia),
+                fmt_m(&got.inertia),
+                (got.inertia - orig.inertia).abs().max() <= 1e-12,
             );
         }
     }
@@ -149,20 +236,22 @@ fn kinematics(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant) {
     let m = plant.model();
     {
         let mut d = mujoco_rs::prelude::MjData::new(m);
-        for v in d.qpos_mut().iter_mut() {
-            *v = 0.0;
+        d.qpos_mut().copy_from_slice(plant.held_qpos());
+        for &a in plant.qpos_addresses() {
+            d.qpos_mut()[a] = 0.0;
         }
         d.forward();
         let mut poses: Vec<nalgebra::Isometry3<f64>> = Vec::new();
         let mut base: Option<(nalgebra::Vector3<f64>, [f64; 3])> = None;
-        for b in &chain.bodies {
+        let ids = plant.joint_ids();
+        for (k, b) in chain.bodies.iter().enumerate() {
             let parent = b
                 .parent
                 .map(|p| poses[p])
                 .unwrap_or_else(nalgebra::Isometry3::identity);
             let frame = parent * b.origin;
             poses.push(frame);
-            let Some(j) = plant.joint_names().iter().position(|n| n == &b.joint) else {
+            let Some(&j) = ids.get(k) else {
                 continue;
             };
             let axis = frame.rotation * b.axis;
@@ -202,11 +291,11 @@ fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &Fil
     let limits = plant.torque_limits();
     let xi = plant.disturbance().bound(plant.dof());
     let (q_std, qd_std) = plant.sensor_noise();
-    for b in &chain.bodies {
-        let Some(j) = plant.joint_names().iter().position(|n| n == &b.joint) else {
+    for (j, b) in chain.bodies.iter().enumerate() {
+        if j >= plant.dof() {
             c.push(b.joint.clone(), "joint".into(), "missing".into(), true);
             continue;
-        };
+        }
         let d = plant.dof_addresses()[j];
         let rows = [
             (
@@ -263,10 +352,8 @@ fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &Fil
             );
         }
     }
-    for j in plant.joint_names() {
-        if !chain.bodies.iter().any(|b| &b.joint == j) {
-            c.push(j.clone(), "missing".into(), "joint".into(), true);
-        }
+    for j in plant.joint_names().iter().skip(chain.bodies.len()) {
+        c.push(j.clone(), "missing".into(), "joint".into(), true);
     }
 }
 

@@ -4,6 +4,8 @@
 //! The [`Plant`] trait is MuJoCo-free; [`MujocoPlant`] (feature `mujoco`) is the only
 //! implementation that ships, and with the renderer the only code that touches MuJoCo.
 
+#[cfg(feature = "mujoco")]
+mod arm;
 pub mod disturbance;
 #[cfg(feature = "mujoco")]
 pub mod inventory;

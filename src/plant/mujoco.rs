@@ -4,12 +4,13 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Once};
 
-use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtIntegrator, mjtJoint, mjtTrn, mjtWarning};
+use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtIntegrator, mjtTrn, mjtWarning};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 
+use super::arm::{check_couplings, switch_off_actuators, JointTable};
 use super::disturbance::{normal, rng, Disturbance};
 use super::{Plant, State};
 use crate::config::plant::{
@@ -177,6 +178,13 @@ pub struct MujocoPlant {
     model: Arc<MjModel>,
     path: PathBuf,
     config: PlantConfig,
+    /// Every joint of the model; the arm's are `joints`.
+    all_joints: JointTable,
+    /// Where `reset` puts every joint before the arm's (the model's `qpos0`, or a keyframe's
+    /// qpos), and the `ctrl` the actuators that stay on hold (0, or a keyframe's).
+    hold_qpos: Vec<f64>,
+    hold_ctrl: Vec<f64>,
+    arm_ids: Vec<usize>,
     joints: Vec<String>,
     qpos_adr: Vec<usize>,
     dof_adr: Vec<usize>,
@@ -225,66 +233,39 @@ const WATCHED: [(mjtWarning, &str); 4] = [
 ];
 
 impl PlantConfig {
-    /// Builds the plant; `base` is the folder the model path is relative to.
+    /// Builds the plant; `base` is the folder the model path is relative to. The controlled
+    /// joints are all moving joints, which must form one chain.
     pub fn build(&self, base: &Path) -> Result<MujocoPlant> {
-        MujocoPlant::new(self.clone(), base)
+        MujocoPlant::new(self.clone(), base, &[])
+    }
+
+    /// Builds the plant controlling the joints `joints` (named as in the model file; empty:
+    /// all moving joints, which must then form one chain).
+    pub fn build_arm(&self, base: &Path, joints: &[String]) -> Result<MujocoPlant> {
+        MujocoPlant::new(self.clone(), base, joints)
     }
 }
 
-/// The arm's joints of a compiled model: names, qpos and dof addresses. Only 1-dof hinges
-/// and slides are accepted.
+/// The arm's (controlled) joints of a compiled model: names, qpos and dof addresses, and
+/// their MuJoCo joint ids. Only 1-dof hinges and slides can be controlled.
 struct ArmJoints {
     names: Vec<String>,
     qpos_adr: Vec<usize>,
     dof_adr: Vec<usize>,
+    ids: Vec<usize>,
 }
 
-fn arm_joints(m: &MjModel, path: &Path) -> Result<ArmJoints> {
-    let njnt = m.njnt() as usize;
-    if njnt == 0 {
-        return Err(Error::Model(format!("{} has no joints", path.display())));
-    }
-    let mut out = ArmJoints {
-        names: Vec::new(),
-        qpos_adr: Vec::new(),
-        dof_adr: Vec::new(),
+/// Every joint of `m` and the controlled ones among them (`wanted`, or the default).
+fn arm_joints(m: &MjModel, path: &Path, wanted: &[String]) -> Result<(JointTable, ArmJoints)> {
+    let table = JointTable::read(m);
+    let ids = table.select(wanted, path)?;
+    let arm = ArmJoints {
+        names: ids.iter().map(|&j| table.names[j].clone()).collect(),
+        qpos_adr: ids.iter().map(|&j| table.qpos_adr[j]).collect(),
+        dof_adr: ids.iter().map(|&j| table.dof_adr[j]).collect(),
+        ids,
     };
-    for j in 0..njnt {
-        let name = name_of(m, MjtObjBase::mjOBJ_JOINT, j);
-        match m.jnt_type()[j] {
-            mjtJoint::mjJNT_HINGE | mjtJoint::mjJNT_SLIDE => {}
-            other => {
-                return Err(Error::Model(format!(
-                    "{}: joint '{name}' is of type {other:?}; only hinge and slide joints are supported",
-                    path.display()
-                )))
-            }
-        }
-        out.names.push(if name.is_empty() {
-            format!("joint{}", j + 1)
-        } else {
-            name
-        });
-        out.qpos_adr.push(m.jnt_qposadr()[j] as usize);
-        out.dof_adr.push(m.jnt_dofadr()[j] as usize);
-    }
-    Ok(out)
-}
-
-/// The plant drives the joints by torque: servo actuators are switched off, with a notice.
-fn switch_off_actuators(m: &mut MjModel, notices: &mut Vec<String>) {
-    let servos: Vec<String> = (0..m.nactuator() as usize)
-        .filter(|&a| m.actuator_biastype()[a] != mjtBias::mjBIAS_NONE)
-        .map(|a| name_of(m, MjtObjBase::mjOBJ_ACTUATOR, a))
-        .collect();
-    if !servos.is_empty() {
-        notices.push(format!(
-            "the model's position/velocity servo actuators ({}) were switched off; the joints are \
-             driven by torque",
-            servos.join(", ")
-        ));
-    }
-    m.opt_mut().disableflags |= mjtDisableBit::mjDSBL_ACTUATION as i32;
+    Ok((table, arm))
 }
 
 impl FileValues {
@@ -407,17 +388,17 @@ fn perturb_bodies(m: &mut MjModel, bodies: &[BodyPerturbation]) -> Result<()> {
 /// actuator force range (`actuatorfrcrange`), else the largest force its actuators can
 /// transmit, from their `forcerange` or, for motors, `ctrlrange` times the gain, times the
 /// gear. These actuators are switched off; their limits stay.
-fn model_limits(m: &MjModel, n: usize) -> Vec<f64> {
-    let mut lim = vec![f64::INFINITY; n];
+fn model_limits(m: &MjModel, ids: &[usize]) -> Vec<f64> {
+    let mut lim = vec![f64::INFINITY; ids.len()];
     let sym = |r: [f64; 2]| r[0].abs().min(r[1].abs());
     for a in 0..m.nactuator() as usize {
         if m.actuator_trntype()[a] != mjtTrn::mjTRN_JOINT {
             continue;
         }
-        let j = m.actuator_trnid()[a][0];
-        if j < 0 || j as usize >= n {
+        let id = m.actuator_trnid()[a][0];
+        let Some(j) = ids.iter().position(|&i| i as i32 == id) else {
             continue;
-        }
+        };
         let gear = m.actuator_gear()[a][0].abs();
         let force = if m.actuator_forcelimited()[a] {
             sym(m.actuator_forcerange()[a])
@@ -428,11 +409,10 @@ fn model_limits(m: &MjModel, n: usize) -> Vec<f64> {
         };
         let l = force * gear;
         if l.is_finite() {
-            let j = j as usize;
             lim[j] = if lim[j].is_finite() { lim[j] + l } else { l };
         }
     }
-    for (j, l) in lim.iter_mut().enumerate() {
+    for (l, &j) in lim.iter_mut().zip(ids) {
         if m.jnt_actfrclimited()[j] {
             *l = l.min(sym(m.jnt_actfrcrange()[j]));
         }
@@ -460,9 +440,9 @@ fn urdf_efforts(path: &Path, joints: &[String], lim: &mut [f64]) {
 }
 
 /// The joint ranges of the model file (`None` for an unlimited joint).
-fn joint_ranges(m: &MjModel, n: usize) -> Vec<Option<(f64, f64)>> {
-    (0..n)
-        .map(|j| {
+fn joint_ranges(m: &MjModel, ids: &[usize]) -> Vec<Option<(f64, f64)>> {
+    ids.iter()
+        .map(|&j| {
             m.jnt_limited()[j].then(|| {
                 let r = m.jnt_range()[j];
                 (r[0], r[1])
@@ -475,6 +455,7 @@ fn perturb_joints(
     m: &mut MjModel,
     joints: &[JointPerturbation],
     dof_adr: &[usize],
+    ids: &[usize],
     mut torque_limit: Vec<f64>,
 ) -> Result<Vec<f64>> {
     let njnt = m.njnt() as usize;
@@ -517,7 +498,13 @@ fn perturb_joints(
         }
         if let Some(v) = jp.torque_limit {
             check_num(&format!("{key}.torque_limit"), v, 0.0, true)?;
-            torque_limit[j] = v;
+            let Some(k) = ids.iter().position(|&i| i == j) else {
+                return Err(cfg_err(format!(
+                    "{key}.torque_limit: joint '{}' is not controlled (not in [arm] joints)",
+                    jp.joint
+                )));
+            };
+            torque_limit[k] = v;
         }
     }
     Ok(torque_limit)
@@ -525,9 +512,8 @@ fn perturb_joints(
 
 /// `[plant.perturbation.payload]`: a point-like mass (with its own inertia) rigidly added to a
 /// body; the body's COM and inertia follow by the parallel-axis theorem.
-fn add_payload(m: &mut MjModel, pl: &PayloadConfig) -> Result<()> {
+fn add_payload(m: &mut MjModel, pl: &PayloadConfig, last_joint: usize) -> Result<()> {
     let key = "plant.perturbation.payload";
-    let njnt = m.njnt() as usize;
     let b = match &pl.body {
         Some(name) => find(
             m,
@@ -536,7 +522,7 @@ fn add_payload(m: &mut MjModel, pl: &PayloadConfig) -> Result<()> {
             name,
             m.nbody() as usize,
         )?,
-        None => m.jnt_bodyid()[njnt - 1] as usize,
+        None => m.jnt_bodyid()[last_joint] as usize,
     };
     if !is_moving(m, b) {
         return Err(cfg_err(format!(
@@ -673,22 +659,29 @@ fn sensor_noise(s: Option<&SensorNoiseConfig>, n: usize) -> Result<(Vec<f64>, Ve
 }
 
 impl MujocoPlant {
-    fn new(config: PlantConfig, base: &Path) -> Result<Self> {
+    fn new(config: PlantConfig, base: &Path, wanted: &[String]) -> Result<Self> {
         let path = config.model_path(base);
         let mut m = load_model(&path)?;
         let mut notices = Vec::new();
-        let arm = arm_joints(&m, &path)?;
-        switch_off_actuators(&mut m, &mut notices);
+        let (table, arm) = arm_joints(&m, &path, wanted)?;
+        check_couplings(&m, &table, &arm.ids)?;
+        switch_off_actuators(&mut m, &arm.ids, &mut notices);
         let file = FileValues::read(&m);
         let substeps = set_timing(&mut m, &config)?;
         let p = &config.perturbation;
         perturb_bodies(&mut m, &p.bodies)?;
-        let mut from_model = model_limits(&m, arm.names.len());
+        let mut from_model = model_limits(&m, &arm.ids);
         urdf_efforts(&path, &arm.names, &mut from_model);
-        let ranges = joint_ranges(&m, arm.names.len());
-        let torque_limit = perturb_joints(&mut m, &p.joints, &arm.dof_adr, from_model.clone())?;
+        let ranges = joint_ranges(&m, &arm.ids);
+        let torque_limit = perturb_joints(
+            &mut m,
+            &p.joints,
+            &table.dof_adr,
+            &arm.ids,
+            from_model.clone(),
+        )?;
         if let Some(pl) = &p.payload {
-            add_payload(&mut m, pl)?;
+            add_payload(&mut m, pl, *arm.ids.last().unwrap_or(&0))?;
         }
         check_moving_bodies(&m)?;
         check_disturbances(
@@ -706,6 +699,8 @@ impl MujocoPlant {
             let mut tmp = MjData::new(&mut m);
             tmp.set_const();
         }
+        let hold_qpos = m.qpos0().to_vec();
+        let hold_ctrl = vec![0.0; m.nu() as usize];
         let model = Arc::new(m);
         let data = MjData::new(model.clone());
         let seed = config.seed;
@@ -714,6 +709,10 @@ impl MujocoPlant {
             model,
             path,
             config,
+            all_joints: table,
+            hold_qpos,
+            hold_ctrl,
+            arm_ids: arm.ids,
             joints: arm.names,
             qpos_adr: arm.qpos_adr,
             dof_adr: arm.dof_adr,
@@ -815,6 +814,52 @@ impl MujocoPlant {
         let nq = m.nq() as usize;
         let row = &m.key_qpos()[k * nq..(k + 1) * nq];
         Ok(self.qpos_adr.iter().map(|&a| row[a]).collect())
+    }
+
+    /// Holds the uncontrolled joints at keyframe `name` from now on: every reset puts them at
+    /// its `qpos` and the actuators that stay on at its `ctrl`.
+    pub fn hold_keyframe(&mut self, key: &str, name: &str) -> Result<()> {
+        self.keyframe(key, name)?;
+        let m = &self.model;
+        let k = (0..m.nkey() as usize)
+            .position(|k| name_of(m, MjtObjBase::mjOBJ_KEY, k) == name)
+            .unwrap_or(0);
+        let (nq, nu) = (m.nq() as usize, m.nu() as usize);
+        self.hold_qpos = m.key_qpos()[k * nq..(k + 1) * nq].to_vec();
+        self.hold_ctrl = m.key_ctrl()[k * nu..(k + 1) * nu].to_vec();
+        let q = self.true_state().q;
+        self.reset(&q, &vec![0.0; q.len()])
+    }
+
+    /// MuJoCo joint id of each controlled joint.
+    pub(crate) fn joint_ids(&self) -> Vec<usize> {
+        self.arm_ids.clone()
+    }
+
+    /// The qpos every reset starts from before the arm's joints are set.
+    pub(crate) fn held_qpos(&self) -> &[f64] {
+        &self.hold_qpos
+    }
+
+    /// Every joint of the model, in MuJoCo's order, with the joint above each (`None`: the
+    /// world) and the position it is held at (the first qpos entry of the joint).
+    pub fn all_joints(&self) -> Vec<(String, Option<usize>, f64)> {
+        let t = &self.all_joints;
+        (0..t.names.len())
+            .map(|j| {
+                (
+                    t.names[j].clone(),
+                    t.parent[j],
+                    self.hold_qpos[t.qpos_adr[j]],
+                )
+            })
+            .collect()
+    }
+
+    /// The current position of every joint of the model (the first qpos entry of each).
+    pub fn all_positions(&self) -> Vec<f64> {
+        let q = self.data.qpos();
+        self.all_joints.qpos_adr.iter().map(|&a| q[a]).collect()
     }
 
     /// The model file's range of each joint (`None`: unlimited).
@@ -1014,18 +1059,40 @@ pub struct MujocoReference {
     path: PathBuf,
     model: MjModel,
     arm: ArmJoints,
+    table: JointTable,
 }
 
 impl MujocoReference {
-    /// Compiles `path` (MJCF or URDF).
+    /// Compiles `path` (MJCF or URDF); all its moving joints form the arm (one chain).
     pub fn load(path: &Path) -> Result<Self> {
+        Self::load_arm(path, &[])
+    }
+
+    /// Compiles `path` with the arm joints `joints` (empty: all, as one chain); the others
+    /// stay at the model's `qpos0`.
+    pub fn load_arm(path: &Path, joints: &[String]) -> Result<Self> {
         let model = load_model(path)?;
-        let arm = arm_joints(&model, path)?;
+        let (table, arm) = arm_joints(&model, path, joints)?;
         Ok(MujocoReference {
             path: path.to_path_buf(),
             model,
             arm,
+            table,
         })
+    }
+
+    /// Every joint of the file in MuJoCo's order, with the joint above each and its `qpos0`.
+    pub fn all_joints(&self) -> Vec<(String, Option<usize>, f64)> {
+        let t = &self.table;
+        (0..t.names.len())
+            .map(|j| {
+                (
+                    t.names[j].clone(),
+                    t.parent[j],
+                    self.model.qpos0()[t.qpos_adr[j]],
+                )
+            })
+            .collect()
     }
 
     /// Joint names, in the file's order.
@@ -1098,6 +1165,8 @@ impl Plant for MujocoPlant {
         crate::validate::vector("q0", q0, Some(self.dof()), Sign::Any, Kind::State)?;
         crate::validate::vector("qd0", qd0, Some(self.dof()), Sign::Any, Kind::State)?;
         self.data.reset();
+        self.data.qpos_mut().copy_from_slice(&self.hold_qpos);
+        self.data.ctrl_mut().copy_from_slice(&self.hold_ctrl);
         for (i, &a) in self.qpos_adr.iter().enumerate() {
             self.data.qpos_mut()[a] = q0[i];
         }
