@@ -479,7 +479,7 @@ pub fn pair_tables(
     let pl_names: Vec<String> = all.iter().map(|(n, _, _)| n.clone()).collect();
     let pl_parent: Vec<Option<usize>> = all.iter().map(|(_, p, _)| *p).collect();
     let values: Vec<f64> = all.iter().map(|(_, _, v)| *v).collect();
-    pair_joints(
+    let pairing = pair_joints(
         Joints {
             names: &nom_names,
             parent: &nom_parent,
@@ -492,7 +492,17 @@ pub fn pair_tables(
         &values,
         mimics,
         map,
-    )
+    )?;
+    if let Some(r) = pairing.rows.iter().find(|r| r.matched == "unpaired") {
+        return Err(cfg(format!(
+            "the nominal model has {} joints but plant.model has {}: nominal joint '{}' has no \
+             plant joint to pair with (name it in [arm] joint_map)",
+            full.dof(),
+            all.len(),
+            r.nominal
+        )));
+    }
+    Ok(pairing)
 }
 
 /// A reference that leaves a joint's range (the model file's) is refused, naming the joint

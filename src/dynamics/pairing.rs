@@ -6,8 +6,8 @@
 //! remaining joints in depth-first order when both sides have as many left. The controlled
 //! plant joints must all be paired, with nominal joints that form one serial chain from the
 //! root and are no mimic joints. Every uncontrolled nominal joint gets the value it is fixed
-//! at: its mimicked value for a mimic joint, else its plant joint's initial position (0 when
-//! it has none).
+//! at: its mimicked value for a mimic joint, else its plant joint's initial position (a
+//! joint left unpaired is marked `unpaired`; the scenario refuses it).
 
 use std::collections::BTreeMap;
 
@@ -117,13 +117,13 @@ pub fn pair_joints(
         partner[i] = Some((j, "map"));
         taken[j] = true;
     }
-    for i in 0..nn {
-        if partner[i].is_some() {
+    for (slot, name) in partner.iter_mut().zip(nom.names) {
+        if slot.is_some() {
             continue;
         }
-        if let Some(j) = plant.names.iter().position(|x| *x == nom.names[i]) {
+        if let Some(j) = plant.names.iter().position(|x| x == name) {
             if !taken[j] {
-                partner[i] = Some((j, "name"));
+                *slot = Some((j, "name"));
                 taken[j] = true;
             }
         }

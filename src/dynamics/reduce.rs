@@ -270,9 +270,9 @@ mod tests {
             }
             let q: Vec<f64> = (0..n).map(|_| r.gen_range(-2.0..2.0)).collect();
             let mut qd: Vec<f64> = (0..n).map(|_| r.gen_range(-2.0..2.0)).collect();
-            for i in 0..n {
+            for (i, v) in qd.iter_mut().enumerate() {
                 if !kept.contains(&i) {
-                    qd[i] = 0.0;
+                    *v = 0.0;
                 }
             }
             let full = TreeModel::new(bodies.clone()).unwrap();
