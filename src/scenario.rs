@@ -236,6 +236,10 @@ impl ScenarioConfig {
         let urdf = dir.join(&self.nominal.urdf);
         crate::fsguard::check_input(&urdf, "nominal URDF", crate::fsguard::MAX_MODEL_BYTES)?;
         let (full, mimics) = ChainModel::read_tree_file(&urdf)?;
+        if self.nominal.dynamics == NominalKind::ClosedForm {
+            // The closed form is the whole URDF: the paper's 2-link arm.
+            TwoLink::from_chain(&full, &urdf)?;
+        }
         let (mut chain, pairing) = self.controlled_nominal(&full, &mimics, plant)?;
         let n = chain.dof();
         if let Some(d) = &self.nominal.damping {

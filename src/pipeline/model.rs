@@ -5,8 +5,6 @@ use std::path::Path;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
-use std::collections::BTreeMap;
-
 use crate::bail;
 use crate::config::scenario::ArmConfig;
 use crate::dynamics::pairing::Pairing;
@@ -74,19 +72,30 @@ fn nominal(urdf: &Path, armature: &[f64]) -> Result<TreeModel> {
 fn paired_nominal(
     urdf: &Path,
     armature: &[f64],
-    reference: &MujocoReference,
-    map: &BTreeMap<String, String>,
-) -> Result<(TreeModel, Pairing)> {
+    file: &Path,
+    arm: &ArmConfig,
+) -> Result<(TreeModel, Pairing, MujocoReference)> {
     fsguard::check_input(urdf, "nominal URDF", fsguard::MAX_MODEL_BYTES)
         .context("loading the nominal model")?;
     let (full, mimics) = ChainModel::read_tree_file(urdf).context("loading the nominal model")?;
+    let reference =
+        MujocoReference::load_arm(file, &arm.joints).context("loading the MuJoCo model")?;
     let all = reference.all_joints();
+    if all.len() < full.dof() - mimics.len() {
+        bail!(
+            "{} has {} joints but the nominal model {} has {}",
+            file.display(),
+            all.len(),
+            urdf.display(),
+            full.dof()
+        );
+    }
     let controlled: Vec<usize> = reference
         .joints()
         .iter()
         .filter_map(|n| all.iter().position(|(a, _, _)| a == n))
         .collect();
-    let pairing = pair_tables(&full, &mimics, &all, &controlled, map)?;
+    let pairing = pair_tables(&full, &mimics, &all, &controlled, &arm.joint_map)?;
     let bodies = reduce(full.tree_bodies(), &pairing.kept, &pairing.fixed)?;
     let chain = ChainModel::from_tree_bodies(&full.name, bodies);
     if !armature.is_empty() {
@@ -98,7 +107,11 @@ fn paired_nominal(
             Kind::Config,
         )?;
     }
-    Ok((TreeModel::from_chain_model(&chain, armature)?, pairing))
+    Ok((
+        TreeModel::from_chain_model(&chain, armature)?,
+        pairing,
+        reference,
+    ))
 }
 
 /// `--joints` and `--joint-map NOMINAL=PLANT,...` as an `[arm]` table.
@@ -205,9 +218,7 @@ pub fn model(
         }
         return evaluate(&nominal(urdf, armature)?, s);
     };
-    let reference =
-        MujocoReference::load_arm(file, &arm.joints).context("loading the MuJoCo model")?;
-    let (m, pairing) = paired_nominal(urdf, armature, &reference, &arm.joint_map)?;
+    let (m, pairing, reference) = paired_nominal(urdf, armature, file, arm)?;
     if pairing.renamed() || pairing.rows.iter().any(|r| !r.controlled) {
         eprint!("{}", pairing.table());
     }

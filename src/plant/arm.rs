@@ -81,6 +81,21 @@ impl JointTable {
         describe_chains(&names)
     }
 
+    /// Every joint, in any tree, when all are hinges or slides.
+    pub fn select_all(&self, path: &Path) -> Result<Vec<usize>> {
+        if let Some(j) = self.simple.iter().position(|s| !s) {
+            return Err(Error::Model(format!(
+                "{}: joint '{}' is not a hinge or slide; only hinge and slide joints are supported",
+                path.display(),
+                self.names[j]
+            )));
+        }
+        if self.names.is_empty() {
+            return Err(Error::Model(format!("{} has no joints", path.display())));
+        }
+        Ok((0..self.names.len()).collect())
+    }
+
     /// The controlled joints (indices, root first): `wanted` (names), or all joints when
     /// they form one chain of hinges and slides. They must form one serial chain from the
     /// root with no uncontrolled joint between them.

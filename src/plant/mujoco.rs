@@ -1063,9 +1063,24 @@ pub struct MujocoReference {
 }
 
 impl MujocoReference {
-    /// Compiles `path` (MJCF or URDF); all its moving joints form the arm (one chain).
+    /// Compiles `path` (MJCF or URDF); all its joints (hinges and slides, any tree) form the
+    /// arm.
     pub fn load(path: &Path) -> Result<Self> {
-        Self::load_arm(path, &[])
+        let model = load_model(path)?;
+        let table = JointTable::read(&model);
+        let ids = table.select_all(path)?;
+        let arm = ArmJoints {
+            names: ids.iter().map(|&j| table.names[j].clone()).collect(),
+            qpos_adr: ids.iter().map(|&j| table.qpos_adr[j]).collect(),
+            dof_adr: ids.iter().map(|&j| table.dof_adr[j]).collect(),
+            ids,
+        };
+        Ok(MujocoReference {
+            path: path.to_path_buf(),
+            model,
+            arm,
+            table,
+        })
     }
 
     /// Compiles `path` with the arm joints `joints` (empty: all, as one chain); the others
