@@ -6,9 +6,14 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
 use crate::bail;
-use crate::dynamics::{check_state, tree, Dynamics, TreeBody, TreeModel};
+use crate::config::scenario::ArmConfig;
+use crate::dynamics::pairing::Pairing;
+use crate::dynamics::reduce::reduce;
+use crate::dynamics::{check_state, tree, ChainModel, Dynamics, TreeBody, TreeModel};
 use crate::error::{Context, Error, Result};
 use crate::fsguard;
+use crate::plant::MujocoReference;
+use crate::scenario::pair_tables;
 use crate::validate::{vector, Kind, Sign};
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
@@ -60,6 +65,89 @@ fn nominal(path: &Path, armature: &[f64]) -> Result<(TreeModel, Vec<String>)> {
     }
     let m = TreeModel::from_chain_model(&file.chain, armature)?.with_gravity(file.gravity);
     Ok((m, file.notices))
+}
+
+/// The nominal URDF's tree reduced to the joints paired with `reference`'s controlled
+/// joints, by the rule `run` uses ([`crate::scenario::pair_tables`]); the others are fixed at
+/// the file's `qpos0` (mimic joints at their mimicked value).
+fn paired_nominal(
+    urdf: &Path,
+    armature: &[f64],
+    file: &Path,
+    arm: &ArmConfig,
+) -> Result<(TreeModel, Pairing, MujocoReference, Vec<String>)> {
+    let is_mjcf = matches!(
+        crate::plant::NominalFormat::of(urdf).context("loading the nominal model")?,
+        crate::plant::NominalFormat::Mjcf
+    );
+    let (full, mimics, gravity, notices) = if is_mjcf {
+        let f = crate::plant::read_nominal(urdf, "nominal model")
+            .context("loading the nominal model")?;
+        (f.chain, Vec::new(), f.gravity, f.notices)
+    } else {
+        fsguard::check_input(urdf, "nominal model", fsguard::MAX_MODEL_BYTES)
+            .context("loading the nominal model")?;
+        let (full, mimics) =
+            ChainModel::read_tree_file(urdf).context("loading the nominal model")?;
+        let g = nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY);
+        (full, mimics, g, Vec::new())
+    };
+    let reference =
+        MujocoReference::load_arm(file, &arm.joints).context("loading the MuJoCo model")?;
+    let all = reference.all_joints();
+    if all.len() < full.dof() - mimics.len() {
+        bail!(
+            "{} has {} joints but the nominal model {} has {}",
+            file.display(),
+            all.len(),
+            urdf.display(),
+            full.dof()
+        );
+    }
+    let controlled: Vec<usize> = reference
+        .joints()
+        .iter()
+        .filter_map(|n| all.iter().position(|(a, _, _)| a == n))
+        .collect();
+    let pairing = pair_tables(&full, &mimics, &all, &controlled, &arm.joint_map)?;
+    let bodies = reduce(full.tree_bodies(), &pairing.kept, &pairing.fixed)?;
+    let chain = ChainModel::from_tree_bodies(&full.name, bodies);
+    if !armature.is_empty() {
+        vector(
+            "--armature",
+            armature,
+            Some(chain.dof()),
+            Sign::NonNegative,
+            Kind::Config,
+        )?;
+    }
+    Ok((
+        TreeModel::from_chain_model(&chain, armature)?.with_gravity(gravity),
+        pairing,
+        reference,
+        notices,
+    ))
+}
+
+/// `--joints` and `--joint-map NOMINAL=PLANT,...` as an `[arm]` table.
+pub fn arm_flags(joints: &[String], pairs: &[String]) -> Result<ArmConfig> {
+    let mut arm = ArmConfig {
+        joints: joints.to_vec(),
+        ..Default::default()
+    };
+    for pair in pairs {
+        let Some((n, p)) = pair.split_once('=') else {
+            bail!("--joint-map {pair}: give NOMINAL=PLANT pairs");
+        };
+        if arm
+            .joint_map
+            .insert(n.trim().into(), p.trim().into())
+            .is_some()
+        {
+            bail!("--joint-map: nominal joint '{}' is given twice", n.trim());
+        }
+    }
+    Ok(arm)
 }
 
 /// H, C, G, D, the bias and (with `v`, `a`) the controllers' one-pass model torque
@@ -133,22 +221,41 @@ pub fn model_states(
 /// `cobot-track model`: H, C, G and the bias of the nominal file (MJCF or URDF, with
 /// `armature`) at a state; with `mujoco`, also MuJoCo's M and bias on `mujoco` (the plant:
 /// the nominal file itself or another), the largest difference, and where it comes from.
+/// With `mujoco` the nominal joints are paired with the file's controlled joints
+/// (`arm.joints`, default all of them as one chain) by the rule of `run` (`arm.joint_map`,
+/// equal names, position); the pairing is in the output and, when names differ, printed on
+/// stderr.
 pub fn model(
     nominal_file: &Path,
     armature: &[f64],
     s: &State,
     mujoco: Option<&Path>,
+    arm: &ArmConfig,
 ) -> Result<serde_json::Value> {
-    let (m, notices) = nominal(nominal_file, armature)?;
+    let Some(file) = mujoco else {
+        if !arm.is_empty() {
+            bail!("--joints and --joint-map need the MuJoCo side (--mujoco or --mjcf)");
+        }
+        let (m, notices) = nominal(nominal_file, armature)?;
+        let mut out = evaluate(&m, s)?;
+        if !notices.is_empty() {
+            out["notices"] = json!(notices);
+        }
+        return Ok(out);
+    };
+    let (m, pairing, reference, notices) = paired_nominal(nominal_file, armature, file, arm)?;
+    if pairing.renamed() || pairing.rows.iter().any(|r| !r.controlled) {
+        eprint!("{}", pairing.table());
+    }
     let mut out = evaluate(&m, s)?;
     if !notices.is_empty() {
         out["notices"] = json!(notices);
     }
-    let Some(file) = mujoco else {
-        return Ok(out);
-    };
-    let mj =
-        crate::plant::mujoco_dynamics(file, &s.q, &s.qd).context("loading the MuJoCo model")?;
+    out["pairing"] = json!(pairing.rows);
+    let whole = pairing.rows.iter().all(|r| r.controlled);
+    let mj = reference
+        .dynamics(&s.q, &s.qd)
+        .context("loading the MuJoCo model")?;
     let n = m.dof();
     if mj.joints.len() != n {
         bail!(
@@ -169,13 +276,15 @@ pub fn model(
     out["mujoco"] = json!({ "file": file.display().to_string(), "M": rows(&mm), "bias": mj.bias });
     out["max_abs_diff"] = json!(diff);
     match crate::plant::mjcf_nominal(file) {
-        Ok(plant) => {
+        // The per-source breakdown compares whole trees: only when no joint was fixed.
+        Ok(plant) if whole && plant.bodies.len() == n => {
             let (sources, breakdown) = breakdown(&m, &plant, s, &mm, &mj.bias, &bias)?;
             out["difference_sources"] = json!(sources);
             out["breakdown"] = breakdown;
         }
-        // A plant the tree cannot describe (e.g. a body with two joints): H and the bias only.
-        Err(_) => out["difference_sources"] = json!(sources(&h, &mm, &bias, &mj.bias)),
+        // A plant the tree cannot describe (e.g. a body with two joints), or a reduced arm: H
+        // and the bias only.
+        _ => out["difference_sources"] = json!(sources(&h, &mm, &bias, &mj.bias)),
     }
     Ok(out)
 }
