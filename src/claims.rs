@@ -2,9 +2,16 @@
 //!
 //! Each claim's test is stated in `criterion`; thresholds the paper leaves vague are fixed
 //! here and written down: "falls fast at first" = at least half of the total fall within the
-//! first fifth of the iterations; "very low" = at most 20 % of the first cost; "not much more
-//! effort" = at most 50 % more than PDR's; claim 5's unprinted unit is read as degrees (the
+//! first fifth of the iterations; "very low" = at most 20 % of the first cost; "flattens" =
+//! the median cost of the last tenth of the iterations within 10 % of the tenth before;
+//! "not much more effort" = at most 50 % more than PDR's, measured from 0.5 s on (the
+//! start-up transient is reported beside); claim 5's unprinted unit is read as degrees (the
 //! paper's step is given in degrees) with radians reported beside.
+//!
+//! Besides the verdict on the nominal plant (`holds`), a claim carries the fraction of
+//! held-out plants on which it holds (`held_out`, with a 95 % Wilson interval) and its
+//! verdict under each variant of the choices the paper leaves open (`sensitivity`); both are
+//! filled in by the reproduction (`crate::verdicts`).
 
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -12,16 +19,91 @@ use serde_json::{json, Value};
 use crate::learn::LearnRow;
 use crate::scenario::ControllerRun;
 
+/// Where claim 4 splits a run: the start-up transient before, the tracking after [s].
+pub const START_UP_S: f64 = 0.5;
+
+/// The fraction of held-out plants on which a claim holds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HeldOut {
+    pub fraction: f64,
+    /// 95 % Wilson score interval of the fraction.
+    pub ci95: [f64; 2],
+    /// Plants on which the claim holds.
+    pub holds: usize,
+    /// Plants evaluated.
+    pub n: usize,
+}
+
+impl HeldOut {
+    /// `k` of `n` plants; `None` for no plants.
+    pub fn from_counts(k: usize, n: usize) -> Option<HeldOut> {
+        (n > 0).then(|| HeldOut {
+            fraction: k as f64 / n as f64,
+            ci95: wilson(k, n),
+            holds: k,
+            n,
+        })
+    }
+}
+
+/// One variant's verdict on a claim.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantVerdict {
+    pub variant: String,
+    pub holds: bool,
+}
+
+/// The 95 % Wilson score interval of `k` successes in `n > 0` trials (z = 1.96).
+pub fn wilson(k: usize, n: usize) -> [f64; 2] {
+    const Z: f64 = 1.959963984540054;
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let z2 = Z * Z;
+    let denom = 1.0 + z2 / n;
+    let centre = (p + z2 / (2.0 * n)) / denom;
+    let half = Z / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    [(centre - half).max(0.0), (centre + half).min(1.0)]
+}
+
+/// `x` with three significant digits (no exponent for the magnitudes of this report).
+pub fn sig3(x: f64) -> String {
+    if !x.is_finite() {
+        return if x.is_nan() {
+            "n/a".into()
+        } else {
+            "inf".into()
+        };
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let mag = x.abs().log10().floor() as i32;
+    let decimals = 2 - mag;
+    if decimals >= 0 {
+        format!("{x:.*}", decimals as usize)
+    } else {
+        let unit = 10f64.powi(-decimals);
+        format!("{:.0}", (x / unit).round() * unit)
+    }
+}
+
 /// One claim and what was measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct Claim {
     pub id: u8,
-    /// The paper's statement, paraphrased.
+    /// The paper's statement, paraphrased, with where the paper makes it.
     pub paper: String,
     /// How this project decides whether it holds.
     pub criterion: String,
+    /// What was measured, as a short sentence with the comparison the criterion makes.
+    pub summary: String,
     pub measured: serde_json::Value,
+    /// The verdict on the nominal plant (in sample: the plant the gains were learned on).
     pub holds: bool,
+    /// The verdict on held-out plants (out of sample); `None` when not evaluated.
+    pub held_out: Option<HeldOut>,
+    /// The verdict under each variant of the open choices; empty when not evaluated.
+    pub sensitivity: Vec<VariantVerdict>,
 }
 
 fn find<'a>(runs: &'a [ControllerRun], name: &str) -> Option<&'a ControllerRun> {
@@ -40,23 +122,67 @@ fn effort(r: &ControllerRun) -> f64 {
     r.metrics.iter().map(|m| m.effort).sum()
 }
 
-/// What a claim's check sees: the learning rows and the step and sine runs.
-struct Evidence<'a> {
-    learning: &'a [LearnRow],
-    step: &'a [ControllerRun],
-    sine: &'a [ControllerRun],
+/// Effort (integral of the applied tau^2, summed over joints) before and from `split` s:
+/// `[whole, before, after]`.
+pub fn effort_split(r: &ControllerRun, split: f64) -> [f64; 3] {
+    let log = &r.log;
+    let dt = if log.t.len() > 1 {
+        log.t[1] - log.t[0]
+    } else {
+        0.0
+    };
+    let (mut before, mut after) = (0.0, 0.0);
+    for (k, t) in log.t.iter().enumerate() {
+        let row = &log.tau[k * log.n..(k + 1) * log.n];
+        let e: f64 = row.iter().map(|v| v * v * dt).sum();
+        if *t < split {
+            before += e;
+        } else {
+            after += e;
+        }
+    }
+    [before + after, before, after]
 }
 
-/// A claim's check: whether it holds and what was measured (`None`: the runs it needs are
-/// missing).
-type Check = fn(&Evidence) -> Option<(bool, Value)>;
+/// Largest applied |tau| per joint from `split` s on.
+fn peak_after(r: &ControllerRun, split: f64) -> Vec<f64> {
+    let log = &r.log;
+    let mut peak = vec![0.0f64; log.n];
+    for (k, t) in log.t.iter().enumerate() {
+        if *t >= split {
+            for (j, p) in peak.iter_mut().enumerate() {
+                *p = p.max(log.tau[k * log.n + j].abs());
+            }
+        }
+    }
+    peak
+}
+
+/// What a claim's check sees: the learning rows, the step and sine runs, and optionally
+/// the sine runs on the same plant with torque limits (and those limits, N m per joint).
+pub struct Evidence<'a> {
+    pub learning: &'a [LearnRow],
+    pub step: &'a [ControllerRun],
+    pub sine: &'a [ControllerRun],
+    pub sine_limited: Option<(&'a [ControllerRun], &'a [f64])>,
+}
+
+/// A check's result.
+struct Verdict {
+    holds: bool,
+    measured: Value,
+    summary: String,
+}
+
+/// A claim's check (`None`: the runs it needs are missing).
+type Check = fn(&Evidence) -> Option<Verdict>;
 
 /// The claims as a table: id, the paper's statement, the criterion, the check.
 const CLAIMS: [(u8, &str, &str, Check); 5] = [
     (
         1,
         "Fig. 1: the learning cost falls fast at first and is very low after 500 iterations",
-        "last cost <= 20 % of the first, and at least half of the fall within the first fifth of the iterations",
+        "last cost <= 20 % of the first; at least half of the fall within the first fifth of the iterations; and the cost has flattened: the median of the last tenth of the iterations within 10 % of the median of the tenth before",
         learning_cost,
     ),
     (
@@ -67,14 +193,14 @@ const CLAIMS: [(u8, &str, &str, Check); 5] = [
     ),
     (
         3,
-        "Sine (Figs. 4-5): steady-state error PDRF < PDR < PD, PDRF within 0.05 degrees on both joints",
+        "Sine (Figs. 4-5): steady-state error PDRF < PDR < PD; and PDRF within 0.05 degrees, the bound the paper states in its experiment section (with Figs. 7-8), not with the simulations",
         "on every joint, steady-state max |e|: PDRF < PDR < PD and PDRF <= 0.05 deg",
         sine_error,
     ),
     (
         4,
         "PDRF needs more control effort than PDR, but not much more",
-        "on the sine, 1 < effort(PDRF) / effort(PDR) <= 1.5 (effort = sum over joints of the integral of tau^2)",
+        "on the sine from 0.5 s on (after the start-up transient), 1 < effort(PDRF) / effort(PDR) <= 1.5 (effort = sum over joints of the integral of tau^2); the whole run, the first 0.5 s and torque-limited runs reported beside",
         effort_ratio,
     ),
     (
@@ -86,62 +212,116 @@ const CLAIMS: [(u8, &str, &str, Check); 5] = [
 ];
 
 /// Evaluates the claims from the learning history and the step and sine runs (which must
-/// contain controllers named PD, PDR and PDRF).
-pub fn evaluate(
-    learning: &[LearnRow],
-    step: &[ControllerRun],
-    sine: &[ControllerRun],
-) -> Vec<Claim> {
-    let ev = Evidence {
-        learning,
-        step,
-        sine,
-    };
+/// contain controllers named PD, PDR and PDRF). `held_out` and `sensitivity` are left empty.
+pub fn evaluate(ev: &Evidence) -> Vec<Claim> {
     CLAIMS
         .iter()
         .map(|(id, paper, criterion, check)| {
-            let r = check(&ev);
+            let r = check(ev);
             Claim {
                 id: *id,
                 paper: (*paper).into(),
                 criterion: (*criterion).into(),
-                measured: r.as_ref().map(|c| c.1.clone()).unwrap_or(json!(null)),
-                holds: r.is_some_and(|c| c.0),
+                summary: r
+                    .as_ref()
+                    .map(|v| v.summary.clone())
+                    .unwrap_or_else(|| "not measured: the runs it needs are missing".into()),
+                measured: r
+                    .as_ref()
+                    .map(|v| v.measured.clone())
+                    .unwrap_or(json!(null)),
+                holds: r.is_some_and(|v| v.holds),
+                held_out: None,
+                sensitivity: Vec::new(),
             }
         })
         .collect()
 }
 
-/// 1. The learning cost: low at the end, and most of the fall early.
-fn learning_cost(ev: &Evidence) -> Option<(bool, Value)> {
+/// The claims' verdicts only (in claim order).
+pub fn verdicts(ev: &Evidence) -> Vec<bool> {
+    evaluate(ev).iter().map(|c| c.holds).collect()
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.is_empty() {
+        f64::NAN
+    } else if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+/// The relative change of the median cost from the second-last tenth of the iterations to
+/// the last (`None` with fewer than 2 iterations).
+pub fn flattening(costs: &[f64]) -> Option<f64> {
+    let n = costs.len();
+    if n < 2 {
+        return None;
+    }
+    let b = (n / 10).max(1);
+    let last = median(&costs[n - b..]);
+    let prev = median(&costs[n - 2 * b..n - b]);
+    Some((last - prev).abs() / prev.abs())
+}
+
+/// 1. The learning cost: low at the end, most of the fall early, flat at the end.
+fn learning_cost(ev: &Evidence) -> Option<Verdict> {
     let learning = ev.learning;
     let n = learning.len();
-    let (q1, qn) = (
-        learning.first().map(|r| r.cost),
-        learning.last().map(|r| r.cost),
-    );
+    let costs: Vec<f64> = learning.iter().map(|r| r.cost).collect();
     // The cost at iteration n / 5 (rows are numbered from 1).
     let fifth = learning.get((n / 5).saturating_sub(1)).map(|r| r.cost);
-    Some(match (q1, qn, fifth) {
-        (Some(a), Some(b), Some(f)) => {
-            let fall = a - b;
-            let early = if fall > 0.0 { (a - f) / fall } else { 0.0 };
-            (
-                b <= 0.2 * a && early >= 0.5,
-                json!({"iterations": n, "first_cost": a, "cost_at_one_fifth": f, "last_cost": b,
-                       "last_over_first": b / a, "fall_in_first_fifth": early}),
-            )
-        }
-        _ => (false, json!({"iterations": n})),
+    let flat = flattening(&costs);
+    let (Some(a), Some(b), Some(f), Some(flat)) = (costs.first(), costs.last(), fifth, flat) else {
+        return Some(Verdict {
+            holds: false,
+            measured: json!({"iterations": n}),
+            summary: format!("{n} iterations: too few to judge"),
+        });
+    };
+    let (a, b) = (*a, *b);
+    let fall = a - b;
+    let early = if fall > 0.0 { (a - f) / fall } else { 0.0 };
+    let holds = b <= 0.2 * a && early >= 0.5 && flat <= 0.1;
+    let summary = format!(
+        "Q {} -> {} (iteration {}) -> {} (iteration {n}): {} % of the first (<= 20 %), {} % of the fall in the first fifth (>= 50 %); median of the last tenth {} % from the tenth before (<= 10 %)",
+        sig3(a),
+        sig3(f),
+        (n / 5).max(1),
+        sig3(b),
+        sig3(100.0 * b / a),
+        sig3(100.0 * early),
+        sig3(100.0 * flat)
+    );
+    Some(Verdict {
+        holds,
+        measured: json!({"iterations": n, "first_cost": a, "cost_at_one_fifth": f, "last_cost": b,
+               "last_over_first": b / a, "fall_in_first_fifth": early,
+               "last_tenth_median_change": flat}),
+        summary,
     })
 }
 
+/// "never" for an infinite time, else seconds with 3 digits.
+fn secs(v: f64) -> String {
+    if v.is_finite() {
+        format!("{} s", sig3(v))
+    } else {
+        "never".into()
+    }
+}
+
 /// 2. Step: PDRF settles faster and with less steady-state error than PDR and PD.
-fn step_settling(ev: &Evidence) -> Option<(bool, Value)> {
+fn step_settling(ev: &Evidence) -> Option<Verdict> {
     let [pd, pdr, pdrf] = trio(ev.step)?;
     let inf = |v: Option<f64>| v.unwrap_or(f64::INFINITY);
     let mut holds = pdrf.diverged.is_none();
-    let mut per = Vec::new();
+    let (mut per, mut text) = (Vec::new(), Vec::new());
     for j in 0..pdrf.metrics.len() {
         let s = [pd, pdr, pdrf].map(|r| inf(r.metrics[j].settling_time_s));
         let e = [pd, pdr, pdrf].map(|r| r.metrics[j].ss_mean_abs_deg);
@@ -150,15 +330,29 @@ fn step_settling(ev: &Evidence) -> Option<(bool, Value)> {
         per.push(json!({"joint": j + 1,
             "settling_time_s": {"PD": fmt(s[0]), "PDR": fmt(s[1]), "PDRF": fmt(s[2])},
             "ss_mean_abs_deg": {"PD": e[0], "PDR": e[1], "PDRF": e[2]}}));
+        text.push(format!(
+            "joint {}: PDRF settles in {} (PDR {}, PD {}); ss mean |e| PDRF {} deg (PDR {}, PD {})",
+            j + 1,
+            secs(s[2]),
+            secs(s[1]),
+            secs(s[0]),
+            sig3(e[2]),
+            sig3(e[1]),
+            sig3(e[0])
+        ));
     }
-    Some((holds, json!(per)))
+    Some(Verdict {
+        holds,
+        measured: json!(per),
+        summary: text.join("; "),
+    })
 }
 
 /// 3. Sine: steady-state error PDRF < PDR < PD; PDRF within 0.05 degrees.
-fn sine_error(ev: &Evidence) -> Option<(bool, Value)> {
+fn sine_error(ev: &Evidence) -> Option<Verdict> {
     let [pd, pdr, pdrf] = trio(ev.sine)?;
     let mut holds = true;
-    let mut per = Vec::new();
+    let (mut per, mut text) = (Vec::new(), Vec::new());
     for j in 0..pdrf.metrics.len() {
         let e = [pd, pdr, pdrf].map(|r| r.metrics[j].ss_max_abs_deg);
         holds &= e[2] < e[1] && e[1] < e[0] && e[2] <= 0.05;
@@ -166,26 +360,81 @@ fn sine_error(ev: &Evidence) -> Option<(bool, Value)> {
             json!({"joint": j + 1, "ss_max_abs_deg": {"PD": e[0], "PDR": e[1], "PDRF": e[2]},
             "ss_mean_abs_deg_PDRF": pdrf.metrics[j].ss_mean_abs_deg}),
         );
+        let rel = |a: f64, b: f64| if a < b { "<" } else { ">=" };
+        text.push(format!(
+            "joint {}: ss max |e| PDRF {} {} PDR {} {} PD {} deg; PDRF {} 0.05 deg",
+            j + 1,
+            sig3(e[2]),
+            rel(e[2], e[1]),
+            sig3(e[1]),
+            rel(e[1], e[0]),
+            sig3(e[0]),
+            if e[2] <= 0.05 { "<=" } else { ">" }
+        ));
     }
-    Some((holds, json!(per)))
+    Some(Verdict {
+        holds,
+        measured: json!(per),
+        summary: text.join("; "),
+    })
 }
 
-/// 4. Effort: PDRF above PDR, but by at most half.
-fn effort_ratio(ev: &Evidence) -> Option<(bool, Value)> {
+/// The PDRF / PDR effort ratios of a sine pair: `[whole, first START_UP_S, after]`.
+fn ratios(pdr: &ControllerRun, pdrf: &ControllerRun) -> [f64; 3] {
+    let (a, b) = (
+        effort_split(pdrf, START_UP_S),
+        effort_split(pdr, START_UP_S),
+    );
+    [a[0] / b[0], a[1] / b[1], a[2] / b[2]]
+}
+
+/// 4. Effort: PDRF above PDR, but by at most half, once the start-up is over.
+fn effort_ratio(ev: &Evidence) -> Option<Verdict> {
     let [spd, spdr, spdrf] = trio(ev.step)?;
     let [pd, pdr, pdrf] = trio(ev.sine)?;
-    let ratio = effort(pdrf) / effort(pdr);
-    Some((
-        ratio > 1.0 && ratio <= 1.5,
-        json!({"sine_effort": {"PD": effort(pd), "PDR": effort(pdr), "PDRF": effort(pdrf)},
-               "sine_PDRF_over_PDR": ratio,
-               "step_effort": {"PD": effort(spd), "PDR": effort(spdr), "PDRF": effort(spdrf)},
-               "step_PDRF_over_PDR": effort(spdrf) / effort(spdr)}),
-    ))
+    let r = ratios(pdr, pdrf);
+    let holds = r[2] > 1.0 && r[2] <= 1.5;
+    let mut measured = json!({
+        "sine_effort": {"PD": effort(pd), "PDR": effort(pdr), "PDRF": effort(pdrf)},
+        "sine_PDRF_over_PDR": {"whole": r[0], "first_0_5_s": r[1], "after_0_5_s": r[2]},
+        "sine_peak_abs_tau_after_0_5_s_N_m": {"PDR": peak_after(pdr, START_UP_S), "PDRF": peak_after(pdrf, START_UP_S)},
+        "step_effort": {"PD": effort(spd), "PDR": effort(spdr), "PDRF": effort(spdrf)},
+        "step_PDRF_over_PDR": effort(spdrf) / effort(spdr)});
+    let mut summary = format!(
+        "effort PDRF / PDR on the sine from 0.5 s on {} (criterion: in (1, 1.5]); whole run {}, first 0.5 s {}",
+        sig3(r[2]),
+        sig3(r[0]),
+        sig3(r[1])
+    );
+    if let Some((lim, limits)) = ev.sine_limited {
+        if let Some([_, lpdr, lpdrf]) = trio(lim) {
+            let l = ratios(lpdr, lpdrf);
+            measured["torque_limits_N_m"] = json!(limits);
+            measured["limited_sine_PDRF_over_PDR"] =
+                json!({"whole": l[0], "first_0_5_s": l[1], "after_0_5_s": l[2]});
+            let lims: Vec<String> = limits.iter().map(|v| sig3(*v)).collect();
+            summary.push_str(&format!(
+                "; with torque limits {} N m: from 0.5 s on {}, whole run {}, first 0.5 s {}",
+                lims.join(" / "),
+                sig3(l[2]),
+                sig3(l[0]),
+                sig3(l[1])
+            ));
+        }
+    }
+    summary.push_str(&format!(
+        "; step (not judged): {}",
+        sig3(effort(spdrf) / effort(spdr))
+    ));
+    Some(Verdict {
+        holds,
+        measured,
+        summary,
+    })
 }
 
 /// 5. Step errors of the robust controllers below 0.025, PD's above.
-fn step_threshold(ev: &Evidence) -> Option<(bool, Value)> {
+fn step_threshold(ev: &Evidence) -> Option<Verdict> {
     let [pd, pdr, pdrf] = trio(ev.step)?;
     let worst = |r: &ControllerRun| {
         r.metrics
@@ -195,34 +444,150 @@ fn step_threshold(ev: &Evidence) -> Option<(bool, Value)> {
     let (a, b, c) = (worst(pd), worst(pdr), worst(pdrf));
     let holds = b < 0.025 && c < 0.025 && a > 0.025;
     let rad = |d: f64| d.to_radians();
-    Some((
+    let side = |v: f64| if v < 0.025 { "<" } else { ">=" };
+    let summary = format!(
+        "worst ss max |e|: PDRF {} deg ({} 0.025), PDR {} deg ({} 0.025; {} rad), PD {} deg ({} 0.025)",
+        sig3(c),
+        side(c),
+        sig3(b),
+        side(b),
+        sig3(rad(b)),
+        sig3(a),
+        side(a)
+    );
+    Some(Verdict {
         holds,
-        json!({"ss_max_abs_deg": {"PD": a, "PDR": b, "PDRF": c},
+        measured: json!({"ss_max_abs_deg": {"PD": a, "PDR": b, "PDRF": c},
                "ss_max_abs_rad": {"PD": rad(a), "PDR": rad(b), "PDRF": rad(c)},
                "holds_if_unit_is_rad": rad(b) < 0.025 && rad(c) < 0.025 && rad(a) > 0.025}),
-    ))
+        summary,
+    })
 }
 
-/// `claims.md`: a table and the measured values.
-pub fn markdown(claims: &[Claim]) -> String {
-    let mut s = String::from("# Paper claims on the MuJoCo plant\n\n| # | paper | criterion | holds |\n|---|---|---|---|\n");
-    let cell = |t: &str| t.replace('|', "\\|");
-    for c in claims {
-        s.push_str(&format!(
-            "| {} | {} | {} | {} |\n",
-            c.id,
-            cell(&c.paper),
-            cell(&c.criterion),
-            if c.holds { "yes" } else { "**no**" }
-        ));
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: [f64; 2], b: [f64; 2]) -> bool {
+        (a[0] - b[0]).abs() < 5e-7 && (a[1] - b[1]).abs() < 5e-7
     }
-    s.push_str("\n## Measured\n\n");
-    for c in claims {
-        s.push_str(&format!(
-            "### Claim {}\n\n```json\n{}\n```\n\n",
-            c.id,
-            serde_json::to_string_pretty(&c.measured).unwrap_or_default()
-        ));
+
+    #[test]
+    fn wilson_matches_hand_computed_intervals() {
+        // (p + z^2/2n +- z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n), z = 1.959964, by hand.
+        assert!(close(wilson(0, 10), [0.0, 0.277533]), "{:?}", wilson(0, 10));
+        assert!(
+            close(wilson(10, 10), [0.722467, 1.0]),
+            "{:?}",
+            wilson(10, 10)
+        );
+        assert!(
+            close(wilson(5, 10), [0.236593, 0.763407]),
+            "{:?}",
+            wilson(5, 10)
+        );
+        assert!(
+            close(wilson(150, 200), [0.685659, 0.804918]),
+            "{:?}",
+            wilson(150, 200)
+        );
+        assert!(
+            close(wilson(1, 200), [0.000883, 0.027774]),
+            "{:?}",
+            wilson(1, 200)
+        );
+        let h = HeldOut::from_counts(150, 200).unwrap();
+        assert_eq!((h.fraction, h.holds, h.n), (0.75, 150, 200));
+        assert!(HeldOut::from_counts(0, 0).is_none());
     }
-    s
+
+    #[test]
+    fn three_significant_digits() {
+        let cases = [
+            (2219.4, "2220"),
+            (0.036512, "0.0365"),
+            (80.54, "80.5"),
+            (1.0, "1.00"),
+            (0.00495, "0.00495"),
+            (-6.799, "-6.80"),
+            (0.0, "0"),
+            (f64::INFINITY, "inf"),
+        ];
+        for (x, want) in cases {
+            assert_eq!(sig3(x), want, "{x}");
+        }
+    }
+
+    fn rows(costs: &[f64]) -> Vec<LearnRow> {
+        costs
+            .iter()
+            .enumerate()
+            .map(|(i, c)| LearnRow {
+                iteration: i as u64 + 1,
+                cost: *c,
+                diverged: false,
+                gains: vec![],
+                signal: 0.0,
+                highpass: 0.0,
+                theta: vec![],
+            })
+            .collect()
+    }
+
+    fn claim1(costs: &[f64]) -> Claim {
+        let r = rows(costs);
+        evaluate(&Evidence {
+            learning: &r,
+            step: &[],
+            sine: &[],
+            sine_limited: None,
+        })
+        .remove(0)
+    }
+
+    #[test]
+    fn claim_1_needs_a_low_early_fall_and_a_flat_end() {
+        // Falls to 1 % by iteration 20 of 100 and stays there: holds.
+        let flat: Vec<f64> = (0..100)
+            .map(|i| {
+                if i < 20 {
+                    1.0 - 0.0495 * i as f64
+                } else {
+                    0.01
+                }
+            })
+            .collect();
+        let c = claim1(&flat);
+        assert!(c.holds, "{}", c.summary);
+        assert_eq!(c.measured["last_tenth_median_change"], 0.0);
+        // The same fall, but still halving every tenth at the end: the cost has not flattened.
+        let falling: Vec<f64> = (0..100)
+            .map(|i| {
+                if i < 20 {
+                    1.0 - 0.0495 * i as f64
+                } else {
+                    0.01 * 0.5f64.powf((i - 20) as f64 / 10.0)
+                }
+            })
+            .collect();
+        let c = claim1(&falling);
+        assert!(!c.holds, "{}", c.summary);
+        assert!(
+            c.summary.contains("50.0 % from the tenth before"),
+            "{}",
+            c.summary
+        );
+        // A slow, late fall: fails the "fast at first" part.
+        let late: Vec<f64> = (0..100).map(|i| if i < 80 { 1.0 } else { 0.01 }).collect();
+        assert!(!claim1(&late).holds);
+        // Missing runs: claims 2 to 5 do not hold and say why.
+        let all = evaluate(&Evidence {
+            learning: &[],
+            step: &[],
+            sine: &[],
+            sine_limited: None,
+        });
+        assert!(all.iter().all(|c| !c.holds));
+        assert!(all[1].summary.contains("missing"), "{}", all[1].summary);
+    }
 }

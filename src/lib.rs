@@ -11,7 +11,7 @@
 //! | foundation | [`error`], [`validate`], [`seeds`], [`output`] |
 //! | configuration | [`config`]: what scenario, gains and sweep files declare |
 //! | core (builds without MuJoCo) | [`dynamics`], [`control`], [`reference`], [`run`], [`metrics`], [`tune`], [`plant`]'s trait |
-//! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`sweep`], [`claims`], [`check`] |
+//! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`sweep`], [`claims`], [`verdicts`], [`check`] |
 //! | presentation | [`tables`], [`figures`], [`report`], [`render`] |
 //! | pipeline | [`pipeline`]: every command as a library call |
 //!
@@ -53,5 +53,7 @@ pub mod scenario;
 pub mod sweep;
 #[cfg(feature = "mujoco")]
 pub mod tables;
+#[cfg(feature = "mujoco")]
+pub mod verdicts;
 
 pub use error::{Error, Result};

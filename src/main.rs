@@ -99,6 +99,10 @@ struct ReproduceArgs {
     /// Skip the rendering of the PDRF sine run.
     #[arg(long)]
     no_video: bool,
+    /// Skip the sensitivity study (the re-learning under each open choice); the held-out
+    /// evaluation still runs.
+    #[arg(long)]
+    quick: bool,
 }
 
 #[derive(clap::Args)]
@@ -340,6 +344,7 @@ fn dispatch(command: &Command) -> Result<Outcome> {
                 force: a.force,
                 resume: a.resume,
                 video: !a.no_video,
+                quick: a.quick,
             };
             pipeline::reproduce::reproduce(&a.out, &opts)?
         }

@@ -90,8 +90,8 @@ impl Report {
         let mut s = format!(
             "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{t}</title>\n<style>\
              body{{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}}\
-             table{{border-collapse:collapse;margin:1em 0;font-size:90%}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:left}}\
-             th{{background:#eee}}img{{max-width:100%;border:1px solid #ddd}}figure{{margin:1.5em 0}}\
+             table{{border-collapse:collapse;margin:1em 0;font-size:90%;max-width:100%}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:left;vertical-align:top;overflow-wrap:anywhere}}\
+             th{{background:#eee}}img{{max-width:100%;height:auto;border:1px solid #ddd}}figure{{margin:1.5em 0}}figcaption{{font-size:90%;color:#444}}\
              </style></head><body>\n<h1>{t}</h1>\n",
             t = html_escape(&self.title)
         );
@@ -271,28 +271,34 @@ pub fn metrics_blocks(runs: &[ControllerRun]) -> Vec<Block> {
     out
 }
 
-/// The claims table.
+/// The claims table, the sensitivity table (when the study ran) and how to read them.
 pub fn claims_blocks(claims: &[Claim]) -> Vec<Block> {
-    vec![
+    let (header, rows) = crate::tables::claims_table(claims);
+    let mut out = vec![
         Block::Heading(1, "The paper's claims on the MuJoCo plant".into()),
-        Block::Table {
-            header: ["#", "paper", "criterion", "holds", "measured"]
-                .map(String::from)
-                .to_vec(),
-            rows: claims
-                .iter()
-                .map(|c| {
-                    vec![
-                        c.id.to_string(),
-                        c.paper.clone(),
-                        c.criterion.clone(),
-                        if c.holds { "yes".into() } else { "no".into() },
-                        c.measured.to_string(),
-                    ]
-                })
-                .collect(),
-        },
-    ]
+        Block::Table { header, rows },
+        Block::Para(
+            "\"Holds (nominal plant)\" is the in-sample verdict, on the plant the gains were \
+             learned on. \"Held-out plants\" is the out-of-sample verdict: the learned gains, \
+             unchanged, on plants drawn from the [sweep] ranges of paper_sweep.toml, with a 95 % \
+             Wilson interval (claim 1 there: the learned gains' cost at most 20 % of the nominal \
+             gains' cost on that plant)."
+                .into(),
+        ),
+    ];
+    if let Some((header, rows)) = crate::tables::sensitivity_table(claims) {
+        out.push(Block::Heading(
+            2,
+            "Sensitivity: the verdicts under the choices the paper leaves open".into(),
+        ));
+        out.push(Block::Para(
+            "Each variant re-learns PDRF's gains with one choice changed and re-judges the \
+             claims on the nominal plant."
+                .into(),
+        ));
+        out.push(Block::Table { header, rows });
+    }
+    out
 }
 
 #[cfg(test)]

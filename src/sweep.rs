@@ -150,6 +150,21 @@ impl SweepConfig {
     }
 }
 
+/// Sets the values of one sample (as [`SweepConfig::draw`] gives them) on a plant
+/// configuration, with the sample's own plant seed.
+pub fn apply_sample(
+    sweep: &SweepConfig,
+    plant: &mut PlantConfig,
+    i: usize,
+    values: &[f64],
+) -> Result<()> {
+    for (p, v) in sweep.parameters.iter().zip(values) {
+        apply(plant, &p.target, *v).map_err(err)?;
+    }
+    plant.seed = crate::seeds::sample_seed(sweep.seed, i);
+    Ok(())
+}
+
 /// Sets one target of a plant configuration.
 fn apply(plant: &mut PlantConfig, target: &str, v: f64) -> std::result::Result<(), String> {
     let parts: Vec<&str> = target.split('.').collect();

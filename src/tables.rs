@@ -3,6 +3,9 @@
 
 use std::fmt::Write;
 
+use crate::claims::sig3;
+use crate::claims::Claim;
+use crate::claims::HeldOut;
 use crate::metrics::JointMetrics;
 use crate::plant::Plant;
 use crate::run::JointUnit;
@@ -162,4 +165,131 @@ pub fn sweep_summary(rows: &[SampleRow]) -> String {
         }
     }
     out
+}
+
+/// A held-out cell: "73.5 % (CI 67.1-79.0 %, n = 200)" (95 % Wilson interval), or "-".
+pub fn held_out_cell(h: Option<&HeldOut>) -> String {
+    match h {
+        Some(h) => format!(
+            "{} % (CI {}-{} %, n = {})",
+            sig3(100.0 * h.fraction),
+            sig3(100.0 * h.ci95[0]),
+            sig3(100.0 * h.ci95[1]),
+            h.n
+        ),
+        None => "-".into(),
+    }
+}
+
+fn yes_no(b: bool) -> String {
+    if b { "yes" } else { "no" }.into()
+}
+
+/// The claims table: #, the paper's statement, the criterion, what was measured, the
+/// verdict on the nominal plant and the fraction of held-out plants on which it holds.
+pub fn claims_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
+    let header = [
+        "#",
+        "the paper says",
+        "criterion (ours)",
+        "measured",
+        "holds (nominal plant)",
+        "holds on held-out plants",
+    ]
+    .map(String::from)
+    .to_vec();
+    let rows = claims
+        .iter()
+        .map(|c| {
+            vec![
+                c.id.to_string(),
+                c.paper.clone(),
+                c.criterion.clone(),
+                c.summary.clone(),
+                yes_no(c.holds),
+                held_out_cell(c.held_out.as_ref()),
+            ]
+        })
+        .collect();
+    (header, rows)
+}
+
+/// The sensitivity table: one row per variant (the baseline first), one column per claim,
+/// and the claims whose verdict differs from the baseline. `None` when no variant ran.
+pub fn sensitivity_table(claims: &[Claim]) -> Option<(Vec<String>, Vec<Vec<String>>)> {
+    let variants: Vec<&str> = claims
+        .first()?
+        .sensitivity
+        .iter()
+        .map(|v| v.variant.as_str())
+        .collect();
+    if variants.is_empty() {
+        return None;
+    }
+    let mut header = vec!["variant".to_string()];
+    header.extend(claims.iter().map(|c| format!("claim {}", c.id)));
+    header.push("verdicts changed".into());
+    let mut base = vec!["baseline: the scenarios as they are".to_string()];
+    base.extend(claims.iter().map(|c| yes_no(c.holds)));
+    base.push("-".into());
+    let mut rows = vec![base];
+    for (k, name) in variants.iter().enumerate() {
+        let mut row = vec![name.to_string()];
+        let mut changed = Vec::new();
+        for c in claims {
+            let holds = c.sensitivity.get(k).is_some_and(|v| v.holds);
+            if holds != c.holds {
+                changed.push(c.id.to_string());
+            }
+            row.push(yes_no(holds));
+        }
+        row.push(if changed.is_empty() {
+            "none".into()
+        } else {
+            changed.join(", ")
+        });
+        rows.push(row);
+    }
+    Some((header, rows))
+}
+
+fn md_table(s: &mut String, header: &[String], rows: &[Vec<String>]) {
+    let cell = |t: &str| t.replace('|', "\\|");
+    let h: Vec<String> = header.iter().map(|c| cell(c)).collect();
+    let _ = writeln!(s, "| {} |\n|{}", h.join(" | "), "---|".repeat(h.len()));
+    for r in rows {
+        let r: Vec<String> = r.iter().map(|c| cell(c)).collect();
+        let _ = writeln!(s, "| {} |", r.join(" | "));
+    }
+    s.push('\n');
+}
+
+/// `claims.md`: the claims table, the sensitivity table and the measured values.
+pub fn claims_markdown(claims: &[Claim]) -> String {
+    let mut s = String::from("# Paper claims on the MuJoCo plant\n\n");
+    let (h, rows) = claims_table(claims);
+    md_table(&mut s, &h, &rows);
+    s.push_str(
+        "\"holds (nominal plant)\" is the in-sample verdict, on the plant the gains were learned on; \
+         \"held-out plants\" is the out-of-sample one: the learned gains on plants drawn from \
+         paper_sweep.toml's [sweep] ranges (claim 1 there: the learned gains' cost at most 20 % \
+         of the nominal gains' cost).\n\n",
+    );
+    match sensitivity_table(claims) {
+        Some((h, rows)) => {
+            s.push_str("## Sensitivity: the verdicts under the choices the paper leaves open\n\nEach variant re-learns PDRF's gains and re-judges the claims on the nominal plant.\n\n");
+            md_table(&mut s, &h, &rows);
+        }
+        None => s.push_str("The sensitivity study was skipped (`reproduce --quick`).\n\n"),
+    }
+    s.push_str("## Measured\n\n");
+    for c in claims {
+        let _ = write!(
+            s,
+            "### Claim {}\n\n```json\n{}\n```\n\n",
+            c.id,
+            serde_json::to_string_pretty(&c.measured).unwrap_or_default()
+        );
+    }
+    s
 }

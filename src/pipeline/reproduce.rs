@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use super::learn::{learn_into, print_learning, LearnOptions};
 use super::run::{run_into, RunOutput};
-use super::{image_blocks, refs, write_figures, Outcome};
-use crate::claims::{self, Claim};
+use super::{refs, write_figures, Outcome};
+use crate::claims::{self, Claim, Evidence, VariantVerdict};
 use crate::config::controller::ControllerConfig;
 use crate::config::scenario::ScenarioConfig;
 use crate::error::{Context, Result};
@@ -18,6 +18,8 @@ use crate::plant::Plant;
 use crate::render::{render_run, RenderOptions};
 use crate::report::{self, Block, Report};
 use crate::scenario::Scenario;
+use crate::sweep::SweepConfig;
+use crate::verdicts::{self, PaperConfigs, VariantOutcome};
 
 /// Options of the reproduction.
 #[derive(Debug, Clone)]
@@ -29,6 +31,8 @@ pub struct ReproduceOptions {
     pub resume: bool,
     /// Render the PDRF sine run.
     pub video: bool,
+    /// Skip the sensitivity study (the held-out evaluation still runs).
+    pub quick: bool,
 }
 
 /// Points the PDRF controllers of a loaded bundled scenario at freshly learned gains, and
@@ -95,10 +99,24 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         let sc = with_learned_gains(cfg, &dir, &path, &gains)?;
         all.push(run_into(sc, &staging, &format!("{name}/"))?);
     }
+    let limited = limited_sine(&opts.scenarios, &gains, &staging)?;
     let (step, sine) = (&all[0], &all[1]);
-    let claims = claims::evaluate(learner.rows(), &step.runs, &sine.runs);
+    let mut claims = claims::evaluate(&Evidence {
+        learning: learner.rows(),
+        step: &step.runs,
+        sine: &sine.runs,
+        sine_limited: Some((&limited.runs, &verdicts::TORQUE_LIMITS)),
+    });
+    let learned = learner.gains_file().final_gains;
+    let outcomes = judge_beyond(&opts.scenarios, &learned, opts.quick, &mut claims)?;
+    if !outcomes.is_empty() {
+        staging.write(
+            "sensitivity.json",
+            serde_json::to_string_pretty(&sensitivity_document(&outcomes))? + "\n",
+        )?;
+    }
     staging.write("claims.json", serde_json::to_string_pretty(&claims)? + "\n")?;
-    staging.write("claims.md", claims::markdown(&claims))?;
+    staging.write("claims.md", crate::tables::claims_markdown(&claims))?;
     let figs = write_figures(&staging, "", paper_figures(&learner, step, sine))?;
     let rep = reproduction_report(&claims, &figs, &learner, step, sine);
     staging.write("report.md", rep.to_markdown())?;
@@ -108,17 +126,135 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     }
     let dir = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);
-    println!("== claims");
-    for c in &claims {
-        let verdict = if c.holds { "holds" } else { "DOES NOT HOLD" };
-        println!("  {} {verdict:<13} {}", c.id, c.paper);
-    }
+    print_claims(&claims);
     println!(
         "wrote {} in {:.2} s",
         dir.display(),
         started.elapsed().as_secs_f64()
     );
     Ok(Outcome::from_runs(all.iter().flat_map(|r| &r.runs)))
+}
+
+/// The sine comparison with the learned gains on the same plant with torque limits (claim 4
+/// reports it), written to sine_limited/.
+fn limited_sine(scenarios: &Path, gains: &Path, staging: &Staging) -> Result<RunOutput> {
+    let path = scenarios.join("paper_sine.toml");
+    let (mut cfg, dir) = ScenarioConfig::load(&path).context("loading the scenario")?;
+    let names: Vec<String> = verdicts::PAPER_JOINTS
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    verdicts::set_torque_limits(&mut cfg.plant, &names, &verdicts::TORQUE_LIMITS);
+    cfg.name = format!("{}_torque_limited", cfg.name);
+    println!(
+        "== sine comparison with torque limits {:?} N m",
+        verdicts::TORQUE_LIMITS
+    );
+    let sc = with_learned_gains(cfg, &dir, &path, gains)?;
+    run_into(sc, staging, "sine_limited/")
+}
+
+/// The held-out evaluation and (unless `quick`) the sensitivity study; fills the claims'
+/// `held_out` and `sensitivity`, returns the variants' outcomes.
+fn judge_beyond(
+    scenarios: &Path,
+    learned: &crate::config::controller::FeedbackGains,
+    quick: bool,
+    claims: &mut [Claim],
+) -> Result<Vec<VariantOutcome>> {
+    let cfgs = PaperConfigs::load(scenarios)?;
+    let sweep = held_out_sweep(scenarios)?;
+    let vs = if quick {
+        Vec::new()
+    } else {
+        verdicts::variants()
+    };
+    let mut learning = verdicts::learning_seeds(&cfgs.learn.0);
+    for v in &vs {
+        let mut c = cfgs.clone();
+        verdicts::apply(&mut c, &v.edit)?;
+        learning.extend(verdicts::learning_seeds(&c.learn.0));
+    }
+    let n = verdicts::HELD_OUT_PLANTS;
+    verdicts::check_disjoint(&verdicts::held_out_seeds(&sweep, n), &learning)?;
+    let t = std::time::Instant::now();
+    println!(
+        "== {n} held-out plants (paper_sweep.toml's [sweep], seed {})",
+        sweep.seed
+    );
+    let held = verdicts::held_out(&cfgs, &sweep, learned, n)?;
+    println!("   {:.1} s", t.elapsed().as_secs_f64());
+    for (c, h) in claims.iter_mut().zip(held) {
+        c.held_out = Some(h);
+    }
+    if quick {
+        println!("== sensitivity study skipped (--quick)");
+        return Ok(Vec::new());
+    }
+    let t = std::time::Instant::now();
+    println!("== sensitivity: re-learning under {} variants", vs.len());
+    let outcomes = verdicts::sensitivity(&cfgs, &vs)?;
+    println!("   {:.1} s", t.elapsed().as_secs_f64());
+    for (k, c) in claims.iter_mut().enumerate() {
+        c.sensitivity = outcomes
+            .iter()
+            .map(|o| VariantVerdict {
+                variant: o.name.clone(),
+                holds: o.verdicts[k],
+            })
+            .collect();
+    }
+    Ok(outcomes)
+}
+
+/// The `[sweep]` of paper_sweep.toml, whose ranges the held-out plants are drawn from.
+fn held_out_sweep(scenarios: &Path) -> Result<SweepConfig> {
+    let path = scenarios.join("paper_sweep.toml");
+    let (cfg, _) =
+        ScenarioConfig::load(&path).with_context(|| format!("loading {}", path.display()))?;
+    cfg.sweep.ok_or_else(|| {
+        crate::error::Error::Config(format!("{}: no [sweep] section", path.display()))
+    })
+}
+
+/// `sensitivity.json`: per variant, the learned gains and the verdicts.
+fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
+    serde_json::Value::Array(
+        outcomes
+            .iter()
+            .map(|o| {
+                serde_json::json!({"variant": o.name, "kp": o.gains.kp, "kd": o.gains.kd,
+                    "holds": o.verdicts})
+            })
+            .collect(),
+    )
+}
+
+/// The claims on stdout: verdict, held-out fraction, and the variants that change it.
+fn print_claims(claims: &[Claim]) {
+    println!("== claims (nominal plant | held-out plants | variants that change the verdict)");
+    for c in claims {
+        let verdict = if c.holds { "holds" } else { "DOES NOT HOLD" };
+        let changed: Vec<&str> = c
+            .sensitivity
+            .iter()
+            .filter(|v| v.holds != c.holds)
+            .map(|v| v.variant.as_str())
+            .collect();
+        println!(
+            "  {} {verdict:<13} | {} | {}",
+            c.id,
+            crate::tables::held_out_cell(c.held_out.as_ref()),
+            if c.sensitivity.is_empty() {
+                "not studied".to_string()
+            } else if changed.is_empty() {
+                "none".to_string()
+            } else {
+                changed.join("; ")
+            }
+        );
+        println!("      {}", c.summary);
+    }
 }
 
 /// The paper's figures under their numbers.
@@ -152,6 +288,39 @@ fn paper_figures(learner: &Learner, step: &RunOutput, sine: &RunOutput) -> Vec<(
     figs
 }
 
+/// What a figure of the reproduction shows (its caption), from its file name.
+fn caption(name: &str) -> String {
+    let num = name
+        .strip_prefix("fig")
+        .and_then(|r| r.get(..2))
+        .and_then(|n| n.parse::<u32>().ok());
+    let joint = name.rsplit_once("joint").map_or("", |(_, j)| j);
+    let what = if name.starts_with("fig01") {
+        "the learning cost Q of each extremum-seeking iteration (log axis)".to_string()
+    } else if name.contains("_step_") {
+        format!("10-degree step response of joint {joint} on the perturbed plant, one curve per controller")
+    } else if name.contains("sine_panels") {
+        format!("sine tracking of joint {joint}: position, tracking error and control torque of each controller")
+    } else if name.contains("_sine_") {
+        format!("sine tracking of joint {joint}, with |e| over the steady-state window enlarged (log axis)")
+    } else if name == "gains_vs_iteration" {
+        "the feedback gains Kp and Kd of each learning iteration".into()
+    } else if name == "lyapunov_sine" {
+        "the Lyapunov function V(t) of paper Eq. 30 along the sine runs".into()
+    } else {
+        name.replace('_', " ")
+    };
+    match num {
+        Some(n) => format!("Fig. {n}: {what}"),
+        None => {
+            let mut c = what.chars();
+            c.next()
+                .map(|f| f.to_uppercase().collect::<String>() + c.as_str())
+                .unwrap_or_default()
+        }
+    }
+}
+
 fn reproduction_report(
     claims: &[Claim],
     figs: &[(String, Vec<u8>)],
@@ -162,7 +331,11 @@ fn reproduction_report(
     let mut rep = Report::new("cobot-track: reproduction of Liu and Chen (2023) on a MuJoCo plant");
     rep.extend(report::claims_blocks(claims));
     rep.push(Block::Heading(1, "Figures".into()));
-    rep.extend(image_blocks(figs, "figures/"));
+    rep.extend(figs.iter().map(|(name, png)| Block::Image {
+        caption: caption(name),
+        path: format!("figures/{name}.png"),
+        png: png.clone(),
+    }));
     rep.push(Block::Heading(1, "Learning".into()));
     let g = learner.gains_file();
     rep.push(Block::Para(format!(

@@ -1,0 +1,554 @@
+//! How far the claims' verdicts carry: on held-out plants, and under the choices the paper
+//! leaves open (docs/metrics.md#held-out-plants-and-sensitivity).
+//!
+//! - **Held-out plants.** Plant `i` of the held-out set is sample `i` of the `[sweep]` of
+//!   `paper_sweep.toml` (its values from the sweep seed, its plant seed
+//!   `seeds::sample_seed(sweep.seed, i)`), applied to the step, sine and learning scenarios.
+//!   The learned gains are judged there without re-learning; [`check_disjoint`] refuses a
+//!   held-out plant seed that a learning run also used. Claim 1 is judged per plant as
+//!   "the learned gains' cost is at most 20 % of the nominal gains' cost"; claims 2 to 5 by
+//!   their own criteria.
+//! - **Sensitivity.** Each [`Variant`] edits the three paper scenarios (never the learner),
+//!   re-learns and re-judges the claims on the nominal plant.
+//!
+//! Plants and variants run in parallel on the current rayon pool; results are collected in
+//! order, so they are identical at any thread count.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+
+use crate::claims::{self, Evidence, HeldOut};
+use crate::config::controller::{ControllerConfig, FeedbackGains, PerJoint};
+use crate::config::scenario::{InitialConfig, ScenarioConfig};
+use crate::config::sweep::SweepConfig;
+use crate::error::{Context, Error, Result};
+use crate::learn::{LearnRow, Learner};
+use crate::plant::config::{JointPerturbation, PlantConfig};
+use crate::plant::Plant;
+use crate::run::Observer;
+use crate::run::StepRecord;
+use crate::scenario::ControllerRun;
+
+/// Held-out plants the reproduction evaluates.
+pub const HELD_OUT_PLANTS: usize = 200;
+
+/// The controllers the claims compare (computed torque is left out of the held-out runs).
+const CLAIMED: [&str; 3] = ["PD", "PDR", "PDRF"];
+
+/// The torque limits of the "realistic limits" variant and claim 4's limited runs [N m],
+/// joint 1 then joint 2 (docs/metrics.md#held-out-plants-and-sensitivity says why).
+pub const TORQUE_LIMITS: [f64; 2] = [50.0, 15.0];
+
+/// The three paper scenarios, each with the folder its paths resolve against.
+#[derive(Debug, Clone)]
+pub struct PaperConfigs {
+    pub learn: (ScenarioConfig, PathBuf),
+    pub step: (ScenarioConfig, PathBuf),
+    pub sine: (ScenarioConfig, PathBuf),
+}
+
+impl PaperConfigs {
+    /// Loads paper_learn.toml, paper_step.toml and paper_sine.toml from `dir`.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let one = |f: &str| {
+            let p = dir.join(f);
+            ScenarioConfig::load(&p).with_context(|| format!("loading {}", p.display()))
+        };
+        Ok(PaperConfigs {
+            learn: one("paper_learn.toml")?,
+            step: one("paper_step.toml")?,
+            sine: one("paper_sine.toml")?,
+        })
+    }
+
+    fn all_mut(&mut self) -> [&mut ScenarioConfig; 3] {
+        [&mut self.learn.0, &mut self.step.0, &mut self.sine.0]
+    }
+}
+
+/// `cfg` with every PDRF controller replaced by the same robust law with `gains` written in
+/// (no gains file read), and only the controllers in `keep` (all when empty).
+pub fn with_gains(cfg: &ScenarioConfig, gains: &FeedbackGains, keep: &[&str]) -> ScenarioConfig {
+    let mut c = cfg.clone();
+    if !keep.is_empty() {
+        c.controllers.retain(|k| keep.contains(&k.name()));
+    }
+    for k in c.controllers.iter_mut() {
+        if let ControllerConfig::Pdrf {
+            name,
+            s,
+            kappa,
+            bound,
+            ..
+        } = k
+        {
+            *k = ControllerConfig::Pdr {
+                name: name.clone(),
+                kp: gains.kp.clone(),
+                kd: gains.kd.clone(),
+                s: s.clone(),
+                kappa: kappa.clone(),
+                bound: bound.clone(),
+            };
+        }
+    }
+    c
+}
+
+/// Runs a scenario's controllers.
+fn run(cfg: &ScenarioConfig, dir: &Path, what: &str) -> Result<Vec<ControllerRun>> {
+    let mut sc = cfg
+        .build(dir)
+        .with_context(|| format!("building the {what}"))?;
+    sc.run_all()
+}
+
+/// Learns on a learning scenario; the rows and the learned (final) gains.
+pub fn learn(cfg: &ScenarioConfig, dir: &Path) -> Result<(Vec<LearnRow>, FeedbackGains)> {
+    let sc = cfg.build(dir).context("building the learning scenario")?;
+    let mut learner = Learner::new(sc).context("setting up the learning")?;
+    let total = learner.config().iterations;
+    while learner.done() < total {
+        learner.step()?;
+    }
+    if learner.tuner().state().first_cost.is_none() {
+        return Err(Error::Config(format!(
+            "every one of the {total} learning iterations diverged; no gains were learned"
+        )));
+    }
+    Ok((learner.rows().to_vec(), learner.gains_file().final_gains))
+}
+
+/// Every plant seed a learning run of `cfg` uses: its plant seed, and with `vary_seed` the
+/// seed of every iteration.
+pub fn learning_seeds(cfg: &ScenarioConfig) -> BTreeSet<u64> {
+    let mut out = BTreeSet::from([cfg.plant.seed]);
+    if let Some(l) = &cfg.learning {
+        if l.vary_seed {
+            out.extend(
+                (0..l.iterations as usize).map(|i| crate::seeds::sample_seed(cfg.plant.seed, i)),
+            );
+        }
+    }
+    out
+}
+
+/// The plant seeds of the first `n` held-out plants.
+pub fn held_out_seeds(sweep: &SweepConfig, n: usize) -> Vec<u64> {
+    (0..n)
+        .map(|i| crate::seeds::sample_seed(sweep.seed, i))
+        .collect()
+}
+
+/// Fails when a held-out plant seed is also a learning seed.
+pub fn check_disjoint(held_out: &[u64], learning: &BTreeSet<u64>) -> Result<()> {
+    match held_out.iter().position(|s| learning.contains(s)) {
+        Some(i) => Err(Error::Config(format!(
+            "held-out plant {} has seed {}, which a learning run also uses; choose another [sweep] seed",
+            i + 1,
+            held_out[i]
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The nominal gains of the learning scenario's learned controller.
+fn nominal_gains(learn: &ScenarioConfig) -> Result<FeedbackGains> {
+    let name = learn.learning.as_ref().map(|l| l.controller.as_str());
+    learn
+        .controllers
+        .iter()
+        .find_map(|c| match c {
+            ControllerConfig::Pdr {
+                name: n, kp, kd, ..
+            } if Some(n.as_str()) == name => Some(FeedbackGains {
+                kp: kp.clone(),
+                kd: kd.clone(),
+            }),
+            _ => None,
+        })
+        .ok_or_else(|| {
+            Error::Config("the learning scenario names no PDR controller to learn".into())
+        })
+}
+
+/// The learning cost Q = integral of e^T C1 e + e_dot^T C2 e_dot (paper Eq. 23) of one run.
+struct Cost {
+    c1: Vec<f64>,
+    c2: Vec<f64>,
+    dt: f64,
+    q: f64,
+}
+
+impl Observer for Cost {
+    fn record(&mut self, r: &StepRecord) {
+        for j in 0..r.q.len() {
+            let (e, ed) = (r.q[j] - r.q_ref[j], r.qd[j] - r.qd_ref[j]);
+            self.q += (self.c1[j] * e * e + self.c2[j] * ed * ed) * self.dt;
+        }
+    }
+
+    fn wants_lyapunov(&self) -> bool {
+        false
+    }
+}
+
+/// The learning cost of one run of the learning scenario's learned controller with `gains`
+/// (`None`: the run diverged).
+fn learning_cost(cfg: &ScenarioConfig, dir: &Path, gains: &FeedbackGains) -> Result<Option<f64>> {
+    let l = cfg
+        .learning
+        .as_ref()
+        .ok_or_else(|| Error::Config("the learning scenario has no [learning]".into()))?;
+    let mut c = cfg.clone();
+    for k in c.controllers.iter_mut() {
+        if let ControllerConfig::Pdr { name, kp, kd, .. } = k {
+            if *name == l.controller {
+                (*kp, *kd) = (gains.kp.clone(), gains.kd.clone());
+            }
+        }
+    }
+    let mut sc = c.build(dir).context("building the learning scenario")?;
+    let k = sc
+        .controller_index(&l.controller)
+        .ok_or_else(|| Error::Config(format!("no controller '{}'", l.controller)))?;
+    let mut obs = Cost {
+        c1: l.c1.clone(),
+        c2: l.c2.clone(),
+        dt: sc.plant.control_period(),
+        q: 0.0,
+    };
+    let out = sc.simulate(k, &mut obs)?;
+    Ok(out.diverged.is_none().then_some(obs.q))
+}
+
+/// One held-out plant: the verdicts of claims 1 to 5.
+fn judge_plant(
+    cfgs: &PaperConfigs,
+    sweep: &SweepConfig,
+    i: usize,
+    gains: &FeedbackGains,
+    nominal: &FeedbackGains,
+) -> Result<Vec<bool>> {
+    let values = sweep.draw(i);
+    let on_plant = |c: &ScenarioConfig| -> Result<ScenarioConfig> {
+        let mut c = with_gains(c, gains, &CLAIMED);
+        crate::sweep::apply_sample(sweep, &mut c.plant, i, &values)
+            .with_context(|| format!("held-out plant {}", i + 1))?;
+        Ok(c)
+    };
+    let step = run(&on_plant(&cfgs.step.0)?, &cfgs.step.1, "held-out step")?;
+    let sine = run(&on_plant(&cfgs.sine.0)?, &cfgs.sine.1, "held-out sine")?;
+    let mut v = claims::verdicts(&Evidence {
+        learning: &[],
+        step: &step,
+        sine: &sine,
+        sine_limited: None,
+    });
+    let mut lc = cfgs.learn.0.clone();
+    crate::sweep::apply_sample(sweep, &mut lc.plant, i, &values)?;
+    let q_nominal = learning_cost(&lc, &cfgs.learn.1, nominal)?;
+    let q_learned = learning_cost(&lc, &cfgs.learn.1, gains)?;
+    v[0] = matches!((q_nominal, q_learned), (Some(a), Some(b)) if b <= 0.2 * a);
+    Ok(v)
+}
+
+/// The fraction of the first `n` held-out plants of `sweep` on which each claim holds with
+/// `gains` (claim order).
+pub fn held_out(
+    cfgs: &PaperConfigs,
+    sweep: &SweepConfig,
+    gains: &FeedbackGains,
+    n: usize,
+) -> Result<Vec<HeldOut>> {
+    sweep.check(&cfgs.sine.0.plant)?;
+    let nominal = nominal_gains(&cfgs.learn.0)?;
+    let per: Vec<Vec<bool>> = (0..n)
+        .into_par_iter()
+        .map(|i| judge_plant(cfgs, sweep, i, gains, &nominal))
+        .collect::<Result<_>>()?;
+    let claims = per.first().map_or(0, Vec::len);
+    Ok((0..claims)
+        .filter_map(|c| HeldOut::from_counts(per.iter().filter(|v| v[c]).count(), n))
+        .collect())
+}
+
+/// One edit of the open choices.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Edit {
+    /// The learning's upper gain bounds (kp1, kd1, kp2, kd2, ...).
+    GainMax(Vec<f64>),
+    /// The learning's upper gain bounds times a factor.
+    GainMaxScale(f64),
+    /// The learning's iterations times a factor.
+    Iterations(f64),
+    /// The plant seed of all three scenarios.
+    Seed(u64),
+    /// Each learning iteration starts at rest at q = 0 instead of on the reference.
+    FromRest,
+    /// Torque limits per joint [N m] on the plant of all three scenarios.
+    TorqueLimits(Vec<f64>),
+    /// kappa of every robust controller (PDR, PDRF and the learned one).
+    Kappa(f64),
+}
+
+/// A variant of the open choices: a label and the edit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variant {
+    pub name: String,
+    pub edit: Edit,
+}
+
+/// The variants of the reproduction's sensitivity study (the baseline, the scenarios as
+/// they are, is not among them).
+pub fn variants() -> Vec<Variant> {
+    let v = |name: &str, edit| Variant {
+        name: name.into(),
+        edit,
+    };
+    vec![
+        v(
+            "gain box: upper bounds at the paper's learned gains (1200, 120, 300, 20)",
+            Edit::GainMax(vec![1200.0, 120.0, 300.0, 20.0]),
+        ),
+        v("gain box: twice the upper bounds", Edit::GainMaxScale(2.0)),
+        v("iterations: half", Edit::Iterations(0.5)),
+        v("iterations: double", Edit::Iterations(2.0)),
+        v("seed 2", Edit::Seed(2)),
+        v("seed 3", Edit::Seed(3)),
+        v("learning starts at rest", Edit::FromRest),
+        v(
+            "torque limits 50 / 15 N m (learning and comparisons)",
+            Edit::TorqueLimits(TORQUE_LIMITS.to_vec()),
+        ),
+        v("kappa 5 (10 x the scenarios' 0.5)", Edit::Kappa(5.0)),
+    ]
+}
+
+/// Sets a torque limit on every joint of a plant configuration (joints named as in
+/// `names`, limits in the same order).
+pub fn set_torque_limits(plant: &mut PlantConfig, names: &[String], limits: &[f64]) {
+    let joints = &mut plant.perturbation.joints;
+    for (name, lim) in names.iter().zip(limits) {
+        let idx = match joints.iter().position(|j| &j.joint == name) {
+            Some(i) => i,
+            None => {
+                joints.push(JointPerturbation {
+                    joint: name.clone(),
+                    damping: None,
+                    damping_scale: None,
+                    frictionloss: None,
+                    armature: None,
+                    torque_limit: None,
+                });
+                joints.len() - 1
+            }
+        };
+        joints[idx].torque_limit = Some(*lim);
+    }
+}
+
+/// The joint names of the paper arm's plant, in order.
+pub const PAPER_JOINTS: [&str; 2] = ["joint1", "joint2"];
+
+/// Applies an edit to the three scenarios.
+pub fn apply(cfgs: &mut PaperConfigs, edit: &Edit) -> Result<()> {
+    let learning = cfgs
+        .learn
+        .0
+        .learning
+        .as_mut()
+        .ok_or_else(|| Error::Config("paper_learn.toml has no [learning]".into()))?;
+    match edit {
+        Edit::GainMax(m) => learning.es.max = m.clone(),
+        Edit::GainMaxScale(f) => learning.es.max.iter_mut().for_each(|m| *m *= f),
+        Edit::Iterations(f) => {
+            learning.iterations = ((learning.iterations as f64 * f).round() as u64).max(1)
+        }
+        Edit::Seed(s) => cfgs.all_mut().into_iter().for_each(|c| c.plant.seed = *s),
+        Edit::FromRest => {
+            let n = PAPER_JOINTS.len();
+            cfgs.learn.0.initial = Some(InitialConfig {
+                q: vec![0.0; n],
+                qd: vec![0.0; n],
+                keyframe: None,
+            });
+        }
+        Edit::TorqueLimits(l) => {
+            let names: Vec<String> = PAPER_JOINTS.iter().map(|s| s.to_string()).collect();
+            for c in cfgs.all_mut() {
+                set_torque_limits(&mut c.plant, &names, l);
+            }
+        }
+        Edit::Kappa(k) => {
+            for c in cfgs.all_mut() {
+                for ctrl in c.controllers.iter_mut() {
+                    if let ControllerConfig::Pdr { kappa, .. }
+                    | ControllerConfig::Pdrf { kappa, .. } = ctrl
+                    {
+                        *kappa = PerJoint::All(*k);
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One variant's outcome: the learned gains and the verdicts of claims 1 to 5.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VariantOutcome {
+    pub name: String,
+    pub gains: FeedbackGains,
+    pub verdicts: Vec<bool>,
+}
+
+/// Re-learns and re-judges under one variant.
+pub fn judge_variant(base: &PaperConfigs, v: &Variant) -> Result<VariantOutcome> {
+    let mut cfgs = base.clone();
+    apply(&mut cfgs, &v.edit)?;
+    let ctx = || format!("sensitivity variant '{}'", v.name);
+    let (rows, gains) = learn(&cfgs.learn.0, &cfgs.learn.1).with_context(ctx)?;
+    let step = run(
+        &with_gains(&cfgs.step.0, &gains, &CLAIMED),
+        &cfgs.step.1,
+        "step",
+    )
+    .with_context(ctx)?;
+    let sine = run(
+        &with_gains(&cfgs.sine.0, &gains, &CLAIMED),
+        &cfgs.sine.1,
+        "sine",
+    )
+    .with_context(ctx)?;
+    let verdicts = claims::verdicts(&Evidence {
+        learning: &rows,
+        step: &step,
+        sine: &sine,
+        sine_limited: None,
+    });
+    Ok(VariantOutcome {
+        name: v.name.clone(),
+        gains,
+        verdicts,
+    })
+}
+
+/// Every variant, in parallel (each learning is sequential), in the order given.
+pub fn sensitivity(base: &PaperConfigs, vs: &[Variant]) -> Result<Vec<VariantOutcome>> {
+    vs.par_iter().map(|v| judge_variant(base, v)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> PaperConfigs {
+        PaperConfigs::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")).unwrap()
+    }
+
+    #[test]
+    fn written_in_gains_run_like_the_gains_file() {
+        let cfgs = paper();
+        let text = std::fs::read_to_string(cfgs.sine.1.join("paper_gains.toml")).unwrap();
+        let file: crate::config::learning::GainsFile = toml::from_str(&text).unwrap();
+        let from_file = run(&cfgs.sine.0, &cfgs.sine.1, "sine").unwrap();
+        let inline = run(
+            &with_gains(&cfgs.sine.0, &file.final_gains, &CLAIMED),
+            &cfgs.sine.1,
+            "sine",
+        )
+        .unwrap();
+        let pick = |runs: &[ControllerRun]| {
+            runs.iter()
+                .find(|r| r.name == "PDRF")
+                .unwrap()
+                .metrics
+                .clone()
+        };
+        assert_eq!(pick(&from_file), pick(&inline));
+        assert_eq!(inline.len(), 3, "computed torque is left out");
+    }
+
+    #[test]
+    fn held_out_seeds_are_disjoint_from_the_learning_seeds() {
+        let cfgs = paper();
+        let sweep_path = cfgs.sine.1.join("paper_sweep.toml");
+        let (sw, _) = ScenarioConfig::load(&sweep_path).unwrap();
+        let sweep = sw.sweep.unwrap();
+        let held = held_out_seeds(&sweep, HELD_OUT_PLANTS);
+        assert_eq!(held.iter().collect::<BTreeSet<_>>().len(), HELD_OUT_PLANTS);
+        let mut learning = learning_seeds(&cfgs.learn.0);
+        for v in variants() {
+            let mut c = cfgs.clone();
+            apply(&mut c, &v.edit).unwrap();
+            learning.extend(learning_seeds(&c.learn.0));
+        }
+        assert!(learning.contains(&1) && learning.contains(&2) && learning.contains(&3));
+        check_disjoint(&held, &learning).unwrap();
+        // A learning run on held-out plant 5's seed is refused, naming the plant.
+        learning.insert(held[4]);
+        let e = check_disjoint(&held, &learning).unwrap_err().to_string();
+        assert!(e.contains("held-out plant 5"), "{e}");
+        // With vary_seed, every iteration's seed counts.
+        let mut lc = cfgs.learn.0.clone();
+        lc.learning.as_mut().unwrap().vary_seed = true;
+        assert_eq!(learning_seeds(&lc).len(), 501);
+    }
+
+    #[test]
+    fn held_out_fractions_are_the_same_on_one_and_two_threads() {
+        let cfgs = paper();
+        let (sw, _) = ScenarioConfig::load(&cfgs.sine.1.join("paper_sweep.toml")).unwrap();
+        let sweep = sw.sweep.unwrap();
+        let text = std::fs::read_to_string(cfgs.sine.1.join("paper_gains.toml")).unwrap();
+        let file: crate::config::learning::GainsFile = toml::from_str(&text).unwrap();
+        let on = |t: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .unwrap()
+                .install(|| held_out(&cfgs, &sweep, &file.final_gains, 4).unwrap())
+        };
+        let (a, b) = (on(1), on(2));
+        assert_eq!(a, b);
+        assert_eq!(a.len(), 5);
+        assert!(a.iter().all(|h| h.n == 4 && h.holds <= 4));
+    }
+
+    #[test]
+    fn edits_change_what_they_name() {
+        let base = paper();
+        let mut c = base.clone();
+        apply(&mut c, &Edit::GainMaxScale(2.0)).unwrap();
+        assert_eq!(
+            c.learn.0.learning.as_ref().unwrap().es.max,
+            vec![4000.0, 400.0, 1000.0, 100.0]
+        );
+        let mut c = base.clone();
+        apply(&mut c, &Edit::Iterations(0.5)).unwrap();
+        assert_eq!(c.learn.0.learning.as_ref().unwrap().iterations, 250);
+        let mut c = base.clone();
+        apply(&mut c, &Edit::TorqueLimits(vec![50.0, 15.0])).unwrap();
+        for s in [&c.learn.0, &c.step.0, &c.sine.0] {
+            let lims: Vec<_> = s
+                .plant
+                .perturbation
+                .joints
+                .iter()
+                .map(|j| j.torque_limit)
+                .collect();
+            assert_eq!(lims, vec![Some(50.0), Some(15.0)]);
+        }
+        let mut c = base.clone();
+        apply(&mut c, &Edit::FromRest).unwrap();
+        assert_eq!(c.learn.0.initial.as_ref().unwrap().qd, vec![0.0, 0.0]);
+        assert_eq!(
+            c.step.0.fingerprint(),
+            base.step.0.fingerprint(),
+            "the comparisons are untouched"
+        );
+    }
+}
