@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs, idempotently and only where missing, what cobot-track needs to build and run:
-#   - Debian's libosmesa6-dev (offscreen rendering without a display) and
-#     fonts-dejavu-core (the font of the figures),
+#   - Debian's libosmesa6-dev (offscreen rendering without a display),
+#     fonts-dejavu-core (the font of the figures) and chromium (the test that lays out
+#     report.html in a headless browser),
 #   - MuJoCo 3.17.0's shared library and headers, taken from PyPI's mujoco==3.17.0 wheel,
 #     into the git-ignored folder .deps/mujoco of this repository.
 # Nothing is downloaded from anywhere but the package registries.
@@ -13,9 +14,10 @@ version="3.17.0"
 
 log() { printf 'setup: %s\n' "$*" >&2; }
 
-# --- Debian packages: OSMesa (renders), DejaVu Sans (text in figures) ---------
+# --- Debian packages: OSMesa (renders), DejaVu Sans (text in figures), Chromium
+# (the report layout test) ---------------------------------------------------
 missing=()
-for pkg in libosmesa6-dev fonts-dejavu-core; do
+for pkg in libosmesa6-dev fonts-dejavu-core chromium; do
     if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'install ok installed'; then
         missing+=("$pkg")
     fi
@@ -53,4 +55,4 @@ PY
     rm -rf "$dest"
     mv "$dest.partial" "$dest"
 fi
-log "MuJoCo $version in .deps/mujoco; OSMesa and DejaVu fonts present"
+log "MuJoCo $version in .deps/mujoco; OSMesa, DejaVu fonts and Chromium present"
