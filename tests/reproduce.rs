@@ -6,6 +6,67 @@ mod common;
 
 use common::{assert_clean_failure, root, run, run_in};
 
+/// A claim's verdict recomputed from its measured values, for the claims whose criterion
+/// reads only them (3: sine ordering and bound; 4: effort ratio from 0.5 s on; 5: step
+/// threshold).
+fn recomputed(c: &serde_json::Value) -> Option<bool> {
+    let m = &c["measured"];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    match c["id"].as_u64()? {
+        3 => Some(m.as_array()?.iter().all(|j| {
+            let e = &j["ss_max_abs_deg"];
+            let (pd, pdr, pdrf) = (f(&e["PD"]), f(&e["PDR"]), f(&e["PDRF"]));
+            pdrf < pdr && pdr < pd && pdrf <= 0.05
+        })),
+        4 => {
+            let r = f(&m["sine_PDRF_over_PDR"]["after_0_5_s"]);
+            Some(r > 1.0 && r <= 1.5)
+        }
+        5 => {
+            let e = &m["ss_max_abs_deg"];
+            Some(f(&e["PDR"]) < 0.025 && f(&e["PDRF"]) < 0.025 && f(&e["PD"]) > 0.025)
+        }
+        _ => None,
+    }
+}
+
+/// Checks one claim of claims.json: verdict consistent with what was measured, the held-out
+/// fraction with its interval, and the sensitivity list.
+fn check_claim(c: &serde_json::Value, variants: usize) {
+    let id = c["id"].as_u64().unwrap();
+    assert!(!c["measured"].is_null(), "claim {id} measured nothing");
+    assert!(
+        c["summary"].as_str().unwrap().len() > 20,
+        "claim {id}: {}",
+        c["summary"]
+    );
+    if let Some(v) = recomputed(c) {
+        assert_eq!(
+            c["holds"].as_bool().unwrap(),
+            v,
+            "claim {id}: {}",
+            c["measured"]
+        );
+    }
+    let h = &c["held_out"];
+    let (frac, n) = (h["fraction"].as_f64().unwrap(), h["n"].as_u64().unwrap());
+    let (lo, hi) = (
+        h["ci95"][0].as_f64().unwrap(),
+        h["ci95"][1].as_f64().unwrap(),
+    );
+    assert!(n >= 200, "claim {id}: {n} held-out plants");
+    assert_eq!(h["holds"].as_u64().unwrap() as f64 / n as f64, frac);
+    assert!(
+        0.0 <= lo && lo <= frac && frac <= hi && hi <= 1.0,
+        "claim {id}: {h}"
+    );
+    let s = c["sensitivity"].as_array().unwrap();
+    assert_eq!(s.len(), variants, "claim {id}");
+    assert!(s
+        .iter()
+        .all(|v| v["holds"].is_boolean() && v["variant"].is_string()));
+}
+
 #[test]
 fn reproduce_writes_claims_figures_report_and_render() {
     let dir = tempfile::tempdir().unwrap();
@@ -16,17 +77,36 @@ fn reproduce_writes_claims_figures_report_and_render() {
         serde_json::from_str(&std::fs::read_to_string(out.join("claims.json")).unwrap()).unwrap();
     let claims = claims.as_array().unwrap();
     assert_eq!(claims.len(), 5);
+    let variants = cobot_track::verdicts::variants().len();
     for (i, c) in claims.iter().enumerate() {
         assert_eq!(c["id"].as_u64().unwrap(), i as u64 + 1);
-        assert!(c["holds"].is_boolean());
-        assert!(!c["measured"].is_null(), "claim {} measured nothing", i + 1);
+        check_claim(c, variants);
     }
     // Claim 1 is the learning acceptance: the cost falls below a fifth of the first.
     let m1 = &claims[0]["measured"];
     assert!(m1["last_over_first"].as_f64().unwrap() <= 0.2, "{m1}");
-    assert!(std::fs::read_to_string(out.join("claims.md"))
-        .unwrap()
-        .contains("| 3 |"));
+    // Some open choice changes some verdict (the audit found several).
+    let changed = claims.iter().any(|c| {
+        c["sensitivity"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|v| v["holds"] != c["holds"])
+    });
+    assert!(changed, "no variant changes any verdict");
+    let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
+    assert!(
+        md.contains("| 3 |") && md.contains("| variant | claim 1 |"),
+        "{md}"
+    );
+    // One row per variant plus the baseline.
+    let sens_rows = md
+        .lines()
+        .skip_while(|l| !l.starts_with("| variant"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .count();
+    assert_eq!(sens_rows, variants + 1, "{md}");
     for f in [
         "fig01_learning_cost",
         "fig02_step_joint1",
@@ -53,16 +133,136 @@ fn reproduce_writes_claims_figures_report_and_render() {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("The paper&#39;s claims") || html.contains("The paper's claims"));
     assert!(html.matches("data:image/png;base64,").count() >= 9);
+    assert!(
+        !html.contains("{\"") && !html.contains("{&quot;"),
+        "raw JSON in the report"
+    );
+    assert!(html.contains("<figcaption>Fig. 2: 10-degree step response of joint 1"));
     for sub in [
         "learn/gains.toml",
         "learn/learning.csv",
         "step/metrics.json",
         "sine/PDRF.csv",
         "sine/report.html",
+        "sine_limited/metrics.json",
+        "sensitivity.json",
     ] {
         assert!(out.join(sub).is_file(), "missing {sub}");
     }
     assert!(!dir.path().join("paper.checkpoint.json").exists());
+    check_layout_in_chromium(&out.join("report.html"));
+}
+
+/// The Chromium binary on PATH, if any.
+fn chromium() -> Option<std::path::PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    ["chromium", "chromium-browser"].iter().find_map(|name| {
+        std::env::split_paths(&path)
+            .map(|d| d.join(name))
+            .find(|p| p.is_file())
+    })
+}
+
+/// Lays `html` out in headless Chromium at 1366 x 768: (page width, window width, images,
+/// images that did not decode). `None` without Chromium.
+fn layout(html: &str) -> Option<[u64; 4]> {
+    let bin = chromium()?;
+    let dir = tempfile::tempdir().unwrap();
+    let page = dir.path().join("page.html");
+    // The marker is built at run time, so the script's own text never matches it.
+    let probe = "<script>window.addEventListener('load',()=>{const im=[...document.images];\
+        const bad=im.filter(i=>!(i.complete&&i.naturalWidth>0)).length;\
+        const p=document.createElement('pre');p.textContent='LAY'+'OUT '+\
+        document.documentElement.scrollWidth+' '+window.innerWidth+' '+im.length+' '+bad+\
+        ' END';document.body.appendChild(p);});</script></body>";
+    std::fs::write(&page, html.replace("</body>", probe)).unwrap();
+    let out = std::process::Command::new(bin)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--window-size=1366,768",
+            "--virtual-time-budget=20000",
+            "--dump-dom",
+        ])
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&out.stdout);
+    let line = dom
+        .split("LAYOUT ")
+        .nth(1)
+        .and_then(|s| s.split(" END").next())
+        .unwrap_or_else(|| {
+            panic!(
+                "no layout line; stderr: {}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    let v: Vec<u64> = line
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    Some([v[0], v[1], v[2], v[3]])
+}
+
+/// Checks `report` is no wider than a 1366 px window and every image decodes; skipped,
+/// with a message, without Chromium.
+fn check_layout_in_chromium(report: &std::path::Path) {
+    let Some([width, window, images, broken]) = layout(&std::fs::read_to_string(report).unwrap())
+    else {
+        eprintln!(
+            "SKIPPED: the report layout check needs `chromium` on PATH (scripts/setup.sh installs it)"
+        );
+        return;
+    };
+    assert!(
+        width <= window,
+        "the page is {width} px wide in a {window} px window"
+    );
+    assert!(images >= 9, "{images} images");
+    assert_eq!(broken, 0, "{broken} of {images} images did not load");
+}
+
+#[test]
+fn the_layout_check_catches_a_wide_page_and_a_broken_image() {
+    let page = "<!DOCTYPE html><html><body><div style=\"width:3000px\">wide</div>\
+        <img src=\"data:image/png;base64,AAAA\"></body></html>";
+    let Some([width, window, images, broken]) = layout(page) else {
+        eprintln!("SKIPPED: the layout check needs `chromium` on PATH");
+        return;
+    };
+    assert!(width > window, "{width} <= {window}");
+    assert_eq!((images, broken), (1, 1));
+}
+
+#[test]
+fn reproduce_quick_skips_the_sensitivity_study() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("paper");
+    let r = run(&[
+        "reproduce",
+        "--quick",
+        "--no-video",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert!(
+        r.stdout.contains("sensitivity study skipped (--quick)"),
+        "{}",
+        r.stdout
+    );
+    let claims: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("claims.json")).unwrap()).unwrap();
+    for c in claims.as_array().unwrap() {
+        assert!(c["sensitivity"].as_array().unwrap().is_empty());
+        assert!(c["held_out"]["n"].as_u64().unwrap() >= 200);
+    }
+    let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
+    assert!(md.contains("sensitivity study was skipped"), "{md}");
+    assert!(!out.join("sensitivity.json").exists());
 }
 
 #[test]
