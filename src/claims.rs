@@ -530,6 +530,9 @@ mod tests {
                 signal: 0.0,
                 highpass: 0.0,
                 theta: vec![],
+                gradient: vec![],
+                tracking: None,
+                effort: None,
             })
             .collect()
     }

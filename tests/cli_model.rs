@@ -378,3 +378,38 @@ fn missing_visual_mesh_is_a_notice() {
     assert_eq!(v["H"], plain["H"]);
     assert_eq!(v["bias"], plain["bias"]);
 }
+
+#[test]
+fn a_state_whose_dynamics_overflow_is_an_error_not_nulls() {
+    // qd = 1e200: C is finite (about 1e198) but the bias C qd overflows to infinity.
+    let r = run(&[
+        "model",
+        "--nominal",
+        "models/two_link.urdf",
+        "--q",
+        "0.3,0.5",
+        "--qd",
+        "1e200,0",
+    ]);
+    assert_clean_failure(&r, "not finite");
+    assert!(r.stdout.is_empty(), "{}", r.stdout);
+}
+
+#[test]
+fn a_xacro_plant_is_refused_like_a_xacro_nominal() {
+    let tmp = tempfile::tempdir().unwrap();
+    let f = tmp.path().join("arm.urdf.xacro");
+    std::fs::write(&f, TWO_LINK).unwrap();
+    let r = run(&[
+        "model",
+        "--nominal",
+        "models/two_link.urdf",
+        "--q",
+        "0.3,0.5",
+        "--qd",
+        "0,0",
+        "--plant",
+        &f.display().to_string(),
+    ]);
+    assert_clean_failure(&r, "xacro");
+}

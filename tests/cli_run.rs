@@ -371,3 +371,55 @@ fn an_unknown_payload_costs_every_controller_on_the_6_dof_arm() {
         }
     }
 }
+
+#[cfg(unix)]
+#[test]
+fn a_symlinked_scenario_resolves_paths_beside_the_file_it_points_to() {
+    // A link in a folder whose ../models holds a decoy arm: the run must use the models
+    // beside the real scenario, not the decoy.
+    let tmp = tempfile::tempdir().unwrap();
+    let real = tmp.path().join("project/scenarios");
+    std::fs::create_dir_all(&real).unwrap();
+    std::fs::create_dir_all(tmp.path().join("project/models")).unwrap();
+    for f in ["two_link.urdf", "two_link.xml"] {
+        std::fs::copy(
+            root(&format!("models/{f}")),
+            tmp.path().join("project/models").join(f),
+        )
+        .unwrap();
+    }
+    let text = std::fs::read_to_string(root("scenarios/paper_sine.toml"))
+        .unwrap()
+        .replace("duration = 10.0", "duration = 1.0")
+        .replace("steady_state_window = 2.0", "steady_state_window = 0.5");
+    std::fs::write(real.join("sine.toml"), &text).unwrap();
+    std::fs::copy(
+        root("scenarios/paper_gains.toml"),
+        real.join("paper_gains.toml"),
+    )
+    .unwrap();
+    let decoy = tmp.path().join("elsewhere/models");
+    std::fs::create_dir_all(&decoy).unwrap();
+    std::fs::write(decoy.join("two_link.xml"), "<mujoco><worldbody/></mujoco>").unwrap();
+    std::fs::write(decoy.join("two_link.urdf"), "<robot name='decoy'/>").unwrap();
+    let links = tmp.path().join("elsewhere/s");
+    std::fs::create_dir_all(&links).unwrap();
+    std::os::unix::fs::symlink(real.join("sine.toml"), links.join("link.toml")).unwrap();
+    let out = tmp.path().join("res");
+    let r = run_in(
+        tmp.path(),
+        &[
+            "run",
+            "elsewhere/s/link.toml",
+            "--out",
+            &out.display().to_string(),
+        ],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let resolved = std::fs::read_to_string(out.join("scenario.resolved.toml")).unwrap();
+    assert!(
+        resolved.contains("project/scenarios/../models/two_link.xml"),
+        "{resolved}"
+    );
+    assert!(!resolved.contains("elsewhere"), "{resolved}");
+}

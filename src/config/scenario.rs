@@ -196,7 +196,15 @@ impl ScenarioConfig {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default();
         }
-        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        // Paths resolve relative to the scenario file itself: through a symbolic link, the
+        // folder of the file it points to (not the link's, which may hold other models).
+        let real = match std::fs::symlink_metadata(path) {
+            Ok(m) if m.file_type().is_symlink() => {
+                std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf())
+            }
+            _ => path.to_path_buf(),
+        };
+        let dir = real.parent().map(Path::to_path_buf).unwrap_or_default();
         Ok((c, dir))
     }
 }

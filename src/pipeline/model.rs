@@ -168,7 +168,13 @@ fn evaluate(m: &TreeModel, s: &State) -> Result<serde_json::Value> {
         "H": rows(&h), "C": rows(&c),
         "G": g.as_slice(), "D": m.damping(), "bias": bias.as_slice(),
     });
-    let mut all: Vec<f64> = h.iter().chain(c.iter()).chain(g.iter()).copied().collect();
+    let mut all: Vec<f64> = h
+        .iter()
+        .chain(c.iter())
+        .chain(g.iter())
+        .chain(bias.iter())
+        .copied()
+        .collect();
     match (&s.v, &s.a) {
         (Some(v), Some(a)) => {
             let n = m.dof();
@@ -234,7 +240,7 @@ pub fn model(
 ) -> Result<serde_json::Value> {
     let Some(file) = mujoco else {
         if !arm.is_empty() {
-            bail!("--joints and --joint-map need the MuJoCo side (--mujoco or --mjcf)");
+            bail!("--joints and --joint-map need the MuJoCo side (--plant FILE or --mujoco)");
         }
         let (m, notices) = nominal(nominal_file, armature)?;
         let mut out = evaluate(&m, s)?;

@@ -105,6 +105,15 @@ pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
             "model path {path:?} contains a NUL character"
         )));
     }
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("xacro"))
+    {
+        return Err(Error::Config(format!(
+            "{} is a xacro macro file: expand it to a URDF first (`xacro FILE > arm.urdf`, from ROS) and give that",
+            path.display()
+        )));
+    }
     let is_urdf = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
