@@ -242,6 +242,8 @@ impl ScenarioConfig {
         plant: &MujocoPlant,
     ) -> Result<(ChainModel, Arc<dyn Dynamics>, Pairing)> {
         let urdf = dir.join(&self.nominal.urdf);
+        // A device, FIFO or folder is refused as such before its name is looked at.
+        crate::fsguard::check_input(&urdf, "nominal model", crate::fsguard::MAX_MODEL_BYTES)?;
         let is_mjcf = matches!(
             crate::plant::NominalFormat::of(&urdf).map_err(|e| prefix_error("nominal.model", e))?,
             crate::plant::NominalFormat::Mjcf
@@ -252,7 +254,6 @@ impl ScenarioConfig {
                 .map_err(|e| prefix_error("nominal.model", e))?;
             (file.chain, Vec::new(), file.gravity)
         } else {
-            crate::fsguard::check_input(&urdf, "nominal model", crate::fsguard::MAX_MODEL_BYTES)?;
             let (full, mimics) = ChainModel::read_tree_file(&urdf)?;
             let g = nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY);
             (full, mimics, g)

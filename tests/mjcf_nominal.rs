@@ -326,3 +326,44 @@ fn scenario_nominal_from_the_mjcf() {
         .to_string();
     assert!(e.contains("nominal.armature"), "{e}");
 }
+
+/// The same file works as the plant: MuJoCo's side leaves the missing meshes' geoms out too
+/// (their bodies' inertials are explicit), and its dynamics equal the nominal's.
+#[test]
+fn missing_meshes_with_explicit_inertials_load_as_the_plant_too() {
+    use cobot_track::plant::PlantConfig;
+    let dir = tempfile::tempdir().unwrap();
+    let with = MESH_ARM.replace(
+        "MORE",
+        r#"<inertial pos="0.1 0 0" mass="0.8" diaginertia="0.002 0.002 0.001"/>
+          <geom type="mesh" mesh="upper"/>"#,
+    );
+    let path = dir.path().join("arm.xml");
+    std::fs::write(&path, &with).unwrap();
+    let plant = PlantConfig {
+        model: "arm.xml".into(),
+        seed: 1,
+        timestep: None,
+        integrator: None,
+        control_period: None,
+        perturbation: Default::default(),
+    };
+    assert!(plant.build(dir.path()).is_ok());
+    let r = MujocoReference::load(&path).unwrap();
+    let n = mjcf_nominal(&path).unwrap();
+    let tree = TreeModel::new(n.bodies).unwrap().with_gravity(n.gravity);
+    let (q, qd) = ([0.4, -0.3], [0.7, 1.1]);
+    let mj = r.dynamics(&q, &qd).unwrap();
+    let (qv, qdv) = (
+        DVector::from_column_slice(&q),
+        DVector::from_column_slice(&qd),
+    );
+    let h = tree.mass_matrix(&qv);
+    for (a, b) in mj.mass.iter().zip(h.transpose().iter()) {
+        assert!((a - b).abs() < 1e-12, "{a} {b}");
+    }
+    let b = Dynamics::bias(&tree, &qv, &qdv);
+    for (x, y) in mj.bias.iter().zip(b.iter()) {
+        assert!((x - y).abs() < 1e-12, "{x} {y}");
+    }
+}

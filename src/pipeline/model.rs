@@ -76,6 +76,8 @@ fn paired_nominal(
     file: &Path,
     arm: &ArmConfig,
 ) -> Result<(TreeModel, Pairing, MujocoReference, Vec<String>)> {
+    fsguard::check_input(urdf, "nominal model", fsguard::MAX_MODEL_BYTES)
+        .context("loading the nominal model")?;
     let is_mjcf = matches!(
         crate::plant::NominalFormat::of(urdf).context("loading the nominal model")?,
         crate::plant::NominalFormat::Mjcf
@@ -85,8 +87,6 @@ fn paired_nominal(
             .context("loading the nominal model")?;
         (f.chain, Vec::new(), f.gravity, f.notices)
     } else {
-        fsguard::check_input(urdf, "nominal model", fsguard::MAX_MODEL_BYTES)
-            .context("loading the nominal model")?;
         let (full, mimics) =
             ChainModel::read_tree_file(urdf).context("loading the nominal model")?;
         let g = nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY);

@@ -359,14 +359,25 @@ pub(crate) fn tree_bodies(m: &MjModel, path: &Path) -> Result<Vec<TreeBody>> {
 
 /// Compiles the file; when that fails and mesh files are missing, compiles it again without
 /// them if no body takes its inertia from them.
-fn load_for_nominal(path: &Path) -> Result<(MjModel, Vec<String>)> {
+pub(crate) fn load_for_nominal(path: &Path) -> Result<(MjModel, Vec<String>)> {
     match load_model(path) {
         Ok(m) => Ok((m, Vec::new())),
-        Err(e) => match without_missing_meshes(path)? {
-            Some((m, notice)) => Ok((m, vec![notice])),
-            None => Err(e),
-        },
+        // Only a file MuJoCo itself could not compile is retried without its missing meshes;
+        // a FIFO, a device or an oversized file was refused before anything opened it.
+        // (A URDF's meshes are resolved or dropped by its own rewriting, before MuJoCo.)
+        Err(e @ Error::MujocoLoad { .. }) if !is_urdf(path) => {
+            match without_missing_meshes(path)? {
+                Some((m, notice)) => Ok((m, vec![notice])),
+                None => Err(e),
+            }
+        }
+        Err(e) => Err(e),
     }
+}
+
+fn is_urdf(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
 }
 
 /// A mesh asset whose file is not there.

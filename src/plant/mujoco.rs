@@ -169,6 +169,17 @@ pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
     })
 }
 
+/// [`load_model`], or for an MJCF whose mesh files are missing, the model without those
+/// meshes' geoms when no body takes its inertia from them; the notices say what was left out
+/// (and go to the notice sink once).
+fn dynamics_model(path: &Path) -> Result<(MjModel, Vec<String>)> {
+    let (m, notices) = super::mjcf_nominal::load_for_nominal(path)?;
+    for n in &notices {
+        super::urdf_files::notice(n);
+    }
+    Ok((m, notices))
+}
+
 /// Full rotational inertia of body `b` about its COM in body axes.
 pub(crate) fn body_inertia_matrix(m: &MjModel, b: usize) -> Matrix3<f64> {
     let q = m.body_iquat()[b];
@@ -713,8 +724,9 @@ fn sensor_noise(s: Option<&SensorNoiseConfig>, n: usize) -> Result<(Vec<f64>, Ve
 impl MujocoPlant {
     fn new(config: PlantConfig, base: &Path, wanted: &[String]) -> Result<Self> {
         let path = config.model_path(base);
-        let mut m = load_model(&path)?;
-        let mut notices = Vec::new();
+        // Mesh files that are missing leave their geoms out (with a notice) when no body
+        // needs them for its inertia: the dynamics are the file's own.
+        let (mut m, mut notices) = dynamics_model(&path)?;
         let (table, arm) = arm_joints(&m, &path, wanted)?;
         check_couplings(&m, &table, &arm.ids)?;
         switch_off_actuators(&mut m, &arm.ids, &mut notices);
@@ -1118,7 +1130,7 @@ impl MujocoReference {
     /// Compiles `path` (MJCF or URDF); all its joints (hinges and slides, any tree) form the
     /// arm.
     pub fn load(path: &Path) -> Result<Self> {
-        let model = load_model(path)?;
+        let (model, _) = dynamics_model(path)?;
         let table = JointTable::read(&model);
         let ids = table.select_all(path)?;
         let arm = ArmJoints {
@@ -1138,7 +1150,7 @@ impl MujocoReference {
     /// Compiles `path` with the arm joints `joints` (empty: all, as one chain); the others
     /// stay at the model's `qpos0`.
     pub fn load_arm(path: &Path, joints: &[String]) -> Result<Self> {
-        let model = load_model(path)?;
+        let (model, _) = dynamics_model(path)?;
         let (table, arm) = arm_joints(&model, path, joints)?;
         Ok(MujocoReference {
             path: path.to_path_buf(),
