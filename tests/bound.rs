@@ -1,4 +1,5 @@
 //! The derived uncertainty bound, the Eq. 19 check along runs and the `bound` command.
+#![cfg(feature = "mujoco")]
 
 mod common;
 
