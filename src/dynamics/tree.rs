@@ -298,18 +298,8 @@ impl TreeModel {
                 .iter()
                 .enumerate()
                 .map(|(i, b)| TreeBody {
-                    name: b.name.clone(),
-                    joint: b.joint.clone(),
-                    kind: b.kind,
-                    parent: b.parent,
-                    origin: b.origin,
-                    axis: b.axis,
-                    mass: b.mass,
-                    com: b.com,
-                    inertia: b.inertia,
-                    damping: b.damping,
                     armature: armature.get(i).copied().unwrap_or(b.armature),
-                    friction: b.friction,
+                    ..super::urdf::body_to_tree(b)
                 })
                 .collect(),
         )

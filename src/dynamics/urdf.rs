@@ -221,46 +221,14 @@ impl ChainModel {
 
     /// The bodies as plain tree descriptors.
     pub fn tree_bodies(&self) -> Vec<crate::dynamics::TreeBody> {
-        self.bodies
-            .iter()
-            .map(|b| crate::dynamics::TreeBody {
-                name: b.name.clone(),
-                joint: b.joint.clone(),
-                kind: b.kind,
-                parent: b.parent,
-                origin: b.origin,
-                axis: b.axis,
-                mass: b.mass,
-                com: b.com,
-                inertia: b.inertia,
-                damping: b.damping,
-                armature: b.armature,
-                friction: b.friction,
-            })
-            .collect()
+        self.bodies.iter().map(body_to_tree).collect()
     }
 
-    /// A model of plain tree descriptors (e.g. a reduced tree).
+    /// A chain model of plain tree descriptors (the inverse of [`ChainModel::tree_bodies`]).
     pub fn from_tree_bodies(name: &str, bodies: Vec<crate::dynamics::TreeBody>) -> Self {
         ChainModel {
             name: name.to_string(),
-            bodies: bodies
-                .into_iter()
-                .map(|b| Body {
-                    name: b.name,
-                    joint: b.joint,
-                    kind: b.kind,
-                    parent: b.parent,
-                    origin: b.origin,
-                    axis: b.axis,
-                    mass: b.mass,
-                    com: b.com,
-                    inertia: b.inertia,
-                    damping: b.damping,
-                    armature: b.armature,
-                    friction: b.friction,
-                })
-                .collect(),
+            bodies: bodies.iter().map(tree_to_body).collect(),
         }
     }
 
@@ -573,4 +541,40 @@ fn mimics(robot: &urdf_rs::Robot, bodies: &[Body], path: &Path) -> Result<Vec<Mi
         }
     }
     Ok(out)
+}
+
+/// A [`Body`] as a tree descriptor: the same parameters, field for field.
+pub fn body_to_tree(b: &Body) -> crate::dynamics::TreeBody {
+    crate::dynamics::TreeBody {
+        name: b.name.clone(),
+        joint: b.joint.clone(),
+        kind: b.kind,
+        parent: b.parent,
+        origin: b.origin,
+        axis: b.axis,
+        mass: b.mass,
+        com: b.com,
+        inertia: b.inertia,
+        damping: b.damping,
+        armature: b.armature,
+        friction: b.friction,
+    }
+}
+
+/// A tree descriptor as a [`Body`] (the inverse of [`body_to_tree`]).
+pub fn tree_to_body(b: &crate::dynamics::TreeBody) -> Body {
+    Body {
+        name: b.name.clone(),
+        joint: b.joint.clone(),
+        kind: b.kind,
+        parent: b.parent,
+        origin: b.origin,
+        axis: b.axis,
+        mass: b.mass,
+        com: b.com,
+        inertia: b.inertia,
+        damping: b.damping,
+        armature: b.armature,
+        friction: b.friction,
+    }
 }

@@ -32,7 +32,6 @@ use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 use super::mujoco::{body_inertia_matrix, load_model, name_of};
-use crate::dynamics::urdf::Body;
 use crate::dynamics::ChainModel;
 use crate::dynamics::JointKind;
 use crate::dynamics::TreeBody;
@@ -138,20 +137,7 @@ fn chain_of(path: &Path, bodies: &[TreeBody]) -> ChainModel {
             .unwrap_or_default(),
         bodies: bodies
             .iter()
-            .map(|b| Body {
-                name: b.name.clone(),
-                joint: b.joint.clone(),
-                kind: b.kind,
-                parent: b.parent,
-                origin: b.origin,
-                axis: b.axis,
-                mass: b.mass,
-                com: b.com,
-                inertia: b.inertia,
-                damping: b.damping,
-                armature: b.armature,
-                friction: b.friction,
-            })
+            .map(crate::dynamics::urdf::tree_to_body)
             .collect(),
     }
 }
