@@ -971,25 +971,6 @@ impl MujocoPlant {
         self.noise = rng(seed, STREAM_SENSOR);
     }
 
-    /// Wall time of `steps` bare `mj_step` calls on the plant's model (same integrator and
-    /// timestep, constant applied torque, no controller, no logging), for benchmarks. The
-    /// plant is reset afterwards.
-    pub fn time_bare_steps(&mut self, steps: usize) -> Result<std::time::Duration> {
-        let n = self.dof();
-        let q0 = vec![0.0; n];
-        self.reset(&q0, &q0)?;
-        for &a in &self.dof_adr {
-            self.data.qfrc_applied_mut()[a] = 1.0;
-        }
-        let t0 = std::time::Instant::now();
-        for _ in 0..steps {
-            self.data.step();
-        }
-        let dt = t0.elapsed();
-        self.reset(&q0, &q0)?;
-        Ok(dt)
-    }
-
     /// Wall time of bare `mj_step` calls that replay a run open loop: from `(q0, qd0)`, each
     /// control period's applied torques `taus` (row-major, one row per control step) held
     /// for the substeps, minus the plant's disturbance at each physics step, exactly the
