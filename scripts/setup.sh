@@ -1,12 +1,17 @@
 #!/usr/bin/env bash
 # Installs, idempotently and only where missing, what cobot-track needs to build and run:
-#   - Debian's libosmesa6-dev (offscreen rendering without a display),
-#     fonts-dejavu-core (the font of the figures) and chromium (the test that lays out
-#     report.html in a headless browser),
+#   - Debian's libosmesa6-dev (offscreen rendering without a display) and
+#     fonts-dejavu-core (the font of the figures),
 #   - MuJoCo 3.17.0's shared library and headers, taken from PyPI's mujoco==3.17.0 wheel,
 #     into the git-ignored folder .deps/mujoco of this repository.
+# With --tests (the test command), also what only the tests use: chromium (the test that
+# lays out report.html in a headless browser) and valgrind (the instruction counts).
 # Nothing is downloaded from anywhere but the package registries.
 set -euo pipefail
+packages=(libosmesa6-dev fonts-dejavu-core)
+if [ "${1:-}" = "--tests" ]; then
+    packages+=(chromium valgrind)
+fi
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 dest="$root/.deps/mujoco"
@@ -14,10 +19,9 @@ version="3.17.0"
 
 log() { printf 'setup: %s\n' "$*" >&2; }
 
-# --- Debian packages: OSMesa (renders), DejaVu Sans (text in figures), Chromium
-# (the report layout test) ---------------------------------------------------
+# --- Debian packages ----------------------------------------------------------
 missing=()
-for pkg in libosmesa6-dev fonts-dejavu-core chromium; do
+for pkg in "${packages[@]}"; do
     if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'install ok installed'; then
         missing+=("$pkg")
     fi
@@ -55,4 +59,4 @@ PY
     rm -rf "$dest"
     mv "$dest.partial" "$dest"
 fi
-log "MuJoCo $version in .deps/mujoco; OSMesa, DejaVu fonts and Chromium present"
+log "MuJoCo $version in .deps/mujoco; present: ${packages[*]}"

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use cobot_track::dynamics::{ChainModel, Dynamics, SerialChain};
 use cobot_track::plant::{MujocoReference, Plant, PlantConfig};
-use common::root;
+use common::{fuzz_cases, root};
 use nalgebra::DVector;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
@@ -243,8 +243,8 @@ fn fuzz(name: &str, source: &str, cases: u32) {
 #[test]
 fn model_loaders_never_panic() {
     let t0 = std::time::Instant::now();
-    fuzz("arm.xml", "models/two_link.xml", 2000);
-    fuzz("arm.urdf", "models/two_link.urdf", 2000);
+    fuzz("arm.xml", "models/two_link.xml", fuzz_cases(2000));
+    fuzz("arm.urdf", "models/two_link.urdf", fuzz_cases(2000));
     println!(
         "fuzz models: {} documents, {} accepted, 0 panics ({:.1} s)",
         CASES.load(Ordering::Relaxed),

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use cobot_track::learn::Learner;
 use cobot_track::scenario::ScenarioConfig;
-use common::root;
+use common::{fuzz_cases, root};
 use proptest::prelude::*;
 
 static CASES: AtomicUsize = AtomicUsize::new(0);
@@ -182,7 +182,7 @@ fn scenario_loader_never_panics() {
     let srcs = sources();
     let mut runner = TestRunner::new_with_rng(
         Config {
-            cases: 3000,
+            cases: fuzz_cases(3000),
             failure_persistence: None,
             ..Config::default()
         },
@@ -202,7 +202,7 @@ fn scenario_loader_never_panics() {
     let mutated = CASES.load(Ordering::Relaxed);
     let mut runner = TestRunner::new_with_rng(
         Config {
-            cases: 2000,
+            cases: fuzz_cases(2000),
             failure_persistence: None,
             ..Config::default()
         },

@@ -16,7 +16,7 @@ use cobot_track::config::learning::GainsFile;
 use cobot_track::learn::{parse_checkpoint, Learner};
 use cobot_track::scenario::ScenarioConfig;
 use cobot_track::sweep::{self, RowsSpec, SampleRow, Shard, SweepConfig};
-use common::root;
+use common::{fuzz_cases, root};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
@@ -192,7 +192,7 @@ fn checkpoints() {
     let probe = learner();
     let path = Path::new("res.checkpoint.json");
     let mut resumed = 0;
-    fuzz(&text, 1000, |t| {
+    fuzz(&text, fuzz_cases(1000), |t| {
         let Ok(cp) = parse_checkpoint(path, t) else {
             return false;
         };
@@ -216,15 +216,17 @@ fn gains_files() {
     let text = std::fs::read_to_string(root("scenarios/paper_gains.toml")).unwrap();
     let joints = ["joint1".to_string(), "joint2".to_string()];
     let path = Path::new("gains.toml");
-    fuzz(&text, 800, |t| match GainsFile::parse(path, t, &joints) {
-        Ok(g) => {
-            let all = g.final_gains.to_flat().into_iter().chain(g.best.to_flat());
-            for v in all.chain([g.first_cost, g.last_cost, g.best_cost]) {
-                assert!(v.is_finite() && v >= 0.0, "accepted {v}");
+    fuzz(&text, fuzz_cases(800), |t| {
+        match GainsFile::parse(path, t, &joints) {
+            Ok(g) => {
+                let all = g.final_gains.to_flat().into_iter().chain(g.best.to_flat());
+                for v in all.chain([g.first_cost, g.last_cost, g.best_cost]) {
+                    assert!(v.is_finite() && v >= 0.0, "accepted {v}");
+                }
+                true
             }
-            true
+            Err(_) => false,
         }
-        Err(_) => false,
     });
 }
 
@@ -233,7 +235,7 @@ fn golden_files() {
     let text = std::fs::read_to_string(&path).unwrap();
     let now: serde_json::Value = serde_json::from_str(&text).unwrap();
     let tol = Tolerances::default();
-    fuzz(&text, 800, |t| {
+    fuzz(&text, fuzz_cases(800), |t| {
         let Ok(doc) = serde_json::from_str::<serde_json::Value>(t) else {
             return false;
         };
@@ -261,16 +263,18 @@ fn tolerance_files() {
     )
     .unwrap();
     let path = Path::new("tolerances.toml");
-    fuzz(&text, 600, |t| match Tolerances::parse(path, t) {
-        Ok(tol) => {
-            let rows = compare("ci_sine", &golden, &golden, &tol);
-            assert!(
-                rows.iter().all(|r| r.passed),
-                "a file equal to itself fails"
-            );
-            true
+    fuzz(&text, fuzz_cases(600), |t| {
+        match Tolerances::parse(path, t) {
+            Ok(tol) => {
+                let rows = compare("ci_sine", &golden, &golden, &tol);
+                assert!(
+                    rows.iter().all(|r| r.passed),
+                    "a file equal to itself fails"
+                );
+                true
+            }
+            Err(_) => false,
         }
-        Err(_) => false,
     });
 }
 
@@ -299,7 +303,7 @@ fn sample_files() {
         controllers: None,
         complete: true,
     };
-    fuzz(&text, 800, |t| {
+    fuzz(&text, fuzz_cases(800), |t| {
         let Ok(rows) = sweep::from_csv_checked(t, &sw, 2) else {
             return false;
         };

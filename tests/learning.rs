@@ -25,6 +25,7 @@ fn short(iterations: u64, tf: f64) -> (ScenarioConfig, std::path::PathBuf) {
 }
 
 #[test]
+#[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn paper_learning_cuts_the_cost_below_a_fifth_and_beats_the_nominal_gains() {
     let sc = Scenario::from_file(&root("scenarios/paper_learn.toml")).unwrap();
     let mut l = Learner::new(sc).unwrap();

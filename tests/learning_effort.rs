@@ -37,6 +37,7 @@ fn short_effort(iterations: u64, tf: f64) -> (ScenarioConfig, PathBuf) {
 }
 
 #[test]
+#[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn rho_zero_leaves_the_paper_learning_bit_identical() {
     let (mut cfg, dir) = load("scenarios/paper_learn.toml");
     assert_eq!(cfg.learning.as_ref().unwrap().effort_weight, 0.0);
@@ -76,6 +77,7 @@ fn rho_zero_leaves_the_paper_learning_bit_identical() {
 }
 
 #[test]
+#[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn with_a_price_of_effort_a_gain_ends_strictly_inside_its_bounds_at_an_optimum() {
     let (cfg, dir) = load("scenarios/paper_learn_effort.toml");
     let mut l = learner_from(&cfg, &dir);

@@ -22,6 +22,7 @@ fn start_gains(cfg: &ScenarioConfig) -> FeedbackGains {
 }
 
 #[test]
+#[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn spsa_learns_the_cobots_twelve_gains_and_they_beat_the_start_gains_from_rest() {
     let path = root("scenarios/cobot_learn.toml");
     let (cfg, dir) = ScenarioConfig::load(&path).unwrap();

@@ -68,6 +68,7 @@ fn check_claim(c: &serde_json::Value, variants: usize) {
 }
 
 #[test]
+#[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn reproduce_writes_claims_figures_report_and_render() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("paper");
@@ -238,6 +239,7 @@ fn the_layout_check_catches_a_wide_page_and_a_broken_image() {
 }
 
 #[test]
+#[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn reproduce_quick_skips_the_sensitivity_study() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("paper");

@@ -20,6 +20,7 @@ fn rss_kb() -> u64 {
 }
 
 #[test]
+#[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn ten_thousand_iterations_with_random_disturbances_stay_bounded_and_finite() {
     let text = std::fs::read_to_string(root("scenarios/paper_learn.toml"))
         .unwrap()

@@ -50,3 +50,18 @@ pub fn assert_clean_failure(r: &Run, needle: &str) {
         r.stderr
     );
 }
+
+/// Whether the slow tier runs (`.ci/run` sets `COBOT_TRACK_SLOW_TIER=1`): the fuzz suites
+/// then try their full counts, the fast tier a fifth of them.
+pub fn slow_tier() -> bool {
+    std::env::var_os("COBOT_TRACK_SLOW_TIER").is_some_and(|v| v == "1")
+}
+
+/// A fuzz count: `full` in the slow tier, a fifth of it (at least 1) in the fast tier.
+pub fn fuzz_cases(full: u32) -> u32 {
+    if slow_tier() {
+        full
+    } else {
+        (full / 5).max(1)
+    }
+}
