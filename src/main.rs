@@ -57,6 +57,26 @@ enum Command {
     /// Check the robust bound along every PDR run (paper Eq. 19) and compare the predicted
     /// ultimate bound with the measured error over a kappa sweep (paper Eqs. 42-47).
     Bound(BoundArgs),
+    /// Run one measured piece of work for scripts/bench-instructions.sh, which counts its
+    /// instructions with callgrind (a closed loop and its bare replay, model torques, a
+    /// learning iteration); prints the step and call counts as JSON.
+    #[command(hide = true)]
+    Instructions(InstructionsArgs),
+}
+
+#[derive(clap::Args)]
+struct InstructionsArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Run this controller's closed loop once, then replay its forces through bare mj_step.
+    #[arg(long)]
+    controller: Option<String>,
+    /// Evaluate the nominal model torque this many times.
+    #[arg(long, default_value_t = 0)]
+    model_torque_calls: usize,
+    /// Run the first iteration of this learning scenario.
+    #[arg(long)]
+    learning: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -405,6 +425,16 @@ fn dispatch(command: &Command) -> Result<Outcome> {
             pipeline::reproduce::reproduce(&a.out, &opts)?
         }
         Command::Bench(a) => cmd_bench(a)?,
+        Command::Instructions(a) => {
+            let opts = pipeline::instructions::InstructionOptions {
+                controller: a.controller.clone(),
+                model_torque_calls: a.model_torque_calls,
+                learning: a.learning.clone(),
+            };
+            let out = pipeline::instructions::instructions(&a.scenario, &opts)?;
+            println!("{}", serde_json::to_string(&out)?);
+            Outcome::Done
+        }
         Command::Check(a) => {
             let opts = pipeline::check::CheckOptions {
                 update: a.update,

@@ -13,11 +13,13 @@
 //! | [`check::check`] | golden files (with `update`), JUnit XML |
 //! | [`render::render`] | PNG frames, a GIF, an MP4 when ffmpeg is on PATH |
 //! | [`bench::bench`] | nothing (prints timings) |
+//! | [`instructions::instructions`] | nothing (runs what the instruction benchmark counts) |
 //! | [`model::model`] | nothing (prints the dynamics as JSON) |
 
 pub mod bench;
 pub mod bound;
 pub mod check;
+pub mod instructions;
 pub mod learn;
 pub mod model;
 pub mod render;
