@@ -21,10 +21,11 @@ use rayon::prelude::*;
 
 use crate::claims::{self, Evidence, HeldOut};
 use crate::config::controller::{ControllerConfig, FeedbackGains, PerJoint};
+use crate::config::learning::Scheme;
 use crate::config::scenario::{InitialConfig, ScenarioConfig};
 use crate::config::sweep::SweepConfig;
 use crate::error::{Context, Error, Result};
-use crate::learn::{LearnRow, Learner};
+use crate::learn::{Checkpoint, LearnRow, Learner};
 use crate::plant::config::{JointPerturbation, PlantConfig};
 use crate::plant::Plant;
 use crate::run::Observer;
@@ -109,17 +110,10 @@ fn run(cfg: &ScenarioConfig, dir: &Path, what: &str) -> Result<Vec<ControllerRun
 /// Learns on a learning scenario; the rows and the learned (final) gains.
 pub fn learn(cfg: &ScenarioConfig, dir: &Path) -> Result<(Vec<LearnRow>, FeedbackGains)> {
     let sc = cfg.build(dir).context("building the learning scenario")?;
-    let mut learner = Learner::new(sc).context("setting up the learning")?;
-    let total = learner.config().iterations;
-    while learner.done() < total {
-        learner.step()?;
-    }
-    if learner.tuner().state().first_cost.is_none() {
-        return Err(Error::Config(format!(
-            "every one of the {total} learning iterations diverged; no gains were learned"
-        )));
-    }
-    Ok((learner.rows().to_vec(), learner.gains_file().final_gains))
+    finish_learning(
+        Learner::new(sc).context("setting up the learning")?,
+        &|| false,
+    )
 }
 
 /// Every plant seed a learning run of `cfg` uses: its plant seed, and with `vary_seed` the
@@ -406,12 +400,120 @@ pub struct VariantOutcome {
     pub verdicts: Vec<bool>,
 }
 
-/// Re-learns and re-judges under one variant.
-pub fn judge_variant(base: &PaperConfigs, v: &Variant) -> Result<VariantOutcome> {
+/// Whether every plant seed of the paper scenarios goes unused when learning: no plant draws
+/// random numbers, learning runs on the scenario's own plant, and the tuner is the
+/// sinusoidal extremum seeking (SPSA draws its signs from the plant seed by default).
+fn seeds_unused(cfgs: &PaperConfigs) -> bool {
+    let learning = cfgs.learn.0.learning.as_ref();
+    learning.is_some_and(|l| l.plants <= 1 && l.es.scheme == Scheme::Sinusoid)
+        && [&cfgs.learn.0, &cfgs.step.0, &cfgs.sine.0]
+            .iter()
+            .all(|c| !c.plant.has_random_streams())
+}
+
+/// Whether variant `v` provably learns, for a while, what the baseline learning (the
+/// unedited scenarios') learns, so that it can start from the baseline's result
+/// ([`continued_learning`]): another plant seed when the seeds go unused ([`seeds_unused`]),
+/// or more iterations with the sinusoidal extremum seeking and no stopping rule.
+pub fn starts_from_baseline(base: &PaperConfigs, v: &Variant) -> bool {
+    let Some(l) = base.learn.0.learning.as_ref() else {
+        return false;
+    };
+    match &v.edit {
+        Edit::Seed(_) => seeds_unused(base),
+        Edit::Iterations(f) => *f >= 1.0 && l.es.scheme == Scheme::Sinusoid && l.stop.is_none(),
+        _ => false,
+    }
+}
+
+/// A learning of the variant `v` that starts from the baseline's (the reproduction's own
+/// learning on the unedited scenarios, as its checkpoint) instead of from scratch, where
+/// the variant provably learns the same iterations as the baseline:
+///
+/// - another plant seed, when the seeds go unused ([`seeds_unused`]): the same run, so the
+///   baseline as it is;
+/// - more iterations, with the sinusoidal extremum seeking and no stopping rule (its steps
+///   do not depend on the budget): the baseline's iterations, then the rest.
+///
+/// `None`: learn from scratch.
+fn continued_learning(
+    cfgs: &PaperConfigs,
+    v: &Variant,
+    base: &PaperConfigs,
+    baseline: Option<&Checkpoint>,
+    stop: Stop,
+) -> Result<Option<(Vec<LearnRow>, FeedbackGains)>> {
+    let (Some(cp), Some(l)) = (baseline, cfgs.learn.0.learning.as_ref()) else {
+        return Ok(None);
+    };
+    if !starts_from_baseline(base, v) || l.iterations < cp.state.iteration {
+        return Ok(None);
+    }
+    let sc = cfgs
+        .learn
+        .0
+        .build(&cfgs.learn.1)
+        .context("building the learning scenario")?;
+    let mut learner = Learner::new(sc).context("setting up the learning")?;
+    // The checkpoint is the baseline's, whose settings differ from the variant's in the
+    // seed or the budget only: tie it to the variant's inputs. Its state and rows are still
+    // checked against the variant's bounds.
+    let own = learner.checkpoint();
+    let mut cp = cp.clone();
+    (cp.fingerprint, cp.inputs) = (own.fingerprint, own.inputs);
+    if learner.restore(cp).is_err() {
+        // Not the baseline's scenario after all: learn from scratch.
+        return Ok(None);
+    }
+    Ok(Some(finish_learning(learner, stop)?))
+}
+
+/// Asked between learning iterations: `true` stops the learning with an error (the
+/// command was interrupted).
+pub type Stop<'a> = &'a (dyn Fn() -> bool + Sync);
+
+/// Runs a learner to its budget; the rows and the learned (final) gains.
+fn finish_learning(mut learner: Learner, stop: Stop) -> Result<(Vec<LearnRow>, FeedbackGains)> {
+    let total = learner.config().iterations;
+    while learner.done() < total {
+        if stop() {
+            return Err(Error::Usage(format!(
+                "interrupted at learning iteration {}",
+                learner.done()
+            )));
+        }
+        learner.step()?;
+    }
+    if learner.tuner().state().first_cost.is_none() {
+        return Err(Error::Config(format!(
+            "every one of the {total} learning iterations diverged; no gains were learned"
+        )));
+    }
+    Ok((learner.rows().to_vec(), learner.gains_file().final_gains))
+}
+
+/// Re-learns and re-judges under one variant. With `baseline`, the checkpoint of the
+/// learning on the unedited scenarios, a variant that provably repeats some of it starts
+/// from there (the same numbers, bit for bit, as learning it from scratch).
+pub fn judge_variant(
+    base: &PaperConfigs,
+    v: &Variant,
+    baseline: Option<&Checkpoint>,
+    stop: Stop,
+) -> Result<VariantOutcome> {
     let mut cfgs = base.clone();
     apply(&mut cfgs, &v.edit)?;
     let ctx = || format!("sensitivity variant '{}'", v.name);
-    let (rows, gains) = learn(&cfgs.learn.0, &cfgs.learn.1).with_context(ctx)?;
+    let continued = continued_learning(&cfgs, v, base, baseline, stop).with_context(ctx)?;
+    let (rows, gains) = match continued {
+        Some(learned) => learned,
+        None => {
+            let (c, dir) = &cfgs.learn;
+            let sc = c.build(dir).context("building the learning scenario")?;
+            let learner = Learner::new(sc).context("setting up the learning")?;
+            finish_learning(learner, stop).with_context(ctx)?
+        }
+    };
     let step = run(
         &with_gains(&cfgs.step.0, &gains, &CLAIMED),
         &cfgs.step.1,
@@ -437,9 +539,17 @@ pub fn judge_variant(base: &PaperConfigs, v: &Variant) -> Result<VariantOutcome>
     })
 }
 
-/// Every variant, in parallel (each learning is sequential), in the order given.
-pub fn sensitivity(base: &PaperConfigs, vs: &[Variant]) -> Result<Vec<VariantOutcome>> {
-    vs.par_iter().map(|v| judge_variant(base, v)).collect()
+/// Every variant, in parallel (each learning is sequential), in the order given; `baseline`
+/// as in [`judge_variant`].
+pub fn sensitivity(
+    base: &PaperConfigs,
+    vs: &[Variant],
+    baseline: Option<&Checkpoint>,
+    stop: Stop,
+) -> Result<Vec<VariantOutcome>> {
+    vs.par_iter()
+        .map(|v| judge_variant(base, v, baseline, stop))
+        .collect()
 }
 
 #[cfg(test)]
@@ -517,6 +627,56 @@ mod tests {
         assert_eq!(a, b);
         assert_eq!(a.len(), 5);
         assert!(a.iter().all(|h| h.n == 4 && h.holds <= 4));
+    }
+
+    #[test]
+    fn variants_continued_from_the_baseline_learn_what_they_would_from_scratch() {
+        let mut base = paper();
+        let l = base.learn.0.learning.as_mut().unwrap();
+        l.iterations = 12;
+        base.learn.0.duration = 0.5;
+        base.learn.0.metrics.steady_state_window = None;
+        let sc = base.learn.0.build(&base.learn.1).unwrap();
+        let baseline = finish_learning(Learner::new(sc).unwrap(), &|| false).unwrap();
+        let sc = base.learn.0.build(&base.learn.1).unwrap();
+        let mut learner = Learner::new(sc).unwrap();
+        while learner.done() < 12 {
+            learner.step().unwrap();
+        }
+        let cp = learner.checkpoint();
+        assert_eq!(learner.rows(), &baseline.0[..]);
+        assert!(seeds_unused(&base));
+        for edit in [Edit::Seed(7), Edit::Iterations(2.0), Edit::Iterations(0.5)] {
+            let v = Variant {
+                name: format!("{edit:?}"),
+                edit: edit.clone(),
+            };
+            let mut cfgs = base.clone();
+            apply(&mut cfgs, &v.edit).unwrap();
+            let continued = continued_learning(&cfgs, &v, &base, Some(&cp), &|| false).unwrap();
+            // Fewer iterations than the baseline: learned from scratch.
+            assert_eq!(
+                continued.is_some(),
+                edit != Edit::Iterations(0.5),
+                "{edit:?}"
+            );
+            let Some((rows, gains)) = continued else {
+                continue;
+            };
+            let (rows0, gains0) = learn(&cfgs.learn.0, &cfgs.learn.1).unwrap();
+            assert_eq!(format!("{rows:?}"), format!("{rows0:?}"), "{edit:?}");
+            assert_eq!(format!("{gains:?}"), format!("{gains0:?}"), "{edit:?}");
+            let want = if edit == Edit::Seed(7) { 12 } else { 24 };
+            assert_eq!(rows.len(), want);
+        }
+        // A plant that draws random numbers: its seed matters, and nothing is reused.
+        let mut noisy = base.clone();
+        noisy.sine.0.plant.perturbation.sensor_noise =
+            Some(crate::plant::config::SensorNoiseConfig {
+                q_std: vec![1e-4; 2],
+                qd_std: vec![1e-3; 2],
+            });
+        assert!(!seeds_unused(&noisy));
     }
 
     #[test]

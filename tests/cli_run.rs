@@ -423,3 +423,28 @@ fn a_symlinked_scenario_resolves_paths_beside_the_file_it_points_to() {
     );
     assert!(!resolved.contains("elsewhere"), "{resolved}");
 }
+
+/// The scenario the README shows under "A scenario" runs as printed (its model paths taken
+/// relative to the bundled scenarios folder, where the README's reader would save it).
+#[test]
+fn the_readme_scenario_runs() {
+    let readme = std::fs::read_to_string(root("README.md")).unwrap();
+    let section = readme
+        .split("## A scenario")
+        .nth(1)
+        .expect("the README has a section 'A scenario'");
+    let toml = section
+        .split("```toml\n")
+        .nth(1)
+        .and_then(|s| s.split("```").next())
+        .expect("with a TOML block");
+    let models = root("models");
+    let text = toml.replace("\"../models/", &format!("\"{}/", models.display()));
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("readme.toml");
+    std::fs::write(&file, text).unwrap();
+    let r = run_in(dir.path(), &["run", file.to_str().unwrap(), "--out", "res"]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    let metrics = std::fs::read_to_string(dir.path().join("res/metrics.json")).unwrap();
+    assert!(metrics.contains("\"PDR\""), "{metrics}");
+}

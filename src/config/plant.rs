@@ -177,6 +177,16 @@ pub struct SensorNoiseConfig {
 }
 
 impl PlantConfig {
+    /// Whether the plant draws random numbers (sensor noise, a noise disturbance): the only
+    /// uses of `seed`, so a plant without them runs the same whatever its seed.
+    pub fn has_random_streams(&self) -> bool {
+        let p = &self.perturbation;
+        p.sensor_noise.is_some()
+            || p.disturbance
+                .iter()
+                .any(|d| matches!(d, DisturbanceConfig::Noise { .. }))
+    }
+
     /// The model path resolved against the folder of the file that declared it.
     pub fn model_path(&self, base: &Path) -> PathBuf {
         base.join(&self.model)

@@ -78,18 +78,32 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     let (learn_sc, comparisons, inputs) = load_paper(&opts.scenarios)?;
     let checkpoint = checkpoint_path(out);
     crate::fsguard::check_output_vs_inputs(&checkpoint, &refs(&inputs))?;
+    let beyond = Beyond::plan(&opts.scenarios, opts.quick)?;
     let staging = Staging::create(out, opts.force, "reproduce", &refs(&inputs))?;
     println!(
         "== learning PDRF's gains ({})",
         opts.scenarios.join("paper_learn.toml").display()
     );
+    let early = beyond.early();
+    if !early.is_empty() {
+        println!(
+            "   alongside: the {} sensitivity variants that do not start from its result",
+            early.len()
+        );
+    }
     let learn_opts = LearnOptions {
         resume: opts.resume,
         iterations: None,
     };
-    let Some(learner) = learn_into(learn_sc, &staging, "learn/", &checkpoint, &learn_opts)? else {
+    // The learning is sequential: the variants that need nothing of it use the other core.
+    let (learned, early) = rayon::join(
+        || learn_into(learn_sc, &staging, "learn/", &checkpoint, &learn_opts),
+        || verdicts::sensitivity(&beyond.cfgs, &early, None, &super::interrupted),
+    );
+    let Some(learner) = learned? else {
         return Ok(Outcome::Interrupted);
     };
+    let early = early?;
     print_learning(&learner);
     let gains = std::path::absolute(staging.path().join("learn/gains.toml"))
         .map_err(|e| crate::error::Error::io(staging.path(), e))?;
@@ -107,8 +121,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         sine: &sine.runs,
         sine_limited: Some((&limited.runs, &verdicts::TORQUE_LIMITS)),
     });
-    let learned = learner.gains_file().final_gains;
-    let outcomes = judge_beyond(&opts.scenarios, &learned, opts.quick, &mut claims)?;
+    let outcomes = beyond.judge(&learner, early, &mut claims)?;
     if !outcomes.is_empty() {
         staging.write(
             "sensitivity.json",
@@ -164,57 +177,117 @@ fn limited_sine(scenarios: &Path, gains: &Path, staging: &Staging) -> Result<Run
     run_into(sc, staging, "sine_limited/")
 }
 
-/// The held-out evaluation and (unless `quick`) the sensitivity study; fills the claims'
-/// `held_out` and `sensitivity`, returns the variants' outcomes.
-fn judge_beyond(
-    scenarios: &Path,
-    learned: &crate::config::controller::FeedbackGains,
-    quick: bool,
-    claims: &mut [Claim],
-) -> Result<Vec<VariantOutcome>> {
-    let cfgs = PaperConfigs::load(scenarios)?;
-    let sweep = held_out_sweep(scenarios)?;
-    let vs = if quick {
-        Vec::new()
-    } else {
-        verdicts::variants()
-    };
-    let mut learning = verdicts::learning_seeds(&cfgs.learn.0);
-    for v in &vs {
-        let mut c = cfgs.clone();
-        verdicts::apply(&mut c, &v.edit)?;
-        learning.extend(verdicts::learning_seeds(&c.learn.0));
+/// What the reproduction judges beyond the nominal plant: the held-out plants of the
+/// `[sweep]` and (unless `--quick`) the sensitivity variants.
+struct Beyond {
+    cfgs: PaperConfigs,
+    sweep: SweepConfig,
+    variants: Vec<verdicts::Variant>,
+}
+
+impl Beyond {
+    /// Loads what it needs and checks, before any work, that no held-out plant shares a
+    /// seed with a learning run.
+    fn plan(scenarios: &Path, quick: bool) -> Result<Self> {
+        let cfgs = PaperConfigs::load(scenarios)?;
+        let sweep = held_out_sweep(scenarios)?;
+        let variants = if quick {
+            Vec::new()
+        } else {
+            verdicts::variants()
+        };
+        let mut learning = verdicts::learning_seeds(&cfgs.learn.0);
+        for v in &variants {
+            let mut c = cfgs.clone();
+            verdicts::apply(&mut c, &v.edit)?;
+            learning.extend(verdicts::learning_seeds(&c.learn.0));
+        }
+        let n = verdicts::HELD_OUT_PLANTS;
+        verdicts::check_disjoint(&verdicts::held_out_seeds(&sweep, n), &learning)?;
+        Ok(Beyond {
+            cfgs,
+            sweep,
+            variants,
+        })
     }
-    let n = verdicts::HELD_OUT_PLANTS;
-    verdicts::check_disjoint(&verdicts::held_out_seeds(&sweep, n), &learning)?;
-    let t = std::time::Instant::now();
-    println!(
-        "== {n} held-out plants (paper_sweep.toml's [sweep], seed {})",
-        sweep.seed
-    );
-    let held = verdicts::held_out(&cfgs, &sweep, learned, n)?;
-    println!("   {:.1} s", t.elapsed().as_secs_f64());
-    for (c, h) in claims.iter_mut().zip(held) {
-        c.held_out = Some(h);
-    }
-    if quick {
-        println!("== sensitivity study skipped (--quick)");
-        return Ok(Vec::new());
-    }
-    let t = std::time::Instant::now();
-    println!("== sensitivity: re-learning under {} variants", vs.len());
-    let outcomes = verdicts::sensitivity(&cfgs, &vs)?;
-    println!("   {:.1} s", t.elapsed().as_secs_f64());
-    for (k, c) in claims.iter_mut().enumerate() {
-        c.sensitivity = outcomes
+
+    /// The variants that learn from scratch, in their order.
+    fn early(&self) -> Vec<verdicts::Variant> {
+        let starts = |v: &&verdicts::Variant| verdicts::starts_from_baseline(&self.cfgs, v);
+        self.variants
             .iter()
-            .map(|o| VariantVerdict {
-                variant: o.name.clone(),
-                holds: o.verdicts[k],
+            .filter(|v| !starts(v))
+            .cloned()
+            .collect()
+    }
+
+    /// The held-out evaluation beside the variants that start from the learning's result;
+    /// fills the claims' `held_out` and `sensitivity` and returns every variant's outcome
+    /// in the variants' order (`early`: those of [`Self::early`]).
+    fn judge(
+        &self,
+        learner: &Learner,
+        early: Vec<VariantOutcome>,
+        claims: &mut [Claim],
+    ) -> Result<Vec<VariantOutcome>> {
+        let late: Vec<verdicts::Variant> = self
+            .variants
+            .iter()
+            .filter(|v| verdicts::starts_from_baseline(&self.cfgs, v))
+            .cloned()
+            .collect();
+        let n = verdicts::HELD_OUT_PLANTS;
+        let t = std::time::Instant::now();
+        println!(
+            "== {n} held-out plants (paper_sweep.toml's [sweep], seed {}){}",
+            self.sweep.seed,
+            if late.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    ", and the {} sensitivity variants that continue the learning",
+                    late.len()
+                )
+            }
+        );
+        let learned = learner.gains_file().final_gains;
+        let baseline = learner.checkpoint();
+        let (held, late) = rayon::join(
+            || verdicts::held_out(&self.cfgs, &self.sweep, &learned, n),
+            || verdicts::sensitivity(&self.cfgs, &late, Some(&baseline), &|| false),
+        );
+        println!("   {:.1} s", t.elapsed().as_secs_f64());
+        for (c, h) in claims.iter_mut().zip(held?) {
+            c.held_out = Some(h);
+        }
+        if self.variants.is_empty() {
+            println!("== sensitivity study skipped (--quick)");
+            return Ok(Vec::new());
+        }
+        let (mut early, mut late) = (early.into_iter(), late?.into_iter());
+        let outcomes: Vec<VariantOutcome> = self
+            .variants
+            .iter()
+            .filter_map(|v| match verdicts::starts_from_baseline(&self.cfgs, v) {
+                true => late.next(),
+                false => early.next(),
             })
             .collect();
+        println!(
+            "== sensitivity: {} variants re-learned and re-judged",
+            outcomes.len()
+        );
+        for (k, c) in claims.iter_mut().enumerate() {
+            c.sensitivity = outcomes
+                .iter()
+                .map(|o| VariantVerdict {
+                    variant: o.name.clone(),
+                    holds: o.verdicts[k],
+                })
+                .collect();
+        }
+        Ok(outcomes)
     }
-    Ok(outcomes)
 }
 
 /// The `[sweep]` of paper_sweep.toml, whose ranges the held-out plants are drawn from.
