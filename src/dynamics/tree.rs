@@ -100,7 +100,7 @@ use nalgebra::{
     DMatrix, Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6,
 };
 
-use self::local::{cross_mf, cross_mm, join, BodyInertia, Xform};
+use self::local::{ang, cross_mf, cross_mm, join, lin, BodyInertia, Xform};
 use super::spatial::{cross_force, cross_force_bar, cross_motion, skew};
 use super::urdf::{check_inertia, ChainModel, JointKind};
 use super::GRAVITY;
@@ -150,9 +150,45 @@ struct Link {
     /// Origin's rotation times the axis (prismatic joints move along it in the parent frame).
     axis_in_parent: Vector3<f64>,
     pos0: Vector3<f64>,
-    /// Motion subspace in body coordinates.
+    /// Motion subspace in body coordinates: `(axis, 0)` (revolute) or `(0, axis)`.
     s: Vector6<f64>,
+    /// The joint axis in body coordinates (the non-zero half of `s`).
+    axis: Vector3<f64>,
     inertia: BodyInertia,
+}
+
+impl Link {
+    /// `m + S x`, adding only the half of `S` that is not zero. Equal to the dense sum: the
+    /// other half of `S x` is zero, and adding zero changes no entry (but a zero's sign).
+    #[inline(always)]
+    fn plus_joint(&self, m: &Vector6<f64>, x: f64) -> Vector6<f64> {
+        let d = self.axis * x;
+        match self.kind {
+            JointKind::Revolute => join(&(ang(m) + d), &lin(m)),
+            JointKind::Prismatic => join(&ang(m), &(lin(m) + d)),
+        }
+    }
+
+    /// `m x (S x)` with `S x` zero in one half: the same terms as [`cross_mm`] less the
+    /// products with zero.
+    #[inline(always)]
+    fn cross_joint(&self, m: &Vector6<f64>, x: f64) -> Vector6<f64> {
+        let d = self.axis * x;
+        let w = ang(m);
+        match self.kind {
+            JointKind::Revolute => join(&w.cross(&d), &lin(m).cross(&d)),
+            JointKind::Prismatic => join(&Vector3::zeros(), &w.cross(&d)),
+        }
+    }
+
+    /// `S^T f`: the axis against the half of `f` that the joint transmits.
+    #[inline(always)]
+    fn transmitted(&self, f: &Vector6<f64>) -> f64 {
+        match self.kind {
+            JointKind::Revolute => self.axis.dot(&ang(f)),
+            JointKind::Prismatic => self.axis.dot(&lin(f)),
+        }
+    }
 }
 
 /// Parameters of a kinematic tree: immutable, shareable across threads.
@@ -267,6 +303,7 @@ impl TreeModel {
                 axis_in_parent: rot0 * b.axis,
                 pos0: *t,
                 s,
+                axis: b.axis,
                 inertia: BodyInertia::from_com(b.mass, &b.com, &inertia),
             });
         }
@@ -710,10 +747,9 @@ pub fn passivity_rnea(
             ),
             None => (Vector6::zeros(), Vector6::zeros(), x.motion(&a0)),
         };
-        let uj = link.s * v[i];
-        let w = wp + link.s * qd[i];
-        let u = up + uj;
-        let alpha = ap + link.s * a[i] + cross_mm(&w, &uj);
+        let w = link.plus_joint(&wp, qd[i]);
+        let u = link.plus_joint(&up, v[i]);
+        let alpha = link.plus_joint(&ap, a[i]) + link.cross_joint(&w, v[i]);
         let iner = &link.inertia;
         let iw = iner.apply(&w);
         let iu = iner.apply(&u);
@@ -726,7 +762,7 @@ pub fn passivity_rnea(
     }
     for i in (0..model.dof()).rev() {
         let link = &model.links[i];
-        tau[i] = link.s.dot(&data.f[i]) + model.armature[i] * a[i];
+        tau[i] = link.transmitted(&data.f[i]) + model.armature[i] * a[i];
         if let Some(p) = link.parent {
             let fp = data.xup[i].force_in_parent(&data.f[i]);
             data.f[p] += fp;
@@ -763,7 +799,7 @@ pub fn kinetic_form(model: &TreeModel, data: &mut TreeData, q: &[f64], s: &[f64]
             Some(p) => data.xup[i].motion(&data.u[p]),
             None => Vector6::zeros(),
         };
-        let u = up + link.s * s[i];
+        let u = link.plus_joint(&up, s[i]);
         sum += u.dot(&link.inertia.apply(&u)) + model.armature[i] * s[i] * s[i];
         data.u[i] = u;
     }
