@@ -221,6 +221,10 @@ def load_plant():
     """The perturbed MuJoCo model, as the Rust plant builds it, and an MjData."""
     m = mujoco.MjModel.from_xml_path(MODEL)
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION
+    # The Rust plant switches off the stages that can do nothing on this model (no geom pair
+    # can touch, no limit, equality or friction loss): the same physics, and the same work.
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     m.opt.timestep = DT
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     for body, k in MASS_SCALE.items():
