@@ -78,8 +78,8 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     let (learn_sc, comparisons, inputs) = load_paper(&opts.scenarios)?;
     let checkpoint = checkpoint_path(out);
     crate::fsguard::check_output_vs_inputs(&checkpoint, &refs(&inputs))?;
-    let beyond = Beyond::plan(&opts.scenarios, opts.quick)?;
     let staging = Staging::create(out, opts.force, "reproduce", &refs(&inputs))?;
+    let beyond = Beyond::plan(&opts.scenarios, opts.quick)?;
     println!(
         "== learning PDRF's gains ({})",
         opts.scenarios.join("paper_learn.toml").display()
