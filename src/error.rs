@@ -42,6 +42,10 @@ pub enum Error {
     #[error("{0}")]
     Usage(String),
 
+    /// A controller of the user's (a process, a Python callback) failed during a run.
+    #[error("controller {name}: {message}")]
+    Controller { name: String, message: String },
+
     #[error("JSON or TOML: {0}")]
     Format(String),
 

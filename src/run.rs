@@ -87,6 +87,25 @@ pub fn simulate(
     }
     plant.reset(&opts.q0, &opts.qd0)?;
     let period = plant.control_period();
+    ctrl.start(period)?;
+    let outcome = closed_loop(plant, ctrl, reference, opts, obs);
+    // The controller ends with the run, however it ended (a process is reaped either way).
+    let finished = ctrl.finish();
+    let outcome = outcome?;
+    finished?;
+    Ok(outcome)
+}
+
+/// The loop of [`simulate`], on a reset plant and a started controller.
+fn closed_loop(
+    plant: &mut dyn Plant,
+    ctrl: &mut dyn Controller,
+    reference: &dyn Trajectory,
+    opts: &RunOptions,
+    obs: &mut dyn Observer,
+) -> Result<Outcome> {
+    let n = plant.dof();
+    let period = plant.control_period();
     let steps = step_count(opts.duration, period);
     let mut x = Sample::zeros(n);
     let (mut qr, mut qdr, mut qddr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -135,7 +154,7 @@ pub fn simulate(
         x.q_ref.copy_from_slice(&qr);
         x.qd_ref.copy_from_slice(&qdr);
         x.qdd_ref.copy_from_slice(&qddr);
-        ctrl.torque(&x, &mut tau);
+        ctrl.try_torque(&x, &mut tau)?;
         let v = if want_v { ctrl.lyapunov(&x) } else { None };
         if let Err(e) = plant.apply(&tau, &mut applied) {
             return match e {

@@ -274,6 +274,19 @@ pub enum ControllerConfig {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         gains: Option<GainRule>,
     },
+    /// A controller running as its own process, in any language, in lock-step over its
+    /// stdin/stdout (external protocol version 1, docs/protocol.md).
+    External {
+        name: String,
+        /// The program and its arguments; it runs in the scenario's folder.
+        command: Vec<String>,
+        /// Longest wait for one frame's answer [s] (default 1).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        timeout: Option<f64>,
+        /// Longest wait for the handshake's answer, start-up included [s] (default 30).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        start_timeout: Option<f64>,
+    },
 }
 
 impl ControllerConfig {
@@ -282,7 +295,8 @@ impl ControllerConfig {
             ControllerConfig::Pd { name, .. }
             | ControllerConfig::Pdr { name, .. }
             | ControllerConfig::Pdrf { name, .. }
-            | ControllerConfig::ComputedTorque { name, .. } => name,
+            | ControllerConfig::ComputedTorque { name, .. }
+            | ControllerConfig::External { name, .. } => name,
         }
     }
 }

@@ -199,7 +199,7 @@ impl ControllerConfig {
             ControllerConfig::Pd { kp, kd, gains, .. }
             | ControllerConfig::Pdr { kp, kd, gains, .. } => (kp, kd, gains, true),
             ControllerConfig::ComputedTorque { kp, kd, gains, .. } => (kp, kd, gains, false),
-            ControllerConfig::Pdrf { .. } => return Ok(out),
+            ControllerConfig::Pdrf { .. } | ControllerConfig::External { .. } => return Ok(out),
         };
         let derived = |r: &GainRule| rule_gains(&key, r, scaled, nominal, q0);
         if let Some(g) = pick_gains(&key, kp, kd, rule.as_ref(), derived)? {
@@ -318,7 +318,43 @@ impl ControllerConfig {
             ControllerConfig::ComputedTorque { kp, kd, .. } => {
                 Box::new(ComputedTorque::new(nominal, gains(kp, kd)?)?)
             }
+            ControllerConfig::External {
+                command,
+                timeout,
+                start_timeout,
+                ..
+            } => external_controller(name, command, (*timeout, *start_timeout), base, &nominal)?,
         })
+    }
+}
+
+/// The controller of a `type = "external"` declaration (Unix: it needs pipes and poll).
+fn external_controller(
+    name: &str,
+    command: &[String],
+    (timeout, start_timeout): (Option<f64>, Option<f64>),
+    base: &Path,
+    nominal: &Arc<dyn Dynamics>,
+) -> Result<Box<dyn Controller>> {
+    #[cfg(unix)]
+    {
+        use super::external::{spec, External};
+        let s = spec(
+            name,
+            command,
+            timeout,
+            start_timeout,
+            base,
+            nominal.joint_names(),
+        )?;
+        Ok(Box::new(External::new(s)?))
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (command, timeout, start_timeout, base, nominal);
+        Err(Error::Config(format!(
+            "controller {name}: type = \"external\" needs a Unix system"
+        )))
     }
 }
 
@@ -363,7 +399,7 @@ mod tests {
             ControllerConfig::Pd { kp, kd, .. }
             | ControllerConfig::Pdr { kp, kd, .. }
             | ControllerConfig::ComputedTorque { kp, kd, .. } => (kp.clone(), kd.clone()),
-            ControllerConfig::Pdrf { .. } => unreachable!(),
+            ControllerConfig::Pdrf { .. } | ControllerConfig::External { .. } => unreachable!(),
         }
     }
 

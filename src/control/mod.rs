@@ -8,6 +8,8 @@
 
 pub mod bound;
 mod build;
+#[cfg(unix)]
+pub mod external;
 mod laws;
 
 pub use crate::config::controller::{
@@ -77,6 +79,23 @@ pub trait Controller: Send {
     /// Joint torques for this sample, written into `tau` (one entry per joint). Called
     /// every control period: implementations allocate nothing.
     fn torque(&mut self, x: &Sample, tau: &mut [f64]);
+    /// [`Controller::torque`] for a controller that can fail (a process that dies, a Python
+    /// callback that raises, a torque of the wrong length or not finite): the closed loop
+    /// calls this one, and an error ends the run.
+    fn try_torque(&mut self, x: &Sample, tau: &mut [f64]) -> Result<()> {
+        self.torque(x, tau);
+        Ok(())
+    }
+    /// Called once before a run's first step, with the control period [s]: a controller
+    /// with state of its own (a process, a Python object) starts or resets it here.
+    fn start(&mut self, _period: f64) -> Result<()> {
+        Ok(())
+    }
+    /// Called once after a run's last step, also after an early stop (divergence); an
+    /// error fails the run.
+    fn finish(&mut self) -> Result<()> {
+        Ok(())
+    }
     /// The Lyapunov function `V = 1/2 s^T H s + 1/2 e^T (Kp + S Kd) e` (paper Eq. 30), for
     /// the controllers that define `s`.
     fn lyapunov(&mut self, _x: &Sample) -> Option<f64> {
