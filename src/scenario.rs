@@ -128,6 +128,7 @@ pub struct Scenario {
 }
 
 /// The result of one controller's run.
+#[derive(Debug, Clone)]
 pub struct ControllerRun {
     pub name: String,
     pub log: RunLog,

@@ -186,10 +186,7 @@ impl ScenarioConfig {
     /// lives in.
     pub fn load(path: &Path) -> Result<(Self, PathBuf)> {
         let text = fsguard::read_input_text(path, "scenario", fsguard::MAX_SCENARIO_BYTES)?;
-        let mut c: ScenarioConfig = toml::from_str(&text).map_err(|e| {
-            let key = culprit_key(&text, &e);
-            Error::from_toml_with_key(path, &text, &e, key.as_deref())
-        })?;
+        let mut c = Self::parse(path, &text)?;
         if c.name.is_empty() {
             c.name = path
                 .file_stem()
@@ -206,6 +203,16 @@ impl ScenarioConfig {
         };
         let dir = real.parent().map(Path::to_path_buf).unwrap_or_default();
         Ok((c, dir))
+    }
+}
+
+impl ScenarioConfig {
+    /// Parses scenario text; `path` names it in messages (no file is read).
+    pub fn parse(path: &Path, text: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| {
+            let key = culprit_key(text, &e);
+            Error::from_toml_with_key(path, text, &e, key.as_deref())
+        })
     }
 }
 

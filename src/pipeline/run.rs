@@ -33,9 +33,28 @@ pub fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<Run
     let inv = inventory(&sc.chain, &sc.plant);
     print!("{inv}");
     let runs = sc.run_all().context("running the scenario")?;
-    let metrics = serde_json::to_string_pretty(&metrics_document(&sc, &runs))? + "\n";
+    write_runs(&sc, &runs, &inv, staging, prefix)?;
+    print!("{}", comparison_table(&runs));
+    Ok(RunOutput {
+        scenario: sc,
+        runs,
+        inventory: inv,
+    })
+}
+
+/// Writes runs of a built scenario under `prefix` in the staging folder, as `run` does:
+/// metrics, logs, the resolved scenario, the inventory, figures and a report. The runs may
+/// be of controllers the scenario does not declare (a Python controller's).
+pub fn write_runs(
+    sc: &Scenario,
+    runs: &[ControllerRun],
+    inv: &Inventory,
+    staging: &Staging,
+    prefix: &str,
+) -> Result<()> {
+    let metrics = serde_json::to_string_pretty(&metrics_document(sc, runs))? + "\n";
     staging.write(&format!("{prefix}metrics.json"), metrics)?;
-    for r in &runs {
+    for r in runs {
         staging.write(&format!("{prefix}{}.csv", r.name), r.log.to_csv())?;
     }
     staging.write(
@@ -44,28 +63,23 @@ pub fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<Run
     )?;
     staging.write(
         &format!("{prefix}inventory.json"),
-        serde_json::to_string_pretty(&inv)? + "\n",
+        serde_json::to_string_pretty(inv)? + "\n",
     )?;
     let is_step = sc.reference.step_info().is_some();
     let figs = write_figures(
         staging,
         prefix,
-        figures::run_figures(&runs, is_step, sc.ss_window),
+        figures::run_figures(runs, is_step, sc.ss_window),
     )?;
     let mut rep = Report::new(format!("cobot-track run: {}", sc.config.name));
-    rep.extend(report::scenario_blocks(&sc));
-    rep.extend(report::inventory_blocks(&inv));
-    rep.extend(report::metrics_blocks(&runs));
+    rep.extend(report::scenario_blocks(sc));
+    rep.extend(report::inventory_blocks(inv));
+    rep.extend(report::metrics_blocks(runs));
     rep.push(Block::Heading(2, "Figures".into()));
     rep.extend(image_blocks(&figs, "figures/"));
     staging.write(&format!("{prefix}report.md"), rep.to_markdown())?;
     staging.write(&format!("{prefix}report.html"), rep.to_html())?;
-    print!("{}", comparison_table(&runs));
-    Ok(RunOutput {
-        scenario: sc,
-        runs,
-        inventory: inv,
-    })
+    Ok(())
 }
 
 /// The files a built scenario read, for the checks of the outputs.
