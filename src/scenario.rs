@@ -625,9 +625,25 @@ impl Scenario {
 
     /// Runs controller `k` with a full log and scores it.
     pub fn run_controller(&mut self, k: usize) -> Result<ControllerRun> {
+        let (name, mut ctrl) = self.controllers.remove(k);
+        let run = self.run_with(&name, ctrl.as_mut());
+        self.controllers.insert(k, (name, ctrl));
+        run
+    }
+
+    /// Runs any controller, the scenario's own or a user's (named `name` in the result), on
+    /// this scenario's plant with its settings (duration, initial state, reference, noise,
+    /// disturbances, divergence detection), with a full log, and scores it.
+    pub fn run_with(&mut self, name: &str, ctrl: &mut dyn Controller) -> Result<ControllerRun> {
         let mut log = RunLog::with_capacity(self.plant.dof(), self.steps());
         log.units = self.units();
-        let outcome = self.simulate(k, &mut log)?;
+        let outcome = simulate(
+            &mut self.plant,
+            ctrl,
+            self.reference.as_ref(),
+            &self.options,
+            &mut log,
+        )?;
         let step = self.reference.step_info();
         let mut metrics = joint_metrics(
             &log,
@@ -651,7 +667,7 @@ impl Scenario {
             }
         }
         Ok(ControllerRun {
-            name: self.controllers[k].0.clone(),
+            name: name.to_string(),
             log,
             diverged: outcome.diverged,
             warnings: outcome.warnings,

@@ -144,7 +144,7 @@ fn failure(dir: &Path, command: &str, extra: &str) -> String {
         Ok(sc) => sc,
         Err(e) => return e.to_string(),
     };
-    let e = sc.run_all().err().expect("the run fails");
+    let e = sc.run_all().expect_err("the run fails");
     e.to_string()
 }
 

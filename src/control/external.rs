@@ -284,7 +284,7 @@ impl External {
             Some(s) => s.write_all(&self.frame_out),
             None => Err(std::io::ErrorKind::BrokenPipe.into()),
         };
-        let t = x.t;
+        let t = show_time(x.t);
         if sent.is_err() {
             return Err(self.abort(format!("exited early, at t = {t} s")));
         }
@@ -322,6 +322,7 @@ impl External {
         }
         if let Some(j) = tau.iter().position(|v| !v.is_finite()) {
             let v = tau[j];
+            let t = show_time(x.t);
             return Err(self.abort(format!(
                 "sent a torque that is not finite at t = {t} s: joint {} = {v}",
                 j + 1
@@ -405,6 +406,18 @@ impl Drop for External {
     fn drop(&mut self) {
         self.reap();
         self.proc = None;
+    }
+}
+
+/// A time for messages: at most 6 decimals, without trailing zeros (`0.051`, not
+/// `0.051000000000000004`).
+pub fn show_time(t: f64) -> String {
+    let s = format!("{t:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() || s == "-" {
+        "0".into()
+    } else {
+        s.to_string()
     }
 }
 

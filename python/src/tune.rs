@@ -1,0 +1,165 @@
+//! A scenario's `[learning]` problem for tuners written in Python (cmaes, optuna,
+//! scikit-optimize, ...): the start gains, the learning box, and the cost `learn` computes.
+
+use cobot_track::control::FeedbackGains;
+use cobot_track::learn::{EffortPrice, Learner};
+use numpy::PyArray1;
+use pyo3::prelude::*;
+
+use crate::errors::{raise, IntoPy};
+use crate::model::{array1, vector};
+
+/// The gains of the scenario's learning controller as a parameter vector
+/// `x = (kp1, kd1, kp2, kd2, ...)`, with the cost of one learning episode.
+///
+/// `cost(x)` runs the closed loop with those gains on the learning plants (the scenario's
+/// own, or `learning.plants` drawn from `[sweep]`) and returns the cost exactly as
+/// `cobot-track learn` computes it for them: the tracking cost Q of `learning.c1, c2`, plus
+/// the price of effort when `learning.effort_weight > 0` (priced by one run of the start
+/// gains, as learn does), combined over the plants by `learning.risk`. The noise seed is the
+/// scenario's (learn's `vary_seed` reseeding per iteration is not applied). A run that
+/// diverges gives NaN; an x that is not a valid gain vector (wrong length, not finite, not
+/// positive) raises ValueError (ConfigError). x outside `[lower, upper]` is evaluated all
+/// the same: the box is the tuner's to respect.
+#[pyclass(module = "cobot_track", name = "TuningProblem", unsendable)]
+pub struct TuningProblem {
+    learner: Learner,
+    x0: Vec<f64>,
+    price: Option<EffortPrice>,
+    /// Cost calls so far.
+    #[pyo3(get)]
+    episodes: u64,
+}
+
+impl TuningProblem {
+    pub fn new(py: Python<'_>, learner: Learner) -> PyResult<Self> {
+        let ctrl = &learner.config().controller;
+        let sc = learner.scenario();
+        let k = sc.controller_index(ctrl).expect("the learner checked it");
+        let x0 = sc.controllers[k].1.gains().to_flat();
+        let _ = py;
+        Ok(TuningProblem {
+            learner,
+            x0,
+            price: None,
+            episodes: 0,
+        })
+    }
+
+    /// learn's price of effort: the start gains' mean Q and E over the plants.
+    fn price(&mut self, py: Python<'_>) -> PyResult<Option<EffortPrice>> {
+        let rho = self.learner.config().effort_weight;
+        if rho == 0.0 {
+            return Ok(None);
+        }
+        if self.price.is_none() {
+            let ev = self
+                .learner
+                .evaluate_parts(&FeedbackGains::from_flat(&self.x0))
+                .py(py)?;
+            let baseline: Vec<f64> = ev.plants.iter().flatten().map(|s| s.effort).collect();
+            let (Some(q0), Some(e0)) = (ev.tracking, ev.effort) else {
+                return Err(raise(
+                    py,
+                    "ConfigError",
+                    format!("learning.effort_weight = {rho}: the start gains diverge, and effort is priced by their run (Q_0 / E_0)"),
+                ));
+            };
+            if !(e0 > 0.0 && e0.is_finite() && q0.is_finite()) {
+                return Err(raise(
+                    py,
+                    "ConfigError",
+                    format!("learning.effort_weight = {rho}: the start gains' run has effort {e0}; effort is priced by Q_0 / E_0, which needs E_0 > 0"),
+                ));
+            }
+            self.price = Some(EffortPrice {
+                q0,
+                e0,
+                lambda: rho * q0 / e0,
+                baseline,
+            });
+        }
+        Ok(self.price.clone())
+    }
+}
+
+#[pymethods]
+impl TuningProblem {
+    /// Parameter names, `kp1, kd1, kp2, kd2, ...`.
+    #[getter]
+    fn names(&self) -> Vec<String> {
+        (1..=self.x0.len() / 2)
+            .flat_map(|j| [format!("kp{j}"), format!("kd{j}")])
+            .collect()
+    }
+
+    /// The start gains (the learning controller's), in the order of `names`.
+    #[getter]
+    fn x0<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array1(py, &self.x0)
+    }
+
+    /// Lower bounds of the learning box (`learning.es.min`).
+    #[getter]
+    fn lower<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array1(py, &self.learner.config().es.min)
+    }
+
+    /// Upper bounds of the learning box (`learning.es.max`).
+    #[getter]
+    fn upper<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array1(py, &self.learner.config().es.max)
+    }
+
+    /// The learning controller's name.
+    #[getter]
+    fn controller(&self) -> String {
+        self.learner.config().controller.clone()
+    }
+
+    /// One learning episode's cost for gains `x` (NaN if a run diverged).
+    fn cost(&mut self, py: Python<'_>, x: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let x = vector(py, x, self.x0.len(), "x").map_err(|_| {
+            raise(
+                py,
+                "ConfigError",
+                format!(
+                    "x: expected {} finite numbers {:?}",
+                    self.x0.len(),
+                    self.names()
+                ),
+            )
+        })?;
+        py.check_signals()?;
+        let price = self.price(py)?;
+        self.episodes += 1;
+        let ev = self
+            .learner
+            .evaluate_parts(&FeedbackGains::from_flat(&x))
+            .py(py)?;
+        let Some(scores) = ev.plants.iter().copied().collect::<Option<Vec<_>>>() else {
+            return Ok(f64::NAN);
+        };
+        let cost = match price {
+            None => ev.cost.unwrap_or(f64::NAN),
+            Some(p) => {
+                let costs: Vec<f64> = scores
+                    .iter()
+                    .enumerate()
+                    .map(|(k, s)| s.q + p.lambda * (s.effort - p.baseline[k]).max(0.0))
+                    .collect();
+                self.learner.config().risk.combine(&costs)
+            }
+        };
+        Ok(cost)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "<cobot_track.TuningProblem: {} gains of {}, {} episodes>",
+            self.x0.len(),
+            self.controller(),
+            self.episodes
+        )
+    }
+}
