@@ -513,6 +513,46 @@ impl PyScenario {
         crate::tune::TuningProblem::new(py, learner)
     }
 
+    /// Tunes the parameters `x` of your controller with the built-in extremum seeker:
+    /// `factory(x)` makes the controller (a callable or an object with `torque`) for the
+    /// tuner's probe `x`; each iteration runs it once and scores the run with the learning
+    /// cost Q of the scenario's `[learning]` weights c1, c2 (ones without `[learning]`).
+    /// `es` is a dict of `[learning.es]` settings (default: SPSA, additive, log cost);
+    /// `lower`, `upper` are the box. Returns a dict: `x` (the tuner's estimate), `best_x`,
+    /// `best_cost`, `names` and `history` (one dict per iteration: x, cost; NaN if diverged).
+    #[pyo3(signature = (factory, x0, lower, upper, *, iterations=50, es=None, names=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn tune(
+        &mut self,
+        py: Python<'_>,
+        factory: &Bound<'_, PyAny>,
+        x0: Vec<f64>,
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+        iterations: u64,
+        es: Option<&Bound<'_, PyAny>>,
+        names: Option<Vec<String>>,
+    ) -> PyResult<PyObject> {
+        let es = match es {
+            Some(d) => Some(
+                py.import("json")?
+                    .call_method1("dumps", (d,))?
+                    .extract::<String>()?,
+            ),
+            None => None,
+        };
+        let args = crate::tune::TuneArgs {
+            factory,
+            x0,
+            lower,
+            upper,
+            iterations,
+            es,
+            names,
+        };
+        crate::tune::tune_controller(py, &mut self.sc, args)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "<cobot_track.Scenario {:?}: {} joints, controllers {:?}>",

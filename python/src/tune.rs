@@ -163,3 +163,130 @@ impl TuningProblem {
         )
     }
 }
+
+/// Settings of [`tune_controller`].
+pub struct TuneArgs<'a, 'py> {
+    pub factory: &'a Bound<'py, PyAny>,
+    pub x0: Vec<f64>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    pub iterations: u64,
+    pub es: Option<String>,
+    pub names: Option<Vec<String>>,
+}
+
+/// The `[learning.es]` settings for a Python controller's parameters: the user's (a JSON
+/// object of the same keys), or SPSA on the additive parameters by default; the box is
+/// always `[lower, upper]`. SPSA's defaults are learn's.
+fn es_config(
+    py: Python<'_>,
+    a: &TuneArgs,
+    seed: u64,
+) -> PyResult<cobot_track::config::learning::EsConfig> {
+    let mut v: serde_json::Value = match &a.es {
+        Some(text) => serde_json::from_str(text)
+            .map_err(|e| raise(py, "ConfigError", format!("tune(es=...): {e}")))?,
+        None => serde_json::json!({
+            "scheme": "spsa", "parametrization": "additive", "cost_signal": "log",
+        }),
+    };
+    let Some(obj) = v.as_object_mut() else {
+        return Err(raise(
+            py,
+            "ConfigError",
+            "tune(es=...): give a dict of [learning.es] settings".into(),
+        ));
+    };
+    obj.insert("min".into(), serde_json::json!(a.lower));
+    obj.insert("max".into(), serde_json::json!(a.upper));
+    let mut cfg: cobot_track::config::learning::EsConfig = serde_json::from_value(v)
+        .map_err(|e| raise(py, "ConfigError", format!("tune(es=...): {e}")))?;
+    if cfg.scheme == cobot_track::tune::Scheme::Spsa {
+        let sp = cfg
+            .spsa
+            .get_or_insert_with(cobot_track::tune::SpsaConfig::default);
+        sp.stability.get_or_insert(a.iterations as f64 / 20.0);
+        sp.seed.get_or_insert(seed);
+    }
+    Ok(cfg)
+}
+
+/// Tunes the parameter vector of a Python controller with the built-in extremum seeker
+/// (sinusoidal dither or SPSA): every iteration builds `factory(x)` at the tuner's probe x,
+/// runs it once on the scenario's plant and scores the run with the learning cost
+/// `Q = integral of e^T C1 e + e_dot^T C2 e_dot dt` (`c1`, `c2`: the scenario's
+/// `[learning]` weights, or ones); a diverged run is penalised as in learn.
+pub fn tune_controller(
+    py: Python<'_>,
+    sc: &mut cobot_track::scenario::Scenario,
+    a: TuneArgs,
+) -> PyResult<PyObject> {
+    use cobot_track::plant::Plant as _;
+    let k = a.x0.len();
+    if k == 0 || a.lower.len() != k || a.upper.len() != k {
+        return Err(raise(
+            py,
+            "ConfigError",
+            format!(
+                "tune(): x0, lower and upper need the same, non-zero length (got {}, {}, {})",
+                k,
+                a.lower.len(),
+                a.upper.len()
+            ),
+        ));
+    }
+    let names = a
+        .names
+        .clone()
+        .unwrap_or_else(|| (1..=k).map(|i| format!("p{i}")).collect());
+    if names.len() != k {
+        return Err(raise(
+            py,
+            "ConfigError",
+            format!("tune(names=...): give {k} names"),
+        ));
+    }
+    let n = sc.plant.dof();
+    let (c1, c2) = match &sc.config.learning {
+        Some(l) => (l.c1.clone(), l.c2.clone()),
+        None => (vec![1.0; n], vec![1.0; n]),
+    };
+    let cfg = es_config(py, &a, sc.config.plant.seed)?;
+    let mut es = cobot_track::tune::ExtremumSeeking::new(cfg, a.x0.clone(), &names).py(py)?;
+    let history = pyo3::types::PyList::empty(py);
+    let (mut best_cost, mut best_x) = (f64::INFINITY, a.x0.clone());
+    for it in 0..a.iterations {
+        py.check_signals()?;
+        let x = es.probe();
+        let obj = a.factory.call1((array1(py, &x),))?;
+        let slot = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let mut ctrl = crate::controller::PyController::new(&obj, n, "tuned", slot.clone())?;
+        let mut obs = cobot_track::learn::CostObserver::new(&c1, &c2, sc.plant.control_period());
+        let out = cobot_track::run::simulate(
+            &mut sc.plant,
+            &mut ctrl,
+            sc.reference.as_ref(),
+            &sc.options,
+            &mut obs,
+        )
+        .map_err(|e| crate::controller::run_error(py, &slot, e))?;
+        let cost = out.diverged.is_none().then_some(obs.q);
+        if let Some(c) = cost.filter(|c| *c < best_cost) {
+            best_cost = c;
+            best_x = x.clone();
+        }
+        es.update(cost);
+        let row = pyo3::types::PyDict::new(py);
+        row.set_item("iteration", it + 1)?;
+        row.set_item("x", array1(py, &x))?;
+        row.set_item("cost", cost.unwrap_or(f64::NAN))?;
+        history.append(row)?;
+    }
+    let res = pyo3::types::PyDict::new(py);
+    res.set_item("names", names)?;
+    res.set_item("x", array1(py, &es.estimate()))?;
+    res.set_item("best_x", array1(py, &best_x))?;
+    res.set_item("best_cost", best_cost)?;
+    res.set_item("history", history)?;
+    Ok(res.into_any().unbind())
+}

@@ -195,3 +195,24 @@ def test_the_tuning_problem_is_the_learning_cost(scenarios_dir):
         p.cost(-p.x0)
     with pytest.raises(ct.ConfigError, match="no \\[learning\\]"):
         ct.loads(short("paper_sine.toml", 1.0), base_dir=scenarios_dir).tuning_problem()
+
+
+def test_the_builtin_tuner_tunes_a_python_controllers_parameters(scenarios_dir):
+    sc = ct.loads(short("paper_sine.toml", 1.0), base_dir=scenarios_dir)
+
+    def make(x):
+        kp, kd = x
+        return lambda t, q, qd, q_ref, qd_ref, qdd_ref: -kp * (q - q_ref) - kd * (qd - qd_ref)
+
+    es = {"scheme": "spsa", "parametrization": "log", "cost_signal": "log", "spsa": {"a": 0.5, "c": 0.1}}
+    res = sc.tune(make, [2.0, 1.0], [0.5, 0.2], [200.0, 50.0], iterations=30, es=es, names=["kp", "kd"])
+    costs = [h["cost"] for h in res["history"]]
+    assert len(costs) == 30 and all(np.isfinite(costs))
+    assert np.mean(costs[-5:]) < 0.95 * costs[0] and min(costs) < costs[0]
+    assert res["best_cost"] == min(costs) and res["names"] == ["kp", "kd"]
+    again = sc.tune(make, [2.0, 1.0], [0.5, 0.2], [200.0, 50.0], iterations=30, es=es)
+    assert [h["cost"] for h in again["history"]] == costs
+    with pytest.raises(ct.ConfigError, match="same, non-zero length"):
+        sc.tune(make, [1.0], [0.5, 0.2], [2.0, 3.0])
+    with pytest.raises(ct.ConfigError, match="tune\\(es=...\\)"):
+        sc.tune(make, [2.0, 1.0], [0.5, 0.2], [200.0, 50.0], es={"scheme": "nope"})

@@ -10,12 +10,14 @@ import pytest
 from conftest import REPO
 
 SCRIPT = r"""
-import sys, time
+import signal, sys, time
+# A process started in the background may inherit SIGINT ignored: restore Python's own.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 sys.path.insert(0, {tests!r})
 import cobot_track as ct
 from conftest import short
-sc = ct.loads(short("paper_sine.toml", 1000.0), base_dir={scen!r})
+sc = ct.loads(short("paper_sine.toml", 600.0), base_dir={scen!r})
 kind = sys.argv[1]
 print("ready", flush=True)
 t0 = time.time()
@@ -39,7 +41,7 @@ def test_ctrl_c_interrupts_a_long_run(tmp_path, kind):
     script.write_text(SCRIPT.format(tests=os.path.dirname(__file__), scen=os.path.join(REPO, "scenarios")))
     p = subprocess.Popen([sys.executable, str(script), kind], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "ready"
-    time.sleep(1.0)
+    time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     try:
         out, err = p.communicate(timeout=30)
