@@ -14,6 +14,11 @@ process on whatever else the machine is doing (state the load beside the numbers
    measured in the same run: aim <= 1.5x;
 4. the gymnasium env's step against mujoco's own bare mj_step as imported: aim <= 2x.
 
+Importing the mujoco Python bindings installs a profiler clock in MuJoCo's global mjcb_time,
+which then slows every MuJoCo call in that process, cobot-track's included (it runs on the
+same libmujoco). A cobot_track user does not import mujoco, so cobot-track's side is timed
+in a child process that never imports it, and the peers in this one, as imported.
+
     pip install ./python gymnasium
     python bench/python_api.py [--repeat 3] [--steps 5000] [--json]
 """
@@ -25,7 +30,6 @@ import sys
 import tempfile
 import time
 
-import mujoco
 import numpy as np
 
 import cobot_track as ct
@@ -44,7 +48,7 @@ def text(path, duration, controllers=None):
         if line.startswith("duration"):
             line = f"duration = {duration}"
         elif line.startswith("steady_state_window"):
-            line = f"steady_state_window = {duration / 2}"
+            line = f"steady_state_window = {max(duration / 2, 0.001)}"
         out.append(line)
     return "\n".join(out) + "\n"
 
@@ -76,6 +80,8 @@ def callback_overhead(args):
 
 def python_pd_peer(steps):
     """PD on the perturbed two-link model in a pure-Python loop over the mujoco bindings."""
+    import mujoco
+
     m = mujoco.MjModel.from_xml_path(os.path.join(REPO, "models", "two_link.xml"))
     m.opt.timestep = 0.001
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
@@ -107,14 +113,7 @@ def pd_loop(args):
 
     ours_cb = per_step_us(lambda: sc.run("pd", controller=pd), sc.steps, args.repeat)
     ours_builtin = per_step_us(lambda: sc.run("PD"), sc.steps, args.repeat)
-    peer = per_step_us(lambda: python_pd_peer(args.steps), args.steps, args.repeat)
-    return {
-        "pure_python_mujoco_us": peer,
-        "cobot_track_python_callback_us": ours_cb,
-        "cobot_track_builtin_us": ours_builtin,
-        "speedup_callback": peer / ours_cb,
-        "speedup_builtin": peer / ours_builtin,
-    }
+    return {"cobot_track_python_callback_us": ours_cb, "cobot_track_builtin_us": ours_builtin}
 
 
 def external_round_trip(args):
@@ -137,7 +136,7 @@ command = ["{exe}", "10,10", "5,5"]
     sc = ct.loads(text(full, args.steps / 1000.0, ctrls), base_dir=os.path.dirname(full))
     builtin = per_step_us(lambda: sc.run("PD"), sc.steps, args.repeat)
     # Process start-up and handshake, timed on a one-step run, are taken out.
-    sc1 = ct.loads(text(full, 0.001, ctrls), base_dir=os.path.dirname(full))
+    sc1 = ct.loads(text(full, 0.002, ctrls), base_dir=os.path.dirname(full))
     start = best(lambda: sc1.run("PD_C"), args.repeat)
     ext = (best(lambda: sc.run("PD_C"), args.repeat) - start) / sc.steps * 1e6
     floors = [float(subprocess.run([pp, "2", str(args.steps)], check=True, capture_output=True, text=True).stdout) / 1000.0 for _ in range(args.repeat)]
@@ -159,7 +158,13 @@ def env_step(args):
         for _ in range(n):
             env.step(a)
 
-    gym = per_step_us(steps, n, args.repeat)
+    return {"env_step_us": per_step_us(steps, n, args.repeat)}
+
+
+def bare_mj_step(args):
+    import mujoco
+
+    n = args.steps
     m = mujoco.MjModel.from_xml_path(os.path.join(REPO, "models", "two_link.xml"))
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     d = mujoco.MjData(m)
@@ -168,8 +173,7 @@ def env_step(args):
         for _ in range(n):
             mujoco.mj_step(m, d)
 
-    raw = per_step_us(bare, n, args.repeat)
-    return {"env_step_us": gym, "bare_mj_step_us": raw, "ratio": gym / raw}
+    return per_step_us(bare, n, args.repeat)
 
 
 def main():
@@ -177,14 +181,32 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--ours", action="store_true", help="only cobot-track's side (the child process)")
     args = ap.parse_args()
-    res = {
-        "load_average": os.getloadavg()[0],
-        "callback_overhead": callback_overhead(args),
-        "pd_loop": pd_loop(args),
-        "external_round_trip": external_round_trip(args),
-        "env_step": env_step(args),
-    }
+    if args.ours:
+        assert "mujoco" not in sys.modules
+        ours = {
+            "callback_overhead": callback_overhead(args),
+            "pd_loop": pd_loop(args),
+            "external_round_trip": external_round_trip(args),
+            "env_step": env_step(args),
+        }
+        assert "mujoco" not in sys.modules
+        print(json.dumps(ours))
+        return
+    child = subprocess.run(
+        [sys.executable, os.path.abspath(__file__), "--ours", "--repeat", str(args.repeat), "--steps", str(args.steps)],
+        check=True, capture_output=True, text=True,
+    )
+    res = json.loads(child.stdout.strip().splitlines()[-1])
+    res["load_average"] = os.getloadavg()[0]
+    p = res["pd_loop"]
+    p["pure_python_mujoco_us"] = per_step_us(lambda: python_pd_peer(args.steps), args.steps, args.repeat)
+    p["speedup_callback"] = p["pure_python_mujoco_us"] / p["cobot_track_python_callback_us"]
+    p["speedup_builtin"] = p["pure_python_mujoco_us"] / p["cobot_track_builtin_us"]
+    g = res["env_step"]
+    g["bare_mj_step_us"] = bare_mj_step(args)
+    g["ratio"] = g["env_step_us"] / g["bare_mj_step_us"]
     if args.json:
         print(json.dumps(res, indent=2))
         return

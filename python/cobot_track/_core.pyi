@@ -85,6 +85,9 @@ class Plant:
         """Back to t = 0 (the scenario's initial state unless given); returns the measured (t, q, qd)."""
     def step(self, tau: ArrayLike) -> tuple[float, Array, Array]:
         """Holds tau for one control period; returns the measured (t, q, qd). Raises DivergedError."""
+    def step_observed(self, tau: ArrayLike, velocity_weight: float) -> tuple[float, Array, float, bool]:
+        """One step for environments: (t, concat(q, qd, q_ref, qd_ref, e), reward, beyond the angle limit)."""
+    def observe(self) -> tuple[float, Array]: ...
     def true_state(self) -> tuple[Array, Array]: ...
     def reference(self, t: float) -> tuple[Array, Array, Array]: ...
 
@@ -141,3 +144,15 @@ class Scenario:
         """Compares with baseline/<name>.json as `cobot-track check` does; raises CheckFailed."""
     def plant(self, sample: Optional[int] = None) -> Plant: ...
     def tuning_problem(self, controller: Optional[str] = None) -> TuningProblem: ...
+    def tune(
+        self,
+        factory: Callable[[Array], Union[TorqueFn, ControllerObject]],
+        x0: Sequence[float],
+        lower: Sequence[float],
+        upper: Sequence[float],
+        *,
+        iterations: int = 50,
+        es: Optional[dict[str, Any]] = None,
+        names: Optional[Sequence[str]] = None,
+    ) -> dict[str, Any]:
+        """Tunes your controller's parameters with the built-in extremum seeker on the learning cost."""

@@ -53,7 +53,7 @@ class TrackingEnv(gymnasium.Env):
         self._own = None
         self._plant = None
         self._k = 0
-        self._angle_limit = scenario.angle_limit
+        self._steps = scenario.steps
         self.sample = None
 
     def _has_sweep(self):
@@ -62,10 +62,6 @@ class TrackingEnv(gymnasium.Env):
             return True
         except ConfigError:
             return False
-
-    def _observe(self, t, q, qd):
-        q_ref, qd_ref, _ = self._plant.reference(t)
-        return np.concatenate([q, qd, q_ref, qd_ref, q - q_ref]).astype(np.float64)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -77,9 +73,10 @@ class TrackingEnv(gymnasium.Env):
                 self._own = self.scenario.plant()
             self._plant = self._own
             self.sample = None
-        t, q, qd = self._plant.reset()
+        self._plant.reset()
         self._k = 0
-        return self._observe(t, q, qd), {"t": t, "sample": self.sample}
+        t, obs = self._plant.observe()
+        return obs, {"t": t, "sample": self.sample}
 
     def step(self, action):
         if self._plant is None:
@@ -87,14 +84,10 @@ class TrackingEnv(gymnasium.Env):
         tau = np.asarray(action, dtype=np.float64).reshape(self.n)
         self._k += 1
         try:
-            t, q, qd = self._plant.step(tau)
+            t, obs, reward, beyond = self._plant.step_observed(tau, self.velocity_weight)
         except DivergedError as e:
             obs = np.zeros(5 * self.n)
             return obs, -self.divergence_penalty, True, False, {"diverged": str(e)}
-        obs = self._observe(t, q, qd)
-        e, ed = obs[4 * self.n :], obs[self.n : 2 * self.n] - obs[3 * self.n : 4 * self.n]
-        reward = -self.dt * float(np.sum(e * e) + self.velocity_weight * np.sum(ed * ed))
-        if not np.all(np.abs(q) <= self._angle_limit):
+        if beyond:
             return obs, -self.divergence_penalty, True, False, {"t": t, "diverged": "angle limit"}
-        truncated = self._k >= self.scenario.steps
-        return obs, reward, False, truncated, {"t": t}
+        return obs, reward, False, self._k >= self._steps, {"t": t}

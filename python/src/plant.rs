@@ -57,6 +57,27 @@ impl PyPlant {
         Ok(())
     }
 
+    /// `(t, concat(q, qd, q_ref, qd_ref, e), sum e^2 + w sum e_dot^2)` now.
+    fn observation(&self, w: f64) -> (f64, Vec<f64>, f64) {
+        let n = self.sc.plant.dof();
+        let t = self.t();
+        let mut obs = vec![0.0; 5 * n];
+        let (q, qd) = (&self.measured.q, &self.measured.qd);
+        obs[..n].copy_from_slice(q);
+        obs[n..2 * n].copy_from_slice(qd);
+        let (mut qr, mut qdr, mut qddr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.sc.reference.eval(t, &mut qr, &mut qdr, &mut qddr);
+        obs[2 * n..3 * n].copy_from_slice(&qr);
+        obs[3 * n..4 * n].copy_from_slice(&qdr);
+        let mut cost = 0.0;
+        for j in 0..n {
+            let (e, ed) = (q[j] - qr[j], qd[j] - qdr[j]);
+            obs[4 * n + j] = e;
+            cost += e * e + w * ed * ed;
+        }
+        (t, obs, cost)
+    }
+
     fn now<'py>(&self, py: Python<'py>) -> Measured<'py> {
         (
             self.t(),
@@ -137,6 +158,33 @@ impl PyPlant {
         self.k += 1;
         self.sc.plant.sense(&mut self.truth, &mut self.measured);
         Ok(self.now(py))
+    }
+
+    /// For environments: holds `tau` for one control period and returns `(t, obs, reward,
+    /// beyond)` in one call: `obs = concat(q, qd, q_ref, qd_ref, e)` of the measured state
+    /// and the reference at the new time, `reward = -dt * sum_i (e_i^2 + w_v e_dot_i^2)`,
+    /// `beyond`: a joint passed the scenario's angle limit. Raises DivergedError.
+    fn step_observed<'py>(
+        &mut self,
+        py: Python<'py>,
+        tau: &Bound<'py, PyAny>,
+        velocity_weight: f64,
+    ) -> PyResult<(f64, Bound<'py, PyArray1<f64>>, f64, bool)> {
+        let tau = vector(py, tau, self.n(), "tau")?;
+        self.sc.plant.apply(&tau, &mut self.applied).py(py)?;
+        self.k += 1;
+        self.sc.plant.sense(&mut self.truth, &mut self.measured);
+        let (t, obs, cost) = self.observation(velocity_weight);
+        let limit = self.sc.options.angle_limit;
+        let beyond = self.truth.q.iter().any(|q| q.abs() > limit);
+        let dt = self.sc.plant.control_period();
+        Ok((t, array1(py, &obs), -dt * cost, beyond))
+    }
+
+    /// For environments: `(t, obs)` now, as `step_observed` gives it.
+    fn observe<'py>(&self, py: Python<'py>) -> (f64, Bound<'py, PyArray1<f64>>) {
+        let (t, obs, _) = self.observation(0.0);
+        (t, array1(py, &obs))
     }
 
     /// The true (noise-free) state `(q, qd)` now.
