@@ -216,3 +216,18 @@ def test_the_builtin_tuner_tunes_a_python_controllers_parameters(scenarios_dir):
         sc.tune(make, [1.0], [0.5, 0.2], [2.0, 3.0])
     with pytest.raises(ct.ConfigError, match="tune\\(es=...\\)"):
         sc.tune(make, [2.0, 1.0], [0.5, 0.2], [200.0, 50.0], es={"scheme": "nope"})
+
+
+def test_an_external_twin_reproduces_pd_with_gravity_and_pdr(tmp_path, repo, scenarios_dir):
+    import sys
+
+    twin = os.path.join(repo, "examples", "external", "twin.py")
+    base = tmp_path / "base.toml"
+    base.write_text(short("cobot_sine.toml", 1.0).replace('"../models/', f'"{repo}/models/'))
+    extra = "".join(
+        f'[[controllers]]\nname = "{k}_EXT"\ntype = "external"\ncommand = ["{sys.executable}", "{twin}", "{base}", "{k}"]\n'
+        for k in ["PD", "PDR"]
+    )
+    sc = ct.loads(base.read_text() + extra, base_dir=tmp_path)
+    for k in ["PD", "PDR"]:
+        assert_same_run(sc.run(f"{k}_EXT"), sc.run(k))
