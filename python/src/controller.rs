@@ -85,7 +85,7 @@ impl PyController {
 
     fn call(&mut self, py: Python<'_>, x: &Sample, tau: &mut [f64]) -> Result<()> {
         self.steps += 1;
-        if self.steps % SIGNAL_EVERY == 0 {
+        if self.steps.is_multiple_of(SIGNAL_EVERY) {
             if let Err(e) = py.check_signals() {
                 return Err(self.raised(py, e, x.t));
             }
@@ -199,7 +199,7 @@ impl Controller for Watched<'_> {
 
     fn try_torque(&mut self, x: &Sample, tau: &mut [f64]) -> Result<()> {
         self.steps += 1;
-        if self.steps % SIGNAL_EVERY == 0 {
+        if self.steps.is_multiple_of(SIGNAL_EVERY) {
             if let Err(e) = Python::with_gil(|py| py.check_signals()) {
                 keep(&self.slot, e);
                 return Err(Error::msg("interrupted"));

@@ -5,7 +5,7 @@ use std::sync::{Arc, Mutex};
 use cobot_track::dynamics::{Dynamics, ModelTorqueArgs, Workspace};
 use nalgebra::{DMatrix, DVector};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 
 use crate::errors::raise;
@@ -170,10 +170,4 @@ impl Model {
             self.joints()
         )
     }
-}
-
-/// Copies a numpy array result into a Vec (for tests of the conversions).
-#[allow(dead_code)]
-pub fn to_vec(a: &Bound<'_, PyArray1<f64>>) -> Vec<f64> {
-    a.to_vec().unwrap_or_default()
 }
