@@ -206,9 +206,13 @@ where
                         .draw_series(LineSeries::new(pts, style))
                         .map_err(plot_err)?
                 };
-                anno.label(s.label.as_str()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+                // A series without a label (a quartile beside its median) stays out of the
+                // legend.
+                if !s.label.is_empty() {
+                    anno.label(s.label.as_str()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+                }
             }
             chart
                 .configure_series_labels()

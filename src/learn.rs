@@ -18,7 +18,9 @@ use crate::plant::Plant;
 use crate::run::{simulate, Observer, StepRecord};
 use crate::scenario::Scenario;
 use crate::scenario::{combined_print, describe_change, input_prints, InputPrint};
-use crate::tune::{EsState, ExtremumSeeking, Scheme, SpsaConfig, TunerReport};
+use crate::tune::{
+    BoxSearch, EsState, ExtremumSeeking, LearnScheme, Scheme, SpsaConfig, Tuner, TunerReport,
+};
 use crate::validate::{show, Kind, Sign};
 
 pub use crate::config::learning::GainsFile;
@@ -130,6 +132,9 @@ pub struct Checkpoint {
     pub fingerprint: String,
     pub state: EsState,
     pub rows: Vec<LearnRow>,
+    /// The scheme that wrote it (absent in checkpoints written before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scheme: Option<LearnScheme>,
     /// The parts of the fingerprint, to say which input changed.
     #[serde(default)]
     pub inputs: Vec<InputPrint>,
@@ -215,7 +220,11 @@ pub struct Learner {
     sc: Scenario,
     cfg: LearningConfig,
     ctrl: usize,
-    es: ExtremumSeeking,
+    es: Box<dyn Tuner>,
+    scheme: LearnScheme,
+    /// The box of the gains.
+    lo: Vec<f64>,
+    hi: Vec<f64>,
     rows: Vec<LearnRow>,
     fingerprint: String,
     inputs: Vec<InputPrint>,
@@ -325,14 +334,16 @@ impl Learner {
         let names: Vec<String> = (1..=n)
             .flat_map(|j| [format!("kp{j}"), format!("kd{j}")])
             .collect();
-        let mut es_cfg = cfg.es.clone();
-        if es_cfg.scheme == Scheme::Spsa {
-            // The scenario's defaults: A a tenth of the gradient estimates, the plant's seed.
-            let sp = es_cfg.spsa.get_or_insert_with(SpsaConfig::default);
-            sp.stability.get_or_insert(cfg.iterations as f64 / 20.0);
-            sp.seed.get_or_insert(sc.config.plant.seed);
-        }
-        let es = ExtremumSeeking::new(es_cfg, nominal.clone(), &names)?;
+        let scheme = cfg.resolved_scheme(nominal.len())?;
+        let (lo, hi) = cfg.gain_box(&nominal, &names)?;
+        let es = build_tuner(
+            &cfg,
+            scheme,
+            &nominal,
+            &names,
+            (&lo, &hi),
+            sc.config.plant.seed,
+        )?;
         let inputs = input_prints(&sc.config, &sc.dir)?;
         let fingerprint = combined_print(&inputs);
         let (pool, drawn) = if cfg.plants > 1 {
@@ -345,6 +356,9 @@ impl Learner {
             cfg,
             ctrl,
             es,
+            scheme,
+            lo,
+            hi,
             rows: Vec::new(),
             fingerprint,
             inputs,
@@ -485,7 +499,7 @@ impl Learner {
             .enumerate()
             .map(|(i, k)| {
                 let name = format!("{}{}", if i % 2 == 0 { "kp" } else { "kd" }, i / 2 + 1);
-                GainPosition::of(&name, *k, self.cfg.es.min[i], self.cfg.es.max[i])
+                GainPosition::of(&name, *k, self.lo[i], self.hi[i])
             })
             .collect()
     }
@@ -506,8 +520,18 @@ impl Learner {
         &self.cfg
     }
 
-    pub fn tuner(&self) -> &ExtremumSeeking {
-        &self.es
+    pub fn tuner(&self) -> &dyn Tuner {
+        self.es.as_ref()
+    }
+
+    /// The scheme learning uses.
+    pub fn scheme(&self) -> LearnScheme {
+        self.scheme
+    }
+
+    /// The box of the gains, flat kp1, kd1, ...
+    pub fn gain_box(&self) -> (&[f64], &[f64]) {
+        (&self.lo, &self.hi)
     }
 
     /// Iterations done.
@@ -564,12 +588,23 @@ impl Learner {
             rows: self.rows.clone(),
             inputs: self.inputs.clone(),
             settings: Some(self.cost_settings()),
+            scheme: Some(self.scheme),
         }
     }
 
     /// Continues from a checkpoint of the same scenario, with the same inputs, after
     /// checking every field of it ([`Self::check_checkpoint`]).
     pub fn restore(&mut self, cp: Checkpoint) -> Result<()> {
+        let theirs = cp
+            .scheme
+            .or_else(|| cp.state.search.as_ref().map(|s| s.scheme()));
+        if let Some(t) = theirs.filter(|t| *t != self.scheme) {
+            return Err(Error::Config(format!(
+                "the checkpoint was written by scheme = \"{}\", and the scenario now uses \"{}\": another tuner's state cannot be continued (pass --force to start over)",
+                t.name(),
+                self.scheme.name()
+            )));
+        }
         if let Some(old) = &cp.settings {
             let now = self.cost_settings();
             let change = |k: &str, a: String, b: String| {
@@ -605,13 +640,15 @@ impl Learner {
 
     /// The range of theta of gain `i`: the tuner keeps the estimate inside the gain bounds.
     fn theta_range(&self, i: usize) -> (f64, f64) {
-        let es = &self.cfg.es;
-        match es.parametrization {
-            Parametrization::Additive => (es.min[i] - self.nominal[i], es.max[i] - self.nominal[i]),
-            Parametrization::Log => (
-                (es.min[i] / self.nominal[i]).ln(),
-                (es.max[i] / self.nominal[i]).ln(),
-            ),
+        let additive = matches!(self.scheme, LearnScheme::Es | LearnScheme::Spsa)
+            && self.cfg.es.parametrization == Parametrization::Additive;
+        if additive {
+            (self.lo[i] - self.nominal[i], self.hi[i] - self.nominal[i])
+        } else {
+            (
+                (self.lo[i] / self.nominal[i]).ln(),
+                (self.hi[i] / self.nominal[i]).ln(),
+            )
         }
     }
 
@@ -636,9 +673,7 @@ impl Learner {
             ));
         }
         let lo_hi: Vec<(f64, f64)> = (0..n).map(|i| self.theta_range(i)).collect();
-        let gain_bounds: Vec<(f64, f64)> = (0..n)
-            .map(|i| (self.cfg.es.min[i], self.cfg.es.max[i]))
-            .collect();
+        let gain_bounds: Vec<(f64, f64)> = (0..n).map(|i| (self.lo[i], self.hi[i])).collect();
         check_within("state.theta", &st.theta, &lo_hi).or_else(bad)?;
         if let Some(g) = &st.best_gains {
             check_within("state.best_gains", g, &gain_bounds).or_else(bad)?;
@@ -789,6 +824,50 @@ impl Learner {
         }
         out
     }
+}
+
+/// The tuner of `scheme` over the start gains `nominal` in the box `[lo, hi]`; `seed` (the
+/// plant's) seeds SPSA, CMA-ES and Bayesian optimisation unless their settings name one.
+pub fn build_tuner(
+    cfg: &LearningConfig,
+    scheme: LearnScheme,
+    nominal: &[f64],
+    names: &[String],
+    (lo, hi): (&[f64], &[f64]),
+    seed: u64,
+) -> Result<Box<dyn Tuner>> {
+    let bx = (lo.to_vec(), hi.to_vec());
+    Ok(match scheme {
+        LearnScheme::Es | LearnScheme::Spsa => {
+            let mut es_cfg = cfg.es.clone();
+            es_cfg.min = bx.0;
+            es_cfg.max = bx.1;
+            if scheme == LearnScheme::Spsa {
+                es_cfg.scheme = Scheme::Spsa;
+                // The scenario's defaults: A a tenth of the gradient estimates, the plant's seed.
+                let sp = es_cfg.spsa.get_or_insert_with(SpsaConfig::default);
+                sp.stability.get_or_insert(cfg.iterations as f64 / 20.0);
+                sp.seed.get_or_insert(seed);
+            }
+            Box::new(ExtremumSeeking::new(es_cfg, nominal.to_vec(), names)?)
+        }
+        LearnScheme::Cmaes => Box::new(BoxSearch::cmaes(
+            &cfg.cmaes.clone().unwrap_or_default(),
+            names,
+            nominal.to_vec(),
+            bx,
+            cfg.iterations,
+            seed,
+        )?),
+        LearnScheme::Bo => Box::new(BoxSearch::bo(
+            &cfg.bo.clone().unwrap_or_default(),
+            names,
+            nominal.to_vec(),
+            bx,
+            cfg.iterations,
+            seed,
+        )?),
+    })
 }
 
 /// Median of a non-empty slice (the mean of the middle two for an even length).

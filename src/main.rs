@@ -57,6 +57,97 @@ enum Command {
     /// Check the robust bound along every PDR run (paper Eq. 19) and compare the predicted
     /// ultimate bound with the measured error over a kappa sweep (paper Eqs. 42-47).
     Bound(BoundArgs),
+    /// Studies: `study tuners` runs every gain tuner on the 2-link, 6-DOF and 7-DOF arms
+    /// (docs/tuners.md).
+    Study(StudyArgs),
+}
+
+#[derive(clap::Args)]
+struct StudyArgs {
+    #[command(subcommand)]
+    what: StudyCommand,
+}
+
+#[derive(Subcommand)]
+enum StudyCommand {
+    /// Which tuner? es, spsa, cmaes and bo on three arms: tuners.json, tuners.md and a figure.
+    Tuners(TunersArgs),
+    /// CMA-ES or Bayesian optimisation on sphere or Rosenbrock (for the PyPI checks); prints JSON.
+    Functions(FunctionsArgs),
+}
+
+#[derive(clap::Args)]
+struct TunersArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out/tuners")]
+    out: PathBuf,
+    /// Folder holding paper_learn.toml, paper_sweep.toml, cobot_learn.toml and arm7_learn.toml.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// 1 seed, a budget of 20 episodes and 5 held-out plants (every scheme and arm).
+    #[arg(long)]
+    quick: bool,
+    /// Seeds per scheme (default 10; extremum seeking is deterministic and runs once).
+    #[arg(long)]
+    seeds: Option<u64>,
+    /// Episodes per run (default 300).
+    #[arg(long)]
+    budget: Option<u64>,
+    /// Held-out plants (default 50).
+    #[arg(long)]
+    held_out: Option<u64>,
+    /// Schemes, comma-separated (default es,spsa,cmaes,bo).
+    #[arg(long, value_delimiter = ',')]
+    schemes: Vec<String>,
+    /// Arms, comma-separated (default paper-2link,ur5e-class,arm7).
+    #[arg(long, value_delimiter = ',')]
+    arms: Vec<String>,
+    /// Worker threads (default: one per core); the results are the same at any count.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Render the table and figure from these tuners.json files instead of running
+    /// (a later file's row replaces an earlier one of the same arm and scheme).
+    #[arg(long = "from", num_args = 1..)]
+    from: Vec<PathBuf>,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(clap::Args)]
+struct FunctionsArgs {
+    /// cmaes or bo.
+    #[arg(long)]
+    scheme: String,
+    /// sphere or rosenbrock.
+    #[arg(long)]
+    function: String,
+    #[arg(long)]
+    dim: usize,
+    #[arg(long, default_value_t = 10)]
+    seeds: u64,
+    /// Most evaluations per seed.
+    #[arg(long)]
+    budget: usize,
+    /// A seed's run stops once the best value reaches it.
+    #[arg(long, default_value_t = 1e-8)]
+    target: f64,
+    /// Start, every coordinate.
+    #[arg(long, default_value_t = 3.0, allow_hyphen_values = true)]
+    x0: f64,
+    #[arg(long, default_value_t = -5.0, allow_hyphen_values = true)]
+    lower: f64,
+    #[arg(long, default_value_t = 5.0, allow_hyphen_values = true)]
+    upper: f64,
+    /// CMA-ES's initial step size.
+    #[arg(long, default_value_t = 2.0)]
+    sigma0: f64,
+    /// CMA-ES's population (default 4 + floor(3 ln n)).
+    #[arg(long)]
+    population: Option<usize>,
+    /// Bayesian optimisation's random initial points.
+    #[arg(long, default_value_t = 10)]
+    initial: usize,
 }
 
 #[derive(clap::Args)]
@@ -310,6 +401,54 @@ fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
     Ok(Outcome::Done)
 }
 
+fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
+    use cobot_track::config::learning::LearnScheme;
+    match &a.what {
+        StudyCommand::Tuners(t) => {
+            if !t.from.is_empty() {
+                return Ok(pipeline::study::render_from(&t.from, &t.out, t.force)?);
+            }
+            let mut o = pipeline::study::StudyOptions::new(t.quick);
+            o.scenarios = t.scenarios.clone();
+            o.seeds = t.seeds.unwrap_or(o.seeds);
+            o.budget = t.budget.unwrap_or(o.budget);
+            o.held_out = t.held_out.unwrap_or(o.held_out);
+            if !t.schemes.is_empty() {
+                o.schemes = t
+                    .schemes
+                    .iter()
+                    .map(|s| LearnScheme::parse(s).map_err(|e| anyhow::anyhow!("--schemes: {e}")))
+                    .collect::<Result<_>>()?;
+            }
+            o.arms = t.arms.clone();
+            o.threads = t.threads;
+            o.force = t.force;
+            Ok(pipeline::study::study_tuners(&t.out, &o)?)
+        }
+        StudyCommand::Functions(f) => {
+            use cobot_track::tune::functions::{run_function, FunctionRun, TestFunction};
+            let r = run_function(&FunctionRun {
+                scheme: LearnScheme::parse(&f.scheme)
+                    .map_err(|e| anyhow::anyhow!("--scheme: {e}"))?,
+                function: TestFunction::parse(&f.function)
+                    .map_err(|e| anyhow::anyhow!("--function: {e}"))?,
+                dim: f.dim,
+                x0: f.x0,
+                lower: f.lower,
+                upper: f.upper,
+                sigma0: f.sigma0,
+                population: f.population,
+                initial: f.initial,
+                budget: f.budget,
+                target: f.target,
+                seeds: f.seeds,
+            })?;
+            println!("{}", serde_json::to_string(&r)?);
+            Ok(Outcome::Done)
+        }
+    }
+}
+
 fn cmd_bench(a: &BenchArgs) -> Result<Outcome> {
     fsguard::cap_count("--repeat", a.repeat as u64, fsguard::MAX_REPEAT)?;
     if let Some(file) = &a.scenario {
@@ -405,6 +544,7 @@ fn dispatch(command: &Command) -> Result<Outcome> {
             pipeline::reproduce::reproduce(&a.out, &opts)?
         }
         Command::Bench(a) => cmd_bench(a)?,
+        Command::Study(a) => cmd_study(a)?,
         Command::Check(a) => {
             let opts = pipeline::check::CheckOptions {
                 update: a.update,

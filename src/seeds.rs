@@ -14,6 +14,8 @@
 //!   `HOLDOUT_PLANTS + k` (k below [`PLANT_RANGE`]). Its drawn values come from stream
 //!   `1000 + index` of the sweep seed and its plant seed is [`sample_seed`]`(sweep.seed,
 //!   index)`, a bijection of the index, so no two of them share a seed.
+//! - CMA-ES's and Bayesian optimisation's draws: [`STREAM_CMAES`], [`STREAM_BO`] (seed:
+//!   `learning.cmaes.seed`, `learning.bo.seed`, default the plant seed).
 //! - The search for an automatic dither set: [`rng`]`(0, STREAM_DITHER_SEARCH)`, fixed, so
 //!   the set depends only on the number of gains.
 
@@ -32,6 +34,13 @@ pub const STREAM_DITHER_SEARCH: u64 = 4;
 /// drawn from [`rng`]`(0, STREAM_INERTIA_SAMPLES)`: fixed, so the range depends only on the
 /// model and the joint ranges.
 pub const STREAM_INERTIA_SAMPLES: u64 = 5;
+/// Stream id of CMA-ES's candidates: generation g draws from
+/// [`rng`]`(`[`sample_seed`]`(seed, g), STREAM_CMAES)`.
+pub const STREAM_CMAES: u64 = 6;
+/// Stream id of Bayesian optimisation's random points: the initial design from
+/// [`rng`]`(seed, STREAM_BO)`, the candidates of step t from
+/// [`rng`]`(`[`sample_seed`]`(seed, t), STREAM_BO)`.
+pub const STREAM_BO: u64 = 7;
 
 /// Width of each plant range: learning and held-out plants are numbered below it.
 pub const PLANT_RANGE: u64 = 1 << 40;

@@ -45,7 +45,140 @@ pub struct LearningConfig {
     /// How the plants' costs combine: `"mean"` (the default) or `{ cvar = alpha }`.
     #[serde(default, skip_serializing_if = "Risk::is_mean")]
     pub risk: Risk,
+    /// The tuner: `es` (sinusoidal extremum seeking, the paper's), `spsa`, `cmaes` or `bo`.
+    /// Absent: the tuner `[learning.es]` sets up (its `scheme = "spsa"`, or the sinusoid's
+    /// amplitudes), and without one the recommended scheme for the number of gains
+    /// ([`recommended_scheme`]). `es` with `[learning.es] scheme = "spsa"` is SPSA (extremum
+    /// seeking with the simultaneous-perturbation estimator, the older spelling).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scheme: Option<LearnScheme>,
+    /// The box of the gains, flat kp1, kd1, kp2, kd2, ... (or `[learning.es] min`, `max`;
+    /// default: a tenth to ten times the start gains).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<Vec<f64>>,
+    /// CMA-ES settings (`scheme = "cmaes"` only; defaults when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cmaes: Option<CmaesConfig>,
+    /// Bayesian-optimisation settings (`scheme = "bo"` only; defaults when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bo: Option<BoConfig>,
+    /// Extremum-seeking and SPSA settings.
+    #[serde(default, skip_serializing_if = "EsConfig::is_unset")]
     pub es: EsConfig,
+}
+
+/// The tuner of `[learning]` (docs/tuners.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LearnScheme {
+    /// Multi-parametric extremum seeking with sinusoidal dithers (the paper's).
+    Es,
+    /// Simultaneous-perturbation stochastic approximation.
+    Spsa,
+    /// Covariance matrix adaptation evolution strategy.
+    Cmaes,
+    /// Bayesian optimisation: a Gaussian process and expected improvement.
+    Bo,
+}
+
+impl LearnScheme {
+    pub const ALL: [LearnScheme; 4] = [
+        LearnScheme::Es,
+        LearnScheme::Spsa,
+        LearnScheme::Cmaes,
+        LearnScheme::Bo,
+    ];
+
+    /// The name in scenario files and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            LearnScheme::Es => "es",
+            LearnScheme::Spsa => "spsa",
+            LearnScheme::Cmaes => "cmaes",
+            LearnScheme::Bo => "bo",
+        }
+    }
+
+    /// Parses a name (`es`, `spsa`, `cmaes`, `bo`), with the list in the error.
+    pub fn parse(s: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                Error::Config(format!(
+                    "unknown scheme '{}': must be one of es, spsa, cmaes, bo",
+                    fsguard::clip(s, 40)
+                ))
+            })
+    }
+}
+
+/// The scheme `[learning]` uses when none is named, by the number of tuned gains: what the
+/// tuner benchmark (`cobot-track study tuners`, docs/tuners.md) recommends.
+pub fn recommended_scheme(gains: usize) -> LearnScheme {
+    let _ = gains;
+    LearnScheme::Cmaes
+}
+
+/// `[learning.cmaes]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CmaesConfig {
+    /// Candidates per generation lambda; default `4 + floor(3 ln n)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub population: Option<usize>,
+    /// Initial step size, as a fraction of the box's width in log space.
+    #[serde(default = "default_sigma0")]
+    pub sigma0: f64,
+    /// Seed of the candidates; default the plant seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// Cost of a diverged episode, as a multiple of the first episode's.
+    #[serde(default = "default_penalty")]
+    pub divergence_penalty: f64,
+}
+
+impl Default for CmaesConfig {
+    fn default() -> Self {
+        CmaesConfig {
+            population: None,
+            sigma0: default_sigma0(),
+            seed: None,
+            divergence_penalty: default_penalty(),
+        }
+    }
+}
+
+fn default_sigma0() -> f64 {
+    0.25
+}
+
+/// `[learning.bo]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoConfig {
+    /// Points of the initial design (the start gains and a Latin hypercube) before the
+    /// Gaussian process proposes; default `n + 1`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial: Option<usize>,
+    /// Seed of the design and the candidates; default the plant seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// Cost of a diverged episode, as a multiple of the first episode's.
+    #[serde(default = "default_penalty")]
+    pub divergence_penalty: f64,
+}
+
+impl Default for BoConfig {
+    fn default() -> Self {
+        BoConfig {
+            initial: None,
+            seed: None,
+            divergence_penalty: default_penalty(),
+        }
+    }
 }
 
 fn default_checkpoint() -> u64 {
@@ -183,6 +316,100 @@ impl LearningConfig {
             }
         }
         Ok(())
+    }
+}
+
+impl LearningConfig {
+    /// The scheme this learning uses for `gains` tuned gains, after checking that the
+    /// settings it is given belong to it.
+    pub fn resolved_scheme(&self, gains: usize) -> Result<LearnScheme> {
+        use LearnScheme::*;
+        let es_says = match self.es.scheme {
+            Scheme::Spsa => Some(Spsa),
+            Scheme::Sinusoid if !self.es.amplitudes.is_empty() || self.es.frequencies.is_some() => {
+                Some(Es)
+            }
+            Scheme::Sinusoid => None,
+        };
+        let scheme = match (self.scheme, es_says) {
+            // Extremum seeking whose gradient estimator is simultaneous perturbation: the
+            // older spelling of SPSA.
+            (Some(Es), Some(Spsa)) => Spsa,
+            (Some(s @ (Cmaes | Bo)), _) => {
+                if let Some(k) = self.es.scheme_setting() {
+                    return Err(validate::config(format!(
+                        "learning.es.{k}: only with scheme = \"es\" or \"spsa\" (learning.scheme = \"{}\")",
+                        s.name()
+                    )));
+                }
+                s
+            }
+            (Some(s), _) => s,
+            (None, Some(s)) => s,
+            (None, None) => recommended_scheme(gains),
+        };
+        for (set, table, own) in [
+            (self.cmaes.is_some(), "cmaes", Cmaes),
+            (self.bo.is_some(), "bo", Bo),
+        ] {
+            if set && scheme != own {
+                return Err(validate::config(format!(
+                    "learning.{table}: only with scheme = \"{table}\" (this learning uses \"{}\")",
+                    scheme.name()
+                )));
+            }
+        }
+        Ok(scheme)
+    }
+
+    /// The box `[min, max]` of the gains, checked: one entry per gain, finite, `0 < min <
+    /// max`, the start gains inside. Given as `[learning] min, max` or `[learning.es] min,
+    /// max`; neither: a tenth to ten times the start gains.
+    pub fn gain_box(&self, nominal: &[f64], names: &[String]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let es_box = !self.es.min.is_empty() || !self.es.max.is_empty();
+        let (key, lo, hi) =
+            match (&self.min, &self.max) {
+                (None, None) if es_box => ("learning.es", self.es.min.clone(), self.es.max.clone()),
+                (None, None) => (
+                    "learning",
+                    nominal.iter().map(|k| k / 10.0).collect(),
+                    nominal.iter().map(|k| k * 10.0).collect(),
+                ),
+                (Some(a), Some(b)) if !es_box => ("learning", a.clone(), b.clone()),
+                (Some(_), Some(_)) => return Err(validate::config(
+                    "learning.min, max and learning.es.min, max: the box is given twice; keep one",
+                )),
+                (Some(_), None) | (None, Some(_)) => {
+                    return Err(validate::config(
+                        "learning.min and learning.max: give both or neither",
+                    ))
+                }
+            };
+        let n = nominal.len();
+        for (k, v) in [("min", &lo), ("max", &hi)] {
+            validate::vector(
+                &format!("{key}.{k}"),
+                v,
+                Some(n),
+                Sign::Positive,
+                Kind::Config,
+            )?;
+        }
+        for i in 0..n {
+            if lo[i] >= hi[i] {
+                return Err(validate::config(format!(
+                    "{key}: the box of {} is empty or a point (min = {} >= max = {}): min must be below max",
+                    names[i], lo[i], hi[i]
+                )));
+            }
+            if !(lo[i] <= nominal[i] && nominal[i] <= hi[i]) {
+                return Err(validate::config(format!(
+                    "{key}: the start gain {} = {} lies outside [min, max] = [{}, {}]",
+                    names[i], nominal[i], lo[i], hi[i]
+                )));
+            }
+        }
+        Ok((lo, hi))
     }
 }
 
@@ -544,6 +771,7 @@ pub struct EsConfig {
     /// `sinusoid` (default) or `spsa`.
     #[serde(default, skip_serializing_if = "Scheme::is_default")]
     pub scheme: Scheme,
+    #[serde(default = "log_parametrization")]
     pub parametrization: Parametrization,
     /// Dither amplitudes (gain units for additive, log units for log); sinusoid only.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -563,9 +791,12 @@ pub struct EsConfig {
     /// Sinusoid only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub washout: Option<f64>,
+    #[serde(default = "log_cost_signal")]
     pub cost_signal: CostSignal,
-    /// Lower and upper bounds of each gain.
+    /// Lower and upper bounds of each gain (or `[learning] min`, `max`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub min: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub max: Vec<f64>,
     /// Cost of a diverged iteration, as a multiple of the first iteration's cost.
     #[serde(default = "default_penalty")]
@@ -585,6 +816,77 @@ pub struct EsConfig {
 
 fn default_penalty() -> f64 {
     10.0
+}
+
+fn log_parametrization() -> Parametrization {
+    Parametrization::Log
+}
+
+fn log_cost_signal() -> CostSignal {
+    CostSignal::Log
+}
+
+impl Default for EsConfig {
+    /// No settings (`[learning.es]` absent): log gains, log cost, no box, no dither.
+    fn default() -> Self {
+        EsConfig {
+            scheme: Scheme::Sinusoid,
+            parametrization: Parametrization::Log,
+            amplitudes: Vec::new(),
+            frequencies: None,
+            seconds_per_iteration: None,
+            adaptation_gain: Vec::new(),
+            washout: None,
+            cost_signal: CostSignal::Log,
+            min: Vec::new(),
+            max: Vec::new(),
+            divergence_penalty: default_penalty(),
+            max_step: None,
+            min_separation: default_separation(),
+            spsa: None,
+        }
+    }
+}
+
+impl EsConfig {
+    /// Whether nothing is set (the table is absent).
+    pub fn is_unset(&self) -> bool {
+        self.scheme == Scheme::Sinusoid
+            && self.parametrization == Parametrization::Log
+            && self.amplitudes.is_empty()
+            && self.frequencies.is_none()
+            && self.seconds_per_iteration.is_none()
+            && self.adaptation_gain.is_empty()
+            && self.washout.is_none()
+            && self.cost_signal == CostSignal::Log
+            && self.min.is_empty()
+            && self.max.is_empty()
+            && self.divergence_penalty == default_penalty()
+            && self.max_step.is_none()
+            && self.min_separation == default_separation()
+            && self.spsa.is_none()
+    }
+
+    /// Settings only the extremum-seeking and SPSA schemes read (the first one set), so
+    /// that another scheme can refuse them instead of ignoring them.
+    pub fn scheme_setting(&self) -> Option<&'static str> {
+        [
+            (self.scheme != Scheme::Sinusoid, "scheme"),
+            (!self.amplitudes.is_empty(), "amplitudes"),
+            (self.frequencies.is_some(), "frequencies"),
+            (
+                self.seconds_per_iteration.is_some(),
+                "seconds_per_iteration",
+            ),
+            (!self.adaptation_gain.is_empty(), "adaptation_gain"),
+            (self.washout.is_some(), "washout"),
+            (self.max_step.is_some(), "max_step"),
+            (self.spsa.is_some(), "spsa"),
+        ]
+        .into_iter()
+        .find(|(set, _)| *set)
+        .map(|(_, k)| k)
+    }
 }
 
 fn default_separation() -> f64 {

@@ -13,6 +13,7 @@
 //! | [`check::check`] | golden files (with `update`), JUnit XML |
 //! | [`render::render`] | PNG frames, a GIF, an MP4 when ffmpeg is on PATH |
 //! | [`bench::bench`] | nothing (prints timings) |
+//! | [`study::study_tuners`], [`study::render_from`] | tuners.json, tuners.md, runs.csv, figures/tuners.png |
 //! | [`model::model`] | nothing (prints the dynamics as JSON) |
 
 pub mod bench;
@@ -23,6 +24,7 @@ pub mod model;
 pub mod render;
 pub mod reproduce;
 pub mod run;
+pub mod study;
 pub mod sweep;
 
 use std::path::{Path, PathBuf};

@@ -30,16 +30,48 @@
 //! on, each update of theta is capped (`max_step`), and gains are kept within bounds by
 //! clamping `theta` (anti-windup).
 
+mod bo;
+mod cmaes;
 mod dither;
+pub mod functions;
+mod search;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+pub use crate::config::learning::{BoConfig, CmaesConfig, LearnScheme};
 pub use crate::config::learning::{
     CostSignal, DitherFrequencies, EsConfig, Parametrization, Scheme, SpsaConfig,
 };
+pub use bo::{Bo, BoState};
+pub use cmaes::{default_population, Cmaes, CmaesState};
 pub use dither::{auto_frequencies, check_dither_set, fold, separation, washout_corner};
+pub use search::{BoxSearch, SearchReport, SearchState};
+
+/// One tuner over a flat vector of gains inside a box, ask/tell: [`Tuner::probe`] gives the
+/// gains of the coming episode, [`Tuner::update`] takes its cost (`None`: it diverged). The
+/// whole state is [`Tuner::state`]; [`Tuner::restore`] continues from it bit for bit.
+pub trait Tuner: Send + Sync {
+    /// Which scheme this is.
+    fn scheme(&self) -> LearnScheme;
+    /// Gains for the coming episode.
+    fn probe(&self) -> Vec<f64>;
+    /// The current estimate (the gains learning ends with).
+    fn estimate(&self) -> Vec<f64>;
+    /// Feeds the cost of the episode run with `probe()`.
+    fn update(&mut self, cost: Option<f64>) -> EsStep;
+    fn state(&self) -> &EsState;
+    /// Restores a checkpointed state; refuses one of another scheme.
+    fn restore(&mut self, s: EsState) -> Result<()>;
+    /// How the tuner was set up (`learning.json`).
+    fn report(&self) -> TunerReport;
+    /// One line on the scheme's settings.
+    fn describe(&self) -> String;
+    /// Whether the settings are all as listed in the scenario (nothing chosen by the tool
+    /// worth printing).
+    fn frequencies_listed(&self) -> bool;
+}
 
 /// The learning state (what a checkpoint holds).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,6 +89,9 @@ pub struct EsState {
     /// SPSA: the cost signal of the `+` run of the pending gradient estimate.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pending: Option<f64>,
+    /// CMA-ES and Bayesian optimisation: their whole search state.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub search: Option<SearchState>,
 }
 
 /// What one update did.
@@ -143,7 +178,8 @@ pub struct SpsaReport {
 /// How a tuner was set up (`learning.json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TunerReport {
-    pub scheme: Scheme,
+    /// `sinusoid` (extremum seeking), `spsa`, `cmaes` or `bo`.
+    pub scheme: String,
     pub parametrization: Parametrization,
     pub cost_signal: CostSignal,
     pub gains: Vec<String>,
@@ -152,6 +188,9 @@ pub struct TunerReport {
     pub dither: Option<DitherReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub spsa: Option<SpsaReport>,
+    /// CMA-ES's or Bayesian optimisation's settings.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub search: Option<SearchReport>,
 }
 
 /// Extremum seeking over a flat gain vector.
@@ -398,6 +437,7 @@ impl ExtremumSeeking {
                 best_cost: None,
                 best_gains: None,
                 pending: None,
+                search: None,
             },
             cfg,
             names: names.to_vec(),
@@ -452,13 +492,18 @@ impl ExtremumSeeking {
             ),
         };
         TunerReport {
-            scheme: self.cfg.scheme,
+            scheme: match self.cfg.scheme {
+                Scheme::Sinusoid => "sinusoid",
+                Scheme::Spsa => "spsa",
+            }
+            .to_string(),
             parametrization: self.cfg.parametrization,
             cost_signal: self.cfg.cost_signal,
             gains: self.names.clone(),
             max_step: self.max_step.clone(),
             dither,
             spsa,
+            search: None,
         }
     }
 
@@ -486,6 +531,13 @@ impl ExtremumSeeking {
 
     /// Restores a checkpointed state.
     pub fn restore(&mut self, s: EsState) -> Result<()> {
+        if let Some(other) = &s.search {
+            return Err(Error::Config(format!(
+                "the checkpoint was written by scheme = \"{}\", and this learning uses \"{}\": resume with the scheme it was started with, or pass --force to start over",
+                other.scheme().name(),
+                self.scheme_name().name()
+            )));
+        }
         if s.theta.len() != self.nominal.len() {
             return Err(Error::Config(format!(
                 "checkpoint has {} gains but {} are tuned",
@@ -495,6 +547,13 @@ impl ExtremumSeeking {
         }
         self.state = s;
         Ok(())
+    }
+
+    fn scheme_name(&self) -> LearnScheme {
+        match self.cfg.scheme {
+            Scheme::Sinusoid => LearnScheme::Es,
+            Scheme::Spsa => LearnScheme::Spsa,
+        }
     }
 
     fn map(&self, i: usize, x: f64) -> f64 {
@@ -658,6 +717,44 @@ impl ExtremumSeeking {
             self.descend(i, ak * *g);
         }
         (half, grad)
+    }
+}
+
+impl Tuner for ExtremumSeeking {
+    fn scheme(&self) -> LearnScheme {
+        self.scheme_name()
+    }
+
+    fn probe(&self) -> Vec<f64> {
+        ExtremumSeeking::probe(self)
+    }
+
+    fn estimate(&self) -> Vec<f64> {
+        ExtremumSeeking::estimate(self)
+    }
+
+    fn update(&mut self, cost: Option<f64>) -> EsStep {
+        ExtremumSeeking::update(self, cost)
+    }
+
+    fn state(&self) -> &EsState {
+        ExtremumSeeking::state(self)
+    }
+
+    fn restore(&mut self, s: EsState) -> Result<()> {
+        ExtremumSeeking::restore(self, s)
+    }
+
+    fn report(&self) -> TunerReport {
+        ExtremumSeeking::report(self)
+    }
+
+    fn describe(&self) -> String {
+        ExtremumSeeking::describe(self)
+    }
+
+    fn frequencies_listed(&self) -> bool {
+        ExtremumSeeking::frequencies_listed(self)
     }
 }
 
