@@ -120,9 +120,11 @@ def ours(binary, scheme, fname, n, seeds, budget, initial=10):
 
 
 def main():
+    sys.stdout.reconfigure(line_buffering=True)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--binary", default=str(ROOT / "target" / "release" / "cobot-track"))
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", choices=["cmaes", "bo"], help="run one of the two checks")
     a = ap.parse_args()
     ensure_venv()
     dims = [4] if a.quick else [4, 14]
@@ -131,7 +133,7 @@ def main():
     failed = []
     print("CMA-ES: median evaluations to f <= 1e-8 (x0 = 3, sigma0 = 2, box [-5, 5])")
     for fname, f in FUNCTIONS.items():
-        for n in dims:
+        for n in dims if a.only != "bo" else []:
             budget = 20000 if n == 4 else 200000
             peer, lam = peer_cmaes(f, n, cma_seeds, budget)
             me = ours(a.binary, "cmaes", fname, n, cma_seeds, budget)
@@ -144,7 +146,7 @@ def main():
                 failed.append(f"cmaes {fname} {n}")
     print("Bayesian optimisation: median best value after 50 evaluations (10 random)")
     for fname, f in FUNCTIONS.items():
-        for n in dims:
+        for n in dims if a.only != "cmaes" else []:
             sk = peer_bo(f, n, bo_seeds, 50, "skopt")
             tpe = peer_bo(f, n, bo_seeds, 50, "tpe")
             me = ours(a.binary, "bo", fname, n, bo_seeds, 50)["median_best"]

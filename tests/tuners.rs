@@ -300,7 +300,10 @@ fn study_tuners_renders_merged_rows_and_refuses_bad_files() {
     );
     assert_clean_failure(&r, "bad.json: not a list of tuner rows");
     let r = run(&["study", "tuners", "--schemes", "es,annealing", "--out", "x"]);
-    assert_clean_failure(&r, "unknown scheme 'annealing': must be one of es, spsa, cmaes, bo");
+    assert_clean_failure(
+        &r,
+        "unknown scheme 'annealing': must be one of es, spsa, cmaes, bo",
+    );
     let r = run(&["study", "tuners", "--arms", "ur10", "--out", "x"]);
     assert_clean_failure(&r, "--arms: unknown arm 'ur10'");
 }

@@ -115,11 +115,22 @@ impl LearnScheme {
     }
 }
 
+/// Most gains for which Bayesian optimisation is the default: the largest problem of the
+/// benchmark (the 7-DOF arm's 14 gains).
+pub const BO_DEFAULT_MAX_GAINS: usize = 14;
+
 /// The scheme `[learning]` uses when none is named, by the number of tuned gains: what the
-/// tuner benchmark (`cobot-track study tuners`, docs/tuners.md) recommends.
+/// tuner benchmark (`cobot-track study tuners`, docs/tuners.md) recommends. Bayesian
+/// optimisation reached 5 % of the start cost first on all three arms (4, 12 and 14 gains:
+/// median 5, 9 and 9 episodes, against CMA-ES's 14, 45 and 22). Above 14 gains nothing was
+/// measured; CMA-ES, second on every arm, takes over there, as its cost per episode does not
+/// grow with the episodes.
 pub fn recommended_scheme(gains: usize) -> LearnScheme {
-    let _ = gains;
-    LearnScheme::Cmaes
+    if gains <= BO_DEFAULT_MAX_GAINS {
+        LearnScheme::Bo
+    } else {
+        LearnScheme::Cmaes
+    }
 }
 
 /// `[learning.cmaes]`.

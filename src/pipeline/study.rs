@@ -508,6 +508,22 @@ pub fn study_tuners(out: &Path, opts: &StudyOptions) -> Result<Outcome> {
             a.problem.scenario
         );
     }
+    // Every scheme set up on every arm before the first episode, so that a budget too
+    // small for one of them ends the study before any work.
+    for a in &arms {
+        for &s in &opts.schemes {
+            let mut cfg = a.cfg.clone();
+            cfg.learning = Some(variant(a, s, 1, opts.budget)?);
+            Learner::new(cfg.build(&a.dir)?).with_context(|| {
+                format!(
+                    "{} with scheme {} and --budget {}",
+                    a.problem.arm,
+                    s.name(),
+                    opts.budget
+                )
+            })?;
+        }
+    }
     let results = run_all(&arms, opts)?;
     let mut rows = Vec::new();
     let mut csv = String::from("arm,scheme,seed,episode,best_cost\n");
@@ -589,8 +605,13 @@ pub fn render_from(files: &[PathBuf], out: &Path, force: bool) -> Result<Outcome
     Ok(Outcome::Done)
 }
 
+/// Episodes: whole, or with the half of a median between two seeds.
 fn cell(v: Option<f64>) -> String {
-    v.map_or_else(|| "never".to_string(), |x| format!("{x:.0}"))
+    match v {
+        None => "never".to_string(),
+        Some(x) if x.fract() == 0.0 => format!("{x:.0}"),
+        Some(x) => format!("{x:.1}"),
+    }
 }
 
 /// The schemes of an arm ranked by median episodes to 5 % (then to 20 %, then the final
@@ -647,12 +668,24 @@ pub fn table(rows: &[Row]) -> String {
     }
     s.push('\n');
     for a in &arms {
-        if let Some(best) = ranked(rows, a).first() {
-            s.push_str(&format!(
+        match ranked(rows, a).first() {
+            Some(best) if best.episodes_to_5pct.is_some() => s.push_str(&format!(
                 "- {a}: fastest to 5 % of the start cost: {} ({} episodes, median)\n",
                 best.scheme,
                 cell(best.episodes_to_5pct)
-            ));
+            )),
+            Some(best) => s.push_str(&format!(
+                "- {a}: no scheme reaches 5 % of the start cost within the budget (median); the lowest final cost: {}\n",
+                rows.iter()
+                    .filter(|r| r.arm == *a)
+                    .min_by(|x, y| {
+                        x.final_cost_rel
+                            .unwrap_or(f64::INFINITY)
+                            .total_cmp(&y.final_cost_rel.unwrap_or(f64::INFINITY))
+                    })
+                    .map_or(best.scheme.as_str(), |r| r.scheme.as_str())
+            )),
+            None => {}
         }
     }
     s
@@ -725,5 +758,30 @@ pub fn figure(rows: &[Row]) -> Figure {
     Figure {
         title: "Which tuner".into(),
         panels,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_median_counts_a_missed_target_as_larger_than_any() {
+        assert_eq!(median_opt(&[Some(3.0), Some(1.0), Some(2.0)]), Some(2.0));
+        assert_eq!(
+            median_opt(&[Some(3.0), None, Some(1.0), Some(2.0)]),
+            Some(2.5)
+        );
+        assert_eq!(median_opt(&[Some(3.0), None, None, Some(2.0)]), None);
+        assert_eq!(median_opt(&[None]), None);
+    }
+
+    #[test]
+    fn episodes_count_from_one_to_the_first_best_cost_at_the_target() {
+        let best = [10.0, 5.0, 2.0, 1.9, 0.4];
+        assert_eq!(episodes_to(&best, 10.0, 0.2), Some(3.0));
+        assert_eq!(episodes_to(&best, 10.0, 0.05), Some(5.0));
+        assert_eq!(episodes_to(&best, 10.0, 0.01), None);
+        assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0], 0.25), 1.75);
     }
 }

@@ -101,6 +101,17 @@ pub fn run_function(r: &FunctionRun) -> Result<FunctionResult> {
             r.lower, r.upper, r.x0
         )));
     }
+    if !(r.sigma0.is_finite() && r.sigma0 > 0.0) {
+        return Err(Error::Config(format!(
+            "--sigma0 = {}: must be a finite number > 0",
+            r.sigma0
+        )));
+    }
+    if r.population.is_some_and(|p| p < 2) || r.initial == 0 {
+        return Err(Error::Config(
+            "--population must be at least 2 and --initial at least 1".into(),
+        ));
+    }
     let (lo, hi, x0) = (vec![r.lower; n], vec![r.upper; n], vec![r.x0; n]);
     let mut evals = Vec::new();
     let mut bests = Vec::new();
@@ -117,7 +128,7 @@ pub fn run_function(r: &FunctionRun) -> Result<FunctionResult> {
         };
         match r.scheme {
             LearnScheme::Cmaes => {
-                let mut c = Cmaes::new("--", &x0, r.sigma0, r.population, &lo, &hi, seed)?;
+                let mut c = Cmaes::new("the run", &x0, r.sigma0, r.population, &lo, &hi, seed)?;
                 for k in 0..r.budget {
                     let v = r.function.eval(c.ask());
                     c.tell(v);
@@ -127,7 +138,7 @@ pub fn run_function(r: &FunctionRun) -> Result<FunctionResult> {
                 }
             }
             LearnScheme::Bo => {
-                let mut b = Bo::new("--", None, r.initial.min(r.budget), &lo, &hi, seed)?;
+                let mut b = Bo::new("the run", None, r.initial.min(r.budget), &lo, &hi, seed)?;
                 for k in 0..r.budget {
                     let v = r.function.eval(&b.ask());
                     b.tell(v);

@@ -1,4 +1,10 @@
-//! Gain learning by extremum seeking (docs/learning.md), in two schemes.
+//! Gain tuners (docs/tuners.md): one ask/tell interface, [`Tuner`], over a flat vector of
+//! gains in a box, with four schemes: sinusoidal extremum seeking and SPSA (this file,
+//! docs/learning.md), CMA-ES ([`Cmaes`], `cmaes.rs`) and Bayesian optimisation ([`Bo`],
+//! `bo.rs`), the last two run on the unit cube of the log box by [`BoxSearch`]
+//! (`search.rs`).
+//!
+//! Extremum seeking in two schemes:
 //!
 //! Iteration I: the plant is reset, the reference is tracked for t_f with the gains held, and
 //! the cost `Q_I = integral of e^T C1 e + e_dot^T C2 e_dot dt` is measured.
