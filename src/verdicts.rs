@@ -21,7 +21,7 @@ use rayon::prelude::*;
 
 use crate::claims::{self, Evidence, HeldOut};
 use crate::config::controller::{ControllerConfig, FeedbackGains, PerJoint};
-use crate::config::learning::Scheme;
+use crate::config::learning::LearnScheme;
 use crate::config::scenario::{InitialConfig, ScenarioConfig};
 use crate::config::sweep::SweepConfig;
 use crate::error::{Context, Error, Result};
@@ -405,10 +405,22 @@ pub struct VariantOutcome {
 /// sinusoidal extremum seeking (SPSA draws its signs from the plant seed by default).
 fn seeds_unused(cfgs: &PaperConfigs) -> bool {
     let learning = cfgs.learn.0.learning.as_ref();
-    learning.is_some_and(|l| l.plants <= 1 && l.es.scheme == Scheme::Sinusoid)
+    learning.is_some_and(|l| l.plants <= 1 && sinusoidal_es(&cfgs.learn.0))
         && [&cfgs.learn.0, &cfgs.step.0, &cfgs.sine.0]
             .iter()
             .all(|c| !c.plant.has_random_streams())
+}
+
+/// Whether the learning scenario's tuner is the sinusoidal extremum seeking (whose steps
+/// depend on neither the budget nor any seed).
+fn sinusoidal_es(learn: &ScenarioConfig) -> bool {
+    let (Some(l), Ok(g)) = (learn.learning.as_ref(), nominal_gains(learn)) else {
+        return false;
+    };
+    matches!(
+        l.resolved_scheme(g.kp.len() + g.kd.len()),
+        Ok(LearnScheme::Es)
+    )
 }
 
 /// Whether variant `v` provably learns, for a while, what the baseline learning (the
@@ -421,7 +433,7 @@ pub fn starts_from_baseline(base: &PaperConfigs, v: &Variant) -> bool {
     };
     match &v.edit {
         Edit::Seed(_) => seeds_unused(base),
-        Edit::Iterations(f) => *f >= 1.0 && l.es.scheme == Scheme::Sinusoid && l.stop.is_none(),
+        Edit::Iterations(f) => *f >= 1.0 && sinusoidal_es(&base.learn.0) && l.stop.is_none(),
         _ => false,
     }
 }

@@ -14,6 +14,7 @@
 //! | [`render::render`] | PNG frames, a GIF, an MP4 when ffmpeg is on PATH |
 //! | [`bench::bench`] | nothing (prints timings) |
 //! | [`instructions::instructions`] | nothing (runs what the instruction benchmark counts) |
+//! | [`study::study_tuners`], [`study::render_from`] | tuners.json, tuners.md, runs.csv, figures/tuners.png |
 //! | [`model::model`] | nothing (prints the dynamics as JSON) |
 
 pub mod bench;
@@ -25,6 +26,7 @@ pub mod model;
 pub mod render;
 pub mod reproduce;
 pub mod run;
+pub mod study;
 pub mod sweep;
 
 use std::path::{Path, PathBuf};
