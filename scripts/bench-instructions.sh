@@ -66,11 +66,27 @@ for spec in "${arms[@]}"; do
   printf '%s\tlearn\t%s\t%s\n' "$arm" "$(inclusive "$tmp/cg" count_learning_iteration)" "$steps" >>"$rows"
 done
 
+# Pinocchio's rnea from Python on the 7-DOF arm, when the cross-check's venv is there
+# (scripts/pinocchio-check.sh makes it): instructions per call less the Python loop's, and
+# less a trivial binding call too.
+pin_py="${PINOCCHIO_VENV:-.venv-pin}/bin/python"
+if [ -x "$pin_py" ]; then
+  n=20000
+  for what in rnea noop trivial; do
+    valgrind --tool=callgrind --callgrind-out-file="$tmp/cg.pin" "$pin_py" \
+      bench/pinocchio_instructions.py "$what" "$n" 2>"$tmp/vg.err" >/dev/null \
+      || { cat "$tmp/vg.err" >&2; exit 1; }
+    total="$(grep -E '^summary:' "$tmp/cg.pin" | awk '{print $2}')"
+    printf '7dof\tpin\t%s\t%s\t%s\n' "$what" "$total" "$n" >>"$rows"
+  done
+fi
+
 python3 - "$rows" "$mode" bench/instructions.json <<'PY'
 import json, sys
 rows, mode, committed = sys.argv[1], sys.argv[2], sys.argv[3]
 out = {"closed_over_bare_instructions": {}, "model_torque_instructions": {},
        "learning_iteration_instructions": {}, "per_physics_step": {}}
+pin = {}
 for line in open(rows):
     f = line.rstrip("\n").split("\t")
     arm, kind = f[0], f[1]
@@ -85,9 +101,15 @@ for line in open(rows):
         out["per_physics_step"][arm][c] = round(closed / steps)
     elif kind == "model":
         out["model_torque_instructions"][arm] = round(int(f[2]) / int(f[3]))
+    elif kind == "pin":
+        pin.setdefault(arm, {})[f[2]] = (int(f[3]), int(f[4]))
     elif kind == "learn":
         out["learning_iteration_instructions"][arm] = int(f[2])
         out["per_physics_step"][arm]["learning"] = round(int(f[2]) / int(f[3]))
+for arm, p in pin.items():
+    (r, n), (z, _), (t, _) = p["rnea"], p["noop"], p["trivial"]
+    out.setdefault("pinocchio_rnea_instructions", {})[arm] = {
+        "minus_python_loop": round((r - z) / n), "minus_trivial_call": round((r - t) / n)}
 with open("target/bench-instructions.json", "w") as f:
     f.write(json.dumps(out, indent=1) + "\n")
 if mode == "--json":
@@ -102,6 +124,9 @@ for arm, per in out["per_physics_step"].items():
         print(f"{arm:<6} {('closed loop ' + c + ' + log, per step'):<28} {per[c]:>14,} {r:>15.4f}")
     print(f"{arm:<6} {'model torque, per call':<28} {out['model_torque_instructions'][arm]:>14,}")
     print(f"{arm:<6} {'learning iteration':<28} {out['learning_iteration_instructions'][arm]:>14,} {per['learning'] / bare:>15.4f}")
+for arm, p in out.get("pinocchio_rnea_instructions", {}).items():
+    print(f"{arm:<6} {'Pinocchio rnea from Python':<28} {p['minus_trivial_call']:>14,}"
+          f"   (per call, less a trivial binding call; less the loop alone {p['minus_python_loop']:,})")
 if mode == "--check":
     limits = json.load(open(committed))
     bad = []
