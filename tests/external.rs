@@ -282,3 +282,89 @@ fn a_failing_external_controller_leaves_no_output_folder() {
         "{left:?}"
     );
 }
+
+#[test]
+fn a_relative_program_path_in_a_scenario_loaded_by_a_relative_path_starts() {
+    // The scenario is named relative to the current folder (as on a command line) and its
+    // program relative to the scenario's folder, both with spaces: the program is found once.
+    let root = tempfile::tempdir_in(repo().join("target")).unwrap();
+    let sub = root.path().join("my scenarios");
+    let bin = root.path().join("my ctrl");
+    std::fs::create_dir_all(&sub).unwrap();
+    std::fs::create_dir_all(&bin).unwrap();
+    let c = build_c(&bin);
+    std::fs::rename(&c, bin.join("pd controller")).unwrap();
+    let ctrls = "[[controllers]]\nname = \"PD\"\ntype = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]\n\
+         [[controllers]]\nname = \"PD_C\"\ntype = \"external\"\ncommand = [\"../my ctrl/pd controller\", \"10,10\", \"5,5\"]\n";
+    let path = scenario(&sub, "paper_sine.toml", 0.2, ctrls);
+    let cwd = std::env::current_dir().unwrap();
+    let rel = path
+        .strip_prefix(&cwd)
+        .expect("the test runs in the crate's folder");
+    assert!(rel.is_relative());
+    same_run(rel, &["PD", "PD_C"]);
+}
+
+#[test]
+fn an_interrupted_cli_run_leaves_no_controller_process_behind() {
+    // A controller that answers every frame but would outlive its closed stdin: SIGINT to
+    // the tool mid-run (it ends by `_exit` after its cleanup) must not leave it running.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pidfile = d.join("pid");
+    let script = format!(
+        "import json, os, struct, sys, time\n\
+         open({:?}, 'w').write(str(os.getpid()))\n\
+         n = json.loads(sys.stdin.buffer.readline())['n']\n\
+         sys.stdout.buffer.write(b'{{\"ok\": true}}\\n'); sys.stdout.flush()\n\
+         while sys.stdin.buffer.read(8 * (1 + 5 * n)):\n\
+         \x20   sys.stdout.buffer.write(struct.pack('<%dd' % n, *[0.0] * n)); sys.stdout.flush()\n\
+         time.sleep(60)\n",
+        pidfile.display().to_string()
+    );
+    std::fs::write(d.join("c.py"), script).unwrap();
+    let ctrls =
+        "[[controllers]]\nname = \"EXT\"\ntype = \"external\"\ncommand = [\"python3\", \"c.py\"]\n";
+    let path = scenario(d, "paper_sine.toml", 1000.0, ctrls);
+    let mut tool = Command::new(env!("CARGO_BIN_EXE_cobot-track"))
+        .arg("run")
+        .arg(&path)
+        .arg("--out")
+        .arg(d.join("out"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !pidfile.exists() || std::fs::read_to_string(&pidfile).unwrap().is_empty() {
+        assert!(t0.elapsed().as_secs() < 60, "the controller never started");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let pid: i32 = std::fs::read_to_string(&pidfile)
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    // SAFETY: signals to processes this test started.
+    unsafe { libc::kill(tool.id() as i32, libc::SIGINT) };
+    let st = tool.wait().unwrap();
+    assert_eq!(st.code(), Some(130));
+    let t1 = std::time::Instant::now();
+    // Gone (or a zombie of init's, about to be reaped): /proc/PID/stat says so.
+    loop {
+        let state = std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .ok()
+            .and_then(|s| s.rsplit(')').next().map(|r| r.trim().chars().next()))
+            .flatten();
+        if matches!(state, None | Some('Z') | Some('X')) {
+            break;
+        }
+        assert!(
+            t1.elapsed().as_secs() < 5,
+            "the controller (pid {pid}) outlived the tool"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    assert!(!d.join("out").exists());
+}

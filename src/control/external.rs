@@ -166,25 +166,28 @@ impl External {
 
     fn spawn(&mut self) -> Result<()> {
         let prog = &self.spec.command[0];
+        // The folder made absolute: a relative program path joined to a relative folder
+        // would otherwise be taken from that folder twice (the child starts in it).
+        let dir = std::path::absolute(&self.spec.dir).unwrap_or_else(|_| self.spec.dir.clone());
         let mut program = PathBuf::from(prog);
         if program.is_relative() && prog.contains('/') {
-            program = self.spec.dir.join(program);
+            program = dir.join(program);
         }
-        let mut child = Command::new(&program)
-            .args(&self.spec.command[1..])
-            .current_dir(&self.spec.dir)
+        let mut cmd = Command::new(&program);
+        cmd.args(&self.spec.command[1..])
+            .current_dir(&dir)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| {
-                self.fail(format!(
-                    "cannot start `{}` in {}: {e} (command = [...] names a program on PATH, or \
+            .stderr(Stdio::piped());
+        die_with_parent(&mut cmd);
+        let mut child = cmd.spawn().map_err(|e| {
+            self.fail(format!(
+                "cannot start `{}` in {}: {e} (command = [...] names a program on PATH, or \
                      a path relative to the scenario's folder)",
-                    self.shown(),
-                    self.spec.dir.display()
-                ))
-            })?;
+                self.shown(),
+                self.spec.dir.display()
+            ))
+        })?;
         let (stdin, stdout) = (child.stdin.take(), child.stdout.take());
         let stderr = Arc::new(Mutex::new(Vec::new()));
         let relay = child.stderr.take().map(|e| relay_stderr(e, stderr.clone()));
@@ -401,6 +404,32 @@ impl Controller for External {
         Err(self.fail("an external controller has no gains the tool can set".into()))
     }
 }
+
+/// Has the process killed when cobot-track ends without reaping it (a signal's cleanup
+/// ends the tool with `_exit`, so no destructor runs; a kill of the tool itself), so no
+/// controller outlives the run. Linux: the parent-death signal, SIGKILL.
+#[cfg(target_os = "linux")]
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: the closure runs in the child between fork and exec and calls only
+    // async-signal-safe functions (prctl, getppid, _exit).
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent may have ended before the prctl took effect.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn die_with_parent(_cmd: &mut Command) {}
 
 impl Drop for External {
     fn drop(&mut self) {
