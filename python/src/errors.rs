@@ -54,7 +54,15 @@ pub fn raise(py: Python<'_>, class: &str, msg: String) -> PyErr {
 
 /// A library error as a Python exception.
 pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
-    raise(py, class_of(&e), message(&e))
+    raise(py, class_of(&e), for_python(message(&e)))
+}
+
+/// The library's hints name command-line flags; from Python, the arguments that do the same.
+pub fn for_python(msg: String) -> String {
+    msg.replace("pass --force", "pass force=True").replace(
+        "(create it with --update)",
+        "(e.g. a saved run folder's metrics.json, copied there)",
+    )
 }
 
 /// `Result<T, Error>` to `PyResult<T>`.

@@ -87,6 +87,9 @@ fn rows<'py>(py: Python<'py>, v: &[f64], n: usize) -> PyResult<PyObject> {
 #[allow(non_snake_case)]
 pub struct RunResult {
     pub run: ControllerRun,
+    /// The scenario the run was made on (a hash of its resolved form), so that a result is
+    /// saved or checked only with that scenario.
+    pub origin: u64,
     /// The controller's name.
     #[pyo3(get)]
     name: String,
@@ -125,6 +128,42 @@ pub struct RunResult {
     diverged: PyObject,
 }
 
+/// What identifies a scenario's runs: a hash of its resolved form (the resolved TOML, which
+/// names its models, plant, perturbations, reference and controllers).
+fn origin(sc: &Scenario) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    sc.resolved_toml().unwrap_or_default().hash(&mut h);
+    sc.config.name.hash(&mut h);
+    h.finish()
+}
+
+/// Refuses results made on another scenario (their numbers would be filed under this one's
+/// name, resolved scenario and inventory).
+fn same_scenario(
+    py: Python<'_>,
+    sc: &Scenario,
+    what: &str,
+    results: &[Py<RunResult>],
+) -> PyResult<()> {
+    let here = origin(sc);
+    for r in results {
+        let r = r.get();
+        if r.origin != here {
+            return Err(raise(
+                py,
+                "ConfigError",
+                format!(
+                    "{what}(): result {:?} was made on another scenario than {:?}; save or check \
+                     a result with the scenario that ran it",
+                    r.name, sc.config.name
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl RunResult {
     fn new(py: Python<'_>, sc: &Scenario, run: ControllerRun) -> PyResult<Self> {
         let log = &run.log;
@@ -154,6 +193,7 @@ impl RunResult {
             None => py.None(),
         };
         Ok(RunResult {
+            origin: origin(sc),
             name: run.name.clone(),
             t: array1(py, &log.t).into_any().unbind(),
             q: rows(py, &log.q, n)?,
@@ -420,6 +460,7 @@ impl PyScenario {
         results: Vec<Py<RunResult>>,
         force: bool,
     ) -> PyResult<String> {
+        same_scenario(py, &self.sc, "save", &results)?;
         let runs: Vec<ControllerRun> = results.iter().map(|r| r.get().run.clone()).collect();
         if runs.is_empty() {
             return Err(raise(
@@ -456,6 +497,7 @@ impl PyScenario {
         results: Vec<Py<RunResult>>,
         baseline: PathBuf,
     ) -> PyResult<String> {
+        same_scenario(py, &self.sc, "check", &results)?;
         let runs: Vec<ControllerRun> = results.iter().map(|r| r.get().run.clone()).collect();
         let now = cobot_track::tables::metrics_document(&self.sc, &runs);
         let name = self.sc.config.name.clone();

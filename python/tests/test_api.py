@@ -4,6 +4,7 @@ import csv
 import io
 import json
 import os
+import shutil
 import subprocess
 
 import numpy as np
@@ -231,3 +232,29 @@ def test_an_external_twin_reproduces_pd_with_gravity_and_pdr(tmp_path, repo, sce
     sc = ct.loads(base.read_text() + extra, base_dir=tmp_path)
     for k in ["PD", "PDR"]:
         assert_same_run(sc.run(f"{k}_EXT"), sc.run(k))
+
+
+def test_a_relative_program_path_with_a_relative_scenario_folder(tmp_path, scenarios_dir, repo, monkeypatch):
+    # The scenario's folder given relative to the current one (as users do), the program
+    # relative to the scenario's folder, with spaces: the program is found once, not under
+    # the folder twice.
+    ctl = tmp_path / "my ctrl" / "pd ctl.py"
+    ctl.parent.mkdir()
+    shutil.copy(os.path.join(repo, "examples", "external", "pd.py"), ctl)
+    ctl.chmod(0o755)
+    monkeypatch.chdir(repo)
+    rel = os.path.relpath(ctl, scenarios_dir)
+    extra = f"""
+[[controllers]]
+name = "PD"
+type = "pd"
+kp = [10.0, 10.0]
+kd = [5.0, 5.0]
+[[controllers]]
+name = "PD_PY"
+type = "external"
+command = ["{rel}", "10,10", "5,5"]
+"""
+    base = os.path.relpath(scenarios_dir, repo)
+    sc = ct.loads(short("paper_sine.toml", 0.3, drop_controllers=True, extra=extra), base_dir=base)
+    assert_same_run(sc.run("PD_PY"), sc.run("PD"))

@@ -135,3 +135,28 @@ def test_save_never_changes_a_file_of_yours(sc, tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["mine"]
     with pytest.raises(TypeError):
         sc.save(tmp_path / "z", ["not a result"])
+
+
+def test_results_of_another_scenario_are_neither_saved_nor_checked(sc, scenarios_dir, tmp_path):
+    # A result made on the 6-DOF cobot, filed under the paper arm's name, resolved scenario
+    # and inventory, would be a run folder that lies; a scenario of the same file but other
+    # settings as well.
+    cobot = ct.loads(short("cobot_sine.toml", 0.05), base_dir=scenarios_dir)
+    other = ct.loads(short("paper_sine.toml", 0.3), base_dir=scenarios_dir)
+    mine = sc.run("PD")
+    for foreign in (cobot.run("PD"), other.run("PD")):
+        with pytest.raises(ct.ConfigError, match="another scenario"):
+            sc.save(tmp_path / "out", [mine, foreign])
+        with pytest.raises(ct.ConfigError, match="another scenario"):
+            sc.check([foreign], tmp_path)
+    assert not (tmp_path / "out").exists()
+    # The same scenario loaded again is the same scenario.
+    again = ct.loads(short("paper_sine.toml", 0.2), base_dir=scenarios_dir)
+    again.save(tmp_path / "out", [mine])
+    # From Python, the hints name the Python arguments, not the command-line flags.
+    with pytest.raises(ct.ConfigError, match=r"force=True") as e:
+        sc.save(tmp_path / "out", [mine])
+    assert "--force" not in str(e.value)
+    with pytest.raises(ct.IoError) as e:
+        sc.check([mine], tmp_path / "nowhere")
+    assert "--update" not in str(e.value)
