@@ -80,7 +80,15 @@ impl PyController {
         let msg = e.value(py).to_string();
         keep(&self.slot, e);
         let t = show_time(t);
-        self.fail(format!("raised {ty} at t = {t} s: {msg}"))
+        // PyO3's words when the controller touched the Scenario whose run() holds it.
+        let hint =
+            if ty == "RuntimeError" && msg.starts_with("Already") && msg.ends_with("borrowed") {
+                " (the controller used the Scenario that is running it, which run() holds: read \
+             sc.nominal, sc.n, sc.reference(...) and the like into variables before sc.run)"
+            } else {
+                ""
+            };
+        self.fail(format!("raised {ty} at t = {t} s: {msg}{hint}"))
     }
 
     fn call(&mut self, py: Python<'_>, x: &Sample, tau: &mut [f64]) -> Result<()> {

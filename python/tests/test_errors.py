@@ -160,3 +160,13 @@ def test_results_of_another_scenario_are_neither_saved_nor_checked(sc, scenarios
     with pytest.raises(ct.IoError) as e:
         sc.check([mine], tmp_path / "nowhere")
     assert "--update" not in str(e.value)
+
+
+def test_a_controller_that_uses_its_running_scenario_is_told_so(sc):
+    # run() holds the scenario: a controller that reads sc.nominal (or runs sc) inside it
+    # gets one ControllerError that says what to do instead.
+    for law in (lambda t, q, *a: sc.nominal.gravity(q), lambda t, q, *a: np.zeros(sc.n)):
+        with pytest.raises(ct.ControllerError, match="before sc.run"):
+            sc.run("mine", controller=law)
+    m, n = sc.nominal, sc.n
+    assert len(sc.run("mine", controller=lambda t, q, *a: m.gravity(q) + np.zeros(n))) > 0
