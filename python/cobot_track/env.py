@@ -22,7 +22,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import Scenario, load
-from .errors import ConfigError, DivergedError
+from .errors import ConfigError, DivergedError, StateError
 
 
 class TrackingEnv(gymnasium.Env):
@@ -43,6 +43,8 @@ class TrackingEnv(gymnasium.Env):
         if not (np.isfinite(velocity_weight) and velocity_weight >= 0):
             raise ConfigError(f"TrackingEnv: velocity_weight = {velocity_weight}: must be a number >= 0")
         self.velocity_weight = float(velocity_weight)
+        if not (np.isfinite(divergence_penalty) and divergence_penalty >= 0):
+            raise ConfigError(f"TrackingEnv: divergence_penalty = {divergence_penalty}: must be a finite number >= 0")
         self.divergence_penalty = float(divergence_penalty)
         n = scenario.n
         self.n = n
@@ -81,7 +83,10 @@ class TrackingEnv(gymnasium.Env):
     def step(self, action):
         if self._plant is None:
             raise ConfigError("TrackingEnv.step() before reset()")
-        tau = np.asarray(action, dtype=np.float64).reshape(self.n)
+        tau = np.asarray(action, dtype=np.float64)
+        if tau.size != self.n:
+            raise StateError(f"TrackingEnv.step(): the action has {tau.size} torques; the arm has {self.n} joints")
+        tau = tau.reshape(self.n)
         self._k += 1
         try:
             t, obs, reward, beyond = self._plant.step_observed(tau, self.velocity_weight)

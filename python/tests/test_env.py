@@ -62,3 +62,16 @@ def test_bad_environments():
         ct.TrackingEnv(scenario_path("cobot_sine.toml"), randomize=True)
     with pytest.raises(ct.ConfigError):
         ct.TrackingEnv(42)
+
+
+def test_bad_settings_and_actions_give_one_clear_error():
+    with pytest.raises(ct.ConfigError, match="divergence_penalty"):
+        ct.TrackingEnv(scenario_path("paper_sine.toml"), divergence_penalty=float("nan"))
+    env = ct.TrackingEnv(scenario_path("paper_sine.toml"))
+    env.reset(seed=0)
+    for bad in (np.zeros(1), np.zeros(3), []):
+        with pytest.raises(ct.StateError, match="the arm has 2 joints"):
+            env.step(bad)
+    with pytest.raises(ct.StateError, match="finite"):
+        env.step(np.array([np.nan, 0.0]))
+    env.step(np.zeros((2, 1)))
