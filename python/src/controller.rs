@@ -37,11 +37,29 @@ pub struct PyController {
 impl PyController {
     /// Takes `obj` apart; a TypeError if it is neither a callable nor has `torque`.
     pub fn new(obj: &Bound<'_, PyAny>, n: usize, name: &str, slot: Slot) -> PyResult<Self> {
-        let method = obj.getattr("torque").ok().filter(|m| m.is_callable());
+        let py = obj.py();
+        // An attribute that is missing is None; one whose lookup raised (a property) raises.
+        let attr = |name: &str| -> PyResult<Option<Bound<'_, PyAny>>> {
+            match obj.getattr(name) {
+                Ok(v) => Ok(Some(v)),
+                Err(e) if e.is_instance_of::<pyo3::exceptions::PyAttributeError>(py) => Ok(None),
+                Err(e) => Err(e),
+            }
+        };
+        let method = attr("torque")?.filter(|m| m.is_callable());
         let (torque, reset) = match method {
             Some(m) => {
-                let reset = obj.getattr("reset").ok().filter(|r| r.is_callable());
-                (m.unbind(), reset.map(Bound::unbind))
+                let reset = attr("reset")?;
+                if let Some(r) = reset.as_ref().filter(|r| !r.is_callable() && !r.is_none()) {
+                    let ty = r.get_type().name()?.to_string();
+                    return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                        "controller: its reset is a {ty}, not a method; give reset(self) or none"
+                    )));
+                }
+                (
+                    m.unbind(),
+                    reset.filter(|r| !r.is_none()).map(Bound::unbind),
+                )
             }
             None if obj.is_callable() => (obj.clone().unbind(), None),
             None => {
@@ -125,6 +143,15 @@ impl PyController {
                 return Err(self.wrong_length(v.len(), &t));
             }
             tau.iter_mut().zip(v.iter()).for_each(|(o, v)| *o = *v);
+        } else if out
+            .getattr("dtype")
+            .and_then(|d| d.getattr("kind"))
+            .and_then(|k| k.extract::<String>())
+            .is_ok_and(|k| k == "c")
+        {
+            return Err(self.fail(format!(
+                "returned complex torques at t = {t} s; torque(...) must return {n} real numbers"
+            )));
         } else if let Ok(v) = out.extract::<Vec<f64>>() {
             if v.len() != n {
                 return Err(self.wrong_length(v.len(), &t));

@@ -5,7 +5,7 @@ use cobot_track::scenario::Scenario;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
-use crate::errors::IntoPy;
+use crate::errors::{raise, IntoPy};
 use crate::model::{array1, vector};
 
 /// `(t, q, qd)`: a time and a measured state, as numpy arrays.
@@ -170,6 +170,15 @@ impl PyPlant {
         tau: &Bound<'py, PyAny>,
         velocity_weight: f64,
     ) -> PyResult<(f64, Bound<'py, PyArray1<f64>>, f64, bool)> {
+        if !(velocity_weight.is_finite() && velocity_weight >= 0.0) {
+            return Err(raise(
+                py,
+                "ConfigError",
+                format!(
+                    "step_observed: velocity_weight = {velocity_weight}: must be a number >= 0"
+                ),
+            ));
+        }
         let tau = vector(py, tau, self.n(), "tau")?;
         self.sc.plant.apply(&tau, &mut self.applied).py(py)?;
         self.k += 1;

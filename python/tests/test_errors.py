@@ -170,3 +170,29 @@ def test_a_controller_that_uses_its_running_scenario_is_told_so(sc):
             sc.run("mine", controller=law)
     m, n = sc.nominal, sc.n
     assert len(sc.run("mine", controller=lambda t, q, *a: m.gravity(q) + np.zeros(n))) > 0
+
+
+def test_malformed_controller_objects_and_torques_are_named(sc):
+    class ResetNotAMethod:
+        reset = 5
+
+        def torque(self, *a):
+            return np.zeros(2)
+
+    with pytest.raises(TypeError, match="reset is a int"):
+        sc.run("mine", controller=ResetNotAMethod())
+
+    class TorqueLookupRaises:
+        @property
+        def torque(self):
+            raise KeyError("inside the property")
+
+    # The property's own error, not "has no torque() method".
+    with pytest.raises(KeyError, match="inside the property"):
+        sc.run("mine", controller=TorqueLookupRaises())
+    # Complex torques are refused, not cut to their real part.
+    with pytest.raises(ct.ControllerError, match="complex"):
+        sc.run("mine", controller=lambda *a: np.zeros(2, dtype=complex))
+    p = sc.plant()
+    with pytest.raises(ct.ConfigError, match="velocity_weight"):
+        p.step_observed(np.zeros(2), float("nan"))
