@@ -73,7 +73,7 @@ pin_py="${PINOCCHIO_VENV:-.venv-pin}/bin/python"
 if [ -x "$pin_py" ]; then
   n=20000
   for what in rnea noop trivial; do
-    valgrind --tool=callgrind --callgrind-out-file="$tmp/cg.pin" "$pin_py" \
+    PYTHONHASHSEED=0 valgrind --tool=callgrind --callgrind-out-file="$tmp/cg.pin" "$pin_py" \
       bench/pinocchio_instructions.py "$what" "$n" 2>"$tmp/vg.err" >/dev/null \
       || { cat "$tmp/vg.err" >&2; exit 1; }
     total="$(grep -E '^summary:' "$tmp/cg.pin" | awk '{print $2}')"
