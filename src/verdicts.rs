@@ -107,13 +107,15 @@ fn run(cfg: &ScenarioConfig, dir: &Path, what: &str) -> Result<Vec<ControllerRun
     sc.run_all()
 }
 
-/// Learns on a learning scenario; the rows and the learned (final) gains.
-pub fn learn(cfg: &ScenarioConfig, dir: &Path) -> Result<(Vec<LearnRow>, FeedbackGains)> {
+/// Learns on a learning scenario from scratch, asking `stop` between iterations; the rows
+/// and the learned (final) gains.
+pub fn learn(
+    cfg: &ScenarioConfig,
+    dir: &Path,
+    stop: Stop,
+) -> Result<(Vec<LearnRow>, FeedbackGains)> {
     let sc = cfg.build(dir).context("building the learning scenario")?;
-    finish_learning(
-        Learner::new(sc).context("setting up the learning")?,
-        &|| false,
-    )
+    finish_learning(Learner::new(sc).context("setting up the learning")?, stop)
 }
 
 /// Every plant seed a learning run of `cfg` uses: its plant seed, and with `vary_seed` the
@@ -519,12 +521,7 @@ pub fn judge_variant(
     let continued = continued_learning(&cfgs, v, base, baseline, stop).with_context(ctx)?;
     let (rows, gains) = match continued {
         Some(learned) => learned,
-        None => {
-            let (c, dir) = &cfgs.learn;
-            let sc = c.build(dir).context("building the learning scenario")?;
-            let learner = Learner::new(sc).context("setting up the learning")?;
-            finish_learning(learner, stop).with_context(ctx)?
-        }
+        None => learn(&cfgs.learn.0, &cfgs.learn.1, stop).with_context(ctx)?,
     };
     let step = run(
         &with_gains(&cfgs.step.0, &gains, &CLAIMED),
@@ -675,7 +672,7 @@ mod tests {
             let Some((rows, gains)) = continued else {
                 continue;
             };
-            let (rows0, gains0) = learn(&cfgs.learn.0, &cfgs.learn.1).unwrap();
+            let (rows0, gains0) = learn(&cfgs.learn.0, &cfgs.learn.1, &|| false).unwrap();
             assert_eq!(format!("{rows:?}"), format!("{rows0:?}"), "{edit:?}");
             assert_eq!(format!("{gains:?}"), format!("{gains0:?}"), "{edit:?}");
             let want = if edit == Edit::Seed(7) { 12 } else { 24 };
