@@ -2,6 +2,8 @@
 //! examples reproduce the built-in PD bit for bit, and every way a process can fail ends the
 //! run with one clear error naming it, with the process reaped and no output left behind.
 
+#![cfg(feature = "mujoco")]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
