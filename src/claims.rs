@@ -22,6 +22,9 @@ use crate::scenario::ControllerRun;
 /// Where claim 4 splits a run: the start-up transient before, the tracking after [s].
 pub const START_UP_S: f64 = 0.5;
 
+/// The end window of claim 4's third reading [s]: the last seconds of the run.
+pub const LAST_S: f64 = 2.0;
+
 /// The fraction of held-out plants on which a claim holds.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct HeldOut {
@@ -87,6 +90,22 @@ pub fn sig3(x: f64) -> String {
     }
 }
 
+/// One reading of a claim: the paper's sentence read one way, judged on the nominal plant and
+/// on both held-out sets.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Reading {
+    pub reading: String,
+    /// The verdict on the nominal plant under this reading.
+    pub holds: bool,
+    /// On the in-distribution held-out plants; `None` when not evaluated there.
+    pub held_out: Option<HeldOut>,
+    /// On the out-of-distribution held-out plants; `None` when not evaluated there.
+    pub held_out_ood: Option<HeldOut>,
+    /// The test the held-out plants use, where it differs from the nominal plant's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub held_out_test: Option<String>,
+}
+
 /// One claim and what was measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct Claim {
@@ -100,8 +119,14 @@ pub struct Claim {
     pub measured: serde_json::Value,
     /// The verdict on the nominal plant (in sample: the plant the gains were learned on).
     pub holds: bool,
-    /// The verdict on held-out plants (out of sample); `None` when not evaluated.
+    /// The verdict on the in-distribution held-out plants (out of sample); `None` when not
+    /// evaluated.
     pub held_out: Option<HeldOut>,
+    /// The verdict on the out-of-distribution held-out plants; `None` when not evaluated.
+    pub held_out_ood: Option<HeldOut>,
+    /// The claim under each reading of its sentence, side by side (the first is the one
+    /// `holds` states, except for claim 1, whose `holds` needs both).
+    pub readings: Vec<Reading>,
     /// The verdict under each variant of the open choices; empty when not evaluated.
     pub sensitivity: Vec<VariantVerdict>,
 }
@@ -167,61 +192,100 @@ pub struct Evidence<'a> {
     pub sine_limited: Option<(&'a [ControllerRun], &'a [f64])>,
 }
 
-/// A check's result.
+/// A check's result, with the verdict under each reading of the claim.
 struct Verdict {
     holds: bool,
     measured: Value,
     summary: String,
+    /// In the order of the claim's `READINGS`.
+    readings: Vec<bool>,
 }
 
 /// A claim's check (`None`: the runs it needs are missing).
 type Check = fn(&Evidence) -> Option<Verdict>;
 
-/// The claims as a table: id, the paper's statement, the criterion, the check.
-const CLAIMS: [(u8, &str, &str, Check); 5] = [
-    (
-        1,
-        "Fig. 1: the learning cost falls fast at first and is very low after 500 iterations",
-        "last cost <= 20 % of the first; at least half of the fall within the first fifth of the iterations; and the cost has flattened: the median of the last tenth of the iterations within 10 % of the median of the tenth before",
-        learning_cost,
-    ),
-    (
-        2,
-        "Step (Figs. 2-3): PDRF settles faster and with less steady-state error than PDR and PD",
-        "on every joint, PDRF's 2 % settling time and steady-state mean |e| are below PDR's and PD's (never settling counts as infinite)",
-        step_settling,
-    ),
-    (
-        3,
-        "Sine (Figs. 4-5): steady-state error PDRF < PDR < PD; and PDRF within 0.05 degrees, the bound the paper states in its experiment section (with Figs. 7-8), not with the simulations",
-        "on every joint, steady-state max |e|: PDRF < PDR < PD and PDRF <= 0.05 deg",
-        sine_error,
-    ),
-    (
-        4,
-        "PDRF needs more control effort than PDR, but not much more",
-        "on the sine from 0.5 s on (after the start-up transient), 1 < effort(PDRF) / effort(PDR) <= 1.5 (effort = sum over joints of the integral of tau^2); the whole run, the first 0.5 s and torque-limited runs reported beside",
-        effort_ratio,
-    ),
-    (
-        5,
-        "Experiment (Figs. 7-8): the robust controllers' step errors stay below 0.025 (unit not printed), PD's do not",
-        "steady-state max |e| over both joints on the step: PDR and PDRF < 0.025 deg, PD > 0.025 deg (radians reported too)",
-        step_threshold,
-    ),
+/// One claim of the paper: its number, its sentence, our criterion, the names of its
+/// readings (the first is the one `holds` states, except for claim 1, whose `holds` needs
+/// both), the test the held-out plants use where it differs, and the check.
+struct ClaimDef {
+    id: u8,
+    paper: &'static str,
+    criterion: &'static str,
+    readings: &'static [&'static str],
+    held_out_test: Option<&'static str>,
+    check: Check,
+}
+
+/// Claim 1's test on a held-out plant, where no learning runs.
+pub const CLAIM_1_HELD_OUT_TEST: &str = "held-out plants are not learned on: there the learned gains' cost must be at most 20 % of the nominal gains' cost";
+
+/// The claims as a table.
+const CLAIMS: [ClaimDef; 5] = [
+    ClaimDef {
+        id: 1,
+        paper: "Fig. 1: the learning cost falls fast at first and is very low after 500 iterations",
+        criterion: "last cost <= 20 % of the first; at least half of the fall within the first fifth of the iterations; and the cost has flattened: the median of the last tenth of the iterations within 10 % of the median of the tenth before",
+        readings: &[
+            "falls fast: last cost <= 20 % of the first, at least half of the fall within the first fifth",
+            "converged: the median of the last tenth within 10 % of the tenth before",
+        ],
+        held_out_test: Some(CLAIM_1_HELD_OUT_TEST),
+        check: learning_cost,
+    },
+    ClaimDef {
+        id: 2,
+        paper: "Step (Figs. 2-3): PDRF settles faster and with less steady-state error than PDR and PD",
+        criterion: "on every joint, PDRF's 2 % settling time and steady-state mean |e| are below PDR's and PD's (never settling counts as infinite)",
+        readings: &["2 % settling time and steady-state mean |e|, every joint"],
+        held_out_test: None,
+        check: step_settling,
+    },
+    ClaimDef {
+        id: 3,
+        paper: "Sine (Figs. 4-5): steady-state error PDRF < PDR < PD; and PDRF within 0.05 degrees, the bound the paper states in its sinusoidal tracking experiment (Sec. 4.2.2, with Figs. 9-10), not with the simulations",
+        criterion: "on every joint, steady-state max |e|: PDRF < PDR < PD and PDRF <= 0.05 deg",
+        readings: &[
+            "max |e| over the steady-state window",
+            "mean |e| over the steady-state window",
+        ],
+        held_out_test: None,
+        check: sine_error,
+    },
+    ClaimDef {
+        id: 4,
+        paper: "Sec. 4.2.2 (Figs. 9c-10c): PDRF needs more control effort than PDR, but not much more",
+        criterion: "on the sine from 0.5 s on (after the start-up transient), 1 < effort(PDRF) / effort(PDR) <= 1.5 (effort = sum over joints of the integral of tau^2); the whole run, the first 0.5 s and torque-limited runs reported beside",
+        readings: &[
+            "from 0.5 s on: 1 < ratio <= 1.5",
+            "whole run: 1 < ratio <= 1.5",
+            "last 2 s: 1 < ratio <= 1.5",
+        ],
+        held_out_test: None,
+        check: effort_ratio,
+    },
+    ClaimDef {
+        id: 5,
+        paper: "Experiment (Figs. 7-8): the robust controllers' step errors stay below 0.025 (unit not printed), PD's do not",
+        criterion: "steady-state max |e| over both joints on the step: PDR and PDRF < 0.025 deg, PD > 0.025 deg (radians reported too)",
+        readings: &["the unit is degrees", "the unit is radians"],
+        held_out_test: None,
+        check: step_threshold,
+    },
 ];
 
 /// Evaluates the claims from the learning history and the step and sine runs (which must
-/// contain controllers named PD, PDR and PDRF). `held_out` and `sensitivity` are left empty.
+/// contain controllers named PD, PDR and PDRF). The held-out fractions and `sensitivity`
+/// are left empty.
 pub fn evaluate(ev: &Evidence) -> Vec<Claim> {
     CLAIMS
         .iter()
-        .map(|(id, paper, criterion, check)| {
-            let r = check(ev);
+        .map(|d| {
+            let r = (d.check)(ev);
+            let per = r.as_ref().map(|v| v.readings.clone()).unwrap_or_default();
             Claim {
-                id: *id,
-                paper: (*paper).into(),
-                criterion: (*criterion).into(),
+                id: d.id,
+                paper: d.paper.into(),
+                criterion: d.criterion.into(),
                 summary: r
                     .as_ref()
                     .map(|v| v.summary.clone())
@@ -232,8 +296,33 @@ pub fn evaluate(ev: &Evidence) -> Vec<Claim> {
                     .unwrap_or(json!(null)),
                 holds: r.is_some_and(|v| v.holds),
                 held_out: None,
+                held_out_ood: None,
+                readings: d
+                    .readings
+                    .iter()
+                    .enumerate()
+                    .map(|(k, name)| Reading {
+                        reading: (*name).into(),
+                        holds: per.get(k).copied().unwrap_or(false),
+                        held_out: None,
+                        held_out_ood: None,
+                        held_out_test: d.held_out_test.map(String::from),
+                    })
+                    .collect(),
                 sensitivity: Vec::new(),
             }
+        })
+        .collect()
+}
+
+/// Per claim, the verdict (`holds`) followed by the verdict under each reading.
+pub fn reading_verdicts(ev: &Evidence) -> Vec<Vec<bool>> {
+    evaluate(ev)
+        .iter()
+        .map(|c| {
+            std::iter::once(c.holds)
+                .chain(c.readings.iter().map(|r| r.holds))
+                .collect()
         })
         .collect()
 }
@@ -282,12 +371,15 @@ fn learning_cost(ev: &Evidence) -> Option<Verdict> {
             holds: false,
             measured: json!({"iterations": n}),
             summary: format!("{n} iterations: too few to judge"),
+            readings: vec![false, false],
         });
     };
     let (a, b) = (*a, *b);
     let fall = a - b;
     let early = if fall > 0.0 { (a - f) / fall } else { 0.0 };
-    let holds = b <= 0.2 * a && early >= 0.5 && flat <= 0.1;
+    let falls_fast = b <= 0.2 * a && early >= 0.5;
+    let converged = flat <= 0.1;
+    let holds = falls_fast && converged;
     let summary = format!(
         "Q {} -> {} (iteration {}) -> {} (iteration {n}): {} % of the first (<= 20 %), {} % of the fall in the first fifth (>= 50 %); median of the last tenth {} % from the tenth before (<= 10 %)",
         sig3(a),
@@ -304,6 +396,7 @@ fn learning_cost(ev: &Evidence) -> Option<Verdict> {
                "last_over_first": b / a, "fall_in_first_fifth": early,
                "last_tenth_median_change": flat}),
         summary,
+        readings: vec![falls_fast, converged],
     })
 }
 
@@ -345,20 +438,23 @@ fn step_settling(ev: &Evidence) -> Option<Verdict> {
         holds,
         measured: json!(per),
         summary: text.join("; "),
+        readings: vec![holds],
     })
 }
 
 /// 3. Sine: steady-state error PDRF < PDR < PD; PDRF within 0.05 degrees.
 fn sine_error(ev: &Evidence) -> Option<Verdict> {
     let [pd, pdr, pdrf] = trio(ev.sine)?;
-    let mut holds = true;
+    let (mut holds, mut by_mean) = (true, true);
     let (mut per, mut text) = (Vec::new(), Vec::new());
     for j in 0..pdrf.metrics.len() {
         let e = [pd, pdr, pdrf].map(|r| r.metrics[j].ss_max_abs_deg);
         holds &= e[2] < e[1] && e[1] < e[0] && e[2] <= 0.05;
+        let m = [pd, pdr, pdrf].map(|r| r.metrics[j].ss_mean_abs_deg);
+        by_mean &= m[2] < m[1] && m[1] < m[0] && m[2] <= 0.05;
         per.push(
             json!({"joint": j + 1, "ss_max_abs_deg": {"PD": e[0], "PDR": e[1], "PDRF": e[2]},
-            "ss_mean_abs_deg_PDRF": pdrf.metrics[j].ss_mean_abs_deg}),
+            "ss_mean_abs_deg": {"PD": m[0], "PDR": m[1], "PDRF": m[2]}}),
         );
         let rel = |a: f64, b: f64| if a < b { "<" } else { ">=" };
         text.push(format!(
@@ -376,16 +472,41 @@ fn sine_error(ev: &Evidence) -> Option<Verdict> {
         holds,
         measured: json!(per),
         summary: text.join("; "),
+        readings: vec![holds, by_mean],
     })
 }
 
-/// The PDRF / PDR effort ratios of a sine pair: `[whole, first START_UP_S, after]`.
-fn ratios(pdr: &ControllerRun, pdrf: &ControllerRun) -> [f64; 3] {
+/// The end of a run's log [s] (its last sample time plus one period).
+fn run_end(r: &ControllerRun) -> f64 {
+    let t = &r.log.t;
+    match t.len() {
+        0 => 0.0,
+        1 => t[0],
+        n => t[n - 1] + (t[1] - t[0]),
+    }
+}
+
+/// The PDRF / PDR effort ratios of a sine pair: `[whole, first START_UP_S, after, last
+/// LAST_S]`.
+fn ratios(pdr: &ControllerRun, pdrf: &ControllerRun) -> [f64; 4] {
     let (a, b) = (
         effort_split(pdrf, START_UP_S),
         effort_split(pdr, START_UP_S),
     );
-    [a[0] / b[0], a[1] / b[1], a[2] / b[2]]
+    let last = |r: &ControllerRun| effort_split(r, run_end(r) - LAST_S)[2];
+    [
+        a[0] / b[0],
+        a[1] / b[1],
+        a[2] / b[2],
+        last(pdrf) / last(pdr),
+    ]
+}
+
+/// Claim 4's three readings of "not much more effort": `[whole, from START_UP_S on, last
+/// LAST_S]`, each `1 < ratio <= 1.5`.
+fn effort_readings(r: &[f64; 4]) -> Vec<bool> {
+    let ok = |v: f64| v > 1.0 && v <= 1.5;
+    vec![ok(r[2]), ok(r[0]), ok(r[3])]
 }
 
 /// 4. Effort: PDRF above PDR, but by at most half, once the start-up is over.
@@ -396,14 +517,15 @@ fn effort_ratio(ev: &Evidence) -> Option<Verdict> {
     let holds = r[2] > 1.0 && r[2] <= 1.5;
     let mut measured = json!({
         "sine_effort": {"PD": effort(pd), "PDR": effort(pdr), "PDRF": effort(pdrf)},
-        "sine_PDRF_over_PDR": {"whole": r[0], "first_0_5_s": r[1], "after_0_5_s": r[2]},
+        "sine_PDRF_over_PDR": {"whole": r[0], "first_0_5_s": r[1], "after_0_5_s": r[2], "last_2_s": r[3]},
         "sine_peak_abs_tau_after_0_5_s_N_m": {"PDR": peak_after(pdr, START_UP_S), "PDRF": peak_after(pdrf, START_UP_S)},
         "step_effort": {"PD": effort(spd), "PDR": effort(spdr), "PDRF": effort(spdrf)},
         "step_PDRF_over_PDR": effort(spdrf) / effort(spdr)});
     let mut summary = format!(
-        "effort PDRF / PDR on the sine from 0.5 s on {} (criterion: in (1, 1.5]); whole run {}, first 0.5 s {}",
+        "effort PDRF / PDR on the sine from 0.5 s on {} (criterion: in (1, 1.5]); whole run {}, last 2 s {}, first 0.5 s {}",
         sig3(r[2]),
         sig3(r[0]),
+        sig3(r[3]),
         sig3(r[1])
     );
     if let Some((lim, limits)) = ev.sine_limited {
@@ -411,7 +533,7 @@ fn effort_ratio(ev: &Evidence) -> Option<Verdict> {
             let l = ratios(lpdr, lpdrf);
             measured["torque_limits_N_m"] = json!(limits);
             measured["limited_sine_PDRF_over_PDR"] =
-                json!({"whole": l[0], "first_0_5_s": l[1], "after_0_5_s": l[2]});
+                json!({"whole": l[0], "first_0_5_s": l[1], "after_0_5_s": l[2], "last_2_s": l[3]});
             let lims: Vec<String> = limits.iter().map(|v| sig3(*v)).collect();
             summary.push_str(&format!(
                 "; with torque limits {} N m: from 0.5 s on {}, whole run {}, first 0.5 s {}",
@@ -430,6 +552,7 @@ fn effort_ratio(ev: &Evidence) -> Option<Verdict> {
         holds,
         measured,
         summary,
+        readings: effort_readings(&r),
     })
 }
 
@@ -444,6 +567,7 @@ fn step_threshold(ev: &Evidence) -> Option<Verdict> {
     let (a, b, c) = (worst(pd), worst(pdr), worst(pdrf));
     let holds = b < 0.025 && c < 0.025 && a > 0.025;
     let rad = |d: f64| d.to_radians();
+    let in_rad = rad(b) < 0.025 && rad(c) < 0.025 && rad(a) > 0.025;
     let side = |v: f64| if v < 0.025 { "<" } else { ">=" };
     let summary = format!(
         "worst ss max |e|: PDRF {} deg ({} 0.025), PDR {} deg ({} 0.025; {} rad), PD {} deg ({} 0.025)",
@@ -459,8 +583,9 @@ fn step_threshold(ev: &Evidence) -> Option<Verdict> {
         holds,
         measured: json!({"ss_max_abs_deg": {"PD": a, "PDR": b, "PDRF": c},
                "ss_max_abs_rad": {"PD": rad(a), "PDR": rad(b), "PDRF": rad(c)},
-               "holds_if_unit_is_rad": rad(b) < 0.025 && rad(c) < 0.025 && rad(a) > 0.025}),
+               "holds_if_unit_is_rad": in_rad}),
         summary,
+        readings: vec![holds, in_rad],
     })
 }
 

@@ -94,6 +94,23 @@ enum StudyCommand {
     Tuners(TunersArgs),
     /// CMA-ES or Bayesian optimisation on sphere or Rosenbrock (for the PyPI checks); prints JSON.
     Functions(FunctionsArgs),
+    /// One row of a reproduction's heldout/*.csv as a stand-alone scenario to rerun.
+    HeldoutPlant(HeldoutPlantArgs),
+}
+
+#[derive(clap::Args)]
+struct HeldoutPlantArgs {
+    /// The held-out set's file: scenarios/paper_sweep.toml (in distribution) or
+    /// scenarios/paper_heldout_ood.toml (out of distribution).
+    set: PathBuf,
+    /// The row's `index` column.
+    index: usize,
+    /// The scenario to put the plant in (e.g. scenarios/paper_step.toml).
+    #[arg(long)]
+    on: PathBuf,
+    /// The scenario file to write (must not exist).
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -445,6 +462,9 @@ fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
             o.force = t.force;
             Ok(pipeline::study::study_tuners(&t.out, &o)?)
         }
+        StudyCommand::HeldoutPlant(h) => Ok(pipeline::heldout::write_held_out_plant(
+            &h.set, h.index, &h.on, &h.out,
+        )?),
         StudyCommand::Functions(f) => {
             use cobot_track::tune::functions::{run_function, FunctionRun, TestFunction};
             let r = run_function(&FunctionRun {

@@ -280,12 +280,17 @@ pub fn claims_blocks(claims: &[Claim]) -> Vec<Block> {
         Block::Para(
             "\"Holds (nominal plant)\" is the in-sample verdict, on the plant the gains were \
              learned on. \"Held-out plants\" is the out-of-sample verdict: the learned gains, \
-             unchanged, on plants drawn from the [sweep] ranges of paper_sweep.toml, with a 95 % \
-             Wilson interval (claim 1 there: the learned gains' cost at most 20 % of the nominal \
-             gains' cost on that plant)."
+             unchanged, on 200 plants drawn from the [sweep] ranges of paper_sweep.toml (in \
+             distribution) and on 200 from the wider, off-centre ranges of \
+             paper_heldout_ood.toml (out of distribution), with a 95 % Wilson interval \
+             (claim 1 there: the learned gains' cost at most 20 % of the nominal gains' cost on \
+             that plant). heldout/*.csv holds one row per plant."
                 .into(),
         ),
     ];
+    let (header, rows) = crate::tables::readings_table(claims);
+    out.push(Block::Heading(2, "Every reading side by side".into()));
+    out.push(Block::Table { header, rows });
     if let Some((header, rows)) = crate::tables::sensitivity_table(claims) {
         out.push(Block::Heading(
             2,

@@ -194,7 +194,8 @@ pub fn claims_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
         "criterion (ours)",
         "measured",
         "holds (nominal plant)",
-        "holds on held-out plants",
+        "holds on held-out plants (in distribution)",
+        "holds on held-out plants (out of distribution)",
     ]
     .map(String::from)
     .to_vec();
@@ -208,9 +209,41 @@ pub fn claims_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
                 c.summary.clone(),
                 yes_no(c.holds),
                 held_out_cell(c.held_out.as_ref()),
+                held_out_cell(c.held_out_ood.as_ref()),
             ]
         })
         .collect();
+    (header, rows)
+}
+
+/// The readings table: one row per reading of each claim, with its verdict on the nominal
+/// plant and on both held-out sets (and the held-out test where it differs, in the row).
+pub fn readings_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
+    let header = [
+        "claim",
+        "reading",
+        "holds (nominal plant)",
+        "held-out, in distribution",
+        "held-out, out of distribution",
+    ]
+    .map(String::from)
+    .to_vec();
+    let mut rows = Vec::new();
+    for c in claims {
+        for r in &c.readings {
+            let reading = match &r.held_out_test {
+                Some(t) => format!("{} ({t})", r.reading),
+                None => r.reading.clone(),
+            };
+            rows.push(vec![
+                c.id.to_string(),
+                reading,
+                yes_no(r.holds),
+                held_out_cell(r.held_out.as_ref()),
+                held_out_cell(r.held_out_ood.as_ref()),
+            ]);
+        }
+    }
     (header, rows)
 }
 
@@ -272,9 +305,13 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
     s.push_str(
         "\"holds (nominal plant)\" is the in-sample verdict, on the plant the gains were learned on; \
          \"held-out plants\" is the out-of-sample one: the learned gains on plants drawn from \
-         paper_sweep.toml's [sweep] ranges (claim 1 there: the learned gains' cost at most 20 % \
-         of the nominal gains' cost).\n\n",
+         paper_sweep.toml's [sweep] ranges (in distribution) and from the wider, off-centre \
+         ranges of paper_heldout_ood.toml (out of distribution), 200 plants each, one row per \
+         plant in heldout/*.csv (claim 1 there: the learned gains' cost at most 20 % of the \
+         nominal gains' cost).\n\n## Every reading side by side\n\n",
     );
+    let (h, rows) = readings_table(claims);
+    md_table(&mut s, &h, &rows);
     match sensitivity_table(claims) {
         Some((h, rows)) => {
             s.push_str("## Sensitivity: the verdicts under the choices the paper leaves open\n\nEach variant re-learns PDRF's gains and re-judges the claims on the nominal plant.\n\n");

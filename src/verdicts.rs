@@ -134,9 +134,7 @@ pub fn learning_seeds(cfg: &ScenarioConfig) -> BTreeSet<u64> {
 
 /// The plant seeds of the first `n` held-out plants.
 pub fn held_out_seeds(sweep: &SweepConfig, n: usize) -> Vec<u64> {
-    (0..n)
-        .map(|i| crate::seeds::sample_seed(sweep.seed, i))
-        .collect()
+    (0..n).map(|i| held_out_seed(sweep, i)).collect()
 }
 
 /// Fails when a held-out plant seed is also a learning seed.
@@ -221,55 +219,219 @@ fn learning_cost(cfg: &ScenarioConfig, dir: &Path, gains: &FeedbackGains) -> Res
     Ok(out.diverged.is_none().then_some(obs.q))
 }
 
-/// One held-out plant: the verdicts of claims 1 to 5.
+/// A set of held-out plants: plant `i` is the set's `[plant]` with sample `i` of its
+/// `[sweep]` applied, in each of the three paper scenarios (their references, durations and
+/// controllers), with the plant seed [`held_out_seed`]. The in-distribution set's file
+/// declares the paper scenarios' own plant, so only the sampled values differ.
+#[derive(Debug, Clone)]
+pub struct HeldOutSet {
+    /// The set's name: the stem of its CSV file.
+    pub name: String,
+    /// The scenario file the set comes from, as given.
+    pub file: PathBuf,
+    pub plant: PlantConfig,
+    pub sweep: SweepConfig,
+}
+
+impl HeldOutSet {
+    /// Loads a set from a scenario file with a `[sweep]` table.
+    pub fn load(name: &str, path: &Path) -> Result<Self> {
+        let (cfg, dir) =
+            ScenarioConfig::load(path).with_context(|| format!("loading {}", path.display()))?;
+        let sweep = cfg
+            .sweep
+            .ok_or_else(|| Error::Config(format!("{}: no [sweep] section", path.display())))?;
+        sweep.check(&cfg.plant)?;
+        let mut plant = cfg.plant;
+        // The set's model file resolves beside the set file, whichever scenario it goes in.
+        let model = dir.join(&plant.model);
+        plant.model = std::path::absolute(&model).map_err(|e| Error::io(&model, e))?;
+        Ok(HeldOutSet {
+            name: name.into(),
+            file: path.to_path_buf(),
+            plant,
+            sweep,
+        })
+    }
+
+    /// Whether the set's plants draw anything from their seed (sensor noise or a noise
+    /// disturbance): only then can a held-out seed repeat a learning plant.
+    pub fn has_random_stream(&self) -> bool {
+        let p = &self.plant.perturbation;
+        p.sensor_noise.is_some()
+            || p.disturbance
+                .iter()
+                .any(|d| matches!(d, crate::plant::config::DisturbanceConfig::Noise { .. }))
+    }
+
+    /// `cfg` on held-out plant `i`, with the values drawn for it.
+    pub fn on_plant(
+        &self,
+        cfg: &ScenarioConfig,
+        i: usize,
+        values: &[f64],
+    ) -> Result<ScenarioConfig> {
+        let mut c = cfg.clone();
+        c.plant = self.plant.clone();
+        crate::sweep::apply_sample(&self.sweep, &mut c.plant, i, values)
+            .with_context(|| format!("held-out plant {} of {}", i + 1, self.name))?;
+        c.plant.seed = held_out_seed(&self.sweep, i);
+        Ok(c)
+    }
+}
+
+/// The plant seed of held-out plant `i`: the sweep's sample seed cut to 63 bits, so that
+/// every held-out plant can be written as a scenario (TOML integers are signed 64-bit).
+pub fn held_out_seed(sweep: &SweepConfig, i: usize) -> u64 {
+    crate::seeds::sample_seed(sweep.seed, i) & (i64::MAX as u64)
+}
+
+/// One held-out plant's evidence: what was drawn, what was measured, what was judged.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantRecord {
+    pub index: usize,
+    pub seed: u64,
+    /// The drawn values, in the order of the sweep's parameters.
+    pub values: Vec<f64>,
+    /// Named metrics, in a fixed order.
+    pub metrics: Vec<(String, f64)>,
+    /// Per claim: the verdict (`holds`), then the verdict under each reading.
+    pub verdicts: Vec<Vec<bool>>,
+}
+
+/// The metrics a held-out row records of one scenario's runs.
+fn run_metrics(what: &str, runs: &[ControllerRun], out: &mut Vec<(String, f64)>) {
+    for r in runs {
+        let diverged = r.diverged.as_ref().map_or(f64::NAN, |d| d.time);
+        out.push((format!("{what}_{}_diverged_at_s", r.name), diverged));
+        out.push((
+            format!("{what}_{}_effort", r.name),
+            claims::effort_split(r, 0.0)[0],
+        ));
+        for (j, m) in r.metrics.iter().enumerate() {
+            let k = format!("{what}_{}_j{}", r.name, j + 1);
+            out.push((format!("{k}_ss_max_abs_deg"), m.ss_max_abs_deg));
+            out.push((format!("{k}_ss_mean_abs_deg"), m.ss_mean_abs_deg));
+            if what == "step" {
+                let s = m.settling_time_s.unwrap_or(f64::INFINITY);
+                out.push((format!("{k}_settling_time_s"), s));
+            }
+        }
+    }
+}
+
+/// One held-out plant: its metrics and the verdicts of claims 1 to 5 under every reading.
 fn judge_plant(
     cfgs: &PaperConfigs,
-    sweep: &SweepConfig,
+    set: &HeldOutSet,
     i: usize,
     gains: &FeedbackGains,
     nominal: &FeedbackGains,
-) -> Result<Vec<bool>> {
-    let values = sweep.draw(i);
-    let on_plant = |c: &ScenarioConfig| -> Result<ScenarioConfig> {
-        let mut c = with_gains(c, gains, &CLAIMED);
-        crate::sweep::apply_sample(sweep, &mut c.plant, i, &values)
-            .with_context(|| format!("held-out plant {}", i + 1))?;
-        Ok(c)
-    };
+) -> Result<PlantRecord> {
+    let values = set.sweep.draw(i);
+    let on_plant = |c: &ScenarioConfig| set.on_plant(&with_gains(c, gains, &CLAIMED), i, &values);
     let step = run(&on_plant(&cfgs.step.0)?, &cfgs.step.1, "held-out step")?;
     let sine = run(&on_plant(&cfgs.sine.0)?, &cfgs.sine.1, "held-out sine")?;
-    let mut v = claims::verdicts(&Evidence {
+    let mut v = claims::reading_verdicts(&Evidence {
         learning: &[],
         step: &step,
         sine: &sine,
         sine_limited: None,
     });
-    let mut lc = cfgs.learn.0.clone();
-    crate::sweep::apply_sample(sweep, &mut lc.plant, i, &values)?;
+    let lc = set.on_plant(&cfgs.learn.0, i, &values)?;
     let q_nominal = learning_cost(&lc, &cfgs.learn.1, nominal)?;
     let q_learned = learning_cost(&lc, &cfgs.learn.1, gains)?;
-    v[0] = matches!((q_nominal, q_learned), (Some(a), Some(b)) if b <= 0.2 * a);
-    Ok(v)
+    let low = matches!((q_nominal, q_learned), (Some(a), Some(b)) if b <= 0.2 * a);
+    // Claim 1 on a held-out plant: its own test, for the verdict and every reading.
+    v[0].iter_mut().for_each(|x| *x = low);
+    let mut metrics = vec![
+        (
+            "learning_cost_nominal_gains".to_string(),
+            q_nominal.unwrap_or(f64::NAN),
+        ),
+        (
+            "learning_cost_learned_gains".to_string(),
+            q_learned.unwrap_or(f64::NAN),
+        ),
+    ];
+    run_metrics("step", &step, &mut metrics);
+    run_metrics("sine", &sine, &mut metrics);
+    Ok(PlantRecord {
+        index: i,
+        seed: held_out_seed(&set.sweep, i),
+        values,
+        metrics,
+        verdicts: v,
+    })
 }
 
-/// The fraction of the first `n` held-out plants of `sweep` on which each claim holds with
-/// `gains` (claim order).
+/// The first `n` plants of a held-out set, judged with `gains`, in order.
 pub fn held_out(
     cfgs: &PaperConfigs,
-    sweep: &SweepConfig,
+    set: &HeldOutSet,
     gains: &FeedbackGains,
     n: usize,
-) -> Result<Vec<HeldOut>> {
-    sweep.check(&cfgs.sine.0.plant)?;
+) -> Result<Vec<PlantRecord>> {
     let nominal = nominal_gains(&cfgs.learn.0)?;
-    let per: Vec<Vec<bool>> = (0..n)
+    (0..n)
         .into_par_iter()
-        .map(|i| judge_plant(cfgs, sweep, i, gains, &nominal))
-        .collect::<Result<_>>()?;
-    let claims = per.first().map_or(0, Vec::len);
-    Ok((0..claims)
-        .filter_map(|c| HeldOut::from_counts(per.iter().filter(|v| v[c]).count(), n))
-        .collect())
+        .map(|i| judge_plant(cfgs, set, i, gains, &nominal))
+        .collect()
+}
+
+/// Per claim, the fraction of plants on which it holds: first the verdict, then each
+/// reading (`None` for no plants).
+pub fn fractions(records: &[PlantRecord]) -> Vec<Vec<Option<HeldOut>>> {
+    let n = records.len();
+    let Some(first) = records.first() else {
+        return Vec::new();
+    };
+    first
+        .verdicts
+        .iter()
+        .enumerate()
+        .map(|(c, row)| {
+            (0..row.len())
+                .map(|k| {
+                    HeldOut::from_counts(records.iter().filter(|r| r.verdicts[c][k]).count(), n)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// A held-out set as CSV: index, seed, one column per drawn parameter (named by its
+/// target), every metric, and every verdict (`claim1`, `claim1_reading1`, ...).
+pub fn held_out_csv(set: &HeldOutSet, records: &[PlantRecord]) -> String {
+    let mut out = String::from("index,seed");
+    for p in &set.sweep.parameters {
+        out.push(',');
+        out.push_str(&p.target);
+    }
+    if let Some(r) = records.first() {
+        for (k, _) in &r.metrics {
+            out.push(',');
+            out.push_str(k);
+        }
+        for (c, row) in r.verdicts.iter().enumerate() {
+            out.push_str(&format!(",claim{}", c + 1));
+            for k in 1..row.len() {
+                out.push_str(&format!(",claim{}_reading{k}", c + 1));
+            }
+        }
+    }
+    out.push('\n');
+    for r in records {
+        out.push_str(&format!("{},{}", r.index, r.seed));
+        for v in r.values.iter().chain(r.metrics.iter().map(|(_, v)| v)) {
+            out.push_str(&format!(",{v:e}"));
+        }
+        for b in r.verdicts.iter().flatten() {
+            out.push_str(if *b { ",1" } else { ",0" });
+        }
+        out.push('\n');
+    }
+    out
 }
 
 /// One edit of the open choices.
@@ -621,8 +783,7 @@ mod tests {
     #[test]
     fn held_out_fractions_are_the_same_on_one_and_two_threads() {
         let cfgs = paper();
-        let (sw, _) = ScenarioConfig::load(&cfgs.sine.1.join("paper_sweep.toml")).unwrap();
-        let sweep = sw.sweep.unwrap();
+        let set = HeldOutSet::load("ood", &cfgs.sine.1.join("paper_heldout_ood.toml")).unwrap();
         let text = std::fs::read_to_string(cfgs.sine.1.join("paper_gains.toml")).unwrap();
         let file: crate::config::learning::GainsFile = toml::from_str(&text).unwrap();
         let on = |t: usize| {
@@ -630,12 +791,32 @@ mod tests {
                 .num_threads(t)
                 .build()
                 .unwrap()
-                .install(|| held_out(&cfgs, &sweep, &file.final_gains, 4).unwrap())
+                .install(|| held_out(&cfgs, &set, &file.final_gains, 4).unwrap())
         };
         let (a, b) = (on(1), on(2));
-        assert_eq!(a, b);
-        assert_eq!(a.len(), 5);
-        assert!(a.iter().all(|h| h.n == 4 && h.holds <= 4));
+        // Bit for bit (the CSV writes every number in round-trip form; NaN != NaN).
+        assert_eq!(held_out_csv(&set, &a), held_out_csv(&set, &b));
+        assert_eq!(fractions(&a), fractions(&b));
+        let f = fractions(&a);
+        // Claims 1 to 5 with 2, 1, 2, 3 and 2 readings beside the verdict.
+        let widths: Vec<usize> = f.iter().map(Vec::len).collect();
+        assert_eq!(widths, [3, 2, 3, 4, 3]);
+        assert!(f
+            .iter()
+            .flatten()
+            .all(|h| h.as_ref().is_some_and(|h| h.n == 4)));
+        // One CSV row per plant, the seed representable in TOML, a column per parameter.
+        let csv = held_out_csv(&set, &a);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 5);
+        let header: Vec<&str> = lines[0].split(',').collect();
+        assert_eq!(&header[..3], ["index", "seed", "body.link2.mass_scale"]);
+        assert!(header.contains(&"payload.mass") && header.contains(&"claim4_reading3"));
+        for (r, line) in a.iter().zip(&lines[1..]) {
+            assert!(r.seed <= i64::MAX as u64);
+            assert_eq!(line.split(',').count(), header.len());
+        }
+        assert!(set.has_random_stream());
     }
 
     #[test]

@@ -60,6 +60,7 @@ fn check_claim(c: &serde_json::Value, variants: usize) {
         0.0 <= lo && lo <= frac && frac <= hi && hi <= 1.0,
         "claim {id}: {h}"
     );
+    check_readings(c);
     let s = c["sensitivity"].as_array().unwrap();
     assert_eq!(s.len(), variants, "claim {id}");
     assert!(s
@@ -238,6 +239,85 @@ fn the_layout_check_catches_a_wide_page_and_a_broken_image() {
     assert_eq!((images, broken), (1, 1));
 }
 
+/// A claim's readings: at least 2 for claims 1 and 3, 3 for claim 4, each with both held-out
+/// sets (claim 1's "converged" is not judged there and says so).
+fn check_readings(c: &serde_json::Value) {
+    let id = c["id"].as_u64().unwrap();
+    let r = c["readings"].as_array().unwrap();
+    let least = match id {
+        1 | 3 => 2,
+        4 => 3,
+        _ => 1,
+    };
+    assert!(r.len() >= least, "claim {id}: {} readings", r.len());
+    assert!(
+        c["held_out_ood"]["n"].as_u64().unwrap() >= 200,
+        "claim {id}"
+    );
+    for (k, x) in r.iter().enumerate() {
+        assert!(
+            x["reading"].is_string() && x["holds"].is_boolean(),
+            "claim {id}: {x}"
+        );
+        if id == 1 && k == 1 {
+            assert!(x["held_out"].is_null() && x["held_out_test"].is_string());
+        } else {
+            assert!(
+                x["held_out"]["n"].as_u64().unwrap() >= 200,
+                "claim {id}: {x}"
+            );
+            assert!(
+                x["held_out_ood"]["n"].as_u64().unwrap() >= 200,
+                "claim {id}: {x}"
+            );
+        }
+    }
+}
+
+/// The held-out CSVs: at least 200 rows each with a seed below 2^63 and the drawn
+/// parameters, and the fractions in claims.json recount from their verdict columns.
+fn check_held_out_csvs(out: &std::path::Path, claims: &serde_json::Value) {
+    for (file, key) in [
+        ("in_distribution.csv", "held_out"),
+        ("out_of_distribution.csv", "held_out_ood"),
+    ] {
+        let text = std::fs::read_to_string(out.join("heldout").join(file)).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert!(rows.len() >= 200, "{file}: {} rows", rows.len());
+        assert_eq!(header[1], "seed");
+        assert!(header.contains(&"body.link2.mass_scale"), "{file}");
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+        for r in &rows {
+            assert_eq!(r.len(), header.len(), "{file}");
+            assert!(r[1].parse::<i64>().is_ok(), "{file}: seed {}", r[1]);
+        }
+        for c in claims.as_array().unwrap() {
+            let id = c["id"].as_u64().unwrap();
+            let k = col(&format!("claim{id}"));
+            let holds = rows.iter().filter(|r| r[k] == "1").count() as u64;
+            assert_eq!(
+                holds,
+                c[key]["holds"].as_u64().unwrap(),
+                "{file}: claim {id}"
+            );
+            for (m, reading) in c["readings"].as_array().unwrap().iter().enumerate() {
+                if reading[key].is_null() {
+                    continue;
+                }
+                let k = col(&format!("claim{id}_reading{}", m + 1));
+                let holds = rows.iter().filter(|r| r[k] == "1").count() as u64;
+                assert_eq!(
+                    holds,
+                    reading[key]["holds"].as_u64().unwrap(),
+                    "{file}: claim {id} reading {m}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 #[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn reproduce_quick_skips_the_sensitivity_study() {
@@ -261,7 +341,9 @@ fn reproduce_quick_skips_the_sensitivity_study() {
     for c in claims.as_array().unwrap() {
         assert!(c["sensitivity"].as_array().unwrap().is_empty());
         assert!(c["held_out"]["n"].as_u64().unwrap() >= 200);
+        check_readings(c);
     }
+    check_held_out_csvs(&out, &claims);
     let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
     assert!(md.contains("sensitivity study was skipped"), "{md}");
     assert!(!out.join("sensitivity.json").exists());

@@ -20,6 +20,7 @@
 pub mod bench;
 pub mod bound;
 pub mod check;
+pub mod heldout;
 pub mod instructions;
 pub mod learn;
 pub mod model;

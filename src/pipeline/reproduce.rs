@@ -9,6 +9,7 @@ use super::run::{run_into, RunOutput};
 use super::{refs, write_figures, Outcome};
 use crate::claims::{self, Claim, Evidence, VariantVerdict};
 use crate::config::controller::ControllerConfig;
+use crate::config::controller::FeedbackGains;
 use crate::config::scenario::ScenarioConfig;
 use crate::error::{Context, Result};
 use crate::figures::{self, Figure};
@@ -18,7 +19,6 @@ use crate::plant::Plant;
 use crate::render::{render_run, RenderOptions};
 use crate::report::{self, Block, Report};
 use crate::scenario::Scenario;
-use crate::sweep::SweepConfig;
 use crate::verdicts::{self, PaperConfigs, VariantOutcome};
 
 /// Options of the reproduction.
@@ -121,7 +121,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         sine: &sine.runs,
         sine_limited: Some((&limited.runs, &verdicts::TORQUE_LIMITS)),
     });
-    let outcomes = beyond.judge(&learner, early, &mut claims)?;
+    let outcomes = beyond.judge(&learner, early, &mut claims, &staging)?;
     if !outcomes.is_empty() {
         staging.write(
             "sensitivity.json",
@@ -177,20 +177,40 @@ fn limited_sine(scenarios: &Path, gains: &Path, staging: &Staging) -> Result<Run
     run_into(sc, staging, "sine_limited/")
 }
 
-/// What the reproduction judges beyond the nominal plant: the held-out plants of the
-/// `[sweep]` and (unless `--quick`) the sensitivity variants.
+/// The held-out sets: (name, scenario file in the scenarios folder, what they are).
+const HELD_OUT_SETS: [(&str, &str, &str); 2] = [
+    (
+        "in_distribution",
+        "paper_sweep.toml",
+        "the ranges of paper_sweep.toml's [sweep], centred on the learning plant",
+    ),
+    (
+        "out_of_distribution",
+        "paper_heldout_ood.toml",
+        "ranges at least twice as wide, off the learning plant, with a payload, friction and a noise disturbance",
+    ),
+];
+
+/// What the reproduction judges beyond the nominal plant: the two held-out sets and
+/// (unless `--quick`) the sensitivity variants.
 struct Beyond {
     cfgs: PaperConfigs,
-    sweep: SweepConfig,
+    sets: Vec<verdicts::HeldOutSet>,
     variants: Vec<verdicts::Variant>,
 }
 
+/// One held-out set's plants, judged.
+type Judged = Vec<verdicts::PlantRecord>;
+
 impl Beyond {
-    /// Loads what it needs and checks, before any work, that no held-out plant shares a
-    /// seed with a learning run.
+    /// Loads what it needs and checks, before any work, that no held-out plant that draws
+    /// from its seed shares that seed with a learning run.
     fn plan(scenarios: &Path, quick: bool) -> Result<Self> {
         let cfgs = PaperConfigs::load(scenarios)?;
-        let sweep = held_out_sweep(scenarios)?;
+        let sets = HELD_OUT_SETS
+            .iter()
+            .map(|(name, file, _)| verdicts::HeldOutSet::load(name, &scenarios.join(file)))
+            .collect::<Result<Vec<_>>>()?;
         let variants = if quick {
             Vec::new()
         } else {
@@ -203,10 +223,13 @@ impl Beyond {
             learning.extend(verdicts::learning_seeds(&c.learn.0));
         }
         let n = verdicts::HELD_OUT_PLANTS;
-        verdicts::check_disjoint(&verdicts::held_out_seeds(&sweep, n), &learning)?;
+        for set in sets.iter().filter(|s| s.has_random_stream()) {
+            verdicts::check_disjoint(&verdicts::held_out_seeds(&set.sweep, n), &learning)
+                .with_context(|| format!("held-out set {}", set.file.display()))?;
+        }
         Ok(Beyond {
             cfgs,
-            sweep,
+            sets,
             variants,
         })
     }
@@ -221,14 +244,25 @@ impl Beyond {
             .collect()
     }
 
+    /// Every held-out set, judged with `gains`, in the sets' order.
+    fn held_out(&self, gains: &FeedbackGains) -> Result<Vec<Judged>> {
+        let n = verdicts::HELD_OUT_PLANTS;
+        self.sets
+            .iter()
+            .map(|set| verdicts::held_out(&self.cfgs, set, gains, n))
+            .collect()
+    }
+
     /// The held-out evaluation beside the variants that start from the learning's result;
-    /// fills the claims' `held_out` and `sensitivity` and returns every variant's outcome
-    /// in the variants' order (`early`: those of [`Self::early`]).
+    /// fills the claims' held-out fractions and `sensitivity`, writes each set's CSV, and
+    /// returns every variant's outcome in the variants' order (`early`: those of
+    /// [`Self::early`]).
     fn judge(
         &self,
         learner: &Learner,
         early: Vec<VariantOutcome>,
         claims: &mut [Claim],
+        staging: &Staging,
     ) -> Result<Vec<VariantOutcome>> {
         let late: Vec<verdicts::Variant> = self
             .variants
@@ -236,30 +270,23 @@ impl Beyond {
             .filter(|v| verdicts::starts_from_baseline(&self.cfgs, v))
             .cloned()
             .collect();
-        let n = verdicts::HELD_OUT_PLANTS;
+        self.announce(late.len());
         let t = std::time::Instant::now();
-        println!(
-            "== {n} held-out plants (paper_sweep.toml's [sweep], seed {}){}",
-            self.sweep.seed,
-            if late.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    ", and the {} sensitivity variants that continue the learning",
-                    late.len()
-                )
-            }
-        );
         let learned = learner.gains_file().final_gains;
         let baseline = learner.checkpoint();
         let (held, late) = rayon::join(
-            || verdicts::held_out(&self.cfgs, &self.sweep, &learned, n),
+            || self.held_out(&learned),
             || verdicts::sensitivity(&self.cfgs, &late, Some(&baseline), &|| false),
         );
         println!("   {:.1} s", t.elapsed().as_secs_f64());
-        for (c, h) in claims.iter_mut().zip(held?) {
-            c.held_out = Some(h);
+        let held = held?;
+        for (set, records) in self.sets.iter().zip(&held) {
+            staging.write(
+                &format!("heldout/{}.csv", set.name),
+                verdicts::held_out_csv(set, records),
+            )?;
         }
+        fill_held_out(claims, &held);
         if self.variants.is_empty() {
             println!("== sensitivity study skipped (--quick)");
             return Ok(Vec::new());
@@ -288,16 +315,52 @@ impl Beyond {
         }
         Ok(outcomes)
     }
+
+    /// Says what the held-out stage runs.
+    fn announce(&self, late: usize) {
+        let n = verdicts::HELD_OUT_PLANTS;
+        for (set, (_, _, what)) in self.sets.iter().zip(HELD_OUT_SETS) {
+            let seeds = if set.has_random_stream() {
+                "seeds disjoint from every learning seed"
+            } else {
+                "no random stream, so seed disjointness does not apply"
+            };
+            println!(
+                "== {n} held-out plants, {} ({}: {what}; sweep seed {}; {seeds})",
+                set.name,
+                set.file.file_name().unwrap_or_default().to_string_lossy(),
+                set.sweep.seed
+            );
+        }
+        if late > 0 {
+            println!("   alongside: the {late} sensitivity variants that continue the learning");
+        }
+    }
 }
 
-/// The `[sweep]` of paper_sweep.toml, whose ranges the held-out plants are drawn from.
-fn held_out_sweep(scenarios: &Path) -> Result<SweepConfig> {
-    let path = scenarios.join("paper_sweep.toml");
-    let (cfg, _) =
-        ScenarioConfig::load(&path).with_context(|| format!("loading {}", path.display()))?;
-    cfg.sweep.ok_or_else(|| {
-        crate::error::Error::Config(format!("{}: no [sweep] section", path.display()))
-    })
+/// Puts each set's fractions into the claims: the first set's into `held_out`, the
+/// second's into `held_out_ood`, for the verdict and each reading. Claim 1's "converged"
+/// reading is not judged on held-out plants (no learning runs there).
+fn fill_held_out(claims: &mut [Claim], held: &[Judged]) {
+    let f: Vec<_> = held.iter().map(|r| verdicts::fractions(r)).collect();
+    let at = |s: usize, c: usize, k: usize| {
+        f.get(s)
+            .and_then(|x| x.get(c))
+            .and_then(|x| x.get(k).cloned().flatten())
+    };
+    for (c, claim) in claims.iter_mut().enumerate() {
+        claim.held_out = at(0, c, 0);
+        claim.held_out_ood = at(1, c, 0);
+        for (k, r) in claim.readings.iter_mut().enumerate() {
+            let judged = !(claim.id == 1 && k == 1);
+            r.held_out = at(0, c, k + 1).filter(|_| judged);
+            r.held_out_ood = at(1, c, k + 1).filter(|_| judged);
+            if !judged {
+                r.held_out_test =
+                    Some("not judged on held-out plants: no learning runs there".into());
+            }
+        }
+    }
 }
 
 /// `sensitivity.json`: per variant, the learned gains and the verdicts.
@@ -315,7 +378,9 @@ fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
 
 /// The claims on stdout: verdict, held-out fraction, and the variants that change it.
 fn print_claims(claims: &[Claim]) {
-    println!("== claims (nominal plant | held-out plants | variants that change the verdict)");
+    println!(
+        "== claims (nominal plant | held-out in distribution | out of distribution | variants that change the verdict)"
+    );
     for c in claims {
         let verdict = if c.holds { "holds" } else { "DOES NOT HOLD" };
         let changed: Vec<&str> = c
@@ -325,9 +390,10 @@ fn print_claims(claims: &[Claim]) {
             .map(|v| v.variant.as_str())
             .collect();
         println!(
-            "  {} {verdict:<13} | {} | {}",
+            "  {} {verdict:<13} | {} | {} | {}",
             c.id,
             crate::tables::held_out_cell(c.held_out.as_ref()),
+            crate::tables::held_out_cell(c.held_out_ood.as_ref()),
             if c.sensitivity.is_empty() {
                 "not studied".to_string()
             } else if changed.is_empty() {
