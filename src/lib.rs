@@ -8,9 +8,9 @@
 //!
 //! | layer | modules |
 //! |---|---|
-//! | foundation | [`error`], [`validate`], [`seeds`], [`output`] |
+//! | foundation | [`error`], [`validate`], [`seeds`], [`output`], [`fsguard`] |
 //! | configuration | [`config`]: what scenario, gains and sweep files declare |
-//! | core (builds without MuJoCo) | [`dynamics`], [`control`], [`reference`], [`run`], [`metrics`], [`tune`], [`plant`]'s trait |
+//! | core (builds without MuJoCo) | [`dynamics`], [`control`], [`reference`], [`run`], [`metrics`], [`stats`], [`tune`], [`plant`]'s trait |
 //! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`holdout`], [`sweep`], [`claims`], [`verdicts`], [`check`] |
 //! | presentation | [`tables`], [`figures`], [`report`], [`render`] |
 //! | pipeline | [`pipeline`]: every command as a library call |
@@ -30,6 +30,7 @@ pub mod plant;
 pub mod reference;
 pub mod run;
 pub mod seeds;
+pub mod stats;
 pub mod tune;
 pub mod validate;
 

@@ -42,6 +42,9 @@ pub const STREAM_CMAES: u64 = 6;
 /// [`rng`]`(`[`sample_seed`]`(seed, t), STREAM_BO)`.
 pub const STREAM_BO: u64 = 7;
 
+/// Stream id of the bootstrap resamples of the paired statistics (`stats`).
+pub const STREAM_BOOTSTRAP: u64 = 8;
+
 /// Width of each plant range: learning and held-out plants are numbered below it.
 pub const PLANT_RANGE: u64 = 1 << 40;
 /// First sweep index of the learning plants (above `sweep`'s own samples, at most 1e9).

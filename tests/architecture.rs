@@ -205,6 +205,7 @@ fn the_layers_use_only_what_is_below_them() {
         "reference",
         "run",
         "metrics",
+        "stats",
         "tune",
     ];
     for m in foundation {

@@ -52,3 +52,113 @@ pub fn write_held_out_plant(
     println!("wrote {}", out.display());
     Ok(Outcome::Done)
 }
+
+/// Bootstrap resamples of each median difference.
+const RESAMPLES: usize = 2000;
+
+/// The seed of every bootstrap stream of the paired statistics.
+const BOOTSTRAP_SEED: u64 = 2026;
+
+/// The metrics compared pair by pair: (CSV metric after the controller name, what it is).
+const PAIRED_METRICS: [(&str, &str); 7] = [
+    (
+        "sine_{}_j1_ss_max_abs_deg",
+        "sine, joint 1, steady-state max |e| [deg]",
+    ),
+    (
+        "sine_{}_j2_ss_max_abs_deg",
+        "sine, joint 2, steady-state max |e| [deg]",
+    ),
+    (
+        "sine_{}_j1_ss_mean_abs_deg",
+        "sine, joint 1, steady-state mean |e| [deg]",
+    ),
+    (
+        "sine_{}_j2_ss_mean_abs_deg",
+        "sine, joint 2, steady-state mean |e| [deg]",
+    ),
+    (
+        "step_{}_j1_ss_mean_abs_deg",
+        "step, joint 1, steady-state mean |e| [deg]",
+    ),
+    (
+        "step_{}_j2_ss_mean_abs_deg",
+        "step, joint 2, steady-state mean |e| [deg]",
+    ),
+    ("sine_{}_effort", "sine, effort [N^2 m^2 s]"),
+];
+
+/// The pairs of controllers compared: (a, b), differences a - b.
+const PAIRS: [(&str, &str); 2] = [("PDRF", "PDR"), ("PDRF", "PD")];
+
+/// One metric of one pair over one set's plants.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PairedRow {
+    pub set: String,
+    pub a: String,
+    pub b: String,
+    pub metric: String,
+    /// Plants on which both runs finished (the metric finite for both).
+    pub n: usize,
+    /// The median of `a - b` over those plants.
+    pub median_difference: f64,
+    /// Its 95 % percentile-bootstrap interval.
+    pub ci95: [f64; 2],
+    /// The two-sided Wilcoxon signed-rank test of `a - b` (`None`: every difference zero).
+    pub wilcoxon: Option<crate::stats::Wilcoxon>,
+}
+
+/// Paired statistics of every pair and metric over a set's plants (docs/metrics.md).
+pub fn paired_rows(set: &str, records: &[crate::verdicts::PlantRecord]) -> Vec<PairedRow> {
+    let get = |r: &crate::verdicts::PlantRecord, key: &str| {
+        r.metrics.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
+    };
+    let mut out = Vec::new();
+    for (a, b) in PAIRS {
+        for (pattern, what) in PAIRED_METRICS {
+            let (ka, kb) = (pattern.replace("{}", a), pattern.replace("{}", b));
+            let d: Vec<f64> = records
+                .iter()
+                .filter_map(|r| Some(get(r, &ka)? - get(r, &kb)?))
+                .filter(|v| v.is_finite())
+                .collect();
+            out.push(PairedRow {
+                set: set.into(),
+                a: a.into(),
+                b: b.into(),
+                metric: what.into(),
+                n: d.len(),
+                median_difference: crate::stats::median(&d),
+                ci95: crate::stats::bootstrap_median_ci(&d, RESAMPLES, BOOTSTRAP_SEED),
+                wilcoxon: crate::stats::wilcoxon(&d),
+            });
+        }
+    }
+    out
+}
+
+/// The paired statistics as a Markdown table.
+pub fn paired_markdown(rows: &[PairedRow]) -> String {
+    use crate::claims::sig3;
+    let mut s = String::from(
+        "| set | a - b | metric | plants | median difference (95 % bootstrap CI) | Wilcoxon p |\n|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let p = r
+            .wilcoxon
+            .as_ref()
+            .map_or("-".to_string(), |w| format!("{:.3e}", w.p_value));
+        s.push_str(&format!(
+            "| {} | {} - {} | {} | {} | {} ({} to {}) | {p} |\n",
+            r.set.replace('_', " "),
+            r.a,
+            r.b,
+            r.metric.replace('|', "\\|"),
+            r.n,
+            sig3(r.median_difference),
+            sig3(r.ci95[0]),
+            sig3(r.ci95[1])
+        ));
+    }
+    s
+}

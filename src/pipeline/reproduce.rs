@@ -280,12 +280,22 @@ impl Beyond {
         );
         println!("   {:.1} s", t.elapsed().as_secs_f64());
         let held = held?;
+        let mut paired = Vec::new();
         for (set, records) in self.sets.iter().zip(&held) {
             staging.write(
                 &format!("heldout/{}.csv", set.name),
                 verdicts::held_out_csv(set, records),
             )?;
+            paired.extend(super::heldout::paired_rows(&set.name, records));
         }
+        staging.write(
+            "heldout/paired.json",
+            serde_json::to_string_pretty(&paired)? + "\n",
+        )?;
+        staging.write(
+            "heldout/paired.md",
+            super::heldout::paired_markdown(&paired),
+        )?;
         fill_held_out(claims, &held);
         if self.variants.is_empty() {
             println!("== sensitivity study skipped (--quick)");

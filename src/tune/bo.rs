@@ -65,23 +65,9 @@ pub struct Bo {
     state: BoState,
 }
 
-/// The standard normal cdf, through erfc (W. J. Cody's rational form as in Numerical
-/// Recipes' `erfcc`, relative error below 1.2e-7).
+/// The standard normal cdf.
 fn phi_cdf(z: f64) -> f64 {
-    let x = -z / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.5 * x.abs());
-    let y = t
-        * (-x * x - 1.26551223
-            + t * (1.00002368
-                + t * (0.37409196
-                    + t * (0.09678418
-                        + t * (-0.18628806
-                            + t * (0.27886807
-                                + t * (-1.13520398
-                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
-            .exp();
-    let erfc = if x >= 0.0 { y } else { 2.0 - y };
-    0.5 * erfc
+    crate::stats::normal_cdf(z)
 }
 
 fn phi_pdf(z: f64) -> f64 {
