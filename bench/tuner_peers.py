@@ -34,6 +34,7 @@ import json
 import math
 import sys
 import time
+import tomllib
 import warnings
 from pathlib import Path
 
@@ -52,18 +53,42 @@ SIGMA0 = 0.25
 PENALTY = 10.0
 
 
+def learning_box(problem, scenario=None):
+    """The box the tool's schemes search: the problem's (`[learning.es] min, max`), else the
+    scenario's `[learning] min, max`, else the default k0 / 10 to 10 k0.
+
+    The package's `tuning_problem()` reports only `[learning.es]`'s box (empty lists when the
+    scenario gives it in `[learning]`, as arm7_learn.toml does), hence the fallbacks."""
+    x0 = np.asarray(problem.x0, dtype=float)
+    lo = np.asarray(problem.lower, dtype=float)
+    hi = np.asarray(problem.upper, dtype=float)
+    if len(lo) == 0 and len(hi) == 0 and scenario is not None:
+        learning = tomllib.loads(Path(scenario).read_text()).get("learning", {})
+        lo = np.asarray(learning.get("min", []), dtype=float)
+        hi = np.asarray(learning.get("max", []), dtype=float)
+    if len(lo) == 0 and len(hi) == 0:
+        lo, hi = x0 / 10.0, x0 * 10.0
+    if lo.shape != x0.shape or hi.shape != x0.shape:
+        raise ValueError(f"the box has {len(lo)} and {len(hi)} bounds for {len(x0)} gains")
+    if not (np.all(np.isfinite(lo)) and np.all(lo > 0) and np.all(lo < hi)):
+        raise ValueError("the box needs 0 < min < max, finite, for every gain")
+    return lo, hi
+
+
 class Episodes:
     """Scores points of the unit cube on a problem; keeps the best cost so far per episode."""
 
-    def __init__(self, problem, budget):
+    def __init__(self, problem, budget, scenario=None):
         self.p = problem
-        self.lo = np.log(np.asarray(problem.lower, dtype=float))
-        self.hi = np.log(np.asarray(problem.upper, dtype=float))
+        lo, hi = learning_box(problem, scenario)
+        self.lo = np.log(lo)
+        self.hi = np.log(hi)
         self.budget = budget
         self.costs = []
         self.best = []
         self.first = None
-        self.seconds = 0.0
+        self.seconds = 0.0  # in the episodes
+        self.wall = 0.0  # the whole run, the tuner's own work included
 
     def u0(self):
         x0 = np.log(np.asarray(self.p.x0, dtype=float))
@@ -192,27 +217,36 @@ def row(arm, peer, start, runs, budget):
         "start_cost": start,
         "gains": len(runs[0].u0()),
         "budget": budget,
-        "ms_per_episode": sig6(float(np.median([1e3 * r.seconds / len(r.costs) for r in runs]))),
+        "ms_per_episode": sig6(float(np.median([1e3 * r.wall / len(r.costs) for r in runs]))),
+        "ms_per_episode_cost_only": sig6(
+            float(np.median([1e3 * r.seconds / len(r.costs) for r in runs]))
+        ),
         "curve": {"median": q(0.5), "q1": q(0.25), "q3": q(0.75)},
     }
 
 
-def run_arm(arm, make_problem, peers, seeds, budget, log=print):
-    """Rows of every peer on one arm; `make_problem()` returns a fresh problem."""
+def run_arm(arm, make_problem, peers, seeds, budget, log=print, on_row=None, scenario=None):
+    """Rows of every peer on one arm; `make_problem()` returns a fresh problem.
+
+    `on_row(row)` is called as each peer's row is done (to write results as they come)."""
     probe = make_problem()
     start = float(probe.cost(np.asarray(probe.x0, dtype=float)))
     rows = []
     for peer in peers:
         runs = []
         for seed in seeds:
-            ep = Episodes(make_problem(), budget)
+            ep = Episodes(make_problem(), budget, scenario)
+            t0 = time.perf_counter()
             RUNNERS[peer](ep, seed)
+            ep.wall = time.perf_counter() - t0
             if len(ep.best) < budget:
                 raise RuntimeError(f"{peer} stopped after {len(ep.best)} of {budget} episodes")
             ep.best = ep.best[:budget]
             runs.append(ep)
             log(f"{arm} {peer} seed {seed}: best {100 * ep.best[-1] / start:.2f} % of the start cost")
         rows.append(row(arm, peer, start, runs, budget))
+        if on_row:
+            on_row(rows[-1])
     return rows
 
 
@@ -250,9 +284,19 @@ def main():
     bad = [p for p in peers if p not in RUNNERS]
     if bad:
         sys.exit(f"--peers: unknown {bad}; must be among {PEERS}")
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
+
+    def write(new_row):
+        """Rewrites --out with every row so far, so a stopped run leaves the finished rows."""
+        rows.append(new_row)
+        tmp = out.with_name(out.name + ".part")
+        tmp.write_text(json.dumps(rows, indent=2) + "\n")
+        tmp.replace(out)
+
     if a.selftest:
-        rows += run_arm("selftest", lambda: LogQuadratic(4), peers, seeds, budget)
+        run_arm("selftest", lambda: LogQuadratic(4), peers, seeds, budget, on_row=write)
     else:
         import cobot_track as ct
 
@@ -263,12 +307,7 @@ def main():
                 sys.exit(f"--arms: unknown arm {arm!r}; must be among {list(known)}")
             path = Path(a.scenarios) / known[arm]
             make = lambda path=path: ct.load(str(path)).tuning_problem(controller=None)
-            rows += run_arm(arm, make, peers, seeds, budget)
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".part")
-    tmp.write_text(json.dumps(rows, indent=2) + "\n")
-    tmp.replace(out)
+            run_arm(arm, make, peers, seeds, budget, on_row=write, scenario=path)
     print(f"wrote {out}")
 
 
