@@ -164,6 +164,11 @@ def run_skopt(ep, seed):
 
     u0 = ep.u0()
     n = len(u0)
+    if ep.budget < n + 1:
+        raise ValueError(
+            f"py-skopt-gp needs a budget of at least {n + 1} for {n} gains "
+            f"(the start gains and {n} random points), not {ep.budget}"
+        )
     gp_minimize(
         lambda u: ep(u),
         dimensions=[(0.0, 1.0)] * n,
@@ -278,12 +283,24 @@ def main():
     ap.add_argument("--arms", default=",".join(a for a, _ in ARMS))
     ap.add_argument("--selftest", action="store_true", help="a pure-Python problem, no package")
     a = ap.parse_args()
-    seeds = list(range(1, 1 + (a.seeds or (1 if a.quick else 10))))
-    budget = a.budget or (20 if a.quick else 300)
+    nseeds = a.seeds if a.seeds is not None else (1 if a.quick else 10)
+    budget = a.budget if a.budget is not None else (20 if a.quick else 300)
+    if nseeds < 1 or budget < 1:
+        sys.exit("--seeds and --budget must be at least 1")
+    seeds = list(range(1, 1 + nseeds))
     peers = [p for p in a.peers.split(",") if p]
     bad = [p for p in peers if p not in RUNNERS]
-    if bad:
+    if bad or not peers:
         sys.exit(f"--peers: unknown {bad}; must be among {PEERS}")
+    arms = [x for x in a.arms.split(",") if x]
+    known = dict(ARMS)
+    bad = [x for x in arms if x not in known]
+    if bad or not arms:
+        sys.exit(f"--arms: unknown {bad}; must be among {list(known)}")
+    paths = {x: Path(a.scenarios) / known[x] for x in arms}
+    missing = [str(p) for p in paths.values() if not p.is_file()]
+    if missing and not a.selftest:
+        sys.exit(f"--scenarios: no such scenario file: {', '.join(missing)}")
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -295,19 +312,18 @@ def main():
         tmp.write_text(json.dumps(rows, indent=2) + "\n")
         tmp.replace(out)
 
-    if a.selftest:
-        run_arm("selftest", lambda: LogQuadratic(4), peers, seeds, budget, on_row=write)
-    else:
-        import cobot_track as ct
+    try:
+        if a.selftest:
+            run_arm("selftest", lambda: LogQuadratic(4), peers, seeds, budget, on_row=write)
+        else:
+            import cobot_track as ct
 
-        arms = [x for x in a.arms.split(",") if x]
-        known = dict(ARMS)
-        for arm in arms:
-            if arm not in known:
-                sys.exit(f"--arms: unknown arm {arm!r}; must be among {list(known)}")
-            path = Path(a.scenarios) / known[arm]
-            make = lambda path=path: ct.load(str(path)).tuning_problem(controller=None)
-            run_arm(arm, make, peers, seeds, budget, on_row=write, scenario=path)
+            for arm, path in paths.items():
+                make = lambda path=path: ct.load(str(path)).tuning_problem(controller=None)
+                run_arm(arm, make, peers, seeds, budget, on_row=write, scenario=path)
+    except (ValueError, RuntimeError, OSError) as e:
+        done = f" ({len(rows)} finished rows are in {out})" if rows else ""
+        sys.exit(f"tuner_peers: {e}{done}")
     print(f"wrote {out}")
 
 
