@@ -643,7 +643,7 @@ pub fn table(rows: &[Row]) -> String {
         }
     }
     let mut s = String::from(
-        "| arm | gains | scheme | seeds | episodes to 20 % | episodes to 5 % | final cost (of start) | ms / episode | held-out cost (start gains) |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| arm | gains | scheme | seeds x budget | episodes to 20 % | episodes to 5 % | final cost (of start) | ms / episode | held-out cost (start gains) |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     let opt = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map_or("-".to_string(), f);
     for a in &arms {
@@ -653,7 +653,10 @@ pub fn table(rows: &[Row]) -> String {
                 r.arm,
                 opt(r.gains.map(|g| g as f64), &|g| format!("{g:.0}")),
                 r.scheme,
-                r.seeds,
+                // The budget beside the seeds: rows merged from other runs (a slow peer with
+                // a smaller budget) are read with it.
+                r.budget
+                    .map_or(r.seeds.to_string(), |b| format!("{} x {b}", r.seeds)),
                 cell(r.episodes_to_20pct),
                 cell(r.episodes_to_5pct),
                 opt(r.final_cost_rel, &|x| format!("{:.2} %", 100.0 * x)),
@@ -783,5 +786,39 @@ mod tests {
         assert_eq!(episodes_to(&best, 10.0, 0.05), Some(5.0));
         assert_eq!(episodes_to(&best, 10.0, 0.01), None);
         assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0], 0.25), 1.75);
+    }
+
+    #[test]
+    fn the_table_shows_each_rows_budget_beside_its_seeds() {
+        let row = |scheme: &str, seeds, budget, to5: Option<f64>| Row {
+            arm: "a".into(),
+            scheme: scheme.into(),
+            seeds,
+            episodes_to_20pct: Some(2.0),
+            episodes_to_5pct: to5,
+            final_cost: 1.0,
+            final_cost_rel: Some(0.01),
+            start_cost: Some(100.0),
+            gains: Some(4),
+            budget,
+            ms_per_episode: None,
+            held_out_plants: None,
+            held_out_cost: None,
+            held_out_start_cost: None,
+            held_out_diverged: None,
+            curve: None,
+        };
+        let t = table(&[
+            row("bo", 10, Some(300), Some(5.0)),
+            row("py-skopt-gp", 3, Some(40), None),
+            row("old", 2, None, Some(9.0)),
+        ]);
+        assert!(t.contains("| a | 4 | bo | 10 x 300 | 2 | 5 |"), "{t}");
+        assert!(
+            t.contains("| a | 4 | py-skopt-gp | 3 x 40 | 2 | never |"),
+            "{t}"
+        );
+        assert!(t.contains("| a | 4 | old | 2 | 2 | 9 |"), "{t}");
+        assert!(t.contains("- a: fastest to 5 % of the start cost: bo (5 episodes, median)"));
     }
 }
