@@ -125,6 +125,9 @@ pub enum GuardError {
     #[error("output folder {} was not written by cobot-track: {reason}; remove it or choose another folder", path.display())]
     NotOurs { path: PathBuf, reason: String },
 
+    #[error("output folder {} was written by an older cobot-track whose manifest has no content hashes, so edits to its files cannot be ruled out: move it away or delete it yourself, then run again", path.display())]
+    OldManifest { path: PathBuf },
+
     #[error("{flag} {value}: at most {max}")]
     Count {
         flag: String,
@@ -375,6 +378,33 @@ pub struct Manifest {
     /// Every entry the tool wrote, relative to the folder, `/`-separated, sorted; the
     /// manifest itself is not listed.
     pub entries: Vec<String>,
+    /// The content hash of every file among `entries` ([`content_hash`]), by entry; folders
+    /// have none. Absent in manifests of older versions, whose folders `--force` refuses
+    /// to replace (an edit to their files could not be seen).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hashes: Option<std::collections::BTreeMap<String, String>>,
+}
+
+/// The content hash a manifest records for a file: `fnv1a64:` and 16 hexadecimal digits of
+/// 64-bit FNV-1a over the file's length and bytes. It detects edits, not a forger: it is
+/// not a cryptographic hash. A symbolic link or anything but a regular file is an error.
+pub fn content_hash(path: &Path) -> std::io::Result<String> {
+    let md = std::fs::symlink_metadata(path)?;
+    if !md.file_type().is_file() {
+        return Err(std::io::Error::other("not a regular file"));
+    }
+    let mut f = std::fs::File::open(path)?;
+    let mut h = Fnv64::new();
+    h.write(&md.len().to_le_bytes());
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        h.write(&buf[..n]);
+    }
+    Ok(format!("fnv1a64:{}", h.hex()))
 }
 
 fn list_entries(dir: &Path) -> std::io::Result<Vec<String>> {
@@ -413,11 +443,24 @@ pub fn write_manifest(dir: &Path, command: &str) -> Result<(), GuardError> {
         path: dir.to_path_buf(),
         source: e,
     })?;
+    let mut hashes = std::collections::BTreeMap::new();
+    for e in &entries {
+        let p = dir.join(e);
+        if std::fs::symlink_metadata(&p).is_ok_and(|m| !m.is_dir()) {
+            let h = content_hash(&p).map_err(|e| GuardError::Read {
+                what: "output file".into(),
+                path: p.clone(),
+                source: e,
+            })?;
+            hashes.insert(e.clone(), h);
+        }
+    }
     let m = Manifest {
         tool: TOOL_NAME.into(),
         version: env!("CARGO_PKG_VERSION").into(),
         command: command.into(),
         entries,
+        hashes: Some(hashes),
     };
     let text = serde_json::to_string_pretty(&m).expect("a manifest serialises") + "\n";
     let p = dir.join(MANIFEST_NAME);
@@ -457,6 +500,14 @@ pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>, GuardError> {
         });
     }
     Ok(Some(m))
+}
+
+fn were(n: usize) -> &'static str {
+    if n == 1 {
+        "was"
+    } else {
+        "were"
+    }
 }
 
 fn first_few(v: &[String]) -> String {
@@ -512,16 +563,41 @@ pub fn may_replace_dir(dir: &Path) -> Result<bool, GuardError> {
             ),
         });
     };
-    let foreign: Vec<String> = entries
+    let (foreign, listed): (Vec<String>, Vec<String>) = entries
         .into_iter()
-        .filter(|e| m.entries.binary_search(e).is_err())
-        .collect();
+        .partition(|e| m.entries.binary_search(e).is_err());
     if !foreign.is_empty() {
         return Err(GuardError::NotOurs {
             path: dir.to_path_buf(),
             reason: format!(
-                "{} were added after it wrote the folder",
-                first_few(&foreign)
+                "{} {} added after it wrote the folder",
+                first_few(&foreign),
+                were(foreign.len())
+            ),
+        });
+    }
+    let Some(hashes) = &m.hashes else {
+        return Err(GuardError::OldManifest {
+            path: dir.to_path_buf(),
+        });
+    };
+    let edited: Vec<String> = listed
+        .into_iter()
+        .filter(|e| {
+            let p = dir.join(e);
+            match hashes.get(e) {
+                Some(h) => content_hash(&p).ok().as_ref() != Some(h),
+                None => !std::fs::symlink_metadata(&p).is_ok_and(|m| m.file_type().is_dir()),
+            }
+        })
+        .collect();
+    if !edited.is_empty() {
+        return Err(GuardError::NotOurs {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "{} {} changed after it wrote the folder (--force replaces only files it wrote, unchanged)",
+                first_few(&edited),
+                were(edited.len())
             ),
         });
     }
@@ -564,11 +640,14 @@ pub fn write_file_atomic(
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let tmp = parent.join(format!(
+    // A marked staging folder of its own holds the temporary file, so that a later run can
+    // prove it abandoned before removing it.
+    let tmp_dir = parent.join(format!(
         ".cobot-track-{}-{}.tmp",
         std::process::id(),
         TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
+    let tmp = tmp_dir.join("data");
     let created = critical(|| {
         if stopping() {
             return Err(GuardError::Write {
@@ -576,14 +655,22 @@ pub fn write_file_atomic(
                 source: std::io::Error::other("interrupted"),
             });
         }
+        create_staging_dir(&tmp_dir).map_err(|e| write_err(path, e))?;
+        let guard = StagingGuard::register(&tmp_dir);
         let f = std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&tmp)
             .map_err(|e| write_err(path, e))?;
-        Ok((f, StagingGuard::register(&tmp)))
+        Ok((f, guard))
     });
-    let (mut f, guard) = created?;
+    let (mut f, guard) = match created {
+        Ok(v) => v,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp_dir);
+            return Err(e);
+        }
+    };
     let res = (|| {
         f.write_all(bytes).map_err(|e| write_err(path, e))?;
         f.sync_all().map_err(|e| write_err(path, e))?;
@@ -605,7 +692,13 @@ pub fn write_file_atomic(
             Err(_) => std::fs::rename(&tmp, path).map_err(|e| write_err(path, e)),
         }
     })();
-    let _ = std::fs::remove_file(&tmp);
+    if res.is_ok() {
+        // The new name is in place: make the rename itself durable.
+        if let Ok(d) = std::fs::File::open(&parent) {
+            let _ = d.sync_all();
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp_dir);
     drop(guard);
     res
 }
@@ -771,34 +864,210 @@ pub fn pid_alive(pid: u32) -> bool {
     pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists()
 }
 
-/// Staging entries in `dir` left by processes that are no longer alive, to remove (or name)
-/// before writing a new output there.
-pub fn stale_staging(dir: &Path) -> Vec<PathBuf> {
+/// Every staging-named entry of `dir` (see [`staging_pid`]) with its state, sorted by
+/// name. Entries of other names are never looked at.
+pub fn staging_entries(dir: &Path) -> Vec<(PathBuf, StagingState)> {
     let Ok(rd) = std::fs::read_dir(dir) else {
         return Vec::new();
     };
-    let mut v: Vec<PathBuf> = rd
+    let mut v: Vec<(PathBuf, StagingState)> = rd
         .flatten()
-        .filter(|e| {
-            let name = e.file_name().to_string_lossy().into_owned();
-            matches!(staging_pid(&name), Some(pid) if !pid_alive(pid))
+        .filter(|e| staging_pid(&e.file_name().to_string_lossy()).is_some())
+        .map(|e| {
+            let p = e.path();
+            let st = staging_state(&p);
+            (p, st)
         })
-        .map(|e| e.path())
         .collect();
-    v.sort();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
     v
 }
 
-/// Removes [`stale_staging`] of `dir`; returns what was removed.
+/// Staging entries in `dir` whose marker proves them abandoned ([`staging_state`]), to
+/// remove before writing a new output there. A folder without a valid marker is never
+/// among them, whatever its name.
+pub fn stale_staging(dir: &Path) -> Vec<PathBuf> {
+    staging_entries(dir)
+        .into_iter()
+        .filter(|(_, st)| matches!(st, StagingState::Abandoned(_)))
+        .map(|(p, _)| p)
+        .collect()
+}
+
+/// Removes [`stale_staging`] of `dir` (each checked again just before); returns what was
+/// removed.
 pub fn remove_stale_staging(dir: &Path) -> Vec<PathBuf> {
     stale_staging(dir)
         .into_iter()
-        .filter(|p| match std::fs::symlink_metadata(p) {
-            Ok(md) if md.is_dir() => std::fs::remove_dir_all(p).is_ok(),
-            Ok(_) => std::fs::remove_file(p).is_ok(),
-            Err(_) => false,
-        })
+        .filter(|p| remove_abandoned(p))
         .collect()
+}
+
+/// Removes the staging folder `p` if its marker still proves it abandoned.
+pub fn remove_abandoned(p: &Path) -> bool {
+    matches!(staging_state(p), StagingState::Abandoned(_)) && std::fs::remove_dir_all(p).is_ok()
+}
+
+/// Name of the marker file the tool writes into every staging folder it creates.
+pub const STAGING_MARKER_NAME: &str = ".cobot-track-staging";
+/// The `format` field of a staging marker.
+pub const STAGING_MARKER_FORMAT: &str = "cobot-track-staging/1";
+/// Most bytes of a staging marker the tool reads back.
+const MAX_MARKER_BYTES: u64 = 4096;
+
+/// What the marker of a staging folder records: who created it, so that a later run can
+/// prove the folder abandoned (its process is gone) before removing it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StagingMarker {
+    /// Always [`STAGING_MARKER_FORMAT`].
+    pub format: String,
+    /// A random id of the run (one per process), 16 hexadecimal digits.
+    pub run_id: String,
+    /// The host name (`/proc/sys/kernel/hostname`).
+    pub host: String,
+    /// The boot id (`/proc/sys/kernel/random/boot_id`): tells apart hosts of one name and
+    /// boots of one host.
+    pub boot_id: String,
+    /// The pid namespace (`/proc/self/ns/pid`, e.g. `pid:[4026531836]`).
+    pub pid_ns: String,
+    /// The process id in that namespace.
+    pub pid: u32,
+    /// When the process started, in clock ticks since boot (`/proc/PID/stat`, field 22):
+    /// a later process that reuses the pid has another one.
+    pub proc_start: u64,
+    /// When the folder was created [s since 1970].
+    pub created_unix_s: u64,
+}
+
+fn read_small(p: &str) -> Option<String> {
+    let s = std::fs::read_to_string(p).ok()?;
+    let s = s.trim().to_string();
+    (!s.is_empty()).then_some(s)
+}
+
+/// Field 22 (starttime) of `/proc/PID/stat`, read after the command name, which may hold
+/// spaces and parentheses.
+fn proc_start_time(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = &stat[stat.rfind(')')? + 1..];
+    // After ")" come field 3 (state) onwards: starttime is the 20th of them.
+    rest.split_whitespace().nth(19)?.parse().ok()
+}
+
+/// Who this process is, as a marker records it; `None` when it cannot be told (no /proc):
+/// then no staging is ever judged abandoned.
+fn this_process() -> Option<&'static StagingMarker> {
+    static ME: std::sync::OnceLock<Option<StagingMarker>> = std::sync::OnceLock::new();
+    ME.get_or_init(|| {
+        let pid = std::process::id();
+        Some(StagingMarker {
+            format: STAGING_MARKER_FORMAT.into(),
+            run_id: format!("{:016x}", rand::random::<u64>()),
+            host: read_small("/proc/sys/kernel/hostname")?,
+            boot_id: read_small("/proc/sys/kernel/random/boot_id")?,
+            pid_ns: std::fs::read_link("/proc/self/ns/pid")
+                .ok()?
+                .to_string_lossy()
+                .into_owned(),
+            pid,
+            proc_start: proc_start_time(pid)?,
+            created_unix_s: 0,
+        })
+    })
+    .as_ref()
+}
+
+/// Creates the staging folder `dir` (its parent must exist) with the marker of this
+/// process inside. Without /proc the folder gets no marker: it is never removed as stale.
+pub fn create_staging_dir(dir: &Path) -> std::io::Result<()> {
+    std::fs::create_dir(dir)?;
+    let Some(me) = this_process() else {
+        return Ok(());
+    };
+    let mut m = me.clone();
+    m.created_unix_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let text = serde_json::to_string_pretty(&m).expect("a marker serialises") + "\n";
+    let written = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(dir.join(STAGING_MARKER_NAME))
+        .and_then(|mut f| f.write_all(text.as_bytes()));
+    if let Err(e) = written {
+        let _ = std::fs::remove_dir_all(dir);
+        return Err(e);
+    }
+    Ok(())
+}
+
+/// What a staging-named entry is, judged by its marker.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum StagingState {
+    /// Its marker proves it the tool's and its process gone: it may be removed.
+    Abandoned(StagingMarker),
+    /// Its marker names a process that is still running (this one included).
+    Live,
+    /// It cannot be proved abandoned (the reason says why): it is left alone.
+    Unproved(String),
+}
+
+/// Reads the marker of `dir`: a real folder (not a symbolic link) holding a regular file
+/// [`STAGING_MARKER_NAME`] (not a symbolic link) that parses as a marker of this format.
+pub fn read_staging_marker(dir: &Path) -> Result<StagingMarker, String> {
+    let md = std::fs::symlink_metadata(dir).map_err(|e| e.to_string())?;
+    if !md.file_type().is_dir() {
+        return Err(format!("it is {}", kind_of(&md.file_type())));
+    }
+    let p = dir.join(STAGING_MARKER_NAME);
+    let md = std::fs::symlink_metadata(&p).map_err(|_| "it has no staging marker".to_string())?;
+    if !md.file_type().is_file() {
+        return Err(format!("its marker is {}", kind_of(&md.file_type())));
+    }
+    let text =
+        read_input_text(&p, "staging marker", MAX_MARKER_BYTES).map_err(|e| e.to_string())?;
+    let m: StagingMarker = serde_json::from_str(&text)
+        .map_err(|_| "its marker is not a staging marker".to_string())?;
+    if m.format != STAGING_MARKER_FORMAT {
+        return Err("its marker is of another format".into());
+    }
+    Ok(m)
+}
+
+/// Judges the staging entry `path` by its marker: abandoned only when it was written on
+/// this host and boot, in this pid namespace, by a process that is gone (or whose pid now
+/// belongs to a process started at another time).
+pub fn staging_state(path: &Path) -> StagingState {
+    let m = match read_staging_marker(path) {
+        Ok(m) => m,
+        Err(why) => return StagingState::Unproved(why),
+    };
+    let Some(me) = this_process() else {
+        return StagingState::Unproved("this system has no /proc to tell".into());
+    };
+    if m.host != me.host || m.boot_id != me.boot_id {
+        return StagingState::Unproved(format!("it belongs to host {}", clip(&m.host, 60)));
+    }
+    if m.pid_ns != me.pid_ns {
+        return StagingState::Unproved(format!(
+            "it belongs to another pid namespace ({})",
+            clip(&m.pid_ns, 40)
+        ));
+    }
+    let alive = if m.pid == me.pid {
+        Some(me.proc_start)
+    } else if Path::new(&format!("/proc/{}", m.pid)).exists() {
+        // Alive, unless it ended between the two reads.
+        proc_start_time(m.pid).or(Some(m.proc_start))
+    } else {
+        None
+    };
+    match alive {
+        Some(start) if start == m.proc_start => StagingState::Live,
+        _ => StagingState::Abandoned(m),
+    }
 }
 
 /// Caps a count the user gives: `value` itself, or an error naming the flag and the limit.

@@ -7,8 +7,10 @@
 //! replaced only with `--force` and only when the tool wrote it (its manifest lists every
 //! entry, [`crate::fsguard::may_replace_dir`]). The staging folder is registered for the
 //! signal handler's cleanup while it exists, and gets the manifest just before it is moved
-//! into place. Staging that a process now gone left beside the target is removed (or, when
-//! it is not this output's, named).
+//! into place. Every staging folder carries a marker ([`crate::fsguard::StagingMarker`]);
+//! staging beside the target is removed only when its marker proves its process gone on
+//! this host and in this pid namespace, and a staging-named folder without a valid marker
+//! is never removed.
 
 use std::path::{Path, PathBuf};
 
@@ -123,9 +125,12 @@ fn check_existing(target: &Path, abs: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-/// Removes staging of `abs`'s output left by processes that are gone (restoring results a
-/// forced replacement had moved aside when the target is missing), removes the tool's
-/// stale temporary files, and names any other stale staging in the folder.
+/// Handles the staging-named entries beside `abs` (see [`fsguard::staging_entries`]):
+/// those of this output and the tool's temporary files whose marker proves them abandoned
+/// are removed (results a forced replacement had moved aside are restored when the target
+/// is missing); abandoned staging of other outputs is named; staging-named entries of this
+/// output that cannot be proved abandoned (no valid marker, another host or pid namespace)
+/// are left alone and named. Live staging is left alone silently.
 fn clear_stale(abs: &Path) {
     let Some(parent) = abs.parent() else { return };
     let own = fsguard::staging_path_for(abs);
@@ -134,40 +139,76 @@ fn clear_stale(abs: &Path) {
         Some(i) => own[..i + ".partial-".len()].to_string(),
         None => return,
     };
-    for p in fsguard::stale_staging(parent) {
+    for (p, state) in fsguard::staging_entries(parent) {
         let name = p
             .file_name()
             .unwrap_or_default()
             .to_string_lossy()
             .into_owned();
-        let pid = fsguard::staging_pid(&name).unwrap_or(0);
         let shown = fsguard::clip(&name, 80);
         let ours = name.starts_with(&prefix);
         let temp = name.starts_with(".cobot-track-") && name.ends_with(".tmp");
+        let m = match state {
+            fsguard::StagingState::Live => continue,
+            fsguard::StagingState::Unproved(why) => {
+                if ours || temp {
+                    eprintln!("note: left {shown} alone: it is named like staging, but {why}");
+                }
+                continue;
+            }
+            fsguard::StagingState::Abandoned(m) => m,
+        };
+        let pid = m.pid;
         if ours && name.ends_with(".old") && std::fs::symlink_metadata(abs).is_err() {
-            if std::fs::rename(&p, abs).is_ok() {
+            if std::fs::rename(p.join(ASIDE_NAME), abs).is_ok() {
                 eprintln!(
                     "note: restored {} from {shown}, moved aside by process {pid} that ended before replacing it",
                     abs.display()
                 );
+                fsguard::remove_abandoned(&p);
             }
         } else if ours || temp {
-            // A symbolic link is removed itself, never what it points to.
-            let is_dir = std::fs::symlink_metadata(&p).is_ok_and(|m| m.is_dir());
-            let removed = if is_dir {
-                std::fs::remove_dir_all(&p)
-            } else {
-                std::fs::remove_file(&p)
-            };
-            if removed.is_ok() {
+            if fsguard::remove_abandoned(&p) {
                 eprintln!("note: removed {shown}, left by process {pid} that is no longer running");
             }
         } else {
             eprintln!(
-                "note: {shown} looks like staging left by process {pid}, which is no longer running; remove it if it is not needed"
+                "note: {shown} is staging left by process {pid}, which is no longer running; remove it if it is not needed"
             );
         }
     }
+}
+
+/// Name of the old results inside the marked folder `.NAME.partial-PID.old` a forced
+/// replacement moves them into.
+const ASIDE_NAME: &str = "previous";
+
+/// Makes the staging folder `dir` (with its marker) for the target `shown`: a folder of
+/// that name already there is removed only when its marker proves it abandoned.
+fn make_staging_dir(shown: &Path, dir: &Path) -> Result<()> {
+    if std::fs::symlink_metadata(dir).is_ok() {
+        match fsguard::staging_state(dir) {
+            fsguard::StagingState::Abandoned(_) => {
+                std::fs::remove_dir_all(dir).map_err(|e| write_err(dir, e))?
+            }
+            fsguard::StagingState::Live => {
+                return Err(refuse(
+                    shown,
+                    &format!("its staging folder {} is in use by this process", dir.display()),
+                ))
+            }
+            fsguard::StagingState::Unproved(why) => {
+                return Err(refuse(
+                    shown,
+                    &format!(
+                        "{} is in the way of its staging folder and is left alone ({why}); move it away",
+                        dir.display()
+                    ),
+                ))
+            }
+        }
+    }
+    fsguard::create_staging_dir(dir).map_err(|e| write_err(dir, e))
 }
 
 impl Staging {
@@ -184,6 +225,8 @@ impl Staging {
         fsguard::check_output_vs_inputs(target, inputs)?;
         check_existing(target, &abs, force)?;
         clear_stale(&abs);
+        // Results restored from an interrupted replacement are checked like any others.
+        check_existing(target, &abs, force)?;
         let parent = abs.parent().map(Path::to_path_buf).unwrap_or_default();
         std::fs::create_dir_all(&parent).map_err(|e| write_err(&parent, e))?;
         let dir = fsguard::staging_path_for(&abs);
@@ -191,10 +234,7 @@ impl Staging {
             if fsguard::stopping() {
                 return Err(Error::msg("interrupted"));
             }
-            if dir.exists() {
-                std::fs::remove_dir_all(&dir).map_err(|e| write_err(&dir, e))?;
-            }
-            std::fs::create_dir(&dir).map_err(|e| write_err(&dir, e))?;
+            make_staging_dir(target, &dir)?;
             Ok(StagingGuard::register(&dir))
         })?;
         Ok(Staging {
@@ -252,6 +292,10 @@ impl Staging {
         if fsguard::stopping() {
             return Err(Error::msg("interrupted"));
         }
+        let marker = self.dir.join(fsguard::STAGING_MARKER_NAME);
+        if std::fs::symlink_metadata(&marker).is_ok() {
+            std::fs::remove_file(&marker).map_err(|e| write_err(&marker, e))?;
+        }
         fsguard::write_manifest(&self.dir, &self.command)?;
         let mut old = None;
         if std::fs::symlink_metadata(&self.target).is_ok() {
@@ -267,15 +311,22 @@ impl Staging {
                 }
                 fsguard::may_replace_dir(&self.target)?;
             }
+            // The old results go into a marked folder of their own, so that a run that
+            // finds it after a crash can prove it abandoned and restore them.
             let mut aside = self.dir.clone().into_os_string();
             aside.push(".old");
             let aside = PathBuf::from(aside);
-            std::fs::rename(&self.target, &aside).map_err(|e| write_err(&self.target, e))?;
+            make_staging_dir(&self.shown, &aside)?;
+            if let Err(e) = std::fs::rename(&self.target, aside.join(ASIDE_NAME)) {
+                let _ = std::fs::remove_dir_all(&aside);
+                return Err(write_err(&self.target, e));
+            }
             old = Some(aside);
         }
         if let Err(e) = std::fs::rename(&self.dir, &self.target) {
             if let Some(aside) = &old {
-                let _ = std::fs::rename(aside, &self.target);
+                let _ = std::fs::rename(aside.join(ASIDE_NAME), &self.target);
+                let _ = std::fs::remove_dir_all(aside);
             }
             return Err(write_err(&self.target, e));
         }

@@ -164,11 +164,23 @@ fn tool_ok(dir: &Path, args: &[&str]) -> Result<(), String> {
 
 /// Waits until `ready` holds (or the process ends, or 60 s pass), then sends `sig`.
 fn interrupt_when(
+    r: Running,
+    dir: &Path,
+    sig: &str,
+    ready: &dyn Fn(&Path) -> bool,
+    delay: Duration,
+) -> Result<Outcome, String> {
+    interrupt_repeatedly(r, dir, sig, ready, delay, &[])
+}
+
+/// [`interrupt_when`], then each of `repeats` (a signal after its pause).
+fn interrupt_repeatedly(
     mut r: Running,
     dir: &Path,
     sig: &str,
     ready: &dyn Fn(&Path) -> bool,
     delay: Duration,
+    repeats: &[(&'static str, Duration)],
 ) -> Result<Outcome, String> {
     let t0 = Instant::now();
     while !ready(dir) {
@@ -188,6 +200,10 @@ fn interrupt_when(
     }
     std::thread::sleep(delay);
     r.signal(sig);
+    for (s, pause) in repeats {
+        std::thread::sleep(*pause);
+        r.signal(s);
+    }
     Ok(r.wait(LIMIT))
 }
 
@@ -333,6 +349,8 @@ struct Interrupt {
     signal: &'static str,
     ready: Box<dyn Fn(&Path) -> bool>,
     delay: Duration,
+    /// Further signals sent after the first, each after its pause.
+    repeats: Vec<(&'static str, Duration)>,
 }
 
 struct Case {
@@ -446,7 +464,16 @@ impl Case {
             signal,
             ready: Box::new(ready),
             delay: Duration::from_millis(delay_ms),
+            repeats: Vec::new(),
         });
+        self
+    }
+
+    /// After the interrupt's first signal, `sig` again after `pause_ms`.
+    fn then_signal(mut self, sig: &'static str, pause_ms: u64) -> Self {
+        if let Some(i) = &mut self.interrupt {
+            i.repeats.push((sig, Duration::from_millis(pause_ms)));
+        }
         self
     }
 }
@@ -547,7 +574,14 @@ fn try_case(c: &Case) -> Result<(), String> {
     let before = snapshot(dir);
     let o = match &c.interrupt {
         None => run_tool(dir, &args, c.limit),
-        Some(i) => interrupt_when(spawn(dir, &args), dir, i.signal, &*i.ready, i.delay)?,
+        Some(i) => interrupt_repeatedly(
+            spawn(dir, &args),
+            dir,
+            i.signal,
+            &*i.ready,
+            i.delay,
+            &i.repeats,
+        )?,
     };
     let after = snapshot(dir);
     let verdict = judge(c, dir, &o);
@@ -2488,6 +2522,9 @@ fn all_classes() -> Vec<(u8, &'static str, Vec<Case>)> {
         (11, "divergence time", class11()),
         (12, "physically meaningless inputs", class12()),
         (13, "messages", class13()),
+        (14, "staging proved abandoned by its marker", class14()),
+        (15, "repeated signals keep the checkpoint", class15()),
+        (16, "--force and edited or added files", class16()),
     ]
 }
 
@@ -2634,4 +2671,398 @@ fn class12_meaningless_inputs() {
 #[test]
 fn class13_messages() {
     class(13);
+}
+
+// ---------------------------------------------------------------------------------------
+// Class 14: staging is removed only when its marker proves it abandoned (issue 20)
+// ---------------------------------------------------------------------------------------
+
+fn proc_text(p: &str) -> String {
+    std::fs::read_to_string(p)
+        .unwrap_or_default()
+        .trim()
+        .to_string()
+}
+
+/// Field 22 (starttime) of `/proc/PID/stat`.
+fn proc_start(pid: u32) -> u64 {
+    let stat = proc_text(&format!("/proc/{pid}/stat"));
+    let rest = &stat[stat.rfind(')').map_or(0, |i| i + 1)..];
+    rest.split_whitespace()
+        .nth(19)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0)
+}
+
+/// A staging marker as the tool writes it, with this machine's host, boot and pid
+/// namespace unless `host` or `ns` replace them.
+fn marker(host: Option<&str>, ns: Option<&str>, pid: u32, start: u64) -> String {
+    let ns_here = std::fs::read_link("/proc/self/ns/pid")
+        .map(|p| p.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    serde_json::json!({
+        "format": "cobot-track-staging/1",
+        "run_id": "0123456789abcdef",
+        "host": host.map_or_else(|| proc_text("/proc/sys/kernel/hostname"), str::to_string),
+        "boot_id": proc_text("/proc/sys/kernel/random/boot_id"),
+        "pid_ns": ns.map_or(ns_here, str::to_string),
+        "pid": pid,
+        "proc_start": start,
+        "created_unix_s": 1_700_000_000u64,
+    })
+    .to_string()
+}
+
+/// A staging-named folder `name` holding a results file and, when given, `marker` as its
+/// marker.
+fn staging_folder(name: &str, marker_text: Option<String>) -> impl Fn(&Path) -> Result<(), String> {
+    let name = name.to_string();
+    move |d: &Path| {
+        put(d, &format!("{name}/metrics.json"), b"{\"mine\": true}\n")?;
+        if let Some(m) = &marker_text {
+            put(d, &format!("{name}/.cobot-track-staging"), m.as_bytes())?;
+        }
+        Ok(())
+    }
+}
+
+/// `run s.toml --out res` succeeds and leaves `.res.partial-DEAD` exactly as it was (the
+/// harness checks it is unchanged: only `res` is a declared output).
+fn kept(what: &str, marker_text: Option<String>) -> Case {
+    Case::new(what, &["run", "s.toml", "--out", "res"])
+        .in_project()
+        .prep(staging_folder(
+            &format!(".res.partial-{DEAD_PID}"),
+            marker_text,
+        ))
+        .succeeds()
+        .outputs(&["res"])
+}
+
+/// `run s.toml --out res` succeeds and removes `name`.
+fn removed(what: &str, name: String, marker_text: String) -> Case {
+    let n2 = name.clone();
+    Case::new(what, &["run", "s.toml", "--out", "res"])
+        .in_project()
+        .prep(staging_folder(&name, Some(marker_text)))
+        .check(move |d, o| {
+            if o.code != Some(0) {
+                return Err(format!("exit {:?}: {}", o.code, clip(&o.stderr)));
+            }
+            if d.join(&n2).exists() {
+                return Err(format!("{n2} was proved abandoned but is still there"));
+            }
+            Ok(())
+        })
+        .outputs(&["res", &name])
+}
+
+fn class14() -> Vec<Case> {
+    let dead = |host: Option<&str>, ns: Option<&str>| Some(marker(host, ns, DEAD_PID, 12345));
+    let name = format!(".res.partial-{DEAD_PID}");
+    let valid = marker(None, None, DEAD_PID, 12345);
+    let name2 = name.clone();
+    let valid2 = valid.clone();
+    vec![
+        kept(
+            "a user folder named like staging, without a marker, stays",
+            None,
+        ),
+        kept(
+            "staging of a dead pid on another host stays",
+            dead(Some("another-host.example"), None),
+        ),
+        kept(
+            "staging of a dead pid in another pid namespace stays",
+            dead(None, Some("pid:[1]")),
+        ),
+        kept(
+            "staging of a live process (same pid and start time) stays",
+            Some(marker(None, None, 1, proc_start(1))),
+        ),
+        kept(
+            "staging with a corrupted marker stays",
+            Some("{\"format\": \"cobot-track-staging/1\", \"pid\": 4".into()),
+        ),
+        kept(
+            "staging with a marker of another format stays",
+            Some(valid.replace("cobot-track-staging/1", "cobot-track-staging/9")),
+        ),
+        kept(
+            "staging with a marker holding an unknown field stays",
+            Some(valid.replace("\"boot_id\"", "\"x\":1,\"boot_id\"")),
+        ),
+        kept("staging whose marker is empty stays", Some(String::new())),
+        Case::new(
+            "staging whose marker is a symbolic link stays",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .file("valid-marker.json", valid.clone())
+        .prep(staging_folder(&name, None))
+        .prep({
+            let n = name.clone();
+            move |d| {
+                symlink(
+                    d,
+                    &format!("{n}/.cobot-track-staging"),
+                    "../valid-marker.json",
+                )
+            }
+        })
+        .succeeds()
+        .outputs(&["res"]),
+        Case::new(
+            "a staging name that is a symbolic link to a marked folder stays",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(staging_folder("marked", Some(valid.clone())))
+        .prep({
+            let n = name.clone();
+            move |d| symlink(d, &n, "marked")
+        })
+        .succeeds()
+        .outputs(&["res"]),
+        Case::new(
+            "a user file named like the tool's temporary file stays",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(|d| put(d, &format!(".cobot-track-{DEAD_PID}-0.tmp"), b"mine\n"))
+        .succeeds()
+        .outputs(&["res"]),
+        removed(
+            "staging proved abandoned (same host and namespace, dead pid) is removed",
+            name.clone(),
+            valid.clone(),
+        ),
+        removed(
+            "staging of a reused pid (alive, another start time) is removed",
+            ".res.partial-1".into(),
+            marker(None, None, 1, proc_start(1) + 1),
+        ),
+        Case::new(
+            "results moved aside by a dead forced replacement are restored",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(move |d| {
+            let aside = format!("{name2}.old");
+            put(
+                d,
+                &format!("{aside}/.cobot-track-staging"),
+                valid2.as_bytes(),
+            )?;
+            put(
+                d,
+                &format!("{aside}/previous/metrics.json"),
+                b"{\"old\": 1}\n",
+            )
+        })
+        .check(|d, o| {
+            // The target was missing, so the old results are put back first; the run then
+            // refuses to replace them without --force.
+            let old = read(d, "res/metrics.json")?;
+            if old != "{\"old\": 1}\n" || o.code == Some(0) {
+                return Err(format!(
+                    "res/metrics.json = {old:?}, exit {:?}: {}",
+                    o.code,
+                    clip(&o.stderr)
+                ));
+            }
+            Ok(())
+        })
+        .outputs(&["res", &format!(".res.partial-{DEAD_PID}.old")]),
+    ]
+}
+
+// ---------------------------------------------------------------------------------------
+// Class 15: repeated signals never lose the checkpoint (issue 20)
+// ---------------------------------------------------------------------------------------
+
+/// Exit 130, a checkpoint `res.checkpoint.json` that parses, and the tool saying so.
+fn checkpointed(_: &Path, o: &Outcome) -> Result<(), String> {
+    if o.code != Some(130) || !o.stderr.contains("checkpoint written") {
+        return Err(format!("exit {:?}: {}", o.code, clip(&o.stderr)));
+    }
+    Ok(())
+}
+
+fn checkpoint_parses(d: &Path) -> Result<(), String> {
+    serde_json::from_str::<serde_json::Value>(&read(d, "res.checkpoint.json")?)
+        .map(|_| ())
+        .map_err(|e| format!("the checkpoint does not parse: {e}"))
+}
+
+fn class15() -> Vec<Case> {
+    let sweep = [
+        "sweep",
+        "w.toml",
+        "--samples",
+        "160",
+        "--threads",
+        "1",
+        "--out",
+        "res",
+    ];
+    let only_on_stop = rep(
+        &learn_text(),
+        "checkpoint_every = 2",
+        "checkpoint_every = 0",
+    );
+    let only_on_stop2 = only_on_stop.clone();
+    let learn = ["learn", "l.toml", "--out", "res", "--iterations", "20000"];
+    let both = |d: &Path, o: &Outcome| {
+        checkpointed(d, o)?;
+        checkpoint_parses(d)
+    };
+    vec![
+        Case::new("sweep: two SIGTERMs 5 ms apart keep the checkpoint", &sweep)
+            .in_project()
+            .interrupt("TERM", staging_exists, 700)
+            .then_signal("TERM", 5)
+            .check(both)
+            .outputs(&["res.checkpoint.json"]),
+        Case::new(
+            "sweep: SIGTERM, SIGINT and SIGTERM keep the checkpoint",
+            &sweep,
+        )
+        .in_project()
+        .interrupt("TERM", staging_exists, 700)
+        .then_signal("INT", 1)
+        .then_signal("TERM", 30)
+        .check(both)
+        .outputs(&["res.checkpoint.json"]),
+        Case::new("learn: two SIGINTs keep the only checkpoint", &learn)
+            .in_project()
+            .prep(move |d| put(d, "l.toml", only_on_stop.as_bytes()))
+            .interrupt("INT", staging_exists, 300)
+            .then_signal("INT", 2)
+            .check(both)
+            .outputs(&["res.checkpoint.json"]),
+        Case::new(
+            "learn: a burst of five SIGTERMs keeps the checkpoint",
+            &learn,
+        )
+        .in_project()
+        .prep(move |d| put(d, "l.toml", only_on_stop2.as_bytes()))
+        .interrupt("TERM", staging_exists, 300)
+        .then_signal("TERM", 0)
+        .then_signal("TERM", 0)
+        .then_signal("INT", 10)
+        .then_signal("TERM", 50)
+        .check(both)
+        .outputs(&["res.checkpoint.json"]),
+    ]
+}
+
+// ---------------------------------------------------------------------------------------
+// Class 16: --force never replaces an edited or added file (issue 20)
+// ---------------------------------------------------------------------------------------
+
+/// A folder `res` the tool wrote (`run s.toml --out res`), then `change` applied to it.
+fn written_then(change: impl Fn(&Path) -> Result<(), String> + 'static) -> Case {
+    Case::new("", &["run", "s.toml", "--out", "res", "--force"])
+        .in_project()
+        .prep(|d| tool_ok(d, &["run", "s.toml", "--out", "res"]))
+        .prep(change)
+}
+
+fn named(mut c: Case, what: &str) -> Case {
+    c.what = what.to_string();
+    c
+}
+
+fn class16() -> Vec<Case> {
+    vec![
+        named(
+            written_then(|d| put(d, "res/metrics.json", b"{\"edited\": true}\n")),
+            "--force refuses a folder with an edited file, naming it",
+        )
+        .fails(&[&["metrics.json"], &["changed"]]),
+        named(
+            written_then(|d| {
+                let t = read(d, "res/report.md")? + "my notes\n";
+                put(d, "res/report.md", t.as_bytes())
+            }),
+            "--force refuses a folder with an appended-to file",
+        )
+        .fails(&[&["report.md"]]),
+        named(
+            written_then(|d| {
+                let p = d.join("res/figures/lyapunov.png");
+                let mut b = std::fs::read(&p).map_err(|e| e.to_string())?;
+                b[100] ^= 1;
+                std::fs::write(&p, b).map_err(|e| e.to_string())
+            }),
+            "--force refuses a folder with one bit flipped in a figure",
+        )
+        .fails(&[&["figures/lyapunov.png"]]),
+        named(
+            written_then(|d| put(d, "res/figures/mine.svg", b"<svg/>")),
+            "--force refuses a folder with an added file, naming it",
+        )
+        .fails(&[&["figures/mine.svg"], &["added"]]),
+        named(
+            written_then(|d| {
+                std::fs::remove_file(d.join("res/metrics.json")).map_err(|e| e.to_string())?;
+                symlink(d, "res/metrics.json", "../s.toml")
+            }),
+            "--force refuses a folder where a file became a symbolic link",
+        )
+        .fails(&[&["metrics.json"]]),
+        named(
+            written_then(|d| {
+                std::fs::remove_file(d.join("res/report.md")).map_err(|e| e.to_string())
+            }),
+            "--force replaces a folder from which a file was removed",
+        )
+        .check(|d, o| {
+            if o.code != Some(0) || !d.join("res/report.md").is_file() {
+                return Err(format!("exit {:?}: {}", o.code, clip(&o.stderr)));
+            }
+            Ok(())
+        })
+        .outputs(&["res"]),
+        named(
+            written_then(|d| {
+                edit_json(d, "res/.cobot-track-output", |v| {
+                    v.as_object_mut().map(|m| m.remove("hashes"));
+                })
+            }),
+            "--force refuses a folder of an older version (a manifest without hashes)",
+        )
+        .fails(&[&["older"], &["move it away", "delete it"]]),
+        named(
+            written_then(|d| {
+                edit_json(d, "res/.cobot-track-output", |v| {
+                    v["hashes"]["metrics.json"] = "fnv1a64:0000000000000000".into();
+                })
+            }),
+            "--force refuses a folder whose manifest hash was edited",
+        )
+        .fails(&[&["metrics.json"]]),
+        named(
+            written_then(|d| put(d, "res/metrics.json", b"{\"edited\": true}\n")),
+            "without --force an edited tool folder is refused too",
+        )
+        .args_from(|_| strings(&["run", "s.toml", "--out", "res"]))
+        .fails(&[&["metrics.json"]]),
+    ]
+}
+
+#[test]
+fn class14_staging_markers() {
+    class(14);
+}
+
+#[test]
+fn class15_repeated_signals() {
+    class(15);
+}
+
+#[test]
+fn class16_force_checks_content_hashes() {
+    class(16);
 }

@@ -67,6 +67,8 @@ spec:
               else
                 set --
               fi
+              # exec: cobot-track replaces the shell, so it is the container's only process
+              # and gets the pod's SIGTERM exactly once, from the container runtime.
               exec cobot-track sweep "$SCENARIO" --samples "$SAMPLES" --shard "$i/$SHARDS" \
                 --threads "$THREADS" --out "$dir" "$@"
           resources:

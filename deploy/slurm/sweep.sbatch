@@ -61,20 +61,41 @@ elif (( restarts > 0 )); then
 fi
 mkdir -p "$OUT"
 
-# cobot-track runs in the background so that this script can react to signals meanwhile.
+# cobot-track runs in the background, in a process group of its own (set -m), so that
+# this script can react to signals meanwhile and a signal to this script's whole process
+# group reaches cobot-track once, through the script: the script forwards at most one
+# SIGTERM, however many signals arrive. (Slurm may also signal every process of the step
+# itself; cobot-track ignores repeats while it writes its checkpoint.)
 requeue=0
+forwarded=0
 child=
 # shellcheck disable=SC2329 # called by the traps below
 stop() { # SIGNAL REQUEUE
-    echo "$(date -Is) received SIG$1: stopping cobot-track (it writes its checkpoint)"
     (( $2 )) && requeue=1
-    if [[ -n $child ]]; then kill -TERM "$child" 2>/dev/null; fi
+    if (( forwarded )); then
+        echo "$(date -Is) received SIG$1: cobot-track is already stopping"
+        return
+    fi
+    echo "$(date -Is) received SIG$1: stopping cobot-track (it writes its checkpoint)"
+    if [[ -n $child ]]; then
+        forwarded=1
+        kill -TERM "$child" 2>/dev/null
+    else
+        pending=1 # forwarded as soon as cobot-track has started
+    fi
 }
+pending=0
 trap 'stop TERM 0' TERM
 trap 'stop INT 0' INT
 trap 'stop USR1 1' USR1
+set -m
 "$BIN" "${args[@]}" &
 child=$!
+set +m
+if (( pending && !forwarded )); then
+    forwarded=1
+    kill -TERM "$child" 2>/dev/null
+fi
 rc=0
 # A trapped signal cuts `wait` short; wait again until cobot-track has really exited.
 while kill -0 "$child" 2>/dev/null; do

@@ -77,15 +77,21 @@ pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 /// How many [`Graceful`] sections are running.
 static GRACEFUL: AtomicUsize = AtomicUsize::new(0);
 
-/// Routes SIGINT and SIGTERM: inside a [`Graceful`] section the first signal only raises
-/// [`INTERRUPTED`] (the loop writes a checkpoint and stops); anywhere else, or on a second
-/// signal, the registered staging is removed and the process ends with 130 at once, so
-/// that a signal during set-up, a run or a render is answered and leaves nothing behind. A
-/// second call is harmless.
+/// Routes SIGINT and SIGTERM: inside a [`Graceful`] section a signal only raises
+/// [`INTERRUPTED`] (the loop writes a checkpoint and stops), and repeats are ignored while
+/// that stop is under way, so that a second signal (a Slurm step's whole process group, an
+/// impatient Ctrl-C) never cuts the checkpoint short; anywhere else the registered staging
+/// is removed and the process ends with 130 at once, so that a signal during set-up, a run
+/// or a render is answered and leaves nothing behind. A second call is harmless.
 pub fn install_interrupt_handler() {
     let _ = ctrlc::set_handler(|| {
         let first = !INTERRUPTED.swap(true, Ordering::SeqCst);
-        if first && GRACEFUL.load(Ordering::SeqCst) > 0 {
+        if GRACEFUL.load(Ordering::SeqCst) > 0 {
+            if !first {
+                eprintln!(
+                    "already stopping: writing the checkpoint (SIGKILL ends at once, without one)"
+                );
+            }
             return;
         }
         eprintln!("interrupted; partial output removed");
