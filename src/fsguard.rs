@@ -1304,6 +1304,23 @@ mod tests {
         std::fs::create_dir(&other).unwrap();
         std::fs::write(other.join(MANIFEST_NAME), "{\"tool\": \"x\"}").unwrap();
         assert!(may_replace_dir(&other).is_err());
+        // Content hashes: an edit is refused by name, a removal is not; an old manifest
+        // without hashes is refused.
+        std::fs::remove_file(res.join("figures/mine.txt")).unwrap();
+        std::fs::write(res.join("metrics.json"), "{ }").unwrap();
+        let e = may_replace_dir(&res).unwrap_err().to_string();
+        assert!(e.contains("metrics.json was changed"), "{e}");
+        std::fs::remove_file(res.join("metrics.json")).unwrap();
+        assert!(may_replace_dir(&res).unwrap());
+        let mut m = read_manifest(&res).unwrap().unwrap();
+        assert_eq!(
+            m.hashes.as_ref().unwrap()["figures/a.png"],
+            content_hash(&res.join("figures/a.png")).unwrap()
+        );
+        m.hashes = None;
+        std::fs::write(res.join(MANIFEST_NAME), serde_json::to_string(&m).unwrap()).unwrap();
+        let e = may_replace_dir(&res).unwrap_err();
+        assert!(matches!(e, GuardError::OldManifest { .. }), "{e}");
     }
 
     #[test]
@@ -1368,33 +1385,54 @@ mod tests {
         );
         drop(ga);
 
-        // Stale: names carrying the PID of a process that is gone.
-        let me = std::process::id();
-        for n in [
-            ".res.partial-4194999".to_string(),
-            ".res.partial-4194999.old".into(),
-            ".cobot-track-4194998-3.tmp".into(),
-            format!(".res.partial-{me}"),
-            ".live.partial-1".into(),
-            "res".into(),
-        ] {
-            std::fs::create_dir_all(d.path().join(n)).unwrap();
-        }
+        // Stale: only folders whose marker proves their process gone, whatever the name.
+        let me = this_process().expect("Linux has /proc").clone();
+        let mark = |name: &str, m: &StagingMarker| {
+            let p = d.path().join(name);
+            std::fs::create_dir_all(&p).unwrap();
+            let text = serde_json::to_string(m).unwrap();
+            std::fs::write(p.join(STAGING_MARKER_NAME), text).unwrap();
+        };
+        let dead = StagingMarker {
+            pid: 4_194_999,
+            ..me.clone()
+        };
+        mark(".res.partial-4194999", &dead);
+        mark(".cobot-track-4194998-3.tmp", &dead);
+        mark(".res.partial-7", &me);
+        mark(
+            ".res.partial-8",
+            &StagingMarker {
+                pid_ns: "pid:[1]".into(),
+                ..dead.clone()
+            },
+        );
+        std::fs::create_dir_all(d.path().join(".res.partial-4194997")).unwrap();
+        std::fs::create_dir_all(d.path().join("res")).unwrap();
         let stale: Vec<String> = stale_staging(d.path())
             .iter()
             .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
             .collect();
         assert_eq!(
             stale,
-            [
-                ".cobot-track-4194998-3.tmp",
-                ".res.partial-4194999",
-                ".res.partial-4194999.old"
-            ]
+            [".cobot-track-4194998-3.tmp", ".res.partial-4194999"]
         );
-        assert_eq!(remove_stale_staging(d.path()).len(), 3);
+        assert_eq!(remove_stale_staging(d.path()).len(), 2);
         assert!(stale_staging(d.path()).is_empty());
-        assert!(d.path().join(".live.partial-1").exists());
+        assert_eq!(
+            staging_state(&d.path().join(".res.partial-7")),
+            StagingState::Live
+        );
+        assert!(matches!(
+            staging_state(&d.path().join(".res.partial-4194997")),
+            StagingState::Unproved(_)
+        ));
+        // A folder the tool creates carries the marker of this process.
+        let fresh = d.path().join(".new.partial-1");
+        create_staging_dir(&fresh).unwrap();
+        let m = read_staging_marker(&fresh).unwrap();
+        assert_eq!((m.pid, &m.run_id), (me.pid, &me.run_id));
+        assert_eq!(staging_state(&fresh), StagingState::Live);
         assert_eq!(staging_pid(".x.partial-12"), Some(12));
         assert_eq!(staging_pid("plain"), None);
     }
