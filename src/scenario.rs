@@ -324,6 +324,13 @@ impl ScenarioConfig {
                 plant.control_period()
             )));
         }
+        if plant.delay() >= self.duration {
+            return Err(cfg(format!(
+                "plant.sampling.delay = {} s: must be shorter than the run (duration = {} s)",
+                crate::validate::show(plant.delay()),
+                self.duration
+            )));
+        }
         if steps > MAX_CONTROL_STEPS as f64 {
             return Err(cfg(format!(
                 "duration / plant.control_period = {steps:.3e} control steps; at most {MAX_CONTROL_STEPS} per run"

@@ -198,6 +198,7 @@ fn exercise(dir: &Path, name: &str, text: &str) -> bool {
         timestep: None,
         integrator: None,
         control_period: None,
+        sampling: Default::default(),
         perturbation: Default::default(),
     };
     if let Ok(mut plant) = cfg.build(dir) {

@@ -346,6 +346,7 @@ fn missing_meshes_with_explicit_inertials_load_as_the_plant_too() {
         timestep: None,
         integrator: None,
         control_period: None,
+        sampling: Default::default(),
         perturbation: Default::default(),
     };
     assert!(plant.build(dir.path()).is_ok());

@@ -17,6 +17,7 @@ fn plant_config(model: &str) -> PlantConfig {
         timestep: None,
         integrator: None,
         control_period: None,
+        sampling: Default::default(),
         perturbation: PerturbationConfig::default(),
     }
 }

@@ -150,6 +150,7 @@ fn plant_of(model: &str) -> MujocoPlant {
         timestep: None,
         integrator: None,
         control_period: None,
+        sampling: Default::default(),
         perturbation: PerturbationConfig::default(),
     };
     cfg.build(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/models"))

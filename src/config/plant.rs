@@ -46,8 +46,70 @@ pub struct PlantConfig {
     /// timestep.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub control_period: Option<f64>,
+    /// `[plant.sampling]`: computation delay, encoder quantisation and the velocity the
+    /// controller sees (docs/sampled_data.md); default: none of them, today's ideal sampling.
+    #[serde(default, skip_serializing_if = "SamplingConfig::is_ideal")]
+    pub sampling: SamplingConfig,
     #[serde(default)]
     pub perturbation: PerturbationConfig,
+}
+
+/// `[plant.sampling]`: how a digital controller sees the arm and when its torque arrives, on
+/// top of the zero-order hold of `control_period` (docs/sampled_data.md).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SamplingConfig {
+    /// Computation delay [s]: the torque computed from the sample at t is applied from
+    /// t + delay (the previous torque, zero at first, is held until then). A whole multiple
+    /// of the physics timestep; 0 or absent: applied at t, as without this table.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay: Option<f64>,
+    /// Encoder resolution: counts per revolution (revolute joints) or per metre (slide
+    /// joints), one number for every joint or one per joint. The controller sees the
+    /// position rounded to the nearest count; absent: not quantised.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoder_counts: Option<EncoderCounts>,
+    /// Where the controller's velocity comes from: `"measured"` (the true velocity plus any
+    /// `sensor_noise.qd_std`, the default) or `"filtered"` (the backward difference of the
+    /// sensed position through a first-order low-pass of cut-off `velocity_cutoff_hz`).
+    #[serde(default, skip_serializing_if = "VelocitySource::is_measured")]
+    pub velocity: VelocitySource,
+    /// Cut-off of the velocity filter [Hz], below the Nyquist rate 1 / (2 control_period);
+    /// required by (and only by) `velocity = "filtered"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity_cutoff_hz: Option<f64>,
+}
+
+impl SamplingConfig {
+    /// No delay, no quantisation, measured velocity: the loop as without `[plant.sampling]`.
+    pub fn is_ideal(&self) -> bool {
+        *self == SamplingConfig::default()
+    }
+}
+
+/// Encoder counts: one number for every joint or a list with one per joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum EncoderCounts {
+    All(f64),
+    PerJoint(Vec<f64>),
+}
+
+/// The source of the velocity the controller sees.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VelocitySource {
+    /// The simulator's velocity, plus any declared sensor noise.
+    #[default]
+    Measured,
+    /// Differentiated from the sensed (quantised) position and low-pass filtered.
+    Filtered,
+}
+
+impl VelocitySource {
+    pub fn is_measured(&self) -> bool {
+        *self == VelocitySource::Measured
+    }
 }
 
 /// Everything by which the plant differs from its model file.

@@ -13,6 +13,7 @@ pub mod inventory;
 pub mod mjcf_nominal;
 #[cfg(feature = "mujoco")]
 mod mujoco;
+pub mod sampling;
 #[cfg(feature = "mujoco")]
 pub mod uncertainty;
 #[cfg(feature = "mujoco")]

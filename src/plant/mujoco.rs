@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Once};
 
-use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtIntegrator, mjtTrn, mjtWarning};
+use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtIntegrator, mjtJoint, mjtTrn, mjtWarning};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
@@ -12,6 +12,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::arm::{check_couplings, switch_off_actuators, JointTable};
 use super::disturbance::{normal, rng, Disturbance};
+use super::sampling::Sampling;
 use super::{Plant, State};
 use crate::config::plant::{
     BodyPerturbation, DisturbanceConfig, Integrator, JointPerturbation, PayloadConfig, PlantConfig,
@@ -257,6 +258,10 @@ pub struct MujocoPlant {
     q_std: Vec<f64>,
     qd_std: Vec<f64>,
     noise: ChaCha8Rng,
+    /// `[plant.sampling]`: quantiser, velocity filter and delay line.
+    sampling: Sampling,
+    /// Physics steps since the reset (the delay line's clock).
+    physics_step: u64,
     notices: Vec<String>,
     file: FileValues,
     xi: Vec<f64>,
@@ -789,6 +794,18 @@ impl MujocoPlant {
         let index = |name: &str| arm.names.iter().position(|j| j == name).unwrap_or(0);
         let disturbance = Disturbance::new(&p.disturbance, index, config.seed);
         let (q_std, qd_std) = sensor_noise(p.sensor_noise.as_ref(), n)?;
+        let slide: Vec<bool> = arm
+            .ids
+            .iter()
+            .map(|&j| m.jnt_type()[j] == mjtJoint::mjJNT_SLIDE)
+            .collect();
+        let sampling = Sampling::build(
+            &config.sampling,
+            m.opt().timestep,
+            substeps,
+            &slide,
+            qd_std.iter().any(|&s| s > 0.0),
+        )?;
 
         // Derived constants (subtree masses, invweights, ...) after the changes.
         {
@@ -820,6 +837,8 @@ impl MujocoPlant {
             q_std,
             qd_std,
             noise: rng(seed, STREAM_SENSOR),
+            sampling,
+            physics_step: 0,
             notices,
             file,
             xi: vec![0.0; n],
@@ -980,6 +999,11 @@ impl MujocoPlant {
     }
 
     /// Physics steps per control period.
+    /// Computation delay of `[plant.sampling]` [s] (0 without one).
+    pub fn delay(&self) -> f64 {
+        self.sampling.delay_s(self.timestep())
+    }
+
     pub fn substeps(&self) -> usize {
         self.substeps
     }
@@ -1059,6 +1083,32 @@ impl MujocoPlant {
         crate::validate::vector("q", q, Some(self.dof()), Sign::Any, Kind::State)?;
         crate::validate::vector("qd", qd, Some(self.dof()), Sign::Any, Kind::State)?;
         mass_and_bias(&self.model, &self.qpos_adr, &self.dof_adr, q, qd)
+    }
+
+    /// One control period with a computation delay: `applied` (the clipped command) enters
+    /// the delay line, every physics step applies the command in effect then, and `applied`
+    /// becomes the torque in effect at the period's start.
+    fn apply_delayed(&mut self, applied: &mut [f64]) -> Result<()> {
+        let Some(line) = self.sampling.delay.as_mut() else {
+            return Ok(());
+        };
+        line.issue(self.physics_step, applied);
+        applied.copy_from_slice(line.at(self.physics_step));
+        for _ in 0..self.substeps {
+            let t = self.data.time();
+            self.disturbance.eval(t, &mut self.xi);
+            let Some(line) = self.sampling.delay.as_mut() else {
+                return Ok(());
+            };
+            let tau = line.at(self.physics_step);
+            for (i, &a) in self.dof_adr.iter().enumerate() {
+                self.data.qfrc_applied_mut()[a] = tau[i] - self.xi[i];
+            }
+            self.data.step();
+            self.physics_step += 1;
+            self.check_health()?;
+        }
+        Ok(())
     }
 
     fn check_health(&mut self) -> Result<()> {
@@ -1277,6 +1327,8 @@ impl Plant for MujocoPlant {
         self.warnings_seen = [0; WARNINGS];
         self.noted.clear();
         self.noise = rng(self.config.seed, STREAM_SENSOR);
+        self.sampling.reset();
+        self.physics_step = 0;
         Ok(())
     }
 
@@ -1301,6 +1353,7 @@ impl Plant for MujocoPlant {
                 measured.qd[i] += self.qd_std[i] * normal(&mut self.noise);
             }
         }
+        self.sampling.sense(&mut measured.q, &mut measured.qd);
     }
 
     fn apply(&mut self, tau: &[f64], applied: &mut [f64]) -> Result<()> {
@@ -1316,6 +1369,9 @@ impl Plant for MujocoPlant {
         for i in 0..tau.len() {
             let lim = self.torque_limit[i];
             applied[i] = tau[i].clamp(-lim, lim);
+        }
+        if self.sampling.delay.is_some() {
+            return self.apply_delayed(applied);
         }
         for _ in 0..self.substeps {
             let t = self.data.time();
