@@ -226,6 +226,126 @@ fn cases() -> Vec<Case> {
             "plant.control_period = 0.0025",
         ),
         scenario_case(
+            "negative delay",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\ndelay = -0.001",
+            ),
+            "plant.sampling.delay = -0.001",
+        ),
+        scenario_case(
+            "delay not a multiple of the timestep",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\ndelay = 0.0015",
+            ),
+            "plant.sampling.delay = 0.0015",
+        ),
+        scenario_case(
+            "delay below one physics step",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\ndelay = 0.0004",
+            ),
+            "whole multiple of the timestep",
+        ),
+        scenario_case(
+            "delay longer than the run",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\ndelay = 2.0",
+            ),
+            "shorter than the run",
+        ),
+        scenario_case(
+            "NaN delay",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\ndelay = nan",
+            ),
+            "plant.sampling.delay = NaN",
+        ),
+        scenario_case(
+            "zero counts per revolution",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nencoder_counts = 0",
+            ),
+            "plant.sampling.encoder_counts = 0",
+        ),
+        scenario_case(
+            "negative counts per revolution",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nencoder_counts = -4096",
+            ),
+            "plant.sampling.encoder_counts = -4096",
+        ),
+        scenario_case(
+            "infinite counts per revolution",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nencoder_counts = inf",
+            ),
+            "plant.sampling.encoder_counts = inf",
+        ),
+        scenario_case(
+            "counts for the wrong number of joints",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nencoder_counts = [4096.0]",
+            ),
+            "has 1 entries but the arm has 2",
+        ),
+        scenario_case(
+            "velocity cut-off above Nyquist",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nvelocity = \"filtered\"\nvelocity_cutoff_hz = 300.0",
+            ),
+            "below the Nyquist rate 250 Hz",
+        ),
+        scenario_case(
+            "velocity cut-off at zero",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nvelocity = \"filtered\"\nvelocity_cutoff_hz = 0.0",
+            ),
+            "plant.sampling.velocity_cutoff_hz = 0",
+        ),
+        scenario_case(
+            "filtered velocity without a cut-off",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nvelocity = \"filtered\"",
+            ),
+            "needs plant.sampling.velocity_cutoff_hz",
+        ),
+        scenario_case(
+            "a cut-off for a measured velocity",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nvelocity_cutoff_hz = 50.0",
+            ),
+            "applies only to velocity",
+        ),
+        scenario_case(
+            "velocity noise on a filtered velocity",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nvelocity = \"filtered\"\nvelocity_cutoff_hz = 50.0",
+            ),
+            "sensor_noise.qd_std",
+        ),
+        scenario_case(
+            "unknown sampling key",
+            edit(
+                "control_period = 0.002",
+                "control_period = 0.002\n[plant.sampling]\nlatency = 0.001",
+            ),
+            "latency",
+        ),
+        scenario_case(
             "negative timestep",
             edit("timestep = 0.001", "timestep = -0.001"),
             "plant.timestep = -0.001",
