@@ -44,6 +44,8 @@ pub mod holdout;
 #[cfg(feature = "mujoco")]
 pub mod learn;
 #[cfg(feature = "mujoco")]
+pub mod margins;
+#[cfg(feature = "mujoco")]
 pub mod pipeline;
 #[cfg(feature = "mujoco")]
 pub mod render;

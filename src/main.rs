@@ -94,6 +94,28 @@ enum StudyCommand {
     Tuners(TunersArgs),
     /// CMA-ES or Bayesian optimisation on sphere or Rosenbrock (for the PyPI checks); prints JSON.
     Functions(FunctionsArgs),
+    /// Sampled-data margins: the largest control period and delay at which each paper
+    /// controller stays stable and within spec: margins/margins.json, .md and .png.
+    Margins(MarginsArgs),
+}
+
+#[derive(clap::Args)]
+struct MarginsArgs {
+    /// Output folder (the study writes its margins/ folder in it).
+    #[arg(long, default_value = "out/study")]
+    out: PathBuf,
+    /// Folder holding paper_step.toml and paper_sine.toml.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// Three periods and three delays instead of eight each.
+    #[arg(long)]
+    quick: bool,
+    /// Worker threads (default: one per core); the results are the same at any count.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -445,6 +467,15 @@ fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
             o.force = t.force;
             Ok(pipeline::study::study_tuners(&t.out, &o)?)
         }
+        StudyCommand::Margins(m) => Ok(pipeline::margins::study_margins(
+            &m.out,
+            &pipeline::margins::MarginsOptions {
+                scenarios: m.scenarios.clone(),
+                quick: m.quick,
+                threads: m.threads,
+                force: m.force,
+            },
+        )?),
         StudyCommand::Functions(f) => {
             use cobot_track::tune::functions::{run_function, FunctionRun, TestFunction};
             let r = run_function(&FunctionRun {

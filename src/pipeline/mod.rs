@@ -15,6 +15,7 @@
 //! | [`bench::bench`] | nothing (prints timings) |
 //! | [`instructions::instructions`] | nothing (runs what the instruction benchmark counts) |
 //! | [`study::study_tuners`], [`study::render_from`] | tuners.json, tuners.md, runs.csv, figures/tuners.png |
+//! | [`margins::study_margins`] | margins/margins.json, margins/margins.md, margins/margins.png |
 //! | [`model::model`] | nothing (prints the dynamics as JSON) |
 
 pub mod bench;
@@ -22,6 +23,7 @@ pub mod bound;
 pub mod check;
 pub mod instructions;
 pub mod learn;
+pub mod margins;
 pub mod model;
 pub mod render;
 pub mod reproduce;
