@@ -96,6 +96,9 @@ enum StudyCommand {
     Functions(FunctionsArgs),
     /// One row of a reproduction's heldout/*.csv as a stand-alone scenario to rerun.
     HeldoutPlant(HeldoutPlantArgs),
+    /// Sampled-data margins: the largest control period and delay at which each paper
+    /// controller stays stable and within spec: margins/margins.json, .md and .png.
+    Margins(MarginsArgs),
 }
 
 #[derive(clap::Args)]
@@ -111,6 +114,25 @@ struct HeldoutPlantArgs {
     /// The scenario file to write (must not exist).
     #[arg(long)]
     out: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct MarginsArgs {
+    /// Output folder (the study writes its margins/ folder in it).
+    #[arg(long, default_value = "out/study")]
+    out: PathBuf,
+    /// Folder holding paper_step.toml and paper_sine.toml.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// Three periods and three delays instead of eight each.
+    #[arg(long)]
+    quick: bool,
+    /// Worker threads (default: one per core); the results are the same at any count.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -464,6 +486,15 @@ fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
         }
         StudyCommand::HeldoutPlant(h) => Ok(pipeline::heldout::write_held_out_plant(
             &h.set, h.index, &h.on, &h.out,
+        )?),
+        StudyCommand::Margins(m) => Ok(pipeline::margins::study_margins(
+            &m.out,
+            &pipeline::margins::MarginsOptions {
+                scenarios: m.scenarios.clone(),
+                quick: m.quick,
+                threads: m.threads,
+                force: m.force,
+            },
         )?),
         StudyCommand::Functions(f) => {
             use cobot_track::tune::functions::{run_function, FunctionRun, TestFunction};
