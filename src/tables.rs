@@ -196,12 +196,18 @@ pub fn claims_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
         "holds (nominal plant)",
         "holds on held-out plants (in distribution)",
         "holds on held-out plants (out of distribution)",
+        "holds under hardware-like sampling (re-learned)",
     ]
     .map(String::from)
     .to_vec();
     let rows = claims
         .iter()
         .map(|c| {
+            let hw = c
+                .sensitivity
+                .iter()
+                .find(|v| v.variant == crate::verdicts::HARDWARE_VARIANT)
+                .map_or("-".to_string(), |v| yes_no(v.holds));
             vec![
                 c.id.to_string(),
                 c.paper.clone(),
@@ -210,6 +216,7 @@ pub fn claims_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
                 yes_no(c.holds),
                 held_out_cell(c.held_out.as_ref()),
                 held_out_cell(c.held_out_ood.as_ref()),
+                hw,
             ]
         })
         .collect();

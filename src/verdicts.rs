@@ -451,7 +451,13 @@ pub enum Edit {
     TorqueLimits(Vec<f64>),
     /// kappa of every robust controller (PDR, PDRF and the learned one).
     Kappa(f64),
+    /// Hardware-like sampling on all three scenarios ([`crate::margins::hardware_like`]).
+    HardwareLike,
 }
+
+/// The name of the hardware-like variant, whose verdicts the claims table shows as a column.
+pub const HARDWARE_VARIANT: &str =
+    "hardware-like sampling: 1 kHz, 1 ms delay, 2^17 counts/rev, velocity filtered at 100 Hz";
 
 /// A variant of the open choices: a label and the edit.
 #[derive(Debug, Clone, PartialEq)]
@@ -483,6 +489,7 @@ pub fn variants() -> Vec<Variant> {
             Edit::TorqueLimits(TORQUE_LIMITS.to_vec()),
         ),
         v("kappa 5 (10 x the scenarios' 0.5)", Edit::Kappa(5.0)),
+        v(HARDWARE_VARIANT, Edit::HardwareLike),
     ]
 }
 
@@ -550,6 +557,11 @@ pub fn apply(cfgs: &mut PaperConfigs, edit: &Edit) -> Result<()> {
                         *kappa = PerJoint::All(*k);
                     }
                 }
+            }
+        }
+        Edit::HardwareLike => {
+            for c in cfgs.all_mut() {
+                *c = crate::margins::hardware_like(c);
             }
         }
     }
@@ -901,5 +913,13 @@ mod tests {
             base.step.0.fingerprint(),
             "the comparisons are untouched"
         );
+        let mut c = base.clone();
+        apply(&mut c, &Edit::HardwareLike).unwrap();
+        for s in [&c.learn.0, &c.step.0, &c.sine.0] {
+            assert_eq!(s.plant.control_period, Some(0.001));
+            assert_eq!(s.plant.sampling.delay, Some(0.001));
+            assert!(s.plant.sampling.encoder_counts.is_some());
+        }
+        assert!(variants().iter().any(|v| v.name == HARDWARE_VARIANT));
     }
 }

@@ -99,16 +99,18 @@ impl TuningProblem {
         array1(py, &self.x0)
     }
 
-    /// Lower bounds of the learning box (`learning.es.min`).
+    /// Lower bounds of the learning box, as the learning resolves it (`[learning] min`,
+    /// `[learning.es] min`, or a tenth of the start gains).
     #[getter]
     fn lower<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        array1(py, &self.learner.config().es.min)
+        array1(py, self.learner.gain_box().0)
     }
 
-    /// Upper bounds of the learning box (`learning.es.max`).
+    /// Upper bounds of the learning box, as the learning resolves it (`[learning] max`,
+    /// `[learning.es] max`, or ten times the start gains).
     #[getter]
     fn upper<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        array1(py, &self.learner.config().es.max)
+        array1(py, self.learner.gain_box().1)
     }
 
     /// The learning controller's name.

@@ -180,6 +180,14 @@ def test_a_python_run_saved_as_a_run_folder_is_checked_against_golden_files(tmp_
         sc.check([mine, pd], golden)
 
 
+def test_the_tuning_problem_box_is_the_one_the_learning_uses(scenarios_dir):
+    # arm7_learn.toml gives its box as [learning] min / max (not [learning.es]).
+    p = ct.load(os.path.join(scenarios_dir, "arm7_learn.toml")).tuning_problem()
+    assert p.lower.shape == p.upper.shape == p.x0.shape == (14,)
+    assert p.lower[0] == 5.13648 and p.upper[-1] == 1.296
+    assert np.all(p.lower < p.x0) and np.all(p.x0 < p.upper)
+
+
 def test_the_tuning_problem_is_the_learning_cost(scenarios_dir):
     sc = ct.loads(short("paper_learn.toml", 2.0), base_dir=scenarios_dir)
     p = sc.tuning_problem()

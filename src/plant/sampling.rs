@@ -341,9 +341,11 @@ mod tests {
         assert_eq!(q.resolution(0), PI / 2.0);
         assert_eq!(q.quantise(0, 0.7), 0.0);
         assert_eq!(q.quantise(0, 0.8), PI / 2.0);
-        assert_eq!(q.quantise(0, -2.4), -PI / 2.0);
-        assert_eq!(q.quantise(1, 0.01234), 0.012);
-        assert_eq!(q.quantise(1, -0.0126), -0.013);
+        assert_eq!(q.quantise(0, -2.3), -PI / 2.0);
+        assert_eq!(q.quantise(0, -2.4), -PI);
+        // 1000 counts per metre: whole millimetres (to rounding of 1e-3 k).
+        assert!((q.quantise(1, 0.01234) - 0.012).abs() < 1e-15);
+        assert!((q.quantise(1, -0.0126) + 0.013).abs() < 1e-15);
         let f = Quantiser::from_counts(&[131072.0], &[false]);
         for i in 0..1000 {
             let x = -3.0 + 0.006_123 * i as f64;
