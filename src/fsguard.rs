@@ -675,6 +675,7 @@ pub fn write_file_atomic(
         f.write_all(bytes).map_err(|e| write_err(path, e))?;
         f.sync_all().map_err(|e| write_err(path, e))?;
         drop(f);
+        touch_staging_marker(&tmp_dir);
         if force {
             return std::fs::rename(&tmp, path).map_err(|e| write_err(path, e));
         }
@@ -1003,6 +1004,50 @@ pub fn create_staging_dir(dir: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Records that the tool has just written into the staging folder `dir`: the marker's
+/// modification time becomes now. Cleanup never removes a folder holding anything newer than
+/// its marker ([`staging_state`]), so a file the user puts into abandoned staging survives.
+pub fn touch_staging_marker(dir: &Path) {
+    if let Ok(f) = std::fs::OpenOptions::new()
+        .write(true)
+        .open(dir.join(STAGING_MARKER_NAME))
+    {
+        let _ = f.set_modified(std::time::SystemTime::now());
+    }
+}
+
+/// Entries of a staging folder looked at before it may be removed.
+const MAX_STAGING_ENTRIES: usize = 1_000_000;
+
+/// The first entry below `dir` (the marker aside) modified after `since`, or a reason the
+/// folder cannot be judged (too many entries, unreadable); `Ok(None)`: nothing newer.
+fn newer_than(dir: &Path, since: std::time::SystemTime) -> Result<Option<PathBuf>, String> {
+    let mut stack = vec![dir.to_path_buf()];
+    let mut seen = 0usize;
+    while let Some(d) = stack.pop() {
+        let rd =
+            std::fs::read_dir(&d).map_err(|e| format!("{} cannot be read: {e}", d.display()))?;
+        for e in rd.flatten() {
+            seen += 1;
+            if seen > MAX_STAGING_ENTRIES {
+                return Err(format!("it holds more than {MAX_STAGING_ENTRIES} entries"));
+            }
+            let p = e.path();
+            if d == dir && e.file_name() == STAGING_MARKER_NAME {
+                continue;
+            }
+            let md = std::fs::symlink_metadata(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            if md.modified().map_or(true, |t| t > since) {
+                return Ok(Some(p));
+            }
+            if md.is_dir() {
+                stack.push(p);
+            }
+        }
+    }
+    Ok(None)
+}
+
 /// What a staging-named entry is, judged by its marker.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum StagingState {
@@ -1064,9 +1109,24 @@ pub fn staging_state(path: &Path) -> StagingState {
     } else {
         None
     };
-    match alive {
-        Some(start) if start == m.proc_start => StagingState::Live,
-        _ => StagingState::Abandoned(m),
+    if let Some(start) = alive {
+        if start == m.proc_start {
+            return StagingState::Live;
+        }
+    }
+    // The tool touches the marker after each of its writes: anything newer is not its own.
+    let since =
+        std::fs::symlink_metadata(path.join(STAGING_MARKER_NAME)).and_then(|md| md.modified());
+    match since
+        .map_err(|e| e.to_string())
+        .and_then(|t| newer_than(path, t))
+    {
+        Ok(None) => StagingState::Abandoned(m),
+        Ok(Some(p)) => StagingState::Unproved(format!(
+            "it holds {}, written after the tool's last write there",
+            p.strip_prefix(path).unwrap_or(&p).display()
+        )),
+        Err(why) => StagingState::Unproved(why),
     }
 }
 

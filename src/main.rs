@@ -57,8 +57,8 @@ enum Command {
     /// Check the robust bound along every PDR run (paper Eq. 19) and compare the predicted
     /// ultimate bound with the measured error over a kappa sweep (paper Eqs. 42-47).
     Bound(BoundArgs),
-    /// Studies: `study tuners` runs every gain tuner on the 2-link, 6-DOF and 7-DOF arms
-    /// (docs/tuners.md).
+    /// Studies: `tuners` (every gain tuner on three arms), `margins` (sampled-data margins of
+    /// the paper controllers), `heldout-plant` (a held-out row as a scenario), `functions`.
     Study(StudyArgs),
     /// Run one measured piece of work for scripts/bench-instructions.sh, which counts its
     /// instructions with callgrind (a closed loop and its bare replay, model torques, a
@@ -124,7 +124,7 @@ struct MarginsArgs {
     /// Folder holding paper_step.toml and paper_sine.toml.
     #[arg(long, default_value = "scenarios")]
     scenarios: PathBuf,
-    /// Three periods and three delays instead of eight each.
+    /// Three periods and three delays instead of 13 each.
     #[arg(long)]
     quick: bool,
     /// Worker threads (default: one per core); the results are the same at any count.

@@ -263,6 +263,7 @@ impl Staging {
             }
             std::fs::create_dir_all(&p).map_err(|e| write_err(&p, e))
         })?;
+        fsguard::touch_staging_marker(&self.dir);
         Ok(p)
     }
 
@@ -275,7 +276,9 @@ impl Staging {
                 self.create_dir(rel)?;
             }
         }
-        std::fs::write(&p, contents).map_err(|e| write_err(&p, e))
+        std::fs::write(&p, contents).map_err(|e| write_err(&p, e))?;
+        fsguard::touch_staging_marker(&self.dir);
+        Ok(())
     }
 
     /// Moves the staging folder into place, with its manifest. A forced replacement first
@@ -321,6 +324,7 @@ impl Staging {
                 let _ = std::fs::remove_dir_all(&aside);
                 return Err(write_err(&self.target, e));
             }
+            fsguard::touch_staging_marker(&aside);
             old = Some(aside);
         }
         if let Err(e) = std::fs::rename(&self.dir, &self.target) {

@@ -264,7 +264,9 @@ impl HeldOutSet {
                 .any(|d| matches!(d, crate::plant::config::DisturbanceConfig::Noise { .. }))
     }
 
-    /// `cfg` on held-out plant `i`, with the values drawn for it.
+    /// `cfg` on held-out plant `i`, with the values drawn for it. The set gives the plant's
+    /// physics (model, perturbations); `cfg` keeps its own timing and sampling (timestep,
+    /// integrator, control period, `[plant.sampling]`).
     pub fn on_plant(
         &self,
         cfg: &ScenarioConfig,
@@ -272,7 +274,14 @@ impl HeldOutSet {
         values: &[f64],
     ) -> Result<ScenarioConfig> {
         let mut c = cfg.clone();
-        c.plant = self.plant.clone();
+        let own = &cfg.plant;
+        c.plant = PlantConfig {
+            timestep: own.timestep,
+            integrator: own.integrator,
+            control_period: own.control_period,
+            sampling: own.sampling.clone(),
+            ..self.plant.clone()
+        };
         crate::sweep::apply_sample(&self.sweep, &mut c.plant, i, values)
             .with_context(|| format!("held-out plant {} of {}", i + 1, self.name))?;
         c.plant.seed = held_out_seed(&self.sweep, i);

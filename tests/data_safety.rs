@@ -2832,6 +2832,22 @@ fn class14() -> Vec<Case> {
         .prep(|d| put(d, &format!(".cobot-track-{DEAD_PID}-0.tmp"), b"mine\n"))
         .succeeds()
         .outputs(&["res"]),
+        Case::new(
+            "a user file put into abandoned staging after the tool's last write stays, and so does the folder",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(staging_folder(&name, Some(valid.clone())))
+        .prep({
+            let n = name.clone();
+            move |d| {
+                // Later than the marker's time by more than any clock tick.
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                put(d, &format!("{n}/my_notes.txt"), b"mine\n")
+            }
+        })
+        .succeeds()
+        .outputs(&["res"]),
         removed(
             "staging proved abandoned (same host and namespace, dead pid) is removed",
             name.clone(),
@@ -2848,16 +2864,18 @@ fn class14() -> Vec<Case> {
         )
         .in_project()
         .prep(move |d| {
+            // The old results first, then the marker: as the tool moves them aside (their
+            // files are older than its last touch of the marker).
             let aside = format!("{name2}.old");
-            put(
-                d,
-                &format!("{aside}/.cobot-track-staging"),
-                valid2.as_bytes(),
-            )?;
             put(
                 d,
                 &format!("{aside}/previous/metrics.json"),
                 b"{\"old\": 1}\n",
+            )?;
+            put(
+                d,
+                &format!("{aside}/.cobot-track-staging"),
+                valid2.as_bytes(),
             )
         })
         .check(|d, o| {

@@ -44,6 +44,14 @@ fn the_out_of_distribution_ranges_are_twice_as_wide_and_off_the_learning_plant()
         );
     }
     assert!(!id.has_random_stream() && ood.has_random_stream());
+    // The set gives the physics; the scenario keeps its own timing and sampling.
+    let cfgs = PaperConfigs::load(&root("scenarios")).unwrap();
+    let hw = cobot_track::margins::hardware_like(&cfgs.step.0);
+    let values = ood.sweep.draw(5);
+    let c = ood.on_plant(&hw, 5, &values).unwrap();
+    assert_eq!(c.plant.sampling.delay, Some(0.001));
+    assert_eq!(c.plant.control_period, hw.plant.control_period);
+    assert!(c.plant.perturbation.payload.is_some());
 }
 
 #[test]

@@ -39,12 +39,14 @@ pub fn write_held_out_plant(
     let sc = c
         .build(&dir)
         .with_context(|| format!("building {} on held-out plant {index}", on.display()))?;
+    // Paths go into a comment: shown escaped, so no character of theirs ends the line.
+    let shown = |p: &Path| format!("{:?}", p.display().to_string());
     let header = format!(
         "# Held-out plant {index} of {} (seed {}), in {}: row index = {index} of the\n\
          # reproduction's heldout CSV for that set. Rerun: cobot-track run THIS_FILE --out DIR\n",
-        set_file.display(),
+        shown(set_file),
         c.plant.seed,
-        on.display()
+        shown(on)
     );
     let text = header + &sc.resolved_toml()?;
     let inputs = [set_file, on];

@@ -25,6 +25,9 @@ pub struct MarginsOptions {
 
 /// `cobot-track study margins`: runs the sweep and writes `out/margins/`.
 pub fn study_margins(out: &Path, opts: &MarginsOptions) -> Result<Outcome> {
+    if let Some(t) = opts.threads {
+        crate::fsguard::cap_count("--threads", t as u64, crate::fsguard::MAX_THREADS)?;
+    }
     let inputs = vec![opts.scenarios.clone()];
     let staging = Staging::create(out, opts.force, "study margins", &refs(&inputs))?;
     let grid = Grid::new(opts.quick);
