@@ -18,6 +18,7 @@ use serde_json::{json, Value};
 
 use crate::learn::LearnRow;
 use crate::scenario::ControllerRun;
+use crate::stats::median;
 
 /// Where claim 4 splits a run: the start-up transient before, the tracking after [s].
 pub const START_UP_S: f64 = 0.5;
@@ -330,19 +331,6 @@ pub fn reading_verdicts(ev: &Evidence) -> Vec<Vec<bool>> {
 /// The claims' verdicts only (in claim order).
 pub fn verdicts(ev: &Evidence) -> Vec<bool> {
     evaluate(ev).iter().map(|c| c.holds).collect()
-}
-
-fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.is_empty() {
-        f64::NAN
-    } else if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
 }
 
 /// The relative change of the median cost from the second-last tenth of the iterations to

@@ -88,11 +88,19 @@ pub fn wilcoxon(d: &[f64]) -> Option<Wilcoxon> {
     })
 }
 
-/// The median of `v` (NaN when empty).
+/// The median of `v`: the middle value, or the mean of the two middle ones (NaN when
+/// empty).
 pub fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(f64::total_cmp);
-    quantile_sorted(&s, 0.5)
+    let m = s.len() / 2;
+    if s.is_empty() {
+        f64::NAN
+    } else if s.len() % 2 == 1 {
+        s[m]
+    } else {
+        0.5 * (s[m - 1] + s[m])
+    }
 }
 
 /// The `q` quantile of sorted values, interpolating linearly between order statistics.
