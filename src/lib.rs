@@ -11,7 +11,7 @@
 //! | foundation | [`error`], [`validate`], [`seeds`], [`output`], [`fsguard`] |
 //! | configuration | [`config`]: what scenario, gains and sweep files declare |
 //! | core (builds without MuJoCo) | [`dynamics`], [`control`], [`reference`], [`run`], [`metrics`], [`stats`], [`tune`], [`plant`]'s trait |
-//! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`holdout`], [`sweep`], [`claims`], [`verdicts`], [`check`] |
+//! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`holdout`], [`sweep`], [`claims`], [`verdicts`], [`baselines`], [`margins`], [`check`] |
 //! | presentation | [`tables`], [`figures`], [`report`], [`render`] |
 //! | pipeline | [`pipeline`]: every command as a library call |
 //!
@@ -34,6 +34,8 @@ pub mod stats;
 pub mod tune;
 pub mod validate;
 
+#[cfg(feature = "mujoco")]
+pub mod baselines;
 #[cfg(feature = "mujoco")]
 pub mod check;
 #[cfg(feature = "mujoco")]

@@ -57,8 +57,10 @@ enum Command {
     /// Check the robust bound along every PDR run (paper Eq. 19) and compare the predicted
     /// ultimate bound with the measured error over a kappa sweep (paper Eqs. 42-47).
     Bound(BoundArgs),
-    /// Studies: `tuners` (every gain tuner on three arms), `margins` (sampled-data margins of
-    /// the paper controllers), `heldout-plant` (a held-out row as a scenario), `functions`.
+    /// Studies: with no subcommand, every study of the reproduction into --out (held-out
+    /// plants and references, baselines, sensitivity, margins, declared-uncertainty bound);
+    /// `tuners` (every gain tuner on three arms), `margins` (sampled-data margins alone),
+    /// `heldout-plant` (a held-out row as a scenario), `functions`.
     Study(StudyArgs),
     /// Run one measured piece of work for scripts/bench-instructions.sh, which counts its
     /// instructions with callgrind (a closed loop and its bare replay, model torques, a
@@ -83,9 +85,38 @@ struct InstructionsArgs {
 }
 
 #[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
 struct StudyArgs {
     #[command(subcommand)]
-    what: StudyCommand,
+    what: Option<StudyCommand>,
+    #[command(flatten)]
+    all: StudyAllArgs,
+}
+
+/// `cobot-track study --out DIR`: every study of the reproduction in one folder.
+#[derive(clap::Args)]
+struct StudyAllArgs {
+    /// Output folder: the reproduction's files plus heldout/, baselines/, references/,
+    /// sensitivity.json, margins/ and uncertainty/.
+    #[arg(long, default_value = "out/study")]
+    out: PathBuf,
+    #[command(flatten)]
+    paper: PaperArgs,
+}
+
+/// What `reproduce` and `study` read and how they write.
+#[derive(clap::Args)]
+struct PaperArgs {
+    /// Folder holding the paper scenarios (paper_learn, _step, _sine) and, for `study`, the
+    /// held-out sets and references.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
+    /// Continue an interrupted learning phase from DIR.checkpoint.json.
+    #[arg(long)]
+    resume: bool,
 }
 
 #[derive(Subcommand)]
@@ -268,22 +299,11 @@ struct ReproduceArgs {
     /// Output folder.
     #[arg(long, default_value = "out/paper")]
     out: PathBuf,
-    /// Folder holding paper_learn.toml, paper_step.toml and paper_sine.toml.
-    #[arg(long, default_value = "scenarios")]
-    scenarios: PathBuf,
-    /// Replace a non-empty output folder.
-    #[arg(long)]
-    force: bool,
-    /// Continue an interrupted learning phase from DIR.checkpoint.json.
-    #[arg(long)]
-    resume: bool,
+    #[command(flatten)]
+    paper: PaperArgs,
     /// Skip the rendering of the PDRF sine run.
     #[arg(long)]
     no_video: bool,
-    /// Skip the sensitivity study (the re-learning under each open choice); the held-out
-    /// evaluation still runs.
-    #[arg(long)]
-    quick: bool,
 }
 
 #[derive(clap::Args)]
@@ -460,9 +480,27 @@ fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
     Ok(Outcome::Done)
 }
 
+fn reproduce_options(
+    p: &PaperArgs,
+    video: bool,
+    studies: bool,
+) -> pipeline::reproduce::ReproduceOptions {
+    pipeline::reproduce::ReproduceOptions {
+        scenarios: p.scenarios.clone(),
+        force: p.force,
+        resume: p.resume,
+        video,
+        studies,
+    }
+}
+
 fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
     use cobot_track::config::learning::LearnScheme;
-    match &a.what {
+    let Some(what) = &a.what else {
+        let opts = reproduce_options(&a.all.paper, false, true);
+        return Ok(pipeline::reproduce::reproduce(&a.all.out, &opts)?);
+    };
+    match what {
         StudyCommand::Tuners(t) => {
             if !t.from.is_empty() {
                 return Ok(pipeline::study::render_from(&t.from, &t.out, t.force)?);
@@ -605,13 +643,7 @@ fn dispatch(command: &Command) -> Result<Outcome> {
             }
         }
         Command::Reproduce(a) => {
-            let opts = pipeline::reproduce::ReproduceOptions {
-                scenarios: a.scenarios.clone(),
-                force: a.force,
-                resume: a.resume,
-                video: !a.no_video,
-                quick: a.quick,
-            };
+            let opts = reproduce_options(&a.paper, !a.no_video, false);
             pipeline::reproduce::reproduce(&a.out, &opts)?
         }
         Command::Bench(a) => cmd_bench(a)?,

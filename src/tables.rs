@@ -337,3 +337,92 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
     }
     s
 }
+
+/// `baselines/baselines.md`: the baselines' gains, then each baseline's verdicts in PDRF's
+/// place (nominal plant, held-out in distribution, out of distribution).
+pub fn baselines_markdown(
+    base: &crate::baselines::Baselines,
+    rows: &[crate::baselines::BaselineVerdict],
+) -> String {
+    let mut s = String::from("# Baselines: learning or high gains?\n\n");
+    let _ = writeln!(
+        s,
+        "- PDR_corner: PDR at the learning box's upper corner, Kp = {:?}, Kd = {:?}.\n\
+         - PDR_matched and CT_matched: PDR and computed torque at the bandwidth of PDRF's \
+         learned gains, W = {} rad/s, zeta = {} (geometric means of the joints' {}).\n\n\
+         Each is judged by the claims' criteria in PDRF's place; claim 1 is about the \
+         learning and does not apply.\n",
+        base.corner.kp,
+        base.corner.kd,
+        sig3(base.bandwidth),
+        sig3(base.damping_ratio),
+        base.per_joint
+            .iter()
+            .map(|p| format!("({} rad/s, {})", sig3(p[0]), sig3(p[1])))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let header: Vec<String> = [
+        "baseline",
+        "claim",
+        "reading",
+        "holds (nominal plant)",
+        "held out, in distribution",
+        "held out, out of distribution",
+    ]
+    .map(String::from)
+    .to_vec();
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.baseline.clone(),
+                r.claim.to_string(),
+                r.reading.clone(),
+                if r.holds { "yes" } else { "no" }.into(),
+                held_out_cell(r.held_out.as_ref()),
+                held_out_cell(r.held_out_ood.as_ref()),
+            ]
+        })
+        .collect();
+    md_table(&mut s, &header, &body);
+    s
+}
+
+/// `references/references.md`: per held-out reference, controller and joint, the RMSE and
+/// the steady-state max |e| on the nominal plant [deg].
+pub fn references_markdown(refs: &[(String, Vec<ControllerRun>)]) -> String {
+    let mut s = String::from(
+        "# Held-out references on the nominal plant\n\nReferences the learning never saw; \
+         PDRF runs the gains learned on the paper's sine.\n\n",
+    );
+    let header: Vec<String> = [
+        "reference",
+        "controller",
+        "joint",
+        "RMSE [deg]",
+        "steady-state max |e| [deg]",
+        "diverged at [s]",
+    ]
+    .map(String::from)
+    .to_vec();
+    let mut body = Vec::new();
+    for (name, runs) in refs {
+        for r in runs {
+            for (j, m) in r.metrics.iter().enumerate() {
+                body.push(vec![
+                    name.clone(),
+                    r.name.clone(),
+                    (j + 1).to_string(),
+                    sig3(m.rmse_deg),
+                    sig3(m.ss_max_abs_deg),
+                    r.diverged
+                        .as_ref()
+                        .map_or("-".into(), |d| format!("{}", d.time)),
+                ]);
+            }
+        }
+    }
+    md_table(&mut s, &header, &body);
+    s
+}

@@ -306,6 +306,51 @@ pub struct PlantRecord {
     pub metrics: Vec<(String, f64)>,
     /// Per claim: the verdict (`holds`), then the verdict under each reading.
     pub verdicts: Vec<Vec<bool>>,
+    /// Per baseline of [`Extras::baselines`], the same verdicts with the baseline in PDRF's
+    /// place. Claim 1 (about the learning) does not apply to a baseline: its entry is
+    /// left out of every output.
+    pub baseline_verdicts: Vec<Vec<Vec<bool>>>,
+}
+
+/// What a held-out plant runs besides the claims' controllers on the step and sine.
+#[derive(Debug, Clone, Default)]
+pub struct Extras {
+    /// Controllers added to the step and sine runs and judged in PDRF's place.
+    pub baselines: Vec<ControllerConfig>,
+    /// References the learning never saw: (name, scenario, its folder), run with
+    /// [`REFERENCE_CONTROLLERS`] (those of the scenario and of `baselines`).
+    pub references: Vec<(String, ScenarioConfig, PathBuf)>,
+}
+
+/// The controllers the held-out step and sine runs keep: the claims' and the baselines'.
+pub const JUDGED: [&str; 6] = [
+    "PD",
+    "PDR",
+    "PDRF",
+    "PDR_corner",
+    "PDR_matched",
+    "CT_matched",
+];
+
+/// The controllers a held-out reference runs.
+pub const REFERENCE_CONTROLLERS: [&str; 4] = ["PDR", "PDRF", "PDR_corner", "CT_matched"];
+
+/// `cfg` with the learned `gains` in PDRF, only the controllers in `keep`, and the
+/// `extra` controllers among `keep` (or all of them when `keep` is empty) appended.
+pub fn with_extras(
+    cfg: &ScenarioConfig,
+    gains: &FeedbackGains,
+    keep: &[&str],
+    extra: &[ControllerConfig],
+) -> ScenarioConfig {
+    let mut c = with_gains(cfg, gains, keep);
+    c.controllers.extend(
+        extra
+            .iter()
+            .filter(|k| keep.is_empty() || keep.contains(&k.name()))
+            .cloned(),
+    );
+    c
 }
 
 /// The metrics a held-out row records of one scenario's runs.
@@ -319,6 +364,7 @@ fn run_metrics(what: &str, runs: &[ControllerRun], out: &mut Vec<(String, f64)>)
         ));
         for (j, m) in r.metrics.iter().enumerate() {
             let k = format!("{what}_{}_j{}", r.name, j + 1);
+            out.push((format!("{k}_rmse_deg"), m.rmse_deg));
             out.push((format!("{k}_ss_max_abs_deg"), m.ss_max_abs_deg));
             out.push((format!("{k}_ss_mean_abs_deg"), m.ss_mean_abs_deg));
             if what == "step" {
@@ -329,24 +375,48 @@ fn run_metrics(what: &str, runs: &[ControllerRun], out: &mut Vec<(String, f64)>)
     }
 }
 
-/// One held-out plant: its metrics and the verdicts of claims 1 to 5 under every reading.
+/// The claims' verdicts under every reading on step and sine runs, without a learning
+/// (claim 1's entries are then its test on no iterations: callers replace or drop them).
+pub fn judge_runs(step: &[ControllerRun], sine: &[ControllerRun]) -> Vec<Vec<bool>> {
+    claims::reading_verdicts(&Evidence {
+        learning: &[],
+        step,
+        sine,
+        sine_limited: None,
+    })
+}
+
+/// One held-out plant: its metrics and the verdicts of claims 1 to 5 under every reading,
+/// for PDRF and for each baseline of `extras`.
 fn judge_plant(
     cfgs: &PaperConfigs,
     set: &HeldOutSet,
     i: usize,
     gains: &FeedbackGains,
     nominal: &FeedbackGains,
+    extras: &Extras,
 ) -> Result<PlantRecord> {
     let values = set.sweep.draw(i);
-    let on_plant = |c: &ScenarioConfig| set.on_plant(&with_gains(c, gains, &CLAIMED), i, &values);
-    let step = run(&on_plant(&cfgs.step.0)?, &cfgs.step.1, "held-out step")?;
-    let sine = run(&on_plant(&cfgs.sine.0)?, &cfgs.sine.1, "held-out sine")?;
-    let mut v = claims::reading_verdicts(&Evidence {
-        learning: &[],
-        step: &step,
-        sine: &sine,
-        sine_limited: None,
-    });
+    let on_plant = |c: &ScenarioConfig, keep: &[&str]| {
+        set.on_plant(&with_extras(c, gains, keep, &extras.baselines), i, &values)
+    };
+    let mut step = run(
+        &on_plant(&cfgs.step.0, &JUDGED)?,
+        &cfgs.step.1,
+        "held-out step",
+    )?;
+    let mut sine = run(
+        &on_plant(&cfgs.sine.0, &JUDGED)?,
+        &cfgs.sine.1,
+        "held-out sine",
+    )?;
+    let judge = judge_runs;
+    let mut v = judge(&step, &sine);
+    let baseline_verdicts: Vec<Vec<Vec<bool>>> = extras
+        .baselines
+        .iter()
+        .map(|b| crate::baselines::as_pdrf(&mut step, &mut sine, b.name(), judge))
+        .collect();
     let lc = set.on_plant(&cfgs.learn.0, i, &values)?;
     let q_nominal = learning_cost(&lc, &cfgs.learn.1, nominal)?;
     let q_learned = learning_cost(&lc, &cfgs.learn.1, gains)?;
@@ -365,12 +435,17 @@ fn judge_plant(
     ];
     run_metrics("step", &step, &mut metrics);
     run_metrics("sine", &sine, &mut metrics);
+    for (name, c, dir) in &extras.references {
+        let runs = run(&on_plant(c, &REFERENCE_CONTROLLERS)?, dir, name)?;
+        run_metrics(name, &runs, &mut metrics);
+    }
     Ok(PlantRecord {
         index: i,
         seed: held_out_seed(&set.sweep, i),
         values,
         metrics,
         verdicts: v,
+        baseline_verdicts,
     })
 }
 
@@ -380,63 +455,86 @@ pub fn held_out(
     set: &HeldOutSet,
     gains: &FeedbackGains,
     n: usize,
+    extras: &Extras,
 ) -> Result<Vec<PlantRecord>> {
     let nominal = nominal_gains(&cfgs.learn.0)?;
     (0..n)
         .into_par_iter()
-        .map(|i| judge_plant(cfgs, set, i, gains, &nominal))
+        .map(|i| judge_plant(cfgs, set, i, gains, &nominal, extras))
         .collect()
 }
 
 /// Per claim, the fraction of plants on which it holds: first the verdict, then each
 /// reading (`None` for no plants).
 pub fn fractions(records: &[PlantRecord]) -> Vec<Vec<Option<HeldOut>>> {
+    fractions_of(records, |r| &r.verdicts)
+}
+
+/// [`fractions`] of baseline `b` (claim 1 included; it does not apply to a baseline).
+pub fn baseline_fractions(records: &[PlantRecord], b: usize) -> Vec<Vec<Option<HeldOut>>> {
+    fractions_of(records, |r| &r.baseline_verdicts[b])
+}
+
+fn fractions_of(
+    records: &[PlantRecord],
+    of: impl Fn(&PlantRecord) -> &Vec<Vec<bool>>,
+) -> Vec<Vec<Option<HeldOut>>> {
     let n = records.len();
     let Some(first) = records.first() else {
         return Vec::new();
     };
-    first
-        .verdicts
+    of(first)
         .iter()
         .enumerate()
         .map(|(c, row)| {
             (0..row.len())
-                .map(|k| {
-                    HeldOut::from_counts(records.iter().filter(|r| r.verdicts[c][k]).count(), n)
-                })
+                .map(|k| HeldOut::from_counts(records.iter().filter(|r| of(r)[c][k]).count(), n))
                 .collect()
         })
         .collect()
 }
 
 /// A held-out set as CSV: index, seed, one column per drawn parameter (named by its
-/// target), every metric, and every verdict (`claim1`, `claim1_reading1`, ...).
-pub fn held_out_csv(set: &HeldOutSet, records: &[PlantRecord]) -> String {
+/// target), every metric, every verdict (`claim1`, `claim1_reading1`, ...), and each
+/// baseline's verdicts on claims 2 to 5 (`PDR_corner_claim2`, ...), in `baselines`' order.
+pub fn held_out_csv(set: &HeldOutSet, records: &[PlantRecord], baselines: &[&str]) -> String {
     let mut out = String::from("index,seed");
     for p in &set.sweep.parameters {
         out.push(',');
         out.push_str(&p.target);
     }
+    let header = |out: &mut String, prefix: &str, rows: &[Vec<bool>], from: usize| {
+        for (c, row) in rows.iter().enumerate().skip(from) {
+            out.push_str(&format!(",{prefix}claim{}", c + 1));
+            for k in 1..row.len() {
+                out.push_str(&format!(",{prefix}claim{}_reading{k}", c + 1));
+            }
+        }
+    };
     if let Some(r) = records.first() {
         for (k, _) in &r.metrics {
             out.push(',');
             out.push_str(k);
         }
-        for (c, row) in r.verdicts.iter().enumerate() {
-            out.push_str(&format!(",claim{}", c + 1));
-            for k in 1..row.len() {
-                out.push_str(&format!(",claim{}_reading{k}", c + 1));
-            }
+        header(&mut out, "", &r.verdicts, 0);
+        for (b, rows) in baselines.iter().zip(&r.baseline_verdicts) {
+            header(&mut out, &format!("{b}_"), rows, 1);
         }
     }
     out.push('\n');
+    let bits = |out: &mut String, rows: &[Vec<bool>]| {
+        for b in rows.iter().flatten() {
+            out.push_str(if *b { ",1" } else { ",0" });
+        }
+    };
     for r in records {
         out.push_str(&format!("{},{}", r.index, r.seed));
         for v in r.values.iter().chain(r.metrics.iter().map(|(_, v)| v)) {
             out.push_str(&format!(",{v:e}"));
         }
-        for b in r.verdicts.iter().flatten() {
-            out.push_str(if *b { ",1" } else { ",0" });
+        bits(&mut out, &r.verdicts);
+        for rows in r.baseline_verdicts.iter().take(baselines.len()) {
+            bits(&mut out, rows.get(1..).unwrap_or_default());
         }
         out.push('\n');
     }
@@ -812,11 +910,13 @@ mod tests {
                 .num_threads(t)
                 .build()
                 .unwrap()
-                .install(|| held_out(&cfgs, &set, &file.final_gains, 4).unwrap())
+                .install(|| {
+                    held_out(&cfgs, &set, &file.final_gains, 4, &Extras::default()).unwrap()
+                })
         };
         let (a, b) = (on(1), on(2));
         // Bit for bit (the CSV writes every number in round-trip form; NaN != NaN).
-        assert_eq!(held_out_csv(&set, &a), held_out_csv(&set, &b));
+        assert_eq!(held_out_csv(&set, &a, &[]), held_out_csv(&set, &b, &[]));
         assert_eq!(fractions(&a), fractions(&b));
         let f = fractions(&a);
         // Claims 1 to 5 with 2, 1, 2, 3 and 2 readings beside the verdict.
@@ -827,7 +927,7 @@ mod tests {
             .flatten()
             .all(|h| h.as_ref().is_some_and(|h| h.n == 4)));
         // One CSV row per plant, the seed representable in TOML, a column per parameter.
-        let csv = held_out_csv(&set, &a);
+        let csv = held_out_csv(&set, &a, &[]);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 5);
         let header: Vec<&str> = lines[0].split(',').collect();

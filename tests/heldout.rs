@@ -1,12 +1,13 @@
 //! The reproduction's held-out sets: the out-of-distribution set is wider than and off the
 //! in-distribution one, a CSV row reruns as a stand-alone scenario with the same numbers
-//! (`study heldout-plant`), and bad requests fail cleanly without touching any file.
+//! (`study heldout-plant`), the baselines are judged in PDRF's place and the held-out
+//! references recorded per plant, and bad requests fail cleanly without touching any file.
 #![cfg(feature = "mujoco")]
 
 mod common;
 
 use cobot_track::config::learning::GainsFile;
-use cobot_track::verdicts::{held_out, held_out_csv, HeldOutSet, PaperConfigs};
+use cobot_track::verdicts::{held_out, held_out_csv, Extras, HeldOutSet, PaperConfigs};
 use common::{assert_clean_failure, root, run};
 
 fn set(name: &str, file: &str) -> HeldOutSet {
@@ -60,8 +61,8 @@ fn a_held_out_row_reruns_as_a_stand_alone_scenario_with_the_same_numbers() {
     let ood = set("out_of_distribution", "paper_heldout_ood.toml");
     let text = std::fs::read_to_string(root("scenarios/paper_gains.toml")).unwrap();
     let gains: GainsFile = toml::from_str(&text).unwrap();
-    let records = held_out(&cfgs, &ood, &gains.final_gains, 3).unwrap();
-    let csv = held_out_csv(&ood, &records);
+    let records = held_out(&cfgs, &ood, &gains.final_gains, 3, &Extras::default()).unwrap();
+    let csv = held_out_csv(&ood, &records, &[]);
     assert_eq!(csv.lines().count(), 4);
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("plant2.toml");
@@ -161,4 +162,59 @@ fn bad_held_out_requests_fail_cleanly() {
         assert_clean_failure(&run(&a), needle);
         assert!(!out.exists(), "{args:?} left a file");
     }
+}
+
+#[test]
+fn a_baseline_with_the_learned_gains_is_judged_exactly_as_pdrf() {
+    // With the box's corner at the learned gains, PDR_corner is PDRF's law with PDRF's
+    // gains: the same runs, so the same verdicts and metrics, bit for bit.
+    let cfgs = PaperConfigs::load(&root("scenarios")).unwrap();
+    let ood = set("out_of_distribution", "paper_heldout_ood.toml");
+    let text = std::fs::read_to_string(root("scenarios/paper_gains.toml")).unwrap();
+    let g: GainsFile = toml::from_str(&text).unwrap();
+    let learned = g.final_gains;
+    let hi: Vec<f64> = (0..2)
+        .flat_map(|j| [learned.kp[j], learned.kd[j]])
+        .collect();
+    let b = cobot_track::baselines::baselines(&learned, &hi, &[1.0, 0.2], &cfgs.sine.0).unwrap();
+    let (dir, quintic) = (root("scenarios"), "paper_quintic.toml");
+    let (qc, qd) = cobot_track::config::scenario::ScenarioConfig::load(&dir.join(quintic)).unwrap();
+    let extras = Extras {
+        baselines: b.controllers.clone(),
+        references: vec![("quintic".into(), qc, qd)],
+    };
+    let records = held_out(&cfgs, &ood, &learned, 2, &extras).unwrap();
+    let metric = |r: &cobot_track::verdicts::PlantRecord, k: &str| {
+        r.metrics
+            .iter()
+            .find(|(n, _)| n == k)
+            .unwrap_or_else(|| panic!("no {k}"))
+            .1
+    };
+    for r in &records {
+        assert_eq!(r.baseline_verdicts.len(), 3);
+        // Claims 2 to 5: PDR_corner's verdicts are PDRF's.
+        assert_eq!(r.baseline_verdicts[0][1..], r.verdicts[1..]);
+        for k in [
+            "sine_{}_j1_ss_max_abs_deg",
+            "step_{}_effort",
+            "quintic_{}_j2_rmse_deg",
+        ] {
+            let (a, c) = (k.replace("{}", "PDRF"), k.replace("{}", "PDR_corner"));
+            assert_eq!(metric(r, &a).to_bits(), metric(r, &c).to_bits(), "{k}");
+        }
+        // Computed torque at the matched bandwidth is another controller.
+        assert_ne!(
+            metric(r, "sine_CT_matched_j1_ss_max_abs_deg"),
+            metric(r, "sine_PDRF_j1_ss_max_abs_deg")
+        );
+    }
+    let csv = held_out_csv(&ood, &records, &cobot_track::baselines::NAMES);
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert!(header.contains(&"PDR_corner_claim3_reading1"), "{header:?}");
+    assert!(!header.contains(&"PDR_corner_claim1"));
+    assert!(csv
+        .lines()
+        .skip(1)
+        .all(|l| l.split(',').count() == header.len()));
 }

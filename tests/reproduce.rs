@@ -1,5 +1,6 @@
-//! The main job end to end: `reproduce` writes the claims, the paper's figures, the report
-//! and the render of the PDRF sine run.
+//! The main job end to end: `reproduce` writes the claims on the nominal plant, the paper's
+//! figures, the report and the render of the PDRF sine run; `study` adds every study (held-out
+//! plants and references, baselines, sensitivity, margins) to the same files.
 #![cfg(feature = "mujoco")]
 
 mod common;
@@ -48,6 +49,15 @@ fn check_claim(c: &serde_json::Value, variants: usize) {
             c["measured"]
         );
     }
+    if variants == 0 {
+        // The main job: the nominal plant only, the studies named where they are.
+        assert!(
+            c["held_out"].is_null() && c["held_out_ood"].is_null(),
+            "claim {id}"
+        );
+        assert!(c["sensitivity"].as_array().unwrap().is_empty());
+        return;
+    }
     let h = &c["held_out"];
     let (frac, n) = (h["fraction"].as_f64().unwrap(), h["n"].as_u64().unwrap());
     let (lo, hi) = (
@@ -79,36 +89,13 @@ fn reproduce_writes_claims_figures_report_and_render() {
         serde_json::from_str(&std::fs::read_to_string(out.join("claims.json")).unwrap()).unwrap();
     let claims = claims.as_array().unwrap();
     assert_eq!(claims.len(), 5);
-    let variants = cobot_track::verdicts::variants().len();
     for (i, c) in claims.iter().enumerate() {
         assert_eq!(c["id"].as_u64().unwrap(), i as u64 + 1);
-        check_claim(c, variants);
+        check_claim(c, 0);
     }
     // Claim 1 is the learning acceptance: the cost falls below a fifth of the first.
     let m1 = &claims[0]["measured"];
     assert!(m1["last_over_first"].as_f64().unwrap() <= 0.2, "{m1}");
-    // Some open choice changes some verdict (the audit found several).
-    let changed = claims.iter().any(|c| {
-        c["sensitivity"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .any(|v| v["holds"] != c["holds"])
-    });
-    assert!(changed, "no variant changes any verdict");
-    let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
-    assert!(
-        md.contains("| 3 |") && md.contains("| variant | claim 1 |"),
-        "{md}"
-    );
-    // One row per variant plus the baseline.
-    let sens_rows = md
-        .lines()
-        .skip_while(|l| !l.starts_with("| variant"))
-        .skip(2)
-        .take_while(|l| l.starts_with('|'))
-        .count();
-    assert_eq!(sens_rows, variants + 1, "{md}");
     for f in [
         "fig01_learning_cost",
         "fig02_step_joint1",
@@ -140,6 +127,8 @@ fn reproduce_writes_claims_figures_report_and_render() {
         "raw JSON in the report"
     );
     assert!(html.contains("<figcaption>Fig. 2: 10-degree step response of joint 1"));
+    // The studies are named, and not run.
+    assert!(html.contains("cobot-track study --out DIR"), "{html}");
     for sub in [
         "learn/gains.toml",
         "learn/learning.csv",
@@ -147,9 +136,11 @@ fn reproduce_writes_claims_figures_report_and_render() {
         "sine/PDRF.csv",
         "sine/report.html",
         "sine_limited/metrics.json",
-        "sensitivity.json",
     ] {
         assert!(out.join(sub).is_file(), "missing {sub}");
+    }
+    for absent in ["sensitivity.json", "heldout", "margins", "baselines"] {
+        assert!(!out.join(absent).exists(), "{absent} in the main job");
     }
     assert!(!dir.path().join("paper.checkpoint.json").exists());
     check_layout_in_chromium(&out.join("report.html"));
@@ -320,33 +311,138 @@ fn check_held_out_csvs(out: &std::path::Path, claims: &serde_json::Value) {
 
 #[test]
 #[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
-fn reproduce_quick_skips_the_sensitivity_study() {
+fn study_writes_every_study_beside_the_reproduction() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("paper");
-    let r = run(&[
-        "reproduce",
-        "--quick",
-        "--no-video",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = dir.path().join("study");
+    let r = run(&["study", "--out", out.to_str().unwrap()]);
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
-    assert!(
-        r.stdout.contains("sensitivity study skipped (--quick)"),
-        "{}",
-        r.stdout
-    );
     let claims: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("claims.json")).unwrap()).unwrap();
+    let variants = cobot_track::verdicts::variants().len();
     for c in claims.as_array().unwrap() {
-        assert!(c["sensitivity"].as_array().unwrap().is_empty());
-        assert!(c["held_out"]["n"].as_u64().unwrap() >= 200);
-        check_readings(c);
+        check_claim(c, variants);
     }
+    // The nominal verdicts are the main job's: the studies add, they change nothing.
+    let changed = claims.as_array().unwrap().iter().any(|c| {
+        c["sensitivity"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|v| v["holds"] != c["holds"])
+    });
+    assert!(changed, "no variant changes any verdict");
     check_held_out_csvs(&out, &claims);
     let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
-    assert!(md.contains("sensitivity study was skipped"), "{md}");
-    assert!(!out.join("sensitivity.json").exists());
+    assert!(md.contains("| variant | claim 1 |"), "{md}");
+    let sens_rows = md
+        .lines()
+        .skip_while(|l| !l.starts_with("| variant"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .count();
+    assert_eq!(sens_rows, variants + 1, "{md}");
+    check_baselines(&out);
+    check_references(&out);
+    let margins: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("margins/margins.json")).unwrap())
+            .unwrap();
+    for c in ["PD", "PDR", "PDRF", "CT"] {
+        let m = &margins[c];
+        assert!(
+            m.get("max_stable_period_s").is_some() && m.get("max_stable_delay_s").is_some(),
+            "{c}: {m}"
+        );
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for link in [
+        "heldout/paired.md",
+        "baselines/baselines.md",
+        "references/references.md",
+        "margins/margins.md",
+        "sensitivity.json",
+    ] {
+        assert!(report.contains(link), "the report does not link {link}");
+        assert!(out.join(link).is_file(), "missing {link}");
+    }
+}
+
+/// baselines.json: three baselines, claims 2 to 5 under every reading, each judged on the
+/// nominal plant and on both held-out sets (200 plants each), and the matched bandwidth
+/// recomputes from the per-joint figures.
+fn check_baselines(out: &std::path::Path) {
+    let b: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("baselines/baselines.json")).unwrap(),
+    )
+    .unwrap();
+    let rows = b["verdicts"].as_array().unwrap();
+    for name in ["PDR_corner", "PDR_matched", "CT_matched"] {
+        let mine: Vec<_> = rows.iter().filter(|r| r["baseline"] == name).collect();
+        let claims: std::collections::BTreeSet<u64> =
+            mine.iter().map(|r| r["claim"].as_u64().unwrap()).collect();
+        assert_eq!(claims, [2, 3, 4, 5].into(), "{name}");
+        for r in mine {
+            assert!(r["holds"].is_boolean(), "{r}");
+            assert!(r["held_out"]["n"].as_u64().unwrap() >= 200, "{r}");
+            assert!(r["held_out_ood"]["n"].as_u64().unwrap() >= 200, "{r}");
+        }
+    }
+    let per: Vec<f64> = b["matched"]["per_joint_bandwidth_damping_ratio"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p[0].as_f64().unwrap())
+        .collect();
+    let w = b["matched"]["bandwidth_rad_s"].as_f64().unwrap();
+    assert!(
+        (w - (per[0] * per[1]).sqrt()).abs() < 1e-9 * w,
+        "{w} vs {per:?}"
+    );
+    // The corner is the learning box's upper corner (paper_learn.toml).
+    assert_eq!(b["corner"]["kp"], serde_json::json!([2000.0, 500.0]));
+    let paired: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("heldout/paired.json")).unwrap())
+            .unwrap();
+    for base in ["PDR_corner", "PDR_matched", "CT_matched"] {
+        assert!(
+            paired.as_array().unwrap().iter().any(|r| r["b"] == base
+                && r["set"] == "out_of_distribution"
+                && r["n"].as_u64().unwrap() > 0),
+            "no paired rows against {base}"
+        );
+    }
+}
+
+/// references.json: both held-out references on the nominal plant, every controller of
+/// their scenarios, finite metrics; their per-plant metrics in the in-distribution CSV.
+fn check_references(out: &std::path::Path) {
+    let r: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("references/references.json")).unwrap(),
+    )
+    .unwrap();
+    for reference in ["multisine", "quintic"] {
+        let runs: Vec<_> = r
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|x| x["reference"] == reference)
+            .collect();
+        assert_eq!(runs.len(), 4, "{reference}: PD, PDR, CT, PDRF");
+        for x in runs {
+            let j = x["joints"].as_array().unwrap();
+            assert_eq!(j.len(), 2);
+            assert!(j
+                .iter()
+                .all(|m| m["rmse_deg"].as_f64().unwrap().is_finite()));
+        }
+    }
+    let csv = std::fs::read_to_string(out.join("heldout/in_distribution.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "multisine_PDRF_j1_rmse_deg",
+        "quintic_CT_matched_j2_ss_max_abs_deg",
+    ] {
+        assert!(header.split(',').any(|h| h == col), "no column {col}");
+    }
 }
 
 #[test]

@@ -62,7 +62,7 @@ const RESAMPLES: usize = 2000;
 const BOOTSTRAP_SEED: u64 = 2026;
 
 /// The metrics compared pair by pair: (CSV metric after the controller name, what it is).
-const PAIRED_METRICS: [(&str, &str); 7] = [
+const PAIRED_METRICS: [(&str, &str); 11] = [
     (
         "sine_{}_j1_ss_max_abs_deg",
         "sine, joint 1, steady-state max |e| [deg]",
@@ -88,10 +88,32 @@ const PAIRED_METRICS: [(&str, &str); 7] = [
         "step, joint 2, steady-state mean |e| [deg]",
     ),
     ("sine_{}_effort", "sine, effort [N^2 m^2 s]"),
+    (
+        "multisine_{}_j1_rmse_deg",
+        "held-out multi-sine, joint 1, RMSE [deg]",
+    ),
+    (
+        "multisine_{}_j2_rmse_deg",
+        "held-out multi-sine, joint 2, RMSE [deg]",
+    ),
+    (
+        "quintic_{}_j1_ss_max_abs_deg",
+        "held-out quintic move, joint 1, steady-state max |e| [deg]",
+    ),
+    (
+        "quintic_{}_j2_ss_max_abs_deg",
+        "held-out quintic move, joint 2, steady-state max |e| [deg]",
+    ),
 ];
 
 /// The pairs of controllers compared: (a, b), differences a - b.
-const PAIRS: [(&str, &str); 2] = [("PDRF", "PDR"), ("PDRF", "PD")];
+const PAIRS: [(&str, &str); 5] = [
+    ("PDRF", "PDR"),
+    ("PDRF", "PD"),
+    ("PDRF", "PDR_corner"),
+    ("PDRF", "PDR_matched"),
+    ("PDRF", "CT_matched"),
+];
 
 /// One metric of one pair over one set's plants.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -110,7 +132,9 @@ pub struct PairedRow {
     pub wilcoxon: Option<crate::stats::Wilcoxon>,
 }
 
-/// Paired statistics of every pair and metric over a set's plants (docs/metrics.md).
+/// Paired statistics of every pair and metric over a set's plants (docs/metrics.md); a
+/// pair and metric that no plant records (a controller or reference the set does not run)
+/// gives no row.
 pub fn paired_rows(set: &str, records: &[crate::verdicts::PlantRecord]) -> Vec<PairedRow> {
     let get = |r: &crate::verdicts::PlantRecord, key: &str| {
         r.metrics.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
@@ -124,6 +148,12 @@ pub fn paired_rows(set: &str, records: &[crate::verdicts::PlantRecord]) -> Vec<P
                 .filter_map(|r| Some(get(r, &ka)? - get(r, &kb)?))
                 .filter(|v| v.is_finite())
                 .collect();
+            let recorded = records
+                .first()
+                .is_some_and(|r| get(r, &ka).and(get(r, &kb)).is_some());
+            if !recorded {
+                continue;
+            }
             out.push(PairedRow {
                 set: set.into(),
                 a: a.into(),

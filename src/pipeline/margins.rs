@@ -31,20 +31,32 @@ pub fn study_margins(out: &Path, opts: &MarginsOptions) -> Result<Outcome> {
     let inputs = vec![opts.scenarios.clone()];
     let staging = Staging::create(out, opts.force, "study margins", &refs(&inputs))?;
     let grid = Grid::new(opts.quick);
-    let m = margins(&opts.scenarios, &grid, opts.threads)?;
-    staging.write(
-        "margins/margins.json",
-        serde_json::to_string_pretty(&m)? + "\n",
-    )?;
-    let md = table(&m, &grid);
-    staging.write("margins/margins.md", &md)?;
-    let (png, svg) = figures::render(&figure(&m))?;
-    staging.write("margins/margins.png", &png)?;
-    staging.write("margins/margins.svg", svg)?;
+    let md = write_margins(&staging, &opts.scenarios, &grid, opts.threads)?;
     let dir = staging.commit()?;
     print!("{md}");
     println!("wrote {}", dir.join("margins").display());
     Ok(Outcome::Done)
+}
+
+/// Runs the margins sweep of the paper scenarios in `scenarios` and writes margins/ into
+/// `staging`; returns the table.
+pub fn write_margins(
+    staging: &Staging,
+    scenarios: &Path,
+    grid: &Grid,
+    threads: Option<usize>,
+) -> Result<String> {
+    let m = margins(scenarios, grid, threads)?;
+    staging.write(
+        "margins/margins.json",
+        serde_json::to_string_pretty(&m)? + "\n",
+    )?;
+    let md = table(&m, grid);
+    staging.write("margins/margins.md", &md)?;
+    let (png, svg) = figures::render(&figure(&m))?;
+    staging.write("margins/margins.png", &png)?;
+    staging.write("margins/margins.svg", svg)?;
+    Ok(md)
 }
 
 fn ms(v: Option<f64>) -> String {

@@ -29,6 +29,7 @@ pub mod model;
 pub mod render;
 pub mod reproduce;
 pub mod run;
+pub mod studies;
 pub mod study;
 pub mod sweep;
 

@@ -7,9 +7,8 @@ use std::path::{Path, PathBuf};
 use super::learn::{learn_into, print_learning, LearnOptions};
 use super::run::{run_into, RunOutput};
 use super::{refs, write_figures, Outcome};
-use crate::claims::{self, Claim, Evidence, VariantVerdict};
+use crate::claims::{self, Claim, Evidence};
 use crate::config::controller::ControllerConfig;
-use crate::config::controller::FeedbackGains;
 use crate::config::scenario::ScenarioConfig;
 use crate::error::{Context, Result};
 use crate::figures::{self, Figure};
@@ -19,7 +18,7 @@ use crate::plant::Plant;
 use crate::render::{render_run, RenderOptions};
 use crate::report::{self, Block, Report};
 use crate::scenario::Scenario;
-use crate::verdicts::{self, PaperConfigs, VariantOutcome};
+use crate::verdicts::{self, VariantOutcome};
 
 /// Options of the reproduction.
 #[derive(Debug, Clone)]
@@ -31,8 +30,10 @@ pub struct ReproduceOptions {
     pub resume: bool,
     /// Render the PDRF sine run.
     pub video: bool,
-    /// Skip the sensitivity study (the held-out evaluation still runs).
-    pub quick: bool,
+    /// Run the studies beyond the paper's experiment as well (`cobot-track study`): the
+    /// held-out sets, references and baselines, the sensitivity variants, the sampled-data
+    /// margins and the bound from declared uncertainty.
+    pub studies: bool,
 }
 
 /// Points the PDRF controllers of a loaded bundled scenario at freshly learned gains, and
@@ -72,39 +73,25 @@ fn load_paper(scenarios: &Path) -> Result<(Scenario, Comparisons, Vec<PathBuf>)>
     Ok((learn_sc, comparisons, inputs))
 }
 
-/// `cobot-track reproduce` into the folder `out`.
+/// `cobot-track reproduce` (and, with `studies`, `cobot-track study`) into the folder `out`.
 pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     let started = std::time::Instant::now();
-    let (learn_sc, comparisons, inputs) = load_paper(&opts.scenarios)?;
+    let (learn_sc, comparisons, mut inputs) = load_paper(&opts.scenarios)?;
+    if opts.studies {
+        inputs.extend(super::studies::Beyond::inputs(&opts.scenarios));
+    }
     let checkpoint = checkpoint_path(out);
     crate::fsguard::check_output_vs_inputs(&checkpoint, &refs(&inputs))?;
-    let staging = Staging::create(out, opts.force, "reproduce", &refs(&inputs))?;
-    let beyond = Beyond::plan(&opts.scenarios, opts.quick)?;
-    println!(
-        "== learning PDRF's gains ({})",
-        opts.scenarios.join("paper_learn.toml").display()
-    );
-    let early = beyond.early();
-    if !early.is_empty() {
-        println!(
-            "   alongside: the {} sensitivity variants that do not start from its result",
-            early.len()
-        );
-    }
-    let learn_opts = LearnOptions {
-        resume: opts.resume,
-        iterations: None,
+    let what = if opts.studies { "study" } else { "reproduce" };
+    let staging = Staging::create(out, opts.force, what, &refs(&inputs))?;
+    let beyond = match opts.studies {
+        true => Some(super::studies::Beyond::plan(&opts.scenarios)?),
+        false => None,
     };
-    // The learning is sequential: the variants that need nothing of it use the other core.
-    let (learned, early) = rayon::join(
-        || learn_into(learn_sc, &staging, "learn/", &checkpoint, &learn_opts),
-        || verdicts::sensitivity(&beyond.cfgs, &early, None, &super::interrupted),
-    );
-    let Some(learner) = learned? else {
+    let phase = learn_phase(learn_sc, beyond.as_ref(), &staging, &checkpoint, opts)?;
+    let Some((learner, early)) = phase else {
         return Ok(Outcome::Interrupted);
     };
-    let early = early?;
-    print_learning(&learner);
     let gains = std::path::absolute(staging.path().join("learn/gains.toml"))
         .map_err(|e| crate::error::Error::io(staging.path(), e))?;
     let mut all = Vec::new();
@@ -121,32 +108,27 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         sine: &sine.runs,
         sine_limited: Some((&limited.runs, &verdicts::TORQUE_LIMITS)),
     });
-    let outcomes = beyond.judge(&learner, early, &mut claims, &staging)?;
-    if !outcomes.is_empty() {
+    if let Some(b) = &beyond {
+        let outcomes = b.judge(&learner, early, &mut claims, &staging)?;
         staging.write(
             "sensitivity.json",
-            serde_json::to_string_pretty(&sensitivity_document(&outcomes))? + "\n",
+            serde_json::to_string_pretty(&super::studies::sensitivity_document(&outcomes))? + "\n",
         )?;
     }
     staging.write("claims.json", serde_json::to_string_pretty(&claims)? + "\n")?;
     staging.write("claims.md", crate::tables::claims_markdown(&claims))?;
     let figs = write_figures(&staging, "", paper_figures(&learner, step, sine))?;
-    let rep = reproduction_report(&claims, &figs, &learner, step, sine);
-    staging.write("report.md", rep.to_markdown())?;
-    staging.write("report.html", rep.to_html())?;
     if opts.video {
         render_pdrf(sine, &staging)?;
     }
-    println!("== the robust bound (paper Eqs. 19, 42-47)");
-    let kappas = super::bound::DEFAULT_KAPPAS;
-    let entries = [sine, step]
-        .iter()
-        .map(|r| super::bound::analyse(&r.scenario, &r.runs, &kappas))
-        .collect::<Result<Vec<_>>>()?;
-    entries
-        .iter()
-        .for_each(|e| super::bound::print_summary(&e.0));
-    super::bound::write_bound(&staging, "bound/", entries)?;
+    bound_analysis(step, sine, &staging)?;
+    let studies = match opts.studies {
+        true => super::studies::sampled_and_uncertainty(&opts.scenarios, &staging)?,
+        false => Vec::new(),
+    };
+    let rep = reproduction_report(&claims, &figs, &learner, step, sine, &studies);
+    staging.write("report.md", rep.to_markdown())?;
+    staging.write("report.html", rep.to_html())?;
     let dir = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);
     print_claims(&claims);
@@ -156,6 +138,60 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         started.elapsed().as_secs_f64()
     );
     Ok(Outcome::from_runs(all.iter().flat_map(|r| &r.runs)))
+}
+
+/// The learning, with (in a study) the sensitivity variants that learn from scratch on the
+/// other core; `None` when interrupted.
+fn learn_phase(
+    learn_sc: Scenario,
+    beyond: Option<&super::studies::Beyond>,
+    staging: &Staging,
+    checkpoint: &Path,
+    opts: &ReproduceOptions,
+) -> Result<Option<(Learner, Vec<VariantOutcome>)>> {
+    println!(
+        "== learning PDRF's gains ({})",
+        opts.scenarios.join("paper_learn.toml").display()
+    );
+    let early = beyond.map(|b| b.early()).unwrap_or_default();
+    if !early.is_empty() {
+        println!(
+            "   alongside: the {} sensitivity variants that do not start from its result",
+            early.len()
+        );
+    }
+    let learn_opts = LearnOptions {
+        resume: opts.resume,
+        iterations: None,
+    };
+    // The learning is sequential: the variants that need nothing of it use the other core.
+    let (learned, early) = rayon::join(
+        || learn_into(learn_sc, staging, "learn/", checkpoint, &learn_opts),
+        || match beyond {
+            Some(b) => verdicts::sensitivity(b.cfgs(), &early, None, &super::interrupted),
+            None => Ok(Vec::new()),
+        },
+    );
+    let Some(learner) = learned? else {
+        return Ok(None);
+    };
+    let early = early?;
+    print_learning(&learner);
+    Ok(Some((learner, early)))
+}
+
+/// The robust bound of the step and sine runs (paper Eqs. 19, 42-47), into bound/.
+fn bound_analysis(step: &RunOutput, sine: &RunOutput, staging: &Staging) -> Result<()> {
+    println!("== the robust bound (paper Eqs. 19, 42-47)");
+    let kappas = super::bound::DEFAULT_KAPPAS;
+    let entries = [sine, step]
+        .iter()
+        .map(|r| super::bound::analyse(&r.scenario, &r.runs, &kappas))
+        .collect::<Result<Vec<_>>>()?;
+    entries
+        .iter()
+        .for_each(|e| super::bound::print_summary(&e.0));
+    super::bound::write_bound(staging, "bound/", entries)
 }
 
 /// The sine comparison with the learned gains on the same plant with torque limits (claim 4
@@ -175,215 +211,6 @@ fn limited_sine(scenarios: &Path, gains: &Path, staging: &Staging) -> Result<Run
     );
     let sc = with_learned_gains(cfg, &dir, &path, gains)?;
     run_into(sc, staging, "sine_limited/")
-}
-
-/// The held-out sets: (name, scenario file in the scenarios folder, what they are).
-const HELD_OUT_SETS: [(&str, &str, &str); 2] = [
-    (
-        "in_distribution",
-        "paper_sweep.toml",
-        "the ranges of paper_sweep.toml's [sweep], centred on the learning plant",
-    ),
-    (
-        "out_of_distribution",
-        "paper_heldout_ood.toml",
-        "ranges at least twice as wide, off the learning plant, with a payload, friction and a noise disturbance",
-    ),
-];
-
-/// What the reproduction judges beyond the nominal plant: the two held-out sets and
-/// (unless `--quick`) the sensitivity variants.
-struct Beyond {
-    cfgs: PaperConfigs,
-    sets: Vec<verdicts::HeldOutSet>,
-    variants: Vec<verdicts::Variant>,
-}
-
-/// One held-out set's plants, judged.
-type Judged = Vec<verdicts::PlantRecord>;
-
-impl Beyond {
-    /// Loads what it needs and checks, before any work, that no held-out plant that draws
-    /// from its seed shares that seed with a learning run.
-    fn plan(scenarios: &Path, quick: bool) -> Result<Self> {
-        let cfgs = PaperConfigs::load(scenarios)?;
-        let sets = HELD_OUT_SETS
-            .iter()
-            .map(|(name, file, _)| verdicts::HeldOutSet::load(name, &scenarios.join(file)))
-            .collect::<Result<Vec<_>>>()?;
-        let variants = if quick {
-            Vec::new()
-        } else {
-            verdicts::variants()
-        };
-        let mut learning = verdicts::learning_seeds(&cfgs.learn.0);
-        for v in &variants {
-            let mut c = cfgs.clone();
-            verdicts::apply(&mut c, &v.edit)?;
-            learning.extend(verdicts::learning_seeds(&c.learn.0));
-        }
-        let n = verdicts::HELD_OUT_PLANTS;
-        for set in sets.iter().filter(|s| s.has_random_stream()) {
-            verdicts::check_disjoint(&verdicts::held_out_seeds(&set.sweep, n), &learning)
-                .with_context(|| format!("held-out set {}", set.file.display()))?;
-        }
-        Ok(Beyond {
-            cfgs,
-            sets,
-            variants,
-        })
-    }
-
-    /// The variants that learn from scratch, in their order.
-    fn early(&self) -> Vec<verdicts::Variant> {
-        let starts = |v: &&verdicts::Variant| verdicts::starts_from_baseline(&self.cfgs, v);
-        self.variants
-            .iter()
-            .filter(|v| !starts(v))
-            .cloned()
-            .collect()
-    }
-
-    /// Every held-out set, judged with `gains`, in the sets' order.
-    fn held_out(&self, gains: &FeedbackGains) -> Result<Vec<Judged>> {
-        let n = verdicts::HELD_OUT_PLANTS;
-        self.sets
-            .iter()
-            .map(|set| verdicts::held_out(&self.cfgs, set, gains, n))
-            .collect()
-    }
-
-    /// The held-out evaluation beside the variants that start from the learning's result;
-    /// fills the claims' held-out fractions and `sensitivity`, writes each set's CSV, and
-    /// returns every variant's outcome in the variants' order (`early`: those of
-    /// [`Self::early`]).
-    fn judge(
-        &self,
-        learner: &Learner,
-        early: Vec<VariantOutcome>,
-        claims: &mut [Claim],
-        staging: &Staging,
-    ) -> Result<Vec<VariantOutcome>> {
-        let late: Vec<verdicts::Variant> = self
-            .variants
-            .iter()
-            .filter(|v| verdicts::starts_from_baseline(&self.cfgs, v))
-            .cloned()
-            .collect();
-        self.announce(late.len());
-        let t = std::time::Instant::now();
-        let learned = learner.gains_file().final_gains;
-        let baseline = learner.checkpoint();
-        let (held, late) = rayon::join(
-            || self.held_out(&learned),
-            || verdicts::sensitivity(&self.cfgs, &late, Some(&baseline), &|| false),
-        );
-        println!("   {:.1} s", t.elapsed().as_secs_f64());
-        let held = held?;
-        let mut paired = Vec::new();
-        for (set, records) in self.sets.iter().zip(&held) {
-            staging.write(
-                &format!("heldout/{}.csv", set.name),
-                verdicts::held_out_csv(set, records),
-            )?;
-            paired.extend(super::heldout::paired_rows(&set.name, records));
-        }
-        staging.write(
-            "heldout/paired.json",
-            serde_json::to_string_pretty(&paired)? + "\n",
-        )?;
-        staging.write(
-            "heldout/paired.md",
-            super::heldout::paired_markdown(&paired),
-        )?;
-        fill_held_out(claims, &held);
-        if self.variants.is_empty() {
-            println!("== sensitivity study skipped (--quick)");
-            return Ok(Vec::new());
-        }
-        let (mut early, mut late) = (early.into_iter(), late?.into_iter());
-        let outcomes: Vec<VariantOutcome> = self
-            .variants
-            .iter()
-            .filter_map(|v| match verdicts::starts_from_baseline(&self.cfgs, v) {
-                true => late.next(),
-                false => early.next(),
-            })
-            .collect();
-        println!(
-            "== sensitivity: {} variants re-learned and re-judged",
-            outcomes.len()
-        );
-        for (k, c) in claims.iter_mut().enumerate() {
-            c.sensitivity = outcomes
-                .iter()
-                .map(|o| VariantVerdict {
-                    variant: o.name.clone(),
-                    holds: o.verdicts[k],
-                })
-                .collect();
-        }
-        Ok(outcomes)
-    }
-
-    /// Says what the held-out stage runs.
-    fn announce(&self, late: usize) {
-        let n = verdicts::HELD_OUT_PLANTS;
-        for (set, (_, _, what)) in self.sets.iter().zip(HELD_OUT_SETS) {
-            let seeds = if set.has_random_stream() {
-                "seeds disjoint from every learning seed"
-            } else {
-                "no random stream, so seed disjointness does not apply"
-            };
-            println!(
-                "== {n} held-out plants, {} ({}: {what}; sweep seed {}; {seeds})",
-                set.name,
-                set.file.file_name().unwrap_or_default().to_string_lossy(),
-                set.sweep.seed
-            );
-        }
-        if late > 0 {
-            println!("   alongside: the {late} sensitivity variants that continue the learning");
-        }
-    }
-}
-
-/// Puts each set's fractions into the claims: the first set's into `held_out`, the
-/// second's into `held_out_ood`, for the verdict and each reading. Claim 1's "converged"
-/// reading is not judged on held-out plants (no learning runs there).
-fn fill_held_out(claims: &mut [Claim], held: &[Judged]) {
-    let f: Vec<_> = held.iter().map(|r| verdicts::fractions(r)).collect();
-    let at = |s: usize, c: usize, k: usize| {
-        f.get(s)
-            .and_then(|x| x.get(c))
-            .and_then(|x| x.get(k).cloned().flatten())
-    };
-    for (c, claim) in claims.iter_mut().enumerate() {
-        claim.held_out = at(0, c, 0);
-        claim.held_out_ood = at(1, c, 0);
-        for (k, r) in claim.readings.iter_mut().enumerate() {
-            let judged = !(claim.id == 1 && k == 1);
-            r.held_out = at(0, c, k + 1).filter(|_| judged);
-            r.held_out_ood = at(1, c, k + 1).filter(|_| judged);
-            if !judged {
-                r.held_out_test =
-                    Some("not judged on held-out plants: no learning runs there".into());
-            }
-        }
-    }
-}
-
-/// `sensitivity.json`: per variant, the learned gains and the verdicts.
-fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
-    serde_json::Value::Array(
-        outcomes
-            .iter()
-            .map(|o| {
-                serde_json::json!({"variant": o.name, "kp": o.gains.kp, "kd": o.gains.kd,
-                    "holds": o.verdicts})
-            })
-            .collect(),
-    )
 }
 
 /// The claims on stdout: verdict, held-out fraction, and the variants that change it.
@@ -486,9 +313,21 @@ fn reproduction_report(
     learner: &Learner,
     step: &RunOutput,
     sine: &RunOutput,
+    studies: &[Block],
 ) -> Report {
     let mut rep = Report::new("cobot-track: reproduction of Liu and Chen (2023) on a MuJoCo plant");
     rep.extend(report::claims_blocks(claims));
+    rep.push(Block::Heading(1, "Studies".into()));
+    if studies.is_empty() {
+        rep.push(Block::Para(
+            "The held-out plants and references, the baselines, the sensitivity variants, the \
+             sampled-data margins and the bound from declared uncertainty are studied by \
+             `cobot-track study --out DIR` (docs/results.md); its report links each study's \
+             files."
+                .into(),
+        ));
+    }
+    rep.extend(studies.iter().cloned());
     rep.push(Block::Heading(1, "Figures".into()));
     rep.extend(figs.iter().map(|(name, png)| Block::Image {
         caption: caption(name),
