@@ -79,7 +79,6 @@ fn check_claim(c: &serde_json::Value, variants: usize) {
 }
 
 #[test]
-#[ignore = "slow tier: run by .ci/run (cargo test --release -- --ignored)"]
 fn reproduce_writes_claims_figures_report_and_render() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("paper");
