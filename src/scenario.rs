@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::config::controller::ControllerConfig;
+use crate::config::controller::{ControllerConfig, DerivedRecord};
+use crate::config::uncertainty::UncertaintyConfig;
 use crate::control::Controller;
 use crate::control::DerivedInputs;
 use crate::dynamics::pairing::{pair_joints, Joints, Pairing};
@@ -123,6 +124,9 @@ pub struct Scenario {
     pub nominal: Arc<dyn Dynamics>,
     pub reference: Box<dyn Trajectory>,
     pub controllers: Vec<(String, Box<dyn Controller>)>,
+    /// The ranges `bound = "derived"` covers, from the scenario's `[uncertainty]` (or, for a
+    /// derived bound without one, its `[sweep]`); `None` when it declares neither use.
+    pub derived: Option<DerivedRecord>,
     pub options: RunOptions,
     pub ss_window: f64,
 }
@@ -171,7 +175,9 @@ impl ScenarioConfig {
         check_ranges(reference.as_ref(), &plant, self.duration)?;
         let (q0, qd0) = self.initial_state(reference.as_ref(), &plant)?;
         let ss_window = self.steady_state_window(&plant)?;
-        let (controllers, declared) = self.build_controllers(&nominal, dir, &q0, &plant, &chain)?;
+        let uncertainty = self.declared_uncertainty(dir, &plant, &chain)?;
+        let record = uncertainty.as_ref().map(|(_, r)| r);
+        let (controllers, declared) = self.build_controllers(&nominal, dir, &q0, &chain, record)?;
         let mut config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
         for (c, d) in config.controllers.iter_mut().zip(declared) {
             // The gains a bandwidth rule gave, beside the rule; PDRF keeps its absolute path.
@@ -179,7 +185,10 @@ impl ScenarioConfig {
                 *c = d;
             }
         }
-        crate::plant::uncertainty::record_derived(&mut config, &plant, &chain)?;
+        if let Some((table, rec)) = &uncertainty {
+            config.uncertainty = Some(table.clone());
+            crate::plant::uncertainty::record_derived(&mut config, rec);
+        }
         config.arm.joints = plant.joint_names().to_vec();
         config.arm.pairing = pairing.rows.clone();
         Ok(Scenario {
@@ -191,6 +200,7 @@ impl ScenarioConfig {
             nominal,
             reference,
             controllers,
+            derived: uncertainty.map(|(_, r)| r),
             options: RunOptions {
                 duration: self.duration,
                 q0,
@@ -405,6 +415,53 @@ impl ScenarioConfig {
         Ok(w)
     }
 
+    /// The declared uncertainty and the bound's ranges from it (docs/control.md#derived-bound):
+    /// the `[uncertainty]` table when there is one; else, when a controller declares
+    /// `bound = "derived"`, the ranges of the `[sweep]`; refused with neither. Nothing here
+    /// reads the perturbed plant's values.
+    fn declared_uncertainty(
+        &self,
+        dir: &Path,
+        plant: &MujocoPlant,
+        chain: &ChainModel,
+    ) -> Result<Option<(UncertaintyConfig, DerivedRecord)>> {
+        use crate::config::controller::BoundSpec;
+        let derived_at = self.controllers.iter().position(|c| {
+            matches!(
+                c,
+                ControllerConfig::Pdr {
+                    bound: BoundSpec::Derived(_),
+                    ..
+                } | ControllerConfig::Pdrf {
+                    bound: BoundSpec::Derived(_),
+                    ..
+                }
+            )
+        });
+        let table = match (&self.uncertainty, derived_at, &self.sweep) {
+            (Some(u), _, _) => {
+                let mut u = u.clone();
+                u.source.get_or_insert_with(|| "uncertainty".into());
+                u
+            }
+            (None, Some(i), Some(sweep)) => {
+                let key = format!("controllers[{i}].bound = \"derived\" (ranges from [sweep])");
+                let mut u = crate::sweep::sweep_uncertainty(self, sweep, dir, chain)
+                    .map_err(|e| prefix_error(&key, e))?;
+                u.source = Some("sweep".into());
+                u
+            }
+            (None, Some(i), None) => {
+                return Err(crate::plant::uncertainty::missing_uncertainty(&format!(
+                    "controllers[{i}]"
+                )))
+            }
+            (None, None, _) => return Ok(None),
+        };
+        let rec = crate::plant::uncertainty::record_from_table(&table, plant, chain)?;
+        Ok(Some((table, rec)))
+    }
+
     /// The controllers, and their declarations with gains from a bandwidth rule filled in
     /// (at the start pose `q0`).
     #[allow(clippy::type_complexity)]
@@ -413,8 +470,8 @@ impl ScenarioConfig {
         nominal: &Arc<dyn Dynamics>,
         dir: &Path,
         q0: &[f64],
-        plant: &MujocoPlant,
         chain: &ChainModel,
+        record: Option<&DerivedRecord>,
     ) -> Result<(Vec<(String, Box<dyn Controller>)>, Vec<ControllerConfig>)> {
         if self.controllers.is_empty() {
             return Err(cfg(
@@ -446,8 +503,7 @@ impl ScenarioConfig {
                 crate::config::learning::GainsFile::read_checked(&path, &nominal.joint_names())
                     .map_err(|e| prefix_error(&format!("controllers[{i}].gains"), e))?;
             }
-            let derived = crate::plant::uncertainty::derived_inputs(c, plant, chain)?;
-            let inputs = derived.as_ref().map(|r| DerivedInputs { chain, record: r });
+            let inputs = record.map(|r| DerivedInputs { chain, record: r });
             let built = c.build_with(nominal.clone(), &key, dir, inputs)?;
             controllers.push((name, built));
             declared.push(c.clone());

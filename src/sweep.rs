@@ -254,6 +254,66 @@ fn apply(plant: &mut PlantConfig, target: &str, v: f64) -> std::result::Result<(
     Ok(())
 }
 
+/// The two ends of a swept parameter's range: `[low, high]` of a uniform, `[min, max]` of a
+/// normal (refused without both: a normal is unbounded).
+fn range_ends(key: &str, p: &SweepParameter) -> Result<(f64, f64)> {
+    match p.distribution {
+        Distribution::Uniform => Ok((p.low.unwrap_or(0.0), p.high.unwrap_or(0.0))),
+        Distribution::Normal => match (p.min, p.max) {
+            (Some(a), Some(b)) => Ok((a, b)),
+            _ => Err(err(format!(
+                "{key} (target '{}'): a normal distribution without min and max is unbounded, \
+                 so bound = \"derived\" cannot cover it; give min and max, or declare an \
+                 [uncertainty] table ({})",
+                p.target,
+                crate::plant::uncertainty::UNCERTAINTY_DOC
+            ))),
+        },
+    }
+}
+
+/// The `[uncertainty]` table a `[sweep]` declares, for `bound = "derived"` without one
+/// (docs/control.md#derived-bound): the smallest box holding the plants with every swept
+/// parameter at the low end of its range, at the high end, and (disturbance terms) at the end
+/// of larger magnitude. Each bounded quantity depends on its parameters monotonically, so
+/// the box holds every plant the sweep draws. What the sweep does not draw is held at the
+/// scenario's declared value, as in every sample. Refused for what the bound does not cover
+/// (a payload, a shifted centre of mass).
+pub fn sweep_uncertainty(
+    cfg: &ScenarioConfig,
+    sweep: &SweepConfig,
+    dir: &std::path::Path,
+    chain: &crate::dynamics::ChainModel,
+) -> Result<crate::config::uncertainty::UncertaintyConfig> {
+    use crate::plant::uncertainty::{plant_point, table_from_points};
+    sweep.check(&cfg.plant)?;
+    let mut ends = [cfg.plant.clone(), cfg.plant.clone(), cfg.plant.clone()];
+    for (i, p) in sweep.parameters.iter().enumerate() {
+        let (lo, hi) = range_ends(&format!("sweep.parameters[{i}]"), p)?;
+        let big = if p.target.starts_with("disturbance.") && lo.abs() > hi.abs() {
+            lo
+        } else {
+            hi
+        };
+        for (plant, v) in ends.iter_mut().zip([lo, hi, big]) {
+            apply(plant, &p.target, v).map_err(err)?;
+        }
+    }
+    let mut points = Vec::new();
+    let mut first = None;
+    for (which, plant) in ["low", "high", "largest-magnitude"].iter().zip(&ends) {
+        let prefix = |e: Error| match e {
+            Error::Config(m) => err(format!("[sweep] at the {which} end of its ranges: {m}")),
+            other => other,
+        };
+        let built = plant.build_arm(dir, &cfg.arm.joints).map_err(prefix)?;
+        points.push(plant_point(&built, chain).map_err(prefix)?);
+        first.get_or_insert(built);
+    }
+    let plant = first.ok_or_else(|| err("[sweep]: no plant was built".into()))?;
+    Ok(table_from_points(&points, chain, &plant))
+}
+
 /// The scenario of sample `i`: the drawn values applied to the plant and the plant seed
 /// `sample_seed(sweep.seed, i)`, as the sweep runs it. Returns the values too.
 pub fn sample_config(

@@ -8,3 +8,4 @@ pub mod plant;
 pub mod reference;
 pub mod scenario;
 pub mod sweep;
+pub mod uncertainty;

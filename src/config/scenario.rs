@@ -146,6 +146,9 @@ pub struct ScenarioConfig {
     /// Monte-Carlo ranges (`cobot-track sweep`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep: Option<super::sweep::SweepConfig>,
+    /// Declared uncertainty ranges (`bound = "derived"`, docs/control.md#derived-bound).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<super::uncertainty::UncertaintyConfig>,
     /// Gain learning (`cobot-track learn`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub learning: Option<super::learning::LearningConfig>,

@@ -17,7 +17,8 @@ use crate::error::{Error, Result};
 use crate::validate::{self, Kind, Sign};
 
 /// What `bound = "derived"` is derived from: the nominal chain and the ranges of the plant's
-/// uncertain parameters (the scenario derives them from its plant).
+/// uncertain parameters (the scenario takes them from its declared `[uncertainty]` or
+/// `[sweep]`).
 #[derive(Clone, Copy)]
 pub struct DerivedInputs<'a> {
     pub chain: &'a ChainModel,
@@ -51,9 +52,10 @@ fn robust_bound(
                 })?;
             if b.is_zero() {
                 return Err(Error::Config(format!(
-                    "{key}.bound = \"derived\": the plant declares no perturbation and differs \
-                     from the nominal model in nothing the bound covers, so d would be 0 and the \
-                     robust term would vanish; give coefficients {{ d0, d1, d2 }} instead"
+                    "{key}.bound = \"derived\": the declared uncertainty is empty (every range \
+                     is the nominal value and no friction or disturbance is declared), so d would \
+                     be 0 and the robust term would vanish; widen the [uncertainty] ranges or give \
+                     coefficients {{ d0, d1, d2 }} instead"
                 )));
             }
             return Ok(RobustBound::Derived(Arc::new(b)));

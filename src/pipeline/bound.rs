@@ -18,7 +18,7 @@ use crate::dynamics::JointKind;
 use crate::error::{Context, Error, Result};
 use crate::figures::{self, Figure};
 use crate::output::Staging;
-use crate::plant::uncertainty::derived_record;
+use crate::plant::uncertainty::missing_uncertainty;
 use crate::plant::Plant;
 use crate::scenario::{ControllerRun, Scenario};
 
@@ -51,7 +51,7 @@ pub fn check_kappas(kappas: &[f64]) -> Result<()> {
 /// `|Xi|` and `d` along a run (row-major, n per step), with the law's slopes `lambda`:
 /// `Xi = tau^(q, qd, qd_r, qdd_r) - tau_plant(q, qd, qd_r, qdd_r) - Xi_ext(t)` at the logged
 /// true state.
-fn xi_and_d(
+pub(super) fn xi_and_d(
     sc: &Scenario,
     r: &ControllerRun,
     lambda: &[f64],
@@ -109,7 +109,7 @@ fn phi_norm(r: &ControllerRun) -> Vec<(f64, f64)> {
 }
 
 /// The largest `‖phi‖` over the final window (NaN for a run that diverged).
-fn final_norm(r: &ControllerRun, duration: f64, window: f64) -> f64 {
+pub(super) fn final_norm(r: &ControllerRun, duration: f64, window: f64) -> f64 {
     if r.diverged.is_some() {
         return f64::NAN;
     }
@@ -121,7 +121,7 @@ fn final_norm(r: &ControllerRun, duration: f64, window: f64) -> f64 {
 }
 
 /// The joint ranges H is sampled over: the model file's, or one turn for a revolute joint.
-fn sample_box(sc: &Scenario) -> Result<Vec<(f64, f64)>> {
+pub(super) fn sample_box(sc: &Scenario) -> Result<Vec<(f64, f64)>> {
     let units = &sc.chain.bodies;
     sc.plant
         .joint_ranges()
@@ -144,8 +144,7 @@ fn sample_box(sc: &Scenario) -> Result<Vec<(f64, f64)>> {
 /// The Eq. 19 check of every PDR / PDRF run, with its own bound and with the derived one.
 fn eq19_runs(sc: &Scenario, runs: &[ControllerRun]) -> Result<Vec<Value>> {
     let n = sc.plant.dof();
-    let record = derived_record(&sc.plant, &sc.chain).ok();
-    let inputs = record.as_ref().map(|r| DerivedInputs {
+    let inputs = sc.derived.as_ref().map(|r| DerivedInputs {
         chain: &sc.chain,
         record: r,
     });
@@ -291,10 +290,13 @@ fn derived_parts(
     c: &ControllerConfig,
     key: &str,
 ) -> Result<(Vec<f64>, Vec<f64>, RobustBound)> {
-    let record = derived_record(&sc.plant, &sc.chain)?;
+    let record = sc
+        .derived
+        .as_ref()
+        .ok_or_else(|| missing_uncertainty(key))?;
     let inputs = DerivedInputs {
         chain: &sc.chain,
-        record: &record,
+        record,
     };
     c.robust_parts(&sc.nominal, key, Some(inputs))?
         .ok_or_else(|| Error::Config(format!("{key}: not a pdr controller")))
@@ -319,13 +321,18 @@ pub fn analyse(
                 "{name}: the kappa sweep needs a controller of type \"pdr\" (its gains and s are used)"
             ))
         })?;
+    if sc.derived.is_none() {
+        return Err(missing_uncertainty(&format!(
+            "{name}: the kappa sweep's PDR"
+        )));
+    }
     let mu = inertia_eigen_range(sc.nominal.as_ref(), &sample_box(sc)?, INERTIA_SAMPLES);
     let eq19 = eq19_runs(sc, runs)?;
     let points = sweep(&sc.config, &sc.dir, template, kappas, mu)?;
-    let record = derived_record(&sc.plant, &sc.chain).ok();
     let doc = json!({
         "scenario": name,
-        "derived": record,
+        "uncertainty": sc.config.uncertainty,
+        "derived": sc.derived,
         "h_eigen_range": {
             "mu_min": mu.0, "mu_max": mu.1, "samples": INERTIA_SAMPLES + 1,
             "how": "nominal H at the centre of the joint ranges and at uniform random configurations in them (one turn for a revolute joint without a range)",
