@@ -99,6 +99,27 @@ enum StudyCommand {
     /// Sampled-data margins: the largest control period and delay at which each paper
     /// controller stays stable and within spec: margins/margins.json, .md and .png.
     Margins(MarginsArgs),
+    /// The derived bound on plants inside and outside the scenario's declared uncertainty
+    /// (paper Eq. 19 and the ultimate bound): uncertainty/uncertainty.json and .md.
+    Uncertainty(UncertaintyArgs),
+}
+
+#[derive(clap::Args)]
+struct UncertaintyArgs {
+    /// Scenario file with a `pdr` controller and an [uncertainty] table (or a [sweep]).
+    scenario: PathBuf,
+    /// Output folder (the study writes its uncertainty/ folder in it).
+    #[arg(long)]
+    out: PathBuf,
+    /// Plants per set (in range, out of range), 1 to 10000.
+    #[arg(long, default_value_t = pipeline::uncertainty::DEFAULT_PLANTS)]
+    plants: usize,
+    /// Worker threads (default: one per core); the results are the same at any count.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -495,6 +516,13 @@ fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
                 threads: m.threads,
                 force: m.force,
             },
+        )?),
+        StudyCommand::Uncertainty(u) => Ok(pipeline::uncertainty::study_uncertainty(
+            &u.scenario,
+            &u.out,
+            u.plants,
+            u.threads,
+            u.force,
         )?),
         StudyCommand::Functions(f) => {
             use cobot_track::tune::functions::{run_function, FunctionRun, TestFunction};

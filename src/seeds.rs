@@ -44,6 +44,9 @@ pub const STREAM_BO: u64 = 7;
 
 /// Stream id of the bootstrap resamples of the paired statistics (`stats`).
 pub const STREAM_BOOTSTRAP: u64 = 8;
+/// Stream id of the plants of the uncertainty study: plant k of set s (0 in range, 1 out of
+/// range) draws from [`rng`]`(`[`sample_seed`]`(s, k), STREAM_UNCERTAINTY_STUDY)`.
+pub const STREAM_UNCERTAINTY_STUDY: u64 = 9;
 
 /// Width of each plant range: learning and held-out plants are numbered below it.
 pub const PLANT_RANGE: u64 = 1 << 40;

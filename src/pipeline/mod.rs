@@ -16,6 +16,7 @@
 //! | [`instructions::instructions`] | nothing (runs what the instruction benchmark counts) |
 //! | [`study::study_tuners`], [`study::render_from`] | tuners.json, tuners.md, runs.csv, figures/tuners.png |
 //! | [`margins::study_margins`] | margins/margins.json, margins/margins.md, margins/margins.png |
+//! | [`uncertainty::study_uncertainty`], [`uncertainty::uncertainty_study`] | uncertainty/uncertainty.json, uncertainty/uncertainty.md |
 //! | [`model::model`] | nothing (prints the dynamics as JSON) |
 
 pub mod bench;
@@ -31,6 +32,7 @@ pub mod reproduce;
 pub mod run;
 pub mod study;
 pub mod sweep;
+pub mod uncertainty;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
