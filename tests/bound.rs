@@ -200,21 +200,26 @@ fn a_derived_bound_is_recorded_in_the_resolved_scenario_and_reads_back() {
         panic!("the derived record is not in the resolved scenario: {bound:?}");
     };
     assert_eq!(rec.bodies.len(), 2);
-    assert_eq!(rec.bodies[1].mass_scale, [1.0, 1.3]);
-    assert_eq!(rec.joints[0].disturbance, 0.3);
+    // The declared [uncertainty] of paper_sine.toml, not the plant's own +30 % and 0.3 N m.
+    assert_eq!(rec.bodies[1].mass_scale, [1.0, 1.6]);
+    assert_eq!(rec.joints[0].disturbance, 0.6);
 }
 
 #[test]
 fn bad_bound_inputs_are_refused_with_a_clear_message() {
-    let e = sine_with(|c| c.plant.perturbation = Default::default())
+    let e = sine_with(|c| c.uncertainty = Some(Default::default()))
         .err()
         .unwrap()
         .to_string();
     assert!(
-        e.contains("declares no perturbation") && e.contains("bound"),
+        e.contains("declared uncertainty is empty") && e.contains("bound"),
         "{e}"
     );
+    // Ranges from a [sweep] whose plants carry a payload: not covered.
     let e = sine_with(|c| {
+        let (sweep, _) = ScenarioConfig::load(&root("scenarios/paper_sweep.toml")).unwrap();
+        c.uncertainty = None;
+        c.sweep = sweep.sweep;
         c.plant.perturbation.payload = Some(cobot_track::config::plant::PayloadConfig {
             body: None,
             mass: 0.5,
