@@ -453,7 +453,7 @@ impl ScenarioConfig {
             }
             (None, Some(i), None) => {
                 return Err(crate::plant::uncertainty::missing_uncertainty(&format!(
-                    "controllers[{i}]"
+                    "controllers[{i}].bound = \"derived\""
                 )))
             }
             (None, None, _) => return Ok(None),

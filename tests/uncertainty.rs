@@ -267,7 +267,12 @@ fn coefficient_bounds_run_the_same_with_or_without_an_uncertainty_table() {
 
 /// paper_sine with absolute paths and a shorter run, written into `dir`.
 fn short_sine(dir: &Path, duration: f64) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(root("scenarios/paper_sine.toml")).unwrap();
+    short("paper_sine.toml", dir, duration)
+}
+
+/// A bundled scenario with absolute paths and a shorter run, written into `dir`.
+fn short(file: &str, dir: &Path, duration: f64) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(root(&format!("scenarios/{file}"))).unwrap();
     let models = root("models");
     let gains = root("scenarios/paper_gains.toml");
     let text = text
@@ -275,7 +280,7 @@ fn short_sine(dir: &Path, duration: f64) -> std::path::PathBuf {
         .replace("\"paper_gains.toml\"", &format!("\"{}\"", gains.display()))
         .replace("duration = 10.0", &format!("duration = {duration}"))
         .replace("steady_state_window = 2.0", "steady_state_window = 0.5");
-    let p = dir.join("odd name [sine].toml");
+    let p = dir.join(format!("odd name [{file}]"));
     std::fs::write(&p, text).unwrap();
     p
 }
@@ -399,4 +404,17 @@ fn the_study_command_refuses_bad_counts_and_existing_folders() {
     );
     assert_clean_failure(&r, "[uncertainty]");
     assert!(!tmp.path().join("p").exists());
+}
+
+#[test]
+fn the_study_takes_the_box_of_a_sweep_without_an_uncertainty_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = short("paper_sweep.toml", tmp.path(), 1.0);
+    let staging = Staging::new(&tmp.path().join("o"), false).unwrap();
+    let s = uncertainty_study(&staging, "", &sc, 3).unwrap();
+    assert_eq!(s.source, "sweep");
+    assert_eq!(s.in_range.plants, 3);
+    assert_eq!(s.in_range.max_violation_fraction, 0.0, "{s:?}");
+    staging.commit().unwrap();
+    assert!(tmp.path().join("o/uncertainty.md").is_file());
 }

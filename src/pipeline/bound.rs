@@ -293,7 +293,7 @@ fn derived_parts(
     let record = sc
         .derived
         .as_ref()
-        .ok_or_else(|| missing_uncertainty(key))?;
+        .ok_or_else(|| missing_uncertainty(&format!("{key}.bound = \"derived\"")))?;
     let inputs = DerivedInputs {
         chain: &sc.chain,
         record,
@@ -323,7 +323,7 @@ pub fn analyse(
         })?;
     if sc.derived.is_none() {
         return Err(missing_uncertainty(&format!(
-            "{name}: the kappa sweep's PDR"
+            "{name}: the kappa sweep (PDR with bound = \"derived\")"
         )));
     }
     let mu = inertia_eigen_range(sc.nominal.as_ref(), &sample_box(sc)?, INERTIA_SAMPLES);

@@ -273,28 +273,40 @@ pub struct UncertaintySummary {
 }
 
 fn setup(scenario: &Path) -> Result<(Setup, Scenario)> {
-    let sc = super::run::load_scenario(scenario)?;
-    let name = &sc.config.name;
-    let Some(u) = sc.config.uncertainty.clone() else {
-        return Err(crate::plant::uncertainty::missing_uncertainty(&format!(
-            "{name}: the uncertainty study"
-        )));
-    };
-    let Some(ControllerConfig::Pdr {
-        name: cname,
-        kp,
-        kd,
-        s,
-        kappa,
-        ..
-    }) = sc
-        .config
+    let (mut cfg, dir) = ScenarioConfig::load(scenario).context("loading the scenario")?;
+    let name = cfg.name.clone();
+    let Some(mut pdr) = cfg
         .controllers
         .iter()
         .find(|c| matches!(c, ControllerConfig::Pdr { .. }))
+        .cloned()
     else {
         return Err(Error::Config(format!(
             "{name}: the uncertainty study needs a controller of type \"pdr\""
+        )));
+    };
+    // The scenario's PDR alone, with the derived bound: the table, or the [sweep]'s box.
+    if let ControllerConfig::Pdr { bound, .. } = &mut pdr {
+        *bound = BoundSpec::Derived(None);
+    }
+    cfg.controllers = vec![pdr];
+    let sc = cfg
+        .build(&dir)
+        .with_context(|| format!("{name}: the uncertainty study (PDR with bound = \"derived\")"))?;
+    let (
+        Some(u),
+        Some(ControllerConfig::Pdr {
+            name: cname,
+            kp,
+            kd,
+            s,
+            kappa,
+            ..
+        }),
+    ) = (sc.config.uncertainty.clone(), sc.config.controllers.first())
+    else {
+        return Err(crate::plant::uncertainty::missing_uncertainty(&format!(
+            "{name}: the uncertainty study (PDR with bound = \"derived\")"
         )));
     };
     let derived = ControllerConfig::Pdr {
@@ -320,6 +332,7 @@ fn setup(scenario: &Path) -> Result<(Setup, Scenario)> {
         kd: kd.clone(),
     };
     let predicted = ultimate_bound(&gains, &lambda, &kappas, mu)?.bound;
+    // Every plant uses the table itself (not its [sweep] again), so d is the same on all.
     let mut cfg = sc.config.clone();
     cfg.controllers = vec![derived.clone()];
     cfg.uncertainty = Some(u.clone());
@@ -336,7 +349,6 @@ fn setup(scenario: &Path) -> Result<(Setup, Scenario)> {
 /// Checks that the drawn plant has the drawn mass and inertia scales against the nominal
 /// model (the study sets them on the model file's values).
 fn check_drawn(s: &Setup, sc: &Scenario, values: &[f64]) -> Result<()> {
-    let point = crate::plant::uncertainty::plant_point(&sc.plant, &sc.chain)?;
     for (d, &v) in s.box_.iter().zip(values) {
         let parts: Vec<&str> = d.key.splitn(3, '.').collect();
         if parts[0] != "body" {
@@ -345,10 +357,14 @@ fn check_drawn(s: &Setup, sc: &Scenario, values: &[f64]) -> Result<()> {
         let Some(i) = sc.chain.bodies.iter().position(|b| b.name == parts[1]) else {
             continue;
         };
+        let Some((mass, inertia)) = crate::plant::uncertainty::body_scale(&sc.plant, &sc.chain, i)
+        else {
+            continue;
+        };
         let got = if parts[2] == "mass_scale" {
-            point.mass_scale[i]
+            mass
         } else {
-            point.inertia_scale[i]
+            inertia
         };
         if (got - v).abs() > 1e-9 * v.abs().max(1.0) {
             return Err(Error::Config(format!(

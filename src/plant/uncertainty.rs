@@ -15,11 +15,12 @@ use crate::error::{Error, Result};
 /// The doc section that describes the `[uncertainty]` table.
 pub const UNCERTAINTY_DOC: &str = "docs/control.md#derived-bound";
 
-/// The refusal when `bound = "derived"` has nothing declared to derive from.
-pub fn missing_uncertainty(key: &str) -> Error {
+/// The refusal when `bound = "derived"` has nothing declared to derive from; `who` names the
+/// key or the use (`controllers[1].bound = "derived"`).
+pub fn missing_uncertainty(who: &str) -> Error {
     Error::Config(format!(
-        "{key}.bound = \"derived\": the scenario declares no uncertainty; add an [uncertainty] \
-         table ([[uncertainty.bodies]] body, mass_scale = [lo, hi], inertia_scale = [lo, hi]; \
+        "{who}: the scenario declares no uncertainty; add an [uncertainty] table \
+         ([[uncertainty.bodies]] body, mass_scale = [lo, hi], inertia_scale = [lo, hi]; \
          [[uncertainty.joints]] joint, damping, armature, frictionloss, disturbance = [lo, hi]) \
          or a [sweep], see {UNCERTAINTY_DOC}"
     ))
@@ -86,6 +87,19 @@ fn body_scales(
         )));
     }
     Ok((mass_scale, inertia_scale))
+}
+
+/// Mass and rotational-inertia (trace) scale of nominal body `index` in the plant, without
+/// the checks of [`plant_point`] (`None` when the body is not in the plant or is massless).
+pub fn body_scale(plant: &MujocoPlant, chain: &ChainModel, index: usize) -> Option<(f64, f64)> {
+    let b = chain.bodies.get(index)?;
+    let id = plant.body_index(&b.name)?;
+    if b.mass <= 0.0 || b.inertia.trace() <= 0.0 {
+        return None;
+    }
+    let mass = plant.compiled_values().body_mass[id] / b.mass;
+    let inertia = body_inertia_matrix(plant.model(), id).trace() / b.inertia.trace();
+    Some((mass, inertia))
 }
 
 /// Where `plant` lies against the nominal chain: per body the mass and rotational-inertia
