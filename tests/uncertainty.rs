@@ -212,6 +212,14 @@ fn bad_uncertainty_values_are_refused_naming_the_key() {
             "[[uncertainty.joints]]\njoint = \"joint1\"\ndamping = [0.1]\n",
             "damping",
         ),
+        (
+            "[[uncertainty.joints]]\njoint = \"joint1\"\ndamping = [0.1, 0.2, 0.3]\n",
+            "uncertainty.joints[0].damping: a range is [lo, hi], two numbers; got 3",
+        ),
+        (
+            "[[uncertainty.bodies]]\nbody = \"link2\"\nmass_scale = [1.0, 1e300]\n",
+            "uncertainty.bodies[0].mass_scale = [1, 1e300]: each end must be at most 1e9",
+        ),
     ];
     for (table, needle) in cases {
         let e = build_text(&with_table(table));

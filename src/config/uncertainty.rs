@@ -7,7 +7,21 @@
 //! disturbance is a bound on the magnitude of the external torque on the joint. What the
 //! table does not list is taken to be exactly the nominal model's (and no disturbance).
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// Reads an optional `[lo, hi]`: exactly two numbers.
+fn pair<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    use serde::de::Error as _;
+    let v: Option<Vec<f64>> = Option::deserialize(d)?;
+    match v {
+        None => Ok(None),
+        Some(v) if v.len() == 2 => Ok(Some([v[0], v[1]])),
+        Some(v) => Err(D::Error::custom(format!(
+            "a range is [lo, hi], two numbers; got {} numbers",
+            v.len()
+        ))),
+    }
+}
 
 /// `[uncertainty]`: per body and per joint ranges.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -31,11 +45,19 @@ pub struct UncertaintyConfig {
 pub struct BodyUncertainty {
     pub body: String,
     /// True mass / nominal mass, `0 < lo <= hi`; default `[1, 1]`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "pair",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub mass_scale: Option<[f64; 2]>,
     /// True rotational inertia about the centre of mass / nominal, `0 < lo <= hi`; default
     /// `[1, 1]`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "pair",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub inertia_scale: Option<[f64; 2]>,
 }
 
@@ -45,17 +67,33 @@ pub struct BodyUncertainty {
 pub struct JointUncertainty {
     pub joint: String,
     /// True viscous damping [N m s/rad or N s/m], `0 <= lo <= hi`; default the nominal's.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "pair",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub damping: Option<[f64; 2]>,
     /// True armature (rotor inertia on H's diagonal) [kg m^2 or kg], `0 <= lo <= hi`;
     /// default the nominal's.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "pair",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub armature: Option<[f64; 2]>,
     /// Coulomb friction (MuJoCo frictionloss) [N m or N], `0 <= lo <= hi`; default none.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "pair",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub frictionloss: Option<[f64; 2]>,
     /// Magnitude of the external disturbance torque on the joint [N m or N],
     /// `0 <= lo <= hi`; default none.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "pair",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub disturbance: Option<[f64; 2]>,
 }

@@ -185,12 +185,27 @@ pub fn table_from_points(
     u
 }
 
+/// Largest magnitude of a declared range's end (a scale of a billion is no arm).
+pub const MAX_RANGE_VALUE: f64 = 1e9;
+
 /// Checks one declared range: finite, `lo <= hi`, and `lo > 0` (`positive`) or `lo >= 0`.
 pub fn check_pair(key: &str, r: [f64; 2], positive: bool) -> Result<[f64; 2]> {
     let [lo, hi] = r;
-    let bad = |why: &str| Err(Error::Config(format!("{key} = [{lo}, {hi}]: {why}")));
+    let show = crate::validate::show;
+    let bad = |why: &str| {
+        Err(Error::Config(format!(
+            "{key} = [{}, {}]: {why}",
+            show(lo),
+            show(hi)
+        )))
+    };
     if !(lo.is_finite() && hi.is_finite()) {
         return bad("both ends must be finite numbers");
+    }
+    if lo.abs() > MAX_RANGE_VALUE || hi.abs() > MAX_RANGE_VALUE {
+        return bad(&format!(
+            "each end must be at most {MAX_RANGE_VALUE:e} in magnitude"
+        ));
     }
     if lo > hi {
         return bad("lo must not exceed hi");
