@@ -338,8 +338,13 @@ pub fn inertia_eigen_range(d: &dyn Dynamics, ranges: &[(f64, f64)], samples: usi
     (lo, hi)
 }
 
-/// Per joint and overall (any joint) fraction of steps where `|xi_i| > d_i`; `xi`, `d`
-/// row-major, `n` entries per step.
+/// How far `|xi_i|` may exceed `d_i` before a step counts as a violation [N m]: rounding in
+/// `Xi = tau^ - tau_plant - Xi_ext`, a difference of torques computed two ways, reaches
+/// 1e-15 N m where nothing is uncertain (`d_i` = 0 on a joint no declared range reaches).
+pub const VIOLATION_TOLERANCE: f64 = 1e-9;
+
+/// Per joint and overall (any joint) fraction of steps where `|xi_i| > d_i` (by more than
+/// [`VIOLATION_TOLERANCE`]); `xi`, `d` row-major, `n` entries per step.
 pub fn violation_fractions(xi: &[f64], d: &[f64], n: usize) -> (Vec<f64>, f64) {
     let steps = xi.len() / n.max(1);
     let mut per = vec![0usize; n];
@@ -347,7 +352,7 @@ pub fn violation_fractions(xi: &[f64], d: &[f64], n: usize) -> (Vec<f64>, f64) {
     for (x, b) in xi.chunks_exact(n).zip(d.chunks_exact(n)) {
         let mut hit = false;
         for i in 0..n {
-            if x[i].abs() > b[i] {
+            if x[i].abs() > b[i] + VIOLATION_TOLERANCE {
                 per[i] += 1;
                 hit = true;
             }
@@ -409,5 +414,14 @@ mod tests {
         let (per, any) = violation_fractions(&xi, &d, 2);
         assert_eq!(per, vec![0.25, 0.25]);
         assert_eq!(any, 0.5);
+    }
+
+    #[test]
+    fn rounding_above_a_zero_bound_is_no_violation() {
+        // Where nothing is uncertain d = 0 and Xi is rounding (1e-15 N m): not a violation;
+        // a micro-newton-metre is.
+        let (per, any) = violation_fractions(&[6e-15, 1e-6], &[0.0, 0.0], 2);
+        assert_eq!(per, vec![0.0, 1.0]);
+        assert_eq!(any, 1.0);
     }
 }
