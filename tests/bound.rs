@@ -268,3 +268,29 @@ fn the_bound_command_refuses_a_negative_kappa_and_writes_its_files() {
     let r = run_in(tmp.path(), &["bound", sine, "--out", "b", "--kappa", "4"]);
     assert_ne!(r.code, 0);
 }
+
+#[test]
+fn without_declared_uncertainty_the_bound_command_checks_eq19_and_skips_the_sweep() {
+    // cobot_sine.toml declares neither [uncertainty] nor [sweep]: its PDR's own bound is
+    // still checked along the run, and the kappa sweep says why it did not run.
+    let tmp = tempfile::tempdir().unwrap();
+    let sine = root("scenarios/cobot_sine.toml");
+    let r = run_in(tmp.path(), &["bound", sine.to_str().unwrap(), "--out", "b"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(r.stdout.contains("kappa sweep"), "{}", r.stdout);
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("b/bound.json")).unwrap())
+            .unwrap();
+    let s = &doc["scenarios"][0];
+    assert!(s["kappa_sweep"].as_array().unwrap().is_empty());
+    assert!(s["kappa_sweep_skipped"]
+        .as_str()
+        .unwrap()
+        .contains("[uncertainty]"));
+    let runs = s["runs"].as_array().unwrap();
+    assert!(!runs.is_empty(), "{s}");
+    for r in runs {
+        assert_eq!(r["bound"], "coefficients", "{r}");
+        assert!(!r["eq19_violation_fraction"].is_null(), "{r}");
+    }
+}

@@ -352,6 +352,11 @@ fn study_writes_every_study_beside_the_reproduction() {
             "{c}: {m}"
         );
     }
+    let u: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("uncertainty/uncertainty.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(u.to_string().contains("in_range") && u.to_string().contains("out_of_range"));
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     for link in [
         "heldout/paired.md",
@@ -359,6 +364,7 @@ fn study_writes_every_study_beside_the_reproduction() {
         "references/references.md",
         "margins/margins.md",
         "sensitivity.json",
+        "uncertainty/uncertainty.md",
     ] {
         assert!(report.contains(link), "the report does not link {link}");
         assert!(out.join(link).is_file(), "missing {link}");

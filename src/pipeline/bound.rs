@@ -321,13 +321,24 @@ pub fn analyse(
                 "{name}: the kappa sweep needs a controller of type \"pdr\" (its gains and s are used)"
             ))
         })?;
+    let eq19 = eq19_runs(sc, runs)?;
     if sc.derived.is_none() {
-        return Err(missing_uncertainty(&format!(
-            "{name}: the kappa sweep (PDR with bound = \"derived\")"
-        )));
+        // Eq. 19 with each controller's own bound still applies; the sweep needs d.
+        let why = format!(
+            "{name}: the kappa sweep (PDR with bound = \"derived\") is skipped: the scenario \
+             declares no [uncertainty] table and no [sweep] to derive d from \
+             (docs/control.md#derived-bound)"
+        );
+        println!("note: {why}");
+        let doc = json!({
+            "scenario": name,
+            "runs": eq19,
+            "kappa_sweep": [],
+            "kappa_sweep_skipped": why,
+        });
+        return Ok((doc, Vec::new()));
     }
     let mu = inertia_eigen_range(sc.nominal.as_ref(), &sample_box(sc)?, INERTIA_SAMPLES);
-    let eq19 = eq19_runs(sc, runs)?;
     let points = sweep(&sc.config, &sc.dir, template, kappas, mu)?;
     let doc = json!({
         "scenario": name,

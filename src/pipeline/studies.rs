@@ -39,6 +39,9 @@ const REFERENCES: [(&str, &str); 2] = [
     ("quintic", "paper_quintic.toml"),
 ];
 
+/// Plants per set of the declared-uncertainty study (inside and outside the ranges).
+const UNCERTAINTY_PLANTS: usize = 100;
+
 /// What the study judges beyond the nominal plant.
 pub struct Beyond {
     cfgs: PaperConfigs,
@@ -397,6 +400,9 @@ pub fn sampled_and_uncertainty(scenarios: &Path, staging: &Staging) -> Result<Ve
     println!("== sampled-data margins (docs/sampled_data.md)");
     let grid = crate::margins::Grid::new(false);
     super::margins::write_margins(staging, scenarios, &grid, None)?;
+    println!("== the derived bound on plants inside and outside the declared uncertainty");
+    let sine = scenarios.join("paper_sine.toml");
+    super::uncertainty::uncertainty_study(staging, "uncertainty/", &sine, UNCERTAINTY_PLANTS)?;
     let png = std::fs::read(staging.path().join("margins/margins.png"))
         .map_err(|e| crate::error::Error::io(staging.path(), e))?;
     let link = |title: &str, file: &str, what: &str| {
@@ -435,6 +441,12 @@ pub fn sampled_and_uncertainty(scenarios: &Path, staging: &Staging) -> Result<Ve
         "Sampled-data margins",
         "margins/margins.md",
         "The largest control period and computation delay each controller survives.",
+    ));
+    out.extend(link(
+        "A bound from declared uncertainty",
+        "uncertainty/uncertainty.md",
+        "PDR's derived bound (paper Eq. 19) built from paper_sine.toml's declared \
+         [uncertainty] ranges, on plants drawn inside them and outside them.",
     ));
     out.push(Block::Image {
         caption: "Steady-state error against control period and delay".into(),
