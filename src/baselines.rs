@@ -27,9 +27,12 @@ pub struct Baselines {
     pub corner: FeedbackGains,
     /// Per joint, the learned gains' natural frequency [rad/s] and damping ratio.
     pub per_joint: Vec<[f64; 2]>,
-    /// The matched bandwidth W [rad/s] and damping ratio zeta (geometric means).
+    /// The arm-wide matched bandwidth W [rad/s] and damping ratio zeta (geometric means).
     pub bandwidth: f64,
     pub damping_ratio: f64,
+    /// The gains the bandwidth rule gives at W and zeta: PDR's, then computed torque's.
+    pub matched_pdr: FeedbackGains,
+    pub matched_ct: FeedbackGains,
     #[serde(skip)]
     pub controllers: Vec<ControllerConfig>,
 }
@@ -115,6 +118,14 @@ pub fn baselines(
         per_joint,
         bandwidth: w,
         damping_ratio: z,
+        matched_pdr: FeedbackGains {
+            kp: m.iter().map(|mi| mi * w * w).collect(),
+            kd: m.iter().map(|mi| 2.0 * z * mi * w).collect(),
+        },
+        matched_ct: FeedbackGains {
+            kp: vec![w * w; n],
+            kd: vec![2.0 * z * w; n],
+        },
         controllers,
     })
 }

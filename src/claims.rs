@@ -220,6 +220,9 @@ struct ClaimDef {
 /// Claim 1's test on a held-out plant, where no learning runs.
 pub const CLAIM_1_HELD_OUT_TEST: &str = "held-out plants are not learned on: there the learned gains' cost must be at most 20 % of the nominal gains' cost";
 
+/// Why claim 1's "converged" reading has no held-out fraction.
+pub const NOT_JUDGED_HELD_OUT: &str = "not judged on held-out plants: no learning runs there";
+
 /// The claims as a table.
 const CLAIMS: [ClaimDef; 5] = [
     ClaimDef {
@@ -307,7 +310,11 @@ pub fn evaluate(ev: &Evidence) -> Vec<Claim> {
                         holds: per.get(k).copied().unwrap_or(false),
                         held_out: None,
                         held_out_ood: None,
-                        held_out_test: d.held_out_test.map(String::from),
+                        held_out_test: if d.id == 1 && k == 1 {
+                            Some(NOT_JUDGED_HELD_OUT.into())
+                        } else {
+                            d.held_out_test.map(String::from)
+                        },
                     })
                     .collect(),
                 sensitivity: Vec::new(),

@@ -325,6 +325,9 @@ struct ReproduceArgs {
     /// Skip the rendering of the PDRF sine run.
     #[arg(long)]
     no_video: bool,
+    /// Removed: the main job no longer runs the studies (see `cobot-track study`).
+    #[arg(long, hide = true)]
+    quick: bool,
 }
 
 #[derive(clap::Args)]
@@ -671,6 +674,12 @@ fn dispatch(command: &Command) -> Result<Outcome> {
             }
         }
         Command::Reproduce(a) => {
+            if a.quick {
+                anyhow::bail!(
+                    "--quick: reproduce no longer runs the held-out plants or the sensitivity \
+                     variants, so there is nothing to skip; they run with `cobot-track study --out DIR`"
+                );
+            }
             let opts = reproduce_options(&a.paper, !a.no_video, false);
             pipeline::reproduce::reproduce(&a.out, &opts)?
         }

@@ -131,13 +131,15 @@ fn check_existing(target: &Path, abs: &Path, force: bool) -> Result<()> {
 /// is missing); abandoned staging of other outputs is named; staging-named entries of this
 /// output that cannot be proved abandoned (no valid marker, another host or pid namespace)
 /// are left alone and named. Live staging is left alone silently.
-fn clear_stale(abs: &Path) {
-    let Some(parent) = abs.parent() else { return };
+fn clear_stale(target: &Path, abs: &Path) -> Result<()> {
+    let Some(parent) = abs.parent() else {
+        return Ok(());
+    };
     let own = fsguard::staging_path_for(abs);
     let own = own.file_name().unwrap_or_default().to_string_lossy();
     let prefix = match own.rfind(".partial-") {
         Some(i) => own[..i + ".partial-".len()].to_string(),
-        None => return,
+        None => return Ok(()),
     };
     for (p, state) in fsguard::staging_entries(parent) {
         let name = p
@@ -149,6 +151,19 @@ fn clear_stale(abs: &Path) {
         let ours = name.starts_with(&prefix);
         let temp = name.starts_with(".cobot-track-") && name.ends_with(".tmp");
         let m = match state {
+            // Another run writing the same output now: two writers would share its
+            // checkpoint and race to move their results into place.
+            fsguard::StagingState::Live if ours => {
+                let who = fsguard::read_staging_marker(&p)
+                    .map(|m| format!(" (process {} on {})", m.pid, fsguard::clip(&m.host, 60)))
+                    .unwrap_or_default();
+                return Err(refuse(
+                    target,
+                    &format!(
+                        "another run{who} is writing it now; wait for it to end, or give another output folder"
+                    ),
+                ));
+            }
             fsguard::StagingState::Live => continue,
             fsguard::StagingState::Unproved(why) => {
                 if ours || temp {
@@ -177,6 +192,7 @@ fn clear_stale(abs: &Path) {
             );
         }
     }
+    Ok(())
 }
 
 /// Name of the old results inside the marked folder `.NAME.partial-PID.old` a forced
@@ -224,7 +240,7 @@ impl Staging {
         let abs = resolve_target(target)?;
         fsguard::check_output_vs_inputs(target, inputs)?;
         check_existing(target, &abs, force)?;
-        clear_stale(&abs);
+        clear_stale(target, &abs)?;
         // Results restored from an interrupted replacement are checked like any others.
         check_existing(target, &abs, force)?;
         let parent = abs.parent().map(Path::to_path_buf).unwrap_or_default();

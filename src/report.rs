@@ -277,16 +277,7 @@ pub fn claims_blocks(claims: &[Claim]) -> Vec<Block> {
     let mut out = vec![
         Block::Heading(1, "The paper's claims on the MuJoCo plant".into()),
         Block::Table { header, rows },
-        Block::Para(
-            "\"Holds (nominal plant)\" is the in-sample verdict, on the plant the gains were \
-             learned on. \"Held-out plants\" is the out-of-sample verdict: the learned gains, \
-             unchanged, on 200 plants drawn from the [sweep] ranges of paper_sweep.toml (in \
-             distribution) and on 200 from the wider, off-centre ranges of \
-             paper_heldout_ood.toml (out of distribution), with a 95 % Wilson interval \
-             (claim 1 there: the learned gains' cost at most 20 % of the nominal gains' cost on \
-             that plant). heldout/*.csv holds one row per plant."
-                .into(),
-        ),
+        Block::Para(crate::tables::held_out_explained(claims).into()),
     ];
     let (header, rows) = crate::tables::readings_table(claims);
     out.push(Block::Heading(2, "Every reading side by side".into()));

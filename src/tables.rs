@@ -293,6 +293,23 @@ pub fn sensitivity_table(claims: &[Claim]) -> Option<(Vec<String>, Vec<Vec<Strin
     Some((header, rows))
 }
 
+/// What the claims table's columns are: with held-out evidence (a study), where it comes
+/// from; without (the main job), where to get it.
+pub fn held_out_explained(claims: &[Claim]) -> &'static str {
+    if claims.iter().any(|c| c.held_out.is_some()) {
+        "\"holds (nominal plant)\" is the in-sample verdict, on the plant the gains were learned \
+         on; \"held-out plants\" is the out-of-sample one: the learned gains on plants drawn \
+         from paper_sweep.toml's [sweep] ranges (in distribution) and from the wider, \
+         off-centre ranges of paper_heldout_ood.toml (out of distribution), 200 plants each, \
+         one row per plant in heldout/*.csv, with a 95 % Wilson interval (claim 1 there: the \
+         learned gains' cost at most 20 % of the nominal gains' cost)."
+    } else {
+        "\"holds (nominal plant)\" is the verdict on the plant the gains were learned on. The \
+         held-out columns are empty here: `cobot-track study --out DIR` judges the learned \
+         gains on 200 plants in distribution and 200 out of it, and writes one row per plant."
+    }
+}
+
 fn md_table(s: &mut String, header: &[String], rows: &[Vec<String>]) {
     let cell = |t: &str| t.replace('|', "\\|");
     let h: Vec<String> = header.iter().map(|c| cell(c)).collect();
@@ -309,14 +326,8 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
     let mut s = String::from("# Paper claims on the MuJoCo plant\n\n");
     let (h, rows) = claims_table(claims);
     md_table(&mut s, &h, &rows);
-    s.push_str(
-        "\"holds (nominal plant)\" is the in-sample verdict, on the plant the gains were learned on; \
-         \"held-out plants\" is the out-of-sample one: the learned gains on plants drawn from \
-         paper_sweep.toml's [sweep] ranges (in distribution) and from the wider, off-centre \
-         ranges of paper_heldout_ood.toml (out of distribution), 200 plants each, one row per \
-         plant in heldout/*.csv (claim 1 there: the learned gains' cost at most 20 % of the \
-         nominal gains' cost).\n\n## Every reading side by side\n\n",
-    );
+    s.push_str(held_out_explained(claims));
+    s.push_str("\n\n## Every reading side by side\n\n");
     let (h, rows) = readings_table(claims);
     md_table(&mut s, &h, &rows);
     match sensitivity_table(claims) {
@@ -324,7 +335,10 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
             s.push_str("## Sensitivity: the verdicts under the choices the paper leaves open\n\nEach variant re-learns PDRF's gains and re-judges the claims on the nominal plant.\n\n");
             md_table(&mut s, &h, &rows);
         }
-        None => s.push_str("The sensitivity study was skipped (`reproduce --quick`).\n\n"),
+        None => s.push_str(
+            "The sensitivity variants, like the held-out plants, run with `cobot-track study \
+             --out DIR`.\n\n",
+        ),
     }
     s.push_str("## Measured\n\n");
     for c in claims {
@@ -348,19 +362,30 @@ pub fn baselines_markdown(
     let _ = writeln!(
         s,
         "- PDR_corner: PDR at the learning box's upper corner, Kp = {:?}, Kd = {:?}.\n\
-         - PDR_matched and CT_matched: PDR and computed torque at the bandwidth of PDRF's \
-         learned gains, W = {} rad/s, zeta = {} (geometric means of the joints' {}).\n\n\
+         - PDR_matched and CT_matched: PDR and computed torque at one arm-wide bandwidth \
+         matched to PDRF's learned gains, W = {} rad/s and zeta = {}: the geometric means of \
+         the learned gains' per-joint bandwidth and damping ratio, {}. The bandwidth rule \
+         then gives PDR_matched Kp = {}, Kd = {} and CT_matched Kp = {}, Kd = {} (1/s^2, \
+         1/s): one figure for the whole arm moves stiffness from the joints PDRF made stiff \
+         to the others, so these gains may lie outside the learning box.\n\n\
          Each is judged by the claims' criteria in PDRF's place; claim 1 is about the \
-         learning and does not apply.\n",
+         learning and does not apply. Where the learned gains sit at the box's corner (all \
+         but Kd2 here), PDR_corner is nearly PDRF itself: the comparison then asks whether \
+         the learning found more than the corner.\n",
         base.corner.kp,
         base.corner.kd,
         sig3(base.bandwidth),
         sig3(base.damping_ratio),
         base.per_joint
             .iter()
-            .map(|p| format!("({} rad/s, {})", sig3(p[0]), sig3(p[1])))
+            .enumerate()
+            .map(|(j, p)| format!("joint {}: {} rad/s, {}", j + 1, sig3(p[0]), sig3(p[1])))
             .collect::<Vec<_>>()
-            .join(", ")
+            .join("; "),
+        list(&base.matched_pdr.kp),
+        list(&base.matched_pdr.kd),
+        list(&base.matched_ct.kp),
+        list(&base.matched_ct.kd),
     );
     let header: Vec<String> = [
         "baseline",
@@ -389,12 +414,20 @@ pub fn baselines_markdown(
     s
 }
 
+fn list(v: &[f64]) -> String {
+    format!(
+        "[{}]",
+        v.iter().map(|x| sig3(*x)).collect::<Vec<_>>().join(", ")
+    )
+}
+
 /// `references/references.md`: per held-out reference, controller and joint, the RMSE and
 /// the steady-state max |e| on the nominal plant [deg].
 pub fn references_markdown(refs: &[(String, Vec<ControllerRun>)]) -> String {
     let mut s = String::from(
-        "# Held-out references on the nominal plant\n\nReferences the learning never saw; \
-         PDRF runs the gains learned on the paper's sine.\n\n",
+        "# Held-out references on the learning plant\n\nReferences the learning never saw, on \
+         the plant the gains were learned on (paper_sine.toml's perturbed plant, the claims' \
+         \"nominal plant\"); PDRF runs the gains learned on the paper's sine.\n\n",
     );
     let header: Vec<String> = [
         "reference",

@@ -322,6 +322,11 @@ pub struct Extras {
     pub references: Vec<(String, ScenarioConfig, PathBuf)>,
 }
 
+/// The (claim, entry) pairs of a held-out plant's verdicts that are not judged there (entry 0
+/// is the verdict, entry k reading k): claim 1's "converged" needs a learning run on the
+/// plant. They have no CSV column and no held-out fraction.
+pub const NOT_JUDGED: [(usize, usize); 1] = [(0, 2)];
+
 /// The controllers the held-out step and sine runs keep: the claims' and the baselines'.
 pub const JUDGED: [&str; 6] = [
     "PD",
@@ -421,8 +426,12 @@ fn judge_plant(
     let q_nominal = learning_cost(&lc, &cfgs.learn.1, nominal)?;
     let q_learned = learning_cost(&lc, &cfgs.learn.1, gains)?;
     let low = matches!((q_nominal, q_learned), (Some(a), Some(b)) if b <= 0.2 * a);
-    // Claim 1 on a held-out plant: its own test, for the verdict and every reading.
+    // Claim 1 on a held-out plant: its own test, for the verdict and the "falls fast"
+    // reading; "converged" is not judged there ([`NOT_JUDGED`]: false here, no CSV column).
     v[0].iter_mut().for_each(|x| *x = low);
+    for &(c, k) in &NOT_JUDGED {
+        v[c][k] = false;
+    }
     let mut metrics = vec![
         (
             "learning_cost_nominal_gains".to_string(),
@@ -458,9 +467,18 @@ pub fn held_out(
     extras: &Extras,
 ) -> Result<Vec<PlantRecord>> {
     let nominal = nominal_gains(&cfgs.learn.0)?;
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let every = (n / 10).max(1);
     (0..n)
         .into_par_iter()
-        .map(|i| judge_plant(cfgs, set, i, gains, &nominal, extras))
+        .map(|i| {
+            let r = judge_plant(cfgs, set, i, gains, &nominal, extras);
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if k.is_multiple_of(every) || k == n {
+                println!("   [{k}/{n}] held-out plants of {} judged", set.name);
+            }
+            r
+        })
         .collect()
 }
 
@@ -495,7 +513,8 @@ fn fractions_of(
 }
 
 /// A held-out set as CSV: index, seed, one column per drawn parameter (named by its
-/// target), every metric, every verdict (`claim1`, `claim1_reading1`, ...), and each
+/// target), every metric, every verdict judged there (`claim1`, `claim1_reading1`, ...;
+/// not those of [`NOT_JUDGED`]), and each
 /// baseline's verdicts on claims 2 to 5 (`PDR_corner_claim2`, ...), in `baselines`' order.
 pub fn held_out_csv(set: &HeldOutSet, records: &[PlantRecord], baselines: &[&str]) -> String {
     let mut out = String::from("index,seed");
@@ -506,7 +525,7 @@ pub fn held_out_csv(set: &HeldOutSet, records: &[PlantRecord], baselines: &[&str
     let header = |out: &mut String, prefix: &str, rows: &[Vec<bool>], from: usize| {
         for (c, row) in rows.iter().enumerate().skip(from) {
             out.push_str(&format!(",{prefix}claim{}", c + 1));
-            for k in 1..row.len() {
+            for k in (1..row.len()).filter(|k| !NOT_JUDGED.contains(&(c, *k))) {
                 out.push_str(&format!(",{prefix}claim{}_reading{k}", c + 1));
             }
         }
@@ -522,9 +541,13 @@ pub fn held_out_csv(set: &HeldOutSet, records: &[PlantRecord], baselines: &[&str
         }
     }
     out.push('\n');
-    let bits = |out: &mut String, rows: &[Vec<bool>]| {
-        for b in rows.iter().flatten() {
-            out.push_str(if *b { ",1" } else { ",0" });
+    let bits = |out: &mut String, rows: &[Vec<bool>], from: usize| {
+        for (c, row) in rows.iter().enumerate().skip(from) {
+            for (k, b) in row.iter().enumerate() {
+                if !NOT_JUDGED.contains(&(c, k)) {
+                    out.push_str(if *b { ",1" } else { ",0" });
+                }
+            }
         }
     };
     for r in records {
@@ -532,9 +555,9 @@ pub fn held_out_csv(set: &HeldOutSet, records: &[PlantRecord], baselines: &[&str
         for v in r.values.iter().chain(r.metrics.iter().map(|(_, v)| v)) {
             out.push_str(&format!(",{v:e}"));
         }
-        bits(&mut out, &r.verdicts);
+        bits(&mut out, &r.verdicts, 0);
         for rows in r.baseline_verdicts.iter().take(baselines.len()) {
-            bits(&mut out, rows.get(1..).unwrap_or_default());
+            bits(&mut out, rows, 1);
         }
         out.push('\n');
     }

@@ -3165,3 +3165,55 @@ fn sweep_step_survives_sigterm_to_its_process_group() {
     }
     assert!(!shards.join("0.checkpoint.json").exists());
 }
+
+#[test]
+fn a_second_run_into_an_output_another_run_is_writing_is_refused() {
+    // Two writers of one output would share its checkpoint and race to move their results
+    // into place: the second is refused while the first's staging is live.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("learned");
+    let learn = root("scenarios/paper_learn.toml");
+    let args = |o: &Path| {
+        vec![
+            "learn".to_string(),
+            learn.display().to_string(),
+            "--out".into(),
+            o.display().to_string(),
+            "--iterations".into(),
+            "150".into(),
+        ]
+    };
+    let mut first = Command::new(env!("CARGO_BIN_EXE_cobot-track"))
+        .args(args(&out))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let staging = || {
+        std::fs::read_dir(tmp.path()).unwrap().flatten().any(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(".learned.partial-")
+        })
+    };
+    while !staging() && started.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(staging(), "the first run made no staging folder");
+    let second = common::run_in(
+        tmp.path(),
+        &args(&out).iter().map(String::as_str).collect::<Vec<_>>(),
+    );
+    let first_done = first.wait().unwrap();
+    assert_ne!(second.code, 0, "{}", second.stdout);
+    assert!(
+        second.stderr.contains("another run (process")
+            && second.stderr.contains("is writing it now"),
+        "{}",
+        second.stderr
+    );
+    // The first run is untouched by the refusal and finishes its output.
+    assert!(first_done.success());
+    assert!(out.join("gains.toml").is_file());
+}

@@ -213,6 +213,8 @@ fn a_baseline_with_the_learned_gains_is_judged_exactly_as_pdrf() {
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     assert!(header.contains(&"PDR_corner_claim3_reading1"), "{header:?}");
     assert!(!header.contains(&"PDR_corner_claim1"));
+    // Claim 1's "converged" needs a learning run on the plant: no column claims it.
+    assert!(header.contains(&"claim1_reading1") && !header.contains(&"claim1_reading2"));
     assert!(csv
         .lines()
         .skip(1)

@@ -31,6 +31,14 @@ pub fn write_held_out_plant(
             out.display()
         )));
     }
+    if index >= crate::verdicts::HELD_OUT_PLANTS {
+        eprintln!(
+            "note: plant {index} is beyond the {} plants `cobot-track study` judges (its CSVs \
+             number them 0 to {}): it is the set's sweep sample {index}, in no CSV row",
+            crate::verdicts::HELD_OUT_PLANTS,
+            crate::verdicts::HELD_OUT_PLANTS - 1
+        );
+    }
     let set = HeldOutSet::load("held-out", set_file)?;
     let (cfg, dir) =
         ScenarioConfig::load(on).with_context(|| format!("loading {}", on.display()))?;
@@ -173,7 +181,12 @@ pub fn paired_rows(set: &str, records: &[crate::verdicts::PlantRecord]) -> Vec<P
 pub fn paired_markdown(rows: &[PairedRow]) -> String {
     use crate::claims::sig3;
     let mut s = String::from(
-        "| set | a - b | metric | plants | median difference (95 % bootstrap CI) | Wilcoxon p |\n|---|---|---|---|---|---|\n",
+        "Paired over each set's plants (the same plant for both controllers): the median of \
+         a - b with its 95 % percentile-bootstrap interval, and the two-sided Wilcoxon \
+         signed-rank p-value (normal approximation). With 200 plants whose differences all \
+         have one sign, p is 1.44e-34, the smallest the test can give: the p-value then says \
+         only that the sign never changes; the median difference says by how much.\n\n\
+         | set | a - b | metric | plants | median difference (95 % bootstrap CI) | Wilcoxon p |\n|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let p = r

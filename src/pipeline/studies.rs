@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::baselines::{self, BaselineVerdict, Baselines};
-use crate::claims::{Claim, VariantVerdict};
+use crate::claims::{self, Claim, VariantVerdict};
 use crate::config::controller::FeedbackGains;
 use crate::config::scenario::ScenarioConfig;
 use crate::error::{Context, Result};
@@ -80,6 +80,9 @@ impl Beyond {
                 let path = scenarios.join(file);
                 let (cfg, dir) = ScenarioConfig::load(&path)
                     .with_context(|| format!("loading {}", path.display()))?;
+                // Built once now, so a bad reference fails before the learning starts.
+                cfg.build(&dir)
+                    .with_context(|| format!("building {}", path.display()))?;
                 Ok((name.to_string(), cfg, dir))
             })
             .collect::<Result<Vec<_>>>()?;
@@ -299,12 +302,11 @@ fn fill_held_out(claims: &mut [Claim], held: &[Judged]) {
         claim.held_out = at(0, c, 0);
         claim.held_out_ood = at(1, c, 0);
         for (k, r) in claim.readings.iter_mut().enumerate() {
-            let judged = !(claim.id == 1 && k == 1);
+            let judged = !verdicts::NOT_JUDGED.contains(&(c, k + 1));
             r.held_out = at(0, c, k + 1).filter(|_| judged);
             r.held_out_ood = at(1, c, k + 1).filter(|_| judged);
             if !judged {
-                r.held_out_test =
-                    Some("not judged on held-out plants: no learning runs there".into());
+                r.held_out_test = Some(claims::NOT_JUDGED_HELD_OUT.into());
             }
         }
     }
@@ -343,7 +345,8 @@ fn write_baselines(
     let doc = serde_json::json!({
         "corner": base.corner,
         "matched": {"bandwidth_rad_s": base.bandwidth, "damping_ratio": base.damping_ratio,
-                    "per_joint_bandwidth_damping_ratio": base.per_joint},
+                    "per_joint_bandwidth_damping_ratio": base.per_joint,
+                    "PDR_matched": base.matched_pdr, "CT_matched": base.matched_ct},
         "controllers": base.controllers,
         "verdicts": rows,
     });
