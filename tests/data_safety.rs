@@ -2776,10 +2776,18 @@ fn class14() -> Vec<Case> {
             "staging of a dead pid in another pid namespace stays",
             dead(None, Some("pid:[1]")),
         ),
-        kept(
-            "staging of a live process (same pid and start time) stays",
+        // A live process writing the same output: the staging stays and the second
+        // writer is refused before it writes anything.
+        Case::new(
+            "staging of a live process (same pid and start time) stays, and a second writer of its output is refused",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(staging_folder(
+            &format!(".res.partial-{DEAD_PID}"),
             Some(marker(None, None, 1, proc_start(1))),
-        ),
+        ))
+        .fails(&[&["another run (process 1 on"], &["is writing it now"]]),
         kept(
             "staging with a corrupted marker stays",
             Some("{\"format\": \"cobot-track-staging/1\", \"pid\": 4".into()),
