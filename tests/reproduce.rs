@@ -431,7 +431,24 @@ fn check_references(out: &std::path::Path) {
             .iter()
             .filter(|x| x["reference"] == reference)
             .collect();
-        assert_eq!(runs.len(), 4, "{reference}: PD, PDR, CT, PDRF");
+        let names: Vec<&str> = runs
+            .iter()
+            .map(|x| x["controller"].as_str().unwrap())
+            .collect();
+        // The scenario's four controllers and the three baselines.
+        assert_eq!(
+            names,
+            [
+                "PD",
+                "PDR",
+                "CT",
+                "PDRF",
+                "PDR_corner",
+                "PDR_matched",
+                "CT_matched"
+            ],
+            "{reference}"
+        );
         for x in runs {
             let j = x["joints"].as_array().unwrap();
             assert_eq!(j.len(), 2);
