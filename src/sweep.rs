@@ -194,21 +194,7 @@ fn apply(plant: &mut PlantConfig, target: &str, v: f64) -> std::result::Result<(
             }
         }
         ["joint", name, field] => {
-            let idx = match p.joints.iter().position(|j| j.joint == *name) {
-                Some(i) => i,
-                None => {
-                    p.joints.push(JointPerturbation {
-                        joint: name.to_string(),
-                        damping: None,
-                        damping_scale: None,
-                        frictionloss: None,
-                        armature: None,
-                        torque_limit: None,
-                    });
-                    p.joints.len() - 1
-                }
-            };
-            let j = &mut p.joints[idx];
+            let j = JointPerturbation::entry(&mut p.joints, name);
             match *field {
                 "damping" => {
                     j.damping = Some(v);

@@ -628,21 +628,7 @@ pub fn variants() -> Vec<Variant> {
 pub fn set_torque_limits(plant: &mut PlantConfig, names: &[String], limits: &[f64]) {
     let joints = &mut plant.perturbation.joints;
     for (name, lim) in names.iter().zip(limits) {
-        let idx = match joints.iter().position(|j| &j.joint == name) {
-            Some(i) => i,
-            None => {
-                joints.push(JointPerturbation {
-                    joint: name.clone(),
-                    damping: None,
-                    damping_scale: None,
-                    frictionloss: None,
-                    armature: None,
-                    torque_limit: None,
-                });
-                joints.len() - 1
-            }
-        };
-        joints[idx].torque_limit = Some(*lim);
+        JointPerturbation::entry(joints, name).torque_limit = Some(*lim);
     }
 }
 

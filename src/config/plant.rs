@@ -173,6 +173,27 @@ pub struct JointPerturbation {
     pub torque_limit: Option<f64>,
 }
 
+impl JointPerturbation {
+    /// The entry of joint `name` in `joints`, appended with nothing perturbed when absent.
+    pub fn entry<'a>(joints: &'a mut Vec<JointPerturbation>, name: &str) -> &'a mut Self {
+        let i = match joints.iter().position(|j| j.joint == name) {
+            Some(i) => i,
+            None => {
+                joints.push(JointPerturbation {
+                    joint: name.to_string(),
+                    damping: None,
+                    damping_scale: None,
+                    frictionloss: None,
+                    armature: None,
+                    torque_limit: None,
+                });
+                joints.len() - 1
+            }
+        };
+        &mut joints[i]
+    }
+}
+
 /// A payload rigidly fixed to a body (by default the last one, the tip link).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

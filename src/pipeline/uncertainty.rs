@@ -193,21 +193,7 @@ fn drawn_plant(base: &PlantConfig, box_: &[Dim], values: &[f64]) -> PlantConfig 
             continue;
         }
         let joints = &mut p.perturbation.joints;
-        let i = joints
-            .iter()
-            .position(|j| j.joint == name)
-            .unwrap_or_else(|| {
-                joints.push(JointPerturbation {
-                    joint: name.to_string(),
-                    damping: None,
-                    damping_scale: None,
-                    frictionloss: None,
-                    armature: None,
-                    torque_limit: None,
-                });
-                joints.len() - 1
-            });
-        let j = &mut joints[i];
+        let j = JointPerturbation::entry(joints, name);
         match field {
             "damping" => {
                 j.damping = Some(v);
