@@ -132,8 +132,44 @@ impl Trajectory for Step {
 
 struct Sines {
     offset: Vec<f64>,
-    /// (amplitude, frequency, phase) per component, each per joint.
-    comps: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)>,
+    /// Every component of every joint, joint by joint (`per_joint` components each).
+    terms: Vec<SineTerm>,
+    per_joint: usize,
+}
+
+/// One component `a sin(w t + p)` of one joint, with the products its derivatives use
+/// (`a w` and `a w w`, formed left to right as the derivative formulas would form them).
+#[derive(Debug, Clone, Copy)]
+struct SineTerm {
+    a: f64,
+    w: f64,
+    p: f64,
+    aw: f64,
+    aww: f64,
+}
+
+impl Sines {
+    /// From the offset and each component's (amplitude, frequency, phase) per joint.
+    fn new(offset: Vec<f64>, comps: &[(Vec<f64>, Vec<f64>, Vec<f64>)]) -> Self {
+        let mut terms = Vec::with_capacity(offset.len() * comps.len());
+        for j in 0..offset.len() {
+            for (a, w, p) in comps {
+                let (a, w, p) = (a[j], w[j], p[j]);
+                terms.push(SineTerm {
+                    a,
+                    w,
+                    p,
+                    aw: a * w,
+                    aww: a * w * w,
+                });
+            }
+        }
+        Sines {
+            offset,
+            terms,
+            per_joint: comps.len(),
+        }
+    }
 }
 
 impl Trajectory for Sines {
@@ -141,16 +177,21 @@ impl Trajectory for Sines {
         self.offset.len()
     }
     fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
-        for j in 0..q.len() {
-            q[j] = self.offset[j];
-            qd[j] = 0.0;
-            qdd[j] = 0.0;
-            for (a, w, p) in &self.comps {
-                let x = w[j] * t + p[j];
-                let (s, c) = x.sin_cos();
-                q[j] += a[j] * s;
-                qd[j] += a[j] * w[j] * c;
-                qdd[j] -= a[j] * w[j] * w[j] * s;
+        let joints = self.terms.chunks_exact(self.per_joint);
+        for ((((terms, off), q), qd), qdd) in joints
+            .zip(&self.offset)
+            .zip(q.iter_mut())
+            .zip(qd.iter_mut())
+            .zip(qdd.iter_mut())
+        {
+            *q = *off;
+            *qd = 0.0;
+            *qdd = 0.0;
+            for c in terms {
+                let (s, co) = (c.w * t + c.p).sin_cos();
+                *q += c.a * s;
+                *qd += c.aw * co;
+                *qdd -= c.aww * s;
             }
         }
     }
@@ -212,14 +253,14 @@ impl ReferenceConfig {
                 frequency,
                 phase,
                 offset,
-            } => Box::new(Sines {
-                offset: pose_n(&format!("{k}.offset"), offset, n)?,
-                comps: vec![(
+            } => Box::new(Sines::new(
+                pose_n(&format!("{k}.offset"), offset, n)?,
+                &[(
                     vec_n(&format!("{k}.amplitude"), amplitude, n)?,
                     vec_n(&format!("{k}.frequency"), frequency, n)?,
                     opt_n(&format!("{k}.phase"), phase, n)?,
                 )],
-            }),
+            )),
             ReferenceConfig::SumOfSines { components, offset } => {
                 if components.is_empty() {
                     return Err(err(format!("{k}.components is empty")));
@@ -233,10 +274,10 @@ impl ReferenceConfig {
                         opt_n(&format!("{ck}.phase"), &c.phase, n)?,
                     ));
                 }
-                Box::new(Sines {
-                    offset: pose_n(&format!("{k}.offset"), offset, n)?,
-                    comps,
-                })
+                Box::new(Sines::new(
+                    pose_n(&format!("{k}.offset"), offset, n)?,
+                    &comps,
+                ))
             }
             ReferenceConfig::Quintic { from, to, t0, t1 } => {
                 let (t0, t1) = (

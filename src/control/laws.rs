@@ -4,6 +4,7 @@ use std::sync::Arc;
 
 use super::bound::RobustBound;
 use super::{Controller, FeedbackGains, Sample};
+use crate::dynamics::wide::multiversion;
 use crate::dynamics::{Dynamics, ModelTorqueArgs, Workspace};
 use crate::error::Result;
 
@@ -128,6 +129,8 @@ impl Pdr {
     ) -> Result<Self> {
         let n = nominal.dof();
         gains.check("pdr", n)?;
+        super::check_positive_vec("pdr.s", &lambda, n)?;
+        super::check_positive_vec("pdr.kappa", &kappa, n)?;
         let ws = nominal.workspace();
         Ok(Pdr {
             nominal,
@@ -145,11 +148,72 @@ impl Pdr {
 
     /// `qd_r = qd_ref - S e`, `qdd_r = qdd_ref - S e_dot`, `s = e_dot + S e`.
     fn reference_and_sliding(&mut self, x: &Sample) {
-        for i in 0..self.s.len() {
-            let (e, ed) = (x.q[i] - x.q_ref[i], x.qd[i] - x.qd_ref[i]);
-            self.qd_r[i] = x.qd_ref[i] - self.lambda[i] * e;
-            self.qdd_r[i] = x.qdd_ref[i] - self.lambda[i] * ed;
-            self.s[i] = ed + self.lambda[i] * e;
+        sliding(
+            x,
+            &self.lambda,
+            &mut self.qd_r,
+            &mut self.qdd_r,
+            &mut self.s,
+        );
+    }
+}
+
+multiversion! {
+    /// [`Pdr::reference_and_sliding`] on slices of one length.
+    fn sliding / sliding_baseline(
+        x: &Sample,
+        lambda: &[f64],
+        qd_r: &mut [f64],
+        qdd_r: &mut [f64],
+        s: &mut [f64],
+    ) {
+        let n = s.len();
+        let (q, qr, qd, qdr, qddr) = (
+            &x.q.as_slice()[..n],
+            &x.q_ref.as_slice()[..n],
+            &x.qd.as_slice()[..n],
+            &x.qd_ref.as_slice()[..n],
+            &x.qdd_ref.as_slice()[..n],
+        );
+        let (lambda, qd_r, qdd_r) = (&lambda[..n], &mut qd_r[..n], &mut qdd_r[..n]);
+        for i in 0..n {
+            let (e, ed) = (q[i] - qr[i], qd[i] - qdr[i]);
+            qd_r[i] = qdr[i] - lambda[i] * e;
+            qdd_r[i] = qddr[i] - lambda[i] * ed;
+            s[i] = ed + lambda[i] * e;
+        }
+    }
+}
+
+multiversion! {
+    /// PDR's feedback and robust terms taken from the model torque in `tau`:
+    /// `tau_i -= kp_i e_i + kd_i e_dot_i + kappa_i s_i d_i^2`.
+    fn pdr_feedback / pdr_feedback_baseline(
+        x: &Sample,
+        gains: &FeedbackGains,
+        kappa: &[f64],
+        s: &[f64],
+        d: &[f64],
+        tau: &mut [f64],
+    ) {
+        let n = tau.len();
+        let (q, qr, qd, qdr) = (
+            &x.q.as_slice()[..n],
+            &x.q_ref.as_slice()[..n],
+            &x.qd.as_slice()[..n],
+            &x.qd_ref.as_slice()[..n],
+        );
+        let (kp, kd, kappa, s, d) = (
+            &gains.kp.as_slice()[..n],
+            &gains.kd.as_slice()[..n],
+            &kappa[..n],
+            &s[..n],
+            &d[..n],
+        );
+        for i in 0..n {
+            let (e, ed) = (q[i] - qr[i], qd[i] - qdr[i]);
+            let di = d[i];
+            tau[i] -= kp[i] * e + kd[i] * ed + kappa[i] * s[i] * di * di;
         }
     }
 }
@@ -171,11 +235,7 @@ impl Controller for Pdr {
             a: &self.qdd_r,
         };
         self.nominal.model_torque_into(&mut self.ws, args, tau);
-        for (i, t) in tau.iter_mut().enumerate() {
-            let (e, ed) = (x.q[i] - x.q_ref[i], x.qd[i] - x.qd_ref[i]);
-            let d = self.d[i];
-            *t -= self.gains.kp[i] * e + self.gains.kd[i] * ed + self.kappa[i] * self.s[i] * d * d;
-        }
+        pdr_feedback(x, &self.gains, &self.kappa, &self.s, &self.d, tau);
     }
 
     fn lyapunov(&mut self, x: &Sample) -> Option<f64> {

@@ -17,6 +17,7 @@ pub mod tree;
 mod tree_dynamics;
 mod two_link;
 pub mod urdf;
+pub(crate) mod wide;
 
 pub use chain::SerialChain;
 pub use tree::{TreeBody, TreeData, TreeModel};

@@ -95,14 +95,17 @@
 //! ```
 
 mod local;
+mod packed;
 
 use nalgebra::{
     DMatrix, Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6,
 };
 
-use self::local::{ang, cross_mf, cross_mm, join, lin, BodyInertia, Xform};
+use self::local::{cross_mm, join, BodyInertia, Xform};
+use self::packed::{PInertia, PXform, S6, V4};
 use super::spatial::{cross_force, cross_force_bar, cross_motion, skew};
 use super::urdf::{check_inertia, ChainModel, JointKind};
+use super::wide::multiversion;
 use super::GRAVITY;
 use crate::error::{Error, Result};
 
@@ -141,54 +144,22 @@ pub struct TreeBody {
 struct Link {
     parent: Option<usize>,
     kind: JointKind,
-    /// Transpose of the origin's rotation `R0^T` (parent coordinates to joint coordinates),
-    /// and `K R0^T`, `K^2 R0^T` with `K = skew(axis)`: the parent-to-body rotation at angle
-    /// `q` is `Rot(axis, q)^T R0^T = R0^T - sin(q) K R0^T + (1 - cos(q)) K^2 R0^T`.
-    rot0_t: Matrix3<f64>,
-    k_rot0_t: Matrix3<f64>,
-    k2_rot0_t: Matrix3<f64>,
-    /// Origin's rotation times the axis (prismatic joints move along it in the parent frame).
-    axis_in_parent: Vector3<f64>,
-    pos0: Vector3<f64>,
     /// Motion subspace in body coordinates: `(axis, 0)` (revolute) or `(0, axis)`.
     s: Vector6<f64>,
-    /// The joint axis in body coordinates (the non-zero half of `s`).
-    axis: Vector3<f64>,
     inertia: BodyInertia,
-}
-
-impl Link {
-    /// `m + S x`, adding only the half of `S` that is not zero. Equal to the dense sum: the
-    /// other half of `S x` is zero, and adding zero changes no entry (but a zero's sign).
-    #[inline(always)]
-    fn plus_joint(&self, m: &Vector6<f64>, x: f64) -> Vector6<f64> {
-        let d = self.axis * x;
-        match self.kind {
-            JointKind::Revolute => join(&(ang(m) + d), &lin(m)),
-            JointKind::Prismatic => join(&ang(m), &(lin(m) + d)),
-        }
-    }
-
-    /// `m x (S x)` with `S x` zero in one half: the same terms as [`cross_mm`] less the
-    /// products with zero.
-    #[inline(always)]
-    fn cross_joint(&self, m: &Vector6<f64>, x: f64) -> Vector6<f64> {
-        let d = self.axis * x;
-        let w = ang(m);
-        match self.kind {
-            JointKind::Revolute => join(&w.cross(&d), &lin(m).cross(&d)),
-            JointKind::Prismatic => join(&Vector3::zeros(), &w.cross(&d)),
-        }
-    }
-
-    /// `S^T f`: the axis against the half of `f` that the joint transmits.
-    #[inline(always)]
-    fn transmitted(&self, f: &Vector6<f64>) -> f64 {
-        match self.kind {
-            JointKind::Revolute => self.axis.dot(&ang(f)),
-            JointKind::Prismatic => self.axis.dot(&lin(f)),
-        }
-    }
+    /// The joint axis in body coordinates (the non-zero half of `s`), and `inertia`, in the
+    /// packed layout of the per-step recursions.
+    axis4: V4,
+    inertia4: PInertia,
+    /// The columns of the transpose of the origin's rotation `R0^T` (parent coordinates to
+    /// joint coordinates), of `K R0^T` and of `K^2 R0^T` with `K = skew(axis)`: the
+    /// parent-to-body rotation at angle `q` is
+    /// `Rot(axis, q)^T R0^T = R0^T - sin(q) K R0^T + (1 - cos(q)) K^2 R0^T`.
+    rot4: [[V4; 3]; 3],
+    /// The origin's rotation times the axis (prismatic joints move along it in the parent
+    /// frame), and the origin's position.
+    axis_in_parent4: V4,
+    pos04: V4,
 }
 
 /// Parameters of a kinematic tree: immutable, shareable across threads.
@@ -219,14 +190,20 @@ pub struct TreeData {
     /// configuration (the Lyapunov function after the control torque) reuses them.
     xup_q: Vec<f64>,
     xup_model: u64,
+    /// Whether `xup` holds the packed transforms `pxup` (the per-step recursions skip it).
+    xup_unpacked: bool,
+    /// The transforms at the last `q` in the packed layout, and the per-step recursions'
+    /// velocities `w` (of `qd`), `u` (of `v`), accelerations and forces in it.
+    pxup: Vec<PXform>,
+    pw: Vec<S6>,
+    pu: Vec<S6>,
+    pa: Vec<S6>,
+    pf: Vec<S6>,
     /// World orientation and position of each body frame.
     world_rot: Vec<Matrix3<f64>>,
     world_pos: Vec<Vector3<f64>>,
-    /// Velocities, accelerations, forces, reference velocities.
+    /// Velocities of the Coriolis-matrix recursion.
     v: Vec<Vector6<f64>>,
-    a: Vec<Vector6<f64>>,
-    f: Vec<Vector6<f64>>,
-    u: Vec<Vector6<f64>>,
     /// `v_i x S_i`.
     sdot: Vec<Vector6<f64>>,
     /// Composite inertias and composite Coriolis blocks `B`.
@@ -297,14 +274,17 @@ impl TreeModel {
             links.push(Link {
                 parent: b.parent,
                 kind: b.kind,
-                rot0_t: rot0.transpose(),
-                k_rot0_t: k * rot0.transpose(),
-                k2_rot0_t: k * k * rot0.transpose(),
-                axis_in_parent: rot0 * b.axis,
-                pos0: *t,
                 s,
-                axis: b.axis,
                 inertia: BodyInertia::from_com(b.mass, &b.com, &inertia),
+                axis4: packed::v4(&b.axis),
+                rot4: [
+                    packed::columns(&rot0.transpose()),
+                    packed::columns(&(k * rot0.transpose())),
+                    packed::columns(&(k * k * rot0.transpose())),
+                ],
+                axis_in_parent4: packed::v4(&(rot0 * b.axis)),
+                pos04: packed::v4(t),
+                inertia4: PInertia::new(&BodyInertia::from_com(b.mass, &b.com, &inertia)),
             });
         }
         Ok(TreeModel {
@@ -398,12 +378,15 @@ impl TreeData {
             xup: vec![Xform::identity(); n],
             xup_q: vec![0.0; n],
             xup_model: 0,
+            xup_unpacked: false,
+            pxup: vec![PXform::IDENTITY; n],
+            pw: vec![(packed::ZERO, packed::ZERO); n],
+            pu: vec![(packed::ZERO, packed::ZERO); n],
+            pa: vec![(packed::ZERO, packed::ZERO); n],
+            pf: vec![(packed::ZERO, packed::ZERO); n],
             world_rot: vec![Matrix3::identity(); n],
             world_pos: vec![Vector3::zeros(); n],
             v: vec![Vector6::zeros(); n],
-            a: vec![Vector6::zeros(); n],
-            f: vec![Vector6::zeros(); n],
-            u: vec![Vector6::zeros(); n],
             sdot: vec![Vector6::zeros(); n],
             ic: vec![BodyInertia::zero(); n],
             bc: vec![Matrix6::zeros(); n],
@@ -462,28 +445,40 @@ fn check_matrix(model: &TreeModel, what: &str, m: &DMatrix<f64>) {
     );
 }
 
-/// Parent-to-body transform of `link` at joint position `qi`.
+/// Parent-to-body transform of `link` at joint position `qi`, packed.
 #[inline(always)]
-fn joint_xform(link: &Link, qi: f64) -> Xform {
+fn joint_xform(link: &Link, qi: f64) -> PXform {
+    use packed::{add, scale, sub};
     match link.kind {
         JointKind::Revolute => {
-            // E = (R0 Rot(axis, q))^T = Rot(axis, q)^T R0^T, Rodrigues' formula transposed.
+            // E = (R0 Rot(axis, q))^T = Rot(axis, q)^T R0^T, Rodrigues' formula transposed:
+            // R0^T - sin(q) K R0^T + (1 - cos(q)) K^2 R0^T, column by column.
             let (s, c) = qi.sin_cos();
-            Xform {
-                e: link.rot0_t - link.k_rot0_t * s + link.k2_rot0_t * (1.0 - c),
-                r: link.pos0,
-            }
+            let [r0, k1, k2] = &link.rot4;
+            let col = |j: usize| add(sub(r0[j], scale(k1[j], s)), scale(k2[j], 1.0 - c));
+            PXform::from_columns([col(0), col(1), col(2)], link.pos04)
         }
-        JointKind::Prismatic => Xform {
-            e: link.rot0_t,
-            r: link.pos0 + link.axis_in_parent * qi,
-        },
+        JointKind::Prismatic => PXform::from_columns(
+            link.rot4[0],
+            add(link.pos04, scale(link.axis_in_parent4, qi)),
+        ),
     }
 }
 
 /// Parent-to-body transforms at `q`, unless the workspace already holds this model's at the
 /// same `q` (compared bit for bit).
 fn update_xforms(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
+    update_packed_xforms(model, data, q);
+    if !data.xup_unpacked {
+        for (x, p) in data.xup.iter_mut().zip(&data.pxup) {
+            *x = p.unpacked();
+        }
+        data.xup_unpacked = true;
+    }
+}
+
+/// The packed transforms at `q` alone (the per-step recursions use no others).
+fn update_packed_xforms(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
     let same_q = data
         .xup_q
         .iter()
@@ -492,16 +487,19 @@ fn update_xforms(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
     if data.xup_model == model.id && same_q {
         return;
     }
-    for (i, link) in model.links.iter().enumerate() {
-        data.xup[i] = joint_xform(link, q[i]);
-    }
+    joint_xforms(model, data, q);
     data.xup_q.copy_from_slice(q);
     data.xup_model = model.id;
+    data.xup_unpacked = false;
 }
 
-/// Spatial acceleration of the world used as the base of the recursions: `(0, -g)`.
-fn base_accel(model: &TreeModel) -> Vector6<f64> {
-    join(&Vector3::zeros(), &(-model.gravity))
+multiversion! {
+    /// Every parent-to-body transform at `q`.
+    fn joint_xforms / joint_xforms_baseline(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
+        for (i, link) in model.links.iter().enumerate() {
+            data.pxup[i] = joint_xform(link, q[i]);
+        }
+    }
 }
 
 /// Body poses at `q`: afterwards [`TreeData::body_pose`] (and `body_rotation`,
@@ -536,31 +534,56 @@ fn rnea_impl(
     qdd: Option<&[f64]>,
     tau: &mut [f64],
 ) {
-    update_xforms(model, data, q);
-    let a0 = base_accel(model);
-    for (i, link) in model.links.iter().enumerate() {
-        let x = &data.xup[i];
-        let qdi = qd.map_or(0.0, |v| v[i]);
-        let qddi = qdd.map_or(0.0, |v| v[i]);
-        let (vp, ap) = match link.parent {
-            Some(p) => (x.motion(&data.v[p]), x.motion(&data.a[p])),
-            None => (Vector6::zeros(), x.motion(&a0)),
+    update_packed_xforms(model, data, q);
+    rnea_pass(model, data, qd, qdd, tau);
+}
+
+multiversion! {
+    /// The two recursions of [`rnea_impl`] on the packed transforms already at `q`.
+    fn rnea_pass / rnea_pass_baseline(
+        model: &TreeModel,
+        data: &mut TreeData,
+        qd: Option<&[f64]>,
+        qdd: Option<&[f64]>,
+        tau: &mut [f64],
+    ) {
+        use packed::{add6, cross_mf, cross_mm, dot, scale, ZERO};
+        let a0 = packed::v4(&-model.gravity);
+        // S x: the joint's half of the spatial vector.
+        let joint = |link: &Link, x: f64| -> S6 {
+            match link.kind {
+                JointKind::Revolute => (scale(link.axis4, x), ZERO),
+                JointKind::Prismatic => (ZERO, scale(link.axis4, x)),
+            }
         };
-        let vj = link.s * qdi;
-        let v = vp + vj;
-        let a = ap + link.s * qddi + cross_mm(&v, &vj);
-        let h = link.inertia.apply(&v);
-        data.f[i] = link.inertia.apply(&a) + cross_mf(&v, &h);
-        data.v[i] = v;
-        data.a[i] = a;
-    }
-    for i in (0..model.dof()).rev() {
-        let link = &model.links[i];
-        let qddi = qdd.map_or(0.0, |v| v[i]);
-        tau[i] = link.s.dot(&data.f[i]) + model.armature[i] * qddi;
-        if let Some(p) = link.parent {
-            let fp = data.xup[i].force_in_parent(&data.f[i]);
-            data.f[p] += fp;
+        for (i, link) in model.links.iter().enumerate() {
+            let x = &data.pxup[i];
+            let qdi = qd.map_or(0.0, |v| v[i]);
+            let qddi = qdd.map_or(0.0, |v| v[i]);
+            let (vp, ap) = match link.parent {
+                Some(p) => (x.motion(data.pw[p]), x.motion(data.pa[p])),
+                None => ((ZERO, ZERO), x.motion((ZERO, a0))),
+            };
+            let vj = joint(link, qdi);
+            let v = add6(vp, vj);
+            let a = add6(add6(ap, joint(link, qddi)), cross_mm(v, vj));
+            let iner = &link.inertia4;
+            data.pf[i] = add6(iner.apply(a), cross_mf(v, iner.apply(v)));
+            data.pw[i] = v;
+            data.pa[i] = a;
+        }
+        for i in (0..model.dof()).rev() {
+            let link = &model.links[i];
+            let qddi = qdd.map_or(0.0, |v| v[i]);
+            let f = data.pf[i];
+            let transmitted = match link.kind {
+                JointKind::Revolute => dot(link.axis4, f.0),
+                JointKind::Prismatic => dot(link.axis4, f.1),
+            };
+            tau[i] = transmitted + model.armature[i] * qddi;
+            if let Some(p) = link.parent {
+                data.pf[p] = add6(data.pf[p], data.pxup[i].force_in_parent(f));
+            }
         }
     }
 }
@@ -735,37 +758,75 @@ pub fn passivity_rnea(
             ("tau", tau.len()),
         ],
     );
-    update_xforms(model, data, q);
-    let a0 = base_accel(model);
-    for (i, link) in model.links.iter().enumerate() {
-        let x = &data.xup[i];
-        let (wp, up, ap) = match link.parent {
-            Some(p) => (
-                x.motion(&data.v[p]),
-                x.motion(&data.u[p]),
-                x.motion(&data.a[p]),
-            ),
-            None => (Vector6::zeros(), Vector6::zeros(), x.motion(&a0)),
-        };
-        let w = link.plus_joint(&wp, qd[i]);
-        let u = link.plus_joint(&up, v[i]);
-        let alpha = link.plus_joint(&ap, a[i]) + link.cross_joint(&w, v[i]);
-        let iner = &link.inertia;
-        let iw = iner.apply(&w);
-        let iu = iner.apply(&u);
-        // I alpha + 1/2 (w x* I u - I (w x u) + u x* I w), with the two I products merged.
-        let coupling = cross_mf(&w, &iu) + cross_mf(&u, &iw);
-        data.f[i] = iner.apply(&(alpha - cross_mm(&w, &u) * 0.5)) + coupling * 0.5;
-        data.v[i] = w;
-        data.u[i] = u;
-        data.a[i] = alpha;
-    }
-    for i in (0..model.dof()).rev() {
-        let link = &model.links[i];
-        tau[i] = link.transmitted(&data.f[i]) + model.armature[i] * a[i];
-        if let Some(p) = link.parent {
-            let fp = data.xup[i].force_in_parent(&data.f[i]);
-            data.f[p] += fp;
+    update_packed_xforms(model, data, q);
+    passivity_pass(model, data, qd, v, a, tau);
+}
+
+multiversion! {
+    /// The two recursions of [`passivity_rnea`] on the transforms already at `q`.
+    fn passivity_pass / passivity_pass_baseline(
+        model: &TreeModel,
+        data: &mut TreeData,
+        qd: &[f64],
+        v: &[f64],
+        a: &[f64],
+        tau: &mut [f64],
+    ) {
+        use packed::{add, add6, cross, cross_mf, cross_mm, dot, scale, scale6, ZERO};
+        let a0 = packed::v4(&-model.gravity);
+        for (i, link) in model.links.iter().enumerate() {
+            let x = &data.pxup[i];
+            let (wp, up, ap) = match link.parent {
+                Some(p) => (
+                    x.motion(data.pw[p]),
+                    x.motion(data.pu[p]),
+                    x.motion(data.pa[p]),
+                ),
+                None => ((ZERO, ZERO), (ZERO, ZERO), x.motion((ZERO, a0))),
+            };
+            let (dw, du, da) = (
+                scale(link.axis4, qd[i]),
+                scale(link.axis4, v[i]),
+                scale(link.axis4, a[i]),
+            );
+            // m + S x and m x (S x), with S x zero in one half.
+            let (w, u, alpha) = match link.kind {
+                JointKind::Revolute => {
+                    let w = (add(wp.0, dw), wp.1);
+                    let alpha = (
+                        add(add(ap.0, da), cross(w.0, du)),
+                        add(ap.1, cross(w.1, du)),
+                    );
+                    (w, (add(up.0, du), up.1), alpha)
+                }
+                JointKind::Prismatic => {
+                    let w = (wp.0, add(wp.1, dw));
+                    let alpha = (ap.0, add(add(ap.1, da), cross(w.0, du)));
+                    (w, (up.0, add(up.1, du)), alpha)
+                }
+            };
+            let iner = &link.inertia4;
+            let (iw, iu) = (iner.apply(w), iner.apply(u));
+            // I alpha + 1/2 (w x* I u - I (w x u) + u x* I w), with the two I products merged.
+            let coupling = add6(cross_mf(w, iu), cross_mf(u, iw));
+            let half_wu = scale6(cross_mm(w, u), 0.5);
+            let arg = (packed::sub(alpha.0, half_wu.0), packed::sub(alpha.1, half_wu.1));
+            data.pf[i] = add6(iner.apply(arg), scale6(coupling, 0.5));
+            data.pw[i] = w;
+            data.pu[i] = u;
+            data.pa[i] = alpha;
+        }
+        for i in (0..model.dof()).rev() {
+            let link = &model.links[i];
+            let f = data.pf[i];
+            let transmitted = match link.kind {
+                JointKind::Revolute => dot(link.axis4, f.0),
+                JointKind::Prismatic => dot(link.axis4, f.1),
+            };
+            tau[i] = transmitted + model.armature[i] * a[i];
+            if let Some(p) = link.parent {
+                data.pf[p] = add6(data.pf[p], data.pxup[i].force_in_parent(f));
+            }
         }
     }
 }
@@ -792,18 +853,31 @@ pub fn model_torque(
 /// `u_k` the velocity of body k under joint rates `s` (twice the kinetic energy).
 pub fn kinetic_form(model: &TreeModel, data: &mut TreeData, q: &[f64], s: &[f64]) -> f64 {
     check_sizes(model, data, &[("q", q.len()), ("s", s.len())]);
-    update_xforms(model, data, q);
-    let mut sum = 0.0;
-    for (i, link) in model.links.iter().enumerate() {
-        let up = match link.parent {
-            Some(p) => data.xup[i].motion(&data.u[p]),
-            None => Vector6::zeros(),
-        };
-        let u = link.plus_joint(&up, s[i]);
-        sum += u.dot(&link.inertia.apply(&u)) + model.armature[i] * s[i] * s[i];
-        data.u[i] = u;
+    update_packed_xforms(model, data, q);
+    kinetic_pass(model, data, s)
+}
+
+multiversion! {
+    /// The recursion of [`kinetic_form`] on the transforms already at `q`.
+    fn kinetic_pass / kinetic_pass_baseline(model: &TreeModel, data: &mut TreeData, s: &[f64]) -> f64 {
+        use packed::{add, dot, scale, ZERO};
+        let mut sum = 0.0;
+        for (i, link) in model.links.iter().enumerate() {
+            let up = match link.parent {
+                Some(p) => data.pxup[i].motion(data.pu[p]),
+                None => (ZERO, ZERO),
+            };
+            let d = scale(link.axis4, s[i]);
+            let u = match link.kind {
+                JointKind::Revolute => (add(up.0, d), up.1),
+                JointKind::Prismatic => (up.0, add(up.1, d)),
+            };
+            let iu = link.inertia4.apply(u);
+            sum += dot(u.0, iu.0) + dot(u.1, iu.1) + model.armature[i] * s[i] * s[i];
+            data.pu[i] = u;
+        }
+        sum
     }
-    sum
 }
 
 #[cfg(test)]

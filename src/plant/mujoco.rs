@@ -1025,6 +1025,8 @@ impl MujocoPlant {
             seed,
         );
         self.noise = rng(seed, STREAM_SENSOR);
+        // A plant without disturbance terms never writes Xi again (apply skips it).
+        self.xi.iter_mut().for_each(|x| *x = 0.0);
     }
 
     /// Wall time of bare `mj_step` calls that replay a run open loop: from `(q0, qd0)`, each
@@ -1341,11 +1343,20 @@ impl Plant for MujocoPlant {
 
     fn sense(&mut self, truth: &mut State, measured: &mut State) {
         let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
-        for i in 0..self.qpos_adr.len() {
-            truth.q[i] = qpos[self.qpos_adr[i]];
-            truth.qd[i] = qvel[self.dof_adr[i]];
-            measured.q[i] = truth.q[i];
-            measured.qd[i] = truth.qd[i];
+        let n = self.qpos_adr.len();
+        let (tq, tqd) = (&mut truth.q[..n], &mut truth.qd[..n]);
+        let (mq, mqd) = (&mut measured.q[..n], &mut measured.qd[..n]);
+        for i in 0..n {
+            tq[i] = qpos[self.qpos_adr[i]];
+            tqd[i] = qvel[self.dof_adr[i]];
+            mq[i] = tq[i];
+            mqd[i] = tqd[i];
+        }
+        if self.q_std.iter().chain(&self.qd_std).all(|s| *s == 0.0) {
+            self.sampling.sense(mq, mqd);
+            return;
+        }
+        for i in 0..n {
             if self.q_std[i] > 0.0 {
                 measured.q[i] += self.q_std[i] * normal(&mut self.noise);
             }
@@ -1374,10 +1385,12 @@ impl Plant for MujocoPlant {
             return self.apply_delayed(applied);
         }
         for _ in 0..self.substeps {
-            let t = self.data.time();
-            self.disturbance.eval(t, &mut self.xi);
-            for (i, &a) in self.dof_adr.iter().enumerate() {
-                self.data.qfrc_applied_mut()[a] = applied[i] - self.xi[i];
+            if !self.disturbance.is_empty() {
+                self.disturbance.eval(self.data.time(), &mut self.xi);
+            }
+            let qfrc = self.data.qfrc_applied_mut();
+            for ((&a, &tau), &xi) in self.dof_adr.iter().zip(&*applied).zip(&self.xi) {
+                qfrc[a] = tau - xi;
             }
             self.data.step();
             self.check_health()?;

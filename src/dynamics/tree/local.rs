@@ -36,8 +36,9 @@ pub(crate) fn cross_mm(m: &Vector6<f64>, n: &Vector6<f64>) -> Vector6<f64> {
     join(&w.cross(&nw), &(w.cross(&nv) + v.cross(&nw)))
 }
 
-/// `m x* f`: cross product of a motion vector with a force vector.
-#[inline(always)]
+/// `m x* f`: cross product of a motion vector with a force vector (the reference of the
+/// packed form's).
+#[cfg(test)]
 pub(crate) fn cross_mf(m: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
     let (w, v) = (ang(m), lin(m));
     let (n, fl) = (ang(f), lin(f));

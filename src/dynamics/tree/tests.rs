@@ -393,7 +393,7 @@ fn rotation_of_the_transform_is_orthonormal_at_large_angles() {
     };
     let model = TreeModel::new(vec![b]).unwrap();
     for q in [-100.0, -3.0, 0.0, 1e-9, 2.5, 1e3] {
-        let x = joint_xform(&model.links[0], q);
+        let x = joint_xform(&model.links[0], q).unpacked();
         assert!((x.e * x.e.transpose() - Matrix3::identity()).amax() < 1e-13);
         assert!((x.e.determinant() - 1.0).abs() < 1e-13);
     }
@@ -427,4 +427,50 @@ fn cached_transforms_belong_to_one_model_and_one_q() {
     let mut t = vec![0.0; 5];
     passivity_rnea(&c, &mut shared, &q1, &qd, &qd, &qd, &mut t);
     assert_eq!(t, fresh(&a, &q1));
+}
+
+#[test]
+fn the_avx2_and_baseline_copies_give_the_same_bits() {
+    // The dispatching functions run the AVX2 copy on a CPU that has it; the `_baseline`
+    // copies are the same code for the baseline instruction set.
+    let mut rng = ChaCha8Rng::seed_from_u64(29);
+    for trial in 0..40 {
+        let n = 1 + trial % 12;
+        let model = TreeModel::new(rand_tree(&mut rng, n, true)).unwrap();
+        let (mut d1, mut d2) = (model.make_data(), model.make_data());
+        let q = rand_state(&mut rng, n, 3.0);
+        let [qd, v, a, s] = [4.0, 4.0, 10.0, 2.0].map(|k| rand_state(&mut rng, n, k));
+        joint_xforms(&model, &mut d1, &q);
+        joint_xforms_baseline(&model, &mut d2, &q);
+        assert_eq!(d1.pxup, d2.pxup);
+        let (mut t1, mut t2) = (vec![0.0; n], vec![0.0; n]);
+        passivity_pass(&model, &mut d1, &qd, &v, &a, &mut t1);
+        passivity_pass_baseline(&model, &mut d2, &qd, &v, &a, &mut t2);
+        let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&t1), bits(&t2), "trial {trial}");
+        let (k1, k2) = (
+            kinetic_pass(&model, &mut d1, &s),
+            kinetic_pass_baseline(&model, &mut d2, &s),
+        );
+        assert_eq!(k1.to_bits(), k2.to_bits(), "trial {trial}");
+    }
+}
+
+#[test]
+fn the_rnea_copies_give_the_same_bits() {
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    for trial in 0..40 {
+        let n = 1 + trial % 12;
+        let model = TreeModel::new(rand_tree(&mut rng, n, true)).unwrap();
+        let (mut d1, mut d2) = (model.make_data(), model.make_data());
+        let q = rand_state(&mut rng, n, 3.0);
+        let [qd, qdd] = [4.0, 10.0].map(|k| rand_state(&mut rng, n, k));
+        update_packed_xforms(&model, &mut d1, &q);
+        update_packed_xforms(&model, &mut d2, &q);
+        let (mut t1, mut t2) = (vec![0.0; n], vec![0.0; n]);
+        rnea_pass(&model, &mut d1, Some(&qd), Some(&qdd), &mut t1);
+        rnea_pass_baseline(&model, &mut d2, Some(&qd), Some(&qdd), &mut t2);
+        let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&t1), bits(&t2), "trial {trial}");
+    }
 }
