@@ -81,11 +81,15 @@ if [ -x "$pin_py" ]; then
   done
 fi
 
-python3 - "$rows" "$mode" bench/instructions.json <<'PY'
+# Which copy of the tree's per-step recursions ran (docs/speed.md): the committed thresholds
+# are the AVX2 copy's.
+simd="$("$bin" instructions tests/scenarios/arm7_sine.toml | python3 -c 'import json,sys; print(json.load(sys.stdin)["simd_copy"])')"
+
+python3 - "$rows" "$mode" bench/instructions.json "$simd" <<'PY'
 import json, sys
-rows, mode, committed = sys.argv[1], sys.argv[2], sys.argv[3]
+rows, mode, committed, simd = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
 out = {"closed_over_bare_instructions": {}, "model_torque_instructions": {},
-       "learning_iteration_instructions": {}, "per_physics_step": {}}
+       "learning_iteration_instructions": {}, "per_physics_step": {}, "simd_copy": simd}
 pin = {}
 for line in open(rows):
     f = line.rstrip("\n").split("\t")
@@ -115,7 +119,7 @@ with open("target/bench-instructions.json", "w") as f:
 if mode == "--json":
     print(json.dumps(out))
     sys.exit(0)
-print("instructions (callgrind), per arm")
+print(f"instructions (callgrind), per arm; the tree's recursions ran their {simd} copy")
 print(f"{'arm':<6} {'what':<28} {'instructions':>14} {'x bare mj_step':>15}")
 for arm, per in out["per_physics_step"].items():
     bare = per.get("bare_mj_step")
@@ -141,7 +145,10 @@ if mode == "--check":
         if n > ref * (1 + slack):
             bad.append(f"{arm}: model torque {n} instructions per call > {ref} + {slack:.0%}")
     if bad:
-        print("instruction thresholds passed:\n  " + "\n  ".join(bad))
+        print("instruction thresholds exceeded:\n  " + "\n  ".join(bad))
+        if simd != "avx2":
+            print(f"  (these counts are the {simd} copy's: this CPU has no AVX2, or COBOT_TRACK_NO_AVX2"
+                  " is set; the committed thresholds are the AVX2 copy's)")
         sys.exit(1)
     print("instruction thresholds (bench/instructions.json): all met")
 PY

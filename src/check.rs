@@ -298,9 +298,121 @@ fn num(v: &Value) -> Option<f64> {
     v.as_f64()
 }
 
-/// Compares a run's metrics document with its golden one.
-pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) -> Vec<Comparison> {
+/// One row of [`compare`] for a value that must not change beyond `allowed` (exact for
+/// counts): `None` on one side fails unless both are `None`.
+fn fact_row(
+    scenario: &str,
+    controller: &str,
+    metric: &str,
+    golden: Option<f64>,
+    now: Option<f64>,
+    allowed: f64,
+) -> Comparison {
+    let passed = match (golden, now) {
+        (Some(a), Some(b)) => (b - a).abs() <= allowed,
+        (None, None) => true,
+        _ => false,
+    };
+    Comparison {
+        scenario: scenario.to_string(),
+        controller: controller.to_string(),
+        metric: metric.to_string(),
+        golden,
+        now,
+        allowed,
+        passed,
+        note: if passed { "" } else { "changed" }.to_string(),
+    }
+}
+
+/// What the golden file states about the run beside the per-joint metrics: the joint
+/// names, control period and steady-state window (the whole document), and each
+/// controller's steps, simulated time, divergence time, Lyapunov values and MuJoCo warning
+/// count. Only what the golden file holds is compared (older files lack some keys).
+fn compare_facts(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) -> Vec<Comparison> {
     let mut out = Vec::new();
+    if let Some(gj) = golden.get("joints") {
+        if Some(gj) != now.get("joints") {
+            let mut r = fact_row(scenario, "*", "joint_names", None, Some(0.0), 0.0);
+            r.note = format!("joint names {gj} -> {}", now["joints"]);
+            out.push(r);
+        }
+    }
+    for k in ["control_period_s", "steady_state_window_s"] {
+        if let Some(g) = golden.get(k) {
+            let (g, n) = (num(g), num(&now[k]));
+            let allowed = 1e-12 * g.unwrap_or(0.0).abs();
+            out.push(fact_row(scenario, "*", k, g, n, allowed));
+        }
+    }
+    let empty = serde_json::Map::new();
+    let nc_all = now["controllers"].as_object().unwrap_or(&empty);
+    let period = num(&now["control_period_s"]).unwrap_or(0.0);
+    for (name, gc) in golden["controllers"].as_object().unwrap_or(&empty) {
+        let Some(nc) = nc_all.get(name) else { continue };
+        if let Some(g) = gc.get("steps") {
+            out.push(fact_row(
+                scenario,
+                name,
+                "steps",
+                num(g),
+                num(&nc["steps"]),
+                0.0,
+            ));
+        }
+        if let Some(g) = gc.get("simulated_time_s") {
+            let (g, n) = (num(g), num(&nc["simulated_time_s"]));
+            let allowed = 1e-9 * g.unwrap_or(0.0).abs();
+            out.push(fact_row(scenario, name, "simulated_time_s", g, n, allowed));
+        }
+        let (gd, nd) = (&gc["diverged"]["time"], &nc["diverged"]["time"]);
+        if !gd.is_null() && !nd.is_null() {
+            // Within one control period of the golden divergence time.
+            out.push(fact_row(
+                scenario,
+                name,
+                "diverged_at_s",
+                num(gd),
+                num(nd),
+                period,
+            ));
+        }
+        if let Some(gl) = gc.get("lyapunov").filter(|v| !v.is_null()) {
+            for k in ["initial", "max", "final"] {
+                let t = tol.get(&format!("lyapunov_{k}"));
+                let g = num(&gl[k]);
+                let allowed = t.abs + t.rel * g.unwrap_or(0.0).abs();
+                let n = num(&nc["lyapunov"][k]);
+                out.push(fact_row(
+                    scenario,
+                    name,
+                    &format!("lyapunov.{k}"),
+                    g,
+                    n,
+                    allowed,
+                ));
+            }
+        }
+        if let Some(g) = gc.get("mujoco_warnings").and_then(Value::as_array) {
+            let n = nc["mujoco_warnings"].as_array().map_or(0, Vec::len);
+            let r = fact_row(
+                scenario,
+                name,
+                "mujoco_warnings",
+                Some(g.len() as f64),
+                Some(n as f64),
+                0.0,
+            );
+            out.push(r);
+        }
+    }
+    out
+}
+
+/// Compares a run's metrics document with its golden one: every per-joint metric within
+/// its tolerance, and what [`compare_facts`] compares.
+pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) -> Vec<Comparison> {
+    let mut out = compare_facts(scenario, golden, now, tol);
     let empty = serde_json::Map::new();
     let g = golden["controllers"].as_object().unwrap_or(&empty);
     let n = now["controllers"].as_object().unwrap_or(&empty);
@@ -535,5 +647,71 @@ mod tests {
         assert!(table(&rows).contains("now diverges"));
         let x = junit(&rows);
         assert!(x.contains("failures=\"1\"") && x.contains("<failure"));
+    }
+
+    fn full_doc() -> Value {
+        json!({"scenario": "s", "joints": ["a", "b"], "control_period_s": 0.001,
+            "steady_state_window_s": 1.0,
+            "controllers": {"PDR": {"joints": [{"rmse_deg": 1.0}], "diverged": null,
+                "steps": 3000, "simulated_time_s": 3.0,
+                "lyapunov": {"initial": 2.0, "max": 2.0, "final": 0.5},
+                "mujoco_warnings": []}}})
+    }
+
+    #[test]
+    fn every_fact_the_golden_file_states_is_compared() {
+        let tol = Tolerances::default();
+        let g = full_doc();
+        assert!(compare("s", &g, &g, &tol).iter().all(|r| r.passed));
+        type Edit = fn(&mut Value);
+        let cases: [(&str, Edit); 9] = [
+            ("joint_names", |d| d["joints"] = json!(["a", "c"])),
+            ("control_period_s", |d| d["control_period_s"] = json!(0.002)),
+            ("steady_state_window_s", |d| {
+                d["steady_state_window_s"] = json!(0.5)
+            }),
+            ("steps", |d| d["controllers"]["PDR"]["steps"] = json!(2999)),
+            ("simulated_time_s", |d| {
+                d["controllers"]["PDR"]["simulated_time_s"] = json!(2.9)
+            }),
+            ("lyapunov.initial", |d| {
+                d["controllers"]["PDR"]["lyapunov"]["initial"] = json!(3.0)
+            }),
+            ("lyapunov.final", |d| {
+                d["controllers"]["PDR"]["lyapunov"] = Value::Null
+            }),
+            ("mujoco_warnings", |d| {
+                d["controllers"]["PDR"]["mujoco_warnings"] = json!([{"time": 1.0, "warning": "w"}])
+            }),
+            ("diverged", |d| {
+                d["controllers"]["PDR"]["diverged"] = json!({"time": 1.0, "reason": "x"})
+            }),
+        ];
+        for (metric, change) in cases {
+            let mut now = full_doc();
+            change(&mut now);
+            let failed: Vec<String> = compare("s", &g, &now, &tol)
+                .into_iter()
+                .filter(|r| !r.passed)
+                .map(|r| r.metric)
+                .collect();
+            assert!(
+                failed.iter().any(|m| m == metric),
+                "{metric}: failed rows {failed:?}"
+            );
+        }
+        // Both diverged: the times must agree within one control period.
+        let (mut a, mut b) = (full_doc(), full_doc());
+        a["controllers"]["PDR"]["diverged"] = json!({"time": 1.0, "reason": "x"});
+        b["controllers"]["PDR"]["diverged"] = json!({"time": 1.5, "reason": "x"});
+        let rows = compare("s", &a, &b, &tol);
+        assert!(rows
+            .iter()
+            .any(|r| r.metric == "diverged_at_s" && !r.passed));
+        // A golden file without these keys (an older one) compares the metrics alone.
+        let old = json!({"controllers": {"PDR": {"joints": [{"rmse_deg": 1.0}]}}});
+        assert!(compare("s", &old, &full_doc(), &tol)
+            .iter()
+            .all(|r| r.passed));
     }
 }

@@ -294,3 +294,54 @@ fn without_declared_uncertainty_the_bound_command_checks_eq19_and_skips_the_swee
         assert!(!r["eq19_violation_fraction"].is_null(), "{r}");
     }
 }
+
+#[test]
+fn a_diverged_run_is_reported_as_diverged_with_its_time_never_as_a_fraction_alone() {
+    // paper_sine at a 10 ms control period: PDRF diverges within 0.1 s, and so do the
+    // sweep's PDR with kappa 128.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root("scenarios/paper_sine.toml"))
+        .unwrap()
+        .replace("../models/", &format!("{}/", root("models").display()))
+        .replace(
+            "\"paper_gains.toml\"",
+            &format!("\"{}\"", root("scenarios/paper_gains.toml").display()),
+        )
+        .replacen("control_period = 0.001 ", "control_period = 0.01 ", 1);
+    assert!(text.contains("control_period = 0.01 "));
+    std::fs::write(tmp.path().join("dv.toml"), text).unwrap();
+    let r = run_in(
+        tmp.path(),
+        &["bound", "dv.toml", "--out", "b", "--kappa", "0.5,128"],
+    );
+    assert_ne!(r.code, 0, "a diverged run fails the command: {}", r.stdout);
+    assert!(r.stderr.contains("diverged"), "{}", r.stderr);
+    let line = |what: &str| {
+        r.stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("paper_sine {what}")))
+            .unwrap_or_else(|| panic!("no line for {what}: {}", r.stdout))
+            .to_string()
+    };
+    assert!(line("PDRF:").contains("DIVERGED at t = "), "{}", r.stdout);
+    assert!(
+        line("kappa = 128").contains("DIVERGED at t = "),
+        "{}",
+        r.stdout
+    );
+    assert!(!line("PDR:").contains("DIVERGED"), "{}", r.stdout);
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("b/bound.json")).unwrap())
+            .unwrap();
+    let runs = doc["scenarios"][0]["runs"].as_array().unwrap();
+    let pdrf = runs.iter().find(|r| r["controller"] == "PDRF").unwrap();
+    assert!(
+        pdrf["diverged_at_s"]
+            .as_f64()
+            .is_some_and(|t| t > 0.0 && t < 1.0),
+        "{pdrf}"
+    );
+    let k128 = &doc["scenarios"][0]["kappa_sweep"][1];
+    assert!(k128["diverged"]["time"].as_f64().is_some(), "{k128}");
+    assert_eq!(k128["within_prediction"], false, "{k128}");
+}

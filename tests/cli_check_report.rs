@@ -76,6 +76,45 @@ fn check_fails_and_names_the_metric_when_gains_change() {
 }
 
 #[test]
+fn check_update_with_junit_writes_both_and_the_new_golden_file_checks() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("golden");
+    let junit = dir.path().join("j.xml");
+    let args = |update: bool| {
+        let mut a = vec![
+            "check".to_string(),
+            "scenarios/ci/ci_step.toml".into(),
+            "--baseline".into(),
+            base.to_string_lossy().into_owned(),
+            "--junit".into(),
+            junit.to_string_lossy().into_owned(),
+        ];
+        if update {
+            a.push("--update".into());
+        }
+        a
+    };
+    let r = run(&args(true).iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert!(base.join("ci_step.json").is_file());
+    let x = std::fs::read_to_string(&junit).expect("--update --junit writes the JUnit file");
+    assert!(
+        x.contains("failures=\"0\"") && x.contains("ci_step.PDR"),
+        "{x}"
+    );
+    // The new golden file states steps, time and Lyapunov values, and the rerun checks them.
+    let g = std::fs::read_to_string(base.join("ci_step.json")).unwrap();
+    assert!(g.contains("\"steps\"") && g.contains("\"lyapunov\""), "{g}");
+    let r = run(&args(false).iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    let x = std::fs::read_to_string(&junit).unwrap();
+    assert!(
+        x.contains("classname=\"ci_step.PDR\" name=\"steps\""),
+        "{x}"
+    );
+}
+
+#[test]
 fn check_without_a_golden_file_says_how_to_make_one() {
     let dir = tempfile::tempdir().unwrap();
     let r = run(&[

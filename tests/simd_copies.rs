@@ -23,6 +23,43 @@ fn run_with(scenario: &str, out: &std::path::Path, baseline: bool) {
     );
 }
 
+/// The copy `cobot-track instructions` reports running, with `COBOT_TRACK_NO_AVX2` set to
+/// `value` (or unset).
+fn copy_reported(value: Option<&str>) -> String {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_cobot-track"));
+    cmd.args([
+        "instructions",
+        &root("tests/scenarios/arm7_sine.toml").to_string_lossy(),
+    ])
+    .env_remove("COBOT_TRACK_NO_AVX2");
+    if let Some(v) = value {
+        cmd.env("COBOT_TRACK_NO_AVX2", v);
+    }
+    let r = cmd.output().expect("the binary runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    v["simd_copy"].as_str().unwrap().to_string()
+}
+
+#[test]
+fn the_variable_picks_the_copy() {
+    #[cfg(target_arch = "x86_64")]
+    let has_avx2 = std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let has_avx2 = false;
+    let wide = if has_avx2 {
+        "avx2"
+    } else {
+        eprintln!("no AVX2 on this CPU: both runs below use the baseline copy");
+        "baseline"
+    };
+    assert_eq!(copy_reported(None), wide);
+    assert_eq!(copy_reported(Some("")), wide);
+    assert_eq!(copy_reported(Some("0")), wide);
+    assert_eq!(copy_reported(Some("1")), "baseline");
+    assert_eq!(copy_reported(Some("yes")), "baseline");
+}
+
 #[test]
 fn both_copies_write_the_same_bytes_on_the_tree_arms() {
     for sc in [

@@ -19,6 +19,16 @@ mod two_link;
 pub mod urdf;
 pub(crate) mod wide;
 
+/// Which copy of the tree's per-step recursions this process runs: `"avx2"` or
+/// `"baseline"` (both give the same bits; docs/speed.md).
+pub fn simd_copy() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    if wide::avx2() {
+        return "avx2";
+    }
+    "baseline"
+}
+
 pub use chain::SerialChain;
 pub use tree::{TreeBody, TreeData, TreeModel};
 pub use two_link::{TwoLink, TwoLinkParams};

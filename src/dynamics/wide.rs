@@ -6,10 +6,11 @@
 //! which instructions carry the operations (three-operand forms, no register copies). Both
 //! copies therefore give the same bits, which the tree's unit tests check function by
 //! function and `tests/simd_copies.rs` checks on whole runs; other architectures build the
-//! baseline copy alone. `COBOT_TRACK_NO_AVX2=1` in the environment (read once) makes an
-//! x86-64 CPU with AVX2 run the baseline copies too.
+//! baseline copy alone. `COBOT_TRACK_NO_AVX2` set to anything but empty or `0` (read once)
+//! makes an x86-64 CPU with AVX2 run the baseline copies too.
 
-/// Whether the AVX2 copies run: the CPU has AVX2 and `COBOT_TRACK_NO_AVX2` is not set.
+/// Whether the AVX2 copies run: the CPU has AVX2 and `COBOT_TRACK_NO_AVX2` is unset, empty
+/// or `0`.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(crate) fn avx2() -> bool {
@@ -18,7 +19,8 @@ pub(crate) fn avx2() -> bool {
     static CHOICE: AtomicU8 = AtomicU8::new(0);
     match CHOICE.load(Ordering::Relaxed) {
         0 => {
-            let off = std::env::var_os("COBOT_TRACK_NO_AVX2").is_some_and(|v| !v.is_empty());
+            let off =
+                std::env::var_os("COBOT_TRACK_NO_AVX2").is_some_and(|v| !v.is_empty() && v != "0");
             let wide = !off && std::is_x86_feature_detected!("avx2");
             CHOICE.store(if wide { 2 } else { 1 }, Ordering::Relaxed);
             wide

@@ -159,6 +159,7 @@ fn eq19_runs(sc: &Scenario, runs: &[ControllerRun]) -> Result<Vec<Value>> {
             "controller": r.name,
             "bound": if matches!(own, RobustBound::Derived(_)) { "derived" } else { "coefficients" },
             "diverged": r.diverged.is_some(),
+            "diverged_at_s": r.diverged.as_ref().map(|d| d.time),
             "eq19_violation_fraction": fractions_json(&xi, &d, n),
             "max_abs_xi": (0..n).map(|i| xi.iter().skip(i).step_by(n).fold(0.0_f64, |m, x| m.max(x.abs()))).collect::<Vec<_>>(),
         });
@@ -420,27 +421,39 @@ pub fn bound(
     Ok((dir, Outcome::from_runs(&runs)))
 }
 
-/// One line per run and per kappa.
+/// One line per run and per kappa; a run that diverged says so, with its time, before
+/// anything measured on the steps it had.
 pub fn print_summary(doc: &Value) {
     let name = doc["scenario"].as_str().unwrap_or("");
+    let pct = |f: &Value| 100.0 * f["overall"].as_f64().unwrap_or(f64::NAN);
     for r in doc["runs"].as_array().into_iter().flatten() {
-        println!(
-            "{name} {}: Eq. 19 violated on {:.1} % of steps ({} bound)",
+        let (ctrl, bound) = (
             r["controller"].as_str().unwrap_or(""),
-            100.0
-                * r["eq19_violation_fraction"]["overall"]
-                    .as_f64()
-                    .unwrap_or(f64::NAN),
-            r["bound"].as_str().unwrap_or("")
+            r["bound"].as_str().unwrap_or(""),
         );
+        let f = pct(&r["eq19_violation_fraction"]);
+        match r["diverged_at_s"].as_f64() {
+            Some(t) => println!(
+                "{name} {ctrl}: DIVERGED at t = {t:.4} s; Eq. 19 violated on {f:.1} % of the \
+                 steps before ({bound} bound)"
+            ),
+            None => println!("{name} {ctrl}: Eq. 19 violated on {f:.1} % of steps ({bound} bound)"),
+        }
     }
     for p in doc["kappa_sweep"].as_array().into_iter().flatten() {
-        println!(
-            "{name} kappa = {}: predicted ultimate bound {:.4}, measured final ‖phi‖ {:.4}, Eq. 19 violated on {:.1} %",
-            p["kappa"],
-            p["predicted_ultimate_bound"].as_f64().unwrap_or(f64::NAN),
-            p["measured_final_norm"].as_f64().unwrap_or(f64::NAN),
-            100.0 * p["eq19_violation_fraction"]["overall"].as_f64().unwrap_or(f64::NAN)
-        );
+        let predicted = p["predicted_ultimate_bound"].as_f64().unwrap_or(f64::NAN);
+        let f = pct(&p["eq19_violation_fraction"]);
+        match p["diverged"]["time"].as_f64() {
+            Some(t) => println!(
+                "{name} kappa = {}: DIVERGED at t = {t:.4} s (no final ‖phi‖; predicted ultimate \
+                 bound {predicted:.4}); Eq. 19 violated on {f:.1} % of the steps before",
+                p["kappa"]
+            ),
+            None => println!(
+                "{name} kappa = {}: predicted ultimate bound {predicted:.4}, measured final ‖phi‖ {:.4}, Eq. 19 violated on {f:.1} %",
+                p["kappa"],
+                p["measured_final_norm"].as_f64().unwrap_or(f64::NAN),
+            ),
+        }
     }
 }

@@ -137,6 +137,8 @@ pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Res
         let runs = sc.run_all().context("running the scenario")?;
         let doc = metrics_document(&sc, &runs);
         if opts.update {
+            // The JUnit report of an update lists every value written, each passing.
+            rows.extend(compare(&sc.config.name, &doc, &doc, &tol));
             docs.push((golden, serde_json::to_string_pretty(&doc)? + "\n"));
             continue;
         }
@@ -148,6 +150,10 @@ pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Res
         for (p, text) in &docs {
             fsguard::write_file_atomic(p, text.as_bytes(), true, &refs(&inputs))?;
             println!("updated {}", p.display());
+        }
+        if let Some(j) = &opts.junit {
+            fsguard::write_file_atomic(j, junit(&rows).as_bytes(), true, &refs(&inputs))?;
+            println!("wrote {} ({} values baselined)", j.display(), rows.len());
         }
         return Ok(Outcome::Done);
     }

@@ -101,7 +101,8 @@ pub fn instructions(path: &Path, opts: &InstructionOptions) -> Result<serde_json
         10_000_000,
     )?;
     let mut sc = super::run::load_scenario(path)?;
-    let mut out = json!({"scenario": sc.config.name, "joints": sc.plant.dof()});
+    let mut out = json!({"scenario": sc.config.name, "joints": sc.plant.dof(),
+                         "simd_copy": crate::dynamics::simd_copy()});
     if let Some(name) = &opts.controller {
         out["closed_loop"] = closed_and_replay(&mut sc, name)?;
     }
