@@ -162,6 +162,36 @@ struct Link {
     pos04: V4,
 }
 
+impl Link {
+    /// `S x` in the packed layout: the axis times `x` in the joint's half, zero in the other.
+    #[inline(always)]
+    fn joint4(&self, x: f64) -> S6 {
+        let d = packed::scale(self.axis4, x);
+        match self.kind {
+            JointKind::Revolute => (d, packed::ZERO),
+            JointKind::Prismatic => (packed::ZERO, d),
+        }
+    }
+
+    /// `m + S x`, adding only the half of `S x` that is not zero (`d = axis x`).
+    #[inline(always)]
+    fn plus_joint4(&self, m: S6, d: V4) -> S6 {
+        match self.kind {
+            JointKind::Revolute => (packed::add(m.0, d), m.1),
+            JointKind::Prismatic => (m.0, packed::add(m.1, d)),
+        }
+    }
+
+    /// `S^T f`: the axis against the half of `f` that the joint transmits.
+    #[inline(always)]
+    fn transmitted4(&self, f: S6) -> f64 {
+        match self.kind {
+            JointKind::Revolute => packed::dot(self.axis4, f.0),
+            JointKind::Prismatic => packed::dot(self.axis4, f.1),
+        }
+    }
+}
+
 /// Parameters of a kinematic tree: immutable, shareable across threads.
 #[derive(Debug, Clone)]
 pub struct TreeModel {
@@ -271,11 +301,12 @@ impl TreeModel {
                 JointKind::Revolute => join(&b.axis, &Vector3::zeros()),
                 JointKind::Prismatic => join(&Vector3::zeros(), &b.axis),
             };
+            let body_inertia = BodyInertia::from_com(b.mass, &b.com, &inertia);
             links.push(Link {
                 parent: b.parent,
                 kind: b.kind,
                 s,
-                inertia: BodyInertia::from_com(b.mass, &b.com, &inertia),
+                inertia: body_inertia,
                 axis4: packed::v4(&b.axis),
                 rot4: [
                     packed::columns(&rot0.transpose()),
@@ -284,7 +315,7 @@ impl TreeModel {
                 ],
                 axis_in_parent4: packed::v4(&(rot0 * b.axis)),
                 pos04: packed::v4(t),
-                inertia4: PInertia::new(&BodyInertia::from_com(b.mass, &b.com, &inertia)),
+                inertia4: PInertia::new(&body_inertia),
             });
         }
         Ok(TreeModel {
@@ -547,15 +578,8 @@ multiversion! {
         qdd: Option<&[f64]>,
         tau: &mut [f64],
     ) {
-        use packed::{add6, cross_mf, cross_mm, dot, scale, ZERO};
+        use packed::{add6, cross_mf, cross_mm, ZERO};
         let a0 = packed::v4(&-model.gravity);
-        // S x: the joint's half of the spatial vector.
-        let joint = |link: &Link, x: f64| -> S6 {
-            match link.kind {
-                JointKind::Revolute => (scale(link.axis4, x), ZERO),
-                JointKind::Prismatic => (ZERO, scale(link.axis4, x)),
-            }
-        };
         for (i, link) in model.links.iter().enumerate() {
             let x = &data.pxup[i];
             let qdi = qd.map_or(0.0, |v| v[i]);
@@ -564,9 +588,9 @@ multiversion! {
                 Some(p) => (x.motion(data.pw[p]), x.motion(data.pa[p])),
                 None => ((ZERO, ZERO), x.motion((ZERO, a0))),
             };
-            let vj = joint(link, qdi);
+            let vj = link.joint4(qdi);
             let v = add6(vp, vj);
-            let a = add6(add6(ap, joint(link, qddi)), cross_mm(v, vj));
+            let a = add6(add6(ap, link.joint4(qddi)), cross_mm(v, vj));
             let iner = &link.inertia4;
             data.pf[i] = add6(iner.apply(a), cross_mf(v, iner.apply(v)));
             data.pw[i] = v;
@@ -576,11 +600,7 @@ multiversion! {
             let link = &model.links[i];
             let qddi = qdd.map_or(0.0, |v| v[i]);
             let f = data.pf[i];
-            let transmitted = match link.kind {
-                JointKind::Revolute => dot(link.axis4, f.0),
-                JointKind::Prismatic => dot(link.axis4, f.1),
-            };
-            tau[i] = transmitted + model.armature[i] * qddi;
+            tau[i] = link.transmitted4(f) + model.armature[i] * qddi;
             if let Some(p) = link.parent {
                 data.pf[p] = add6(data.pf[p], data.pxup[i].force_in_parent(f));
             }
@@ -772,7 +792,7 @@ multiversion! {
         a: &[f64],
         tau: &mut [f64],
     ) {
-        use packed::{add, add6, cross, cross_mf, cross_mm, dot, scale, scale6, ZERO};
+        use packed::{add, add6, cross, cross_mf, cross_mm, scale, scale6, ZERO};
         let a0 = packed::v4(&-model.gravity);
         for (i, link) in model.links.iter().enumerate() {
             let x = &data.pxup[i];
@@ -789,21 +809,14 @@ multiversion! {
                 scale(link.axis4, v[i]),
                 scale(link.axis4, a[i]),
             );
-            // m + S x and m x (S x), with S x zero in one half.
-            let (w, u, alpha) = match link.kind {
-                JointKind::Revolute => {
-                    let w = (add(wp.0, dw), wp.1);
-                    let alpha = (
-                        add(add(ap.0, da), cross(w.0, du)),
-                        add(ap.1, cross(w.1, du)),
-                    );
-                    (w, (add(up.0, du), up.1), alpha)
-                }
-                JointKind::Prismatic => {
-                    let w = (wp.0, add(wp.1, dw));
-                    let alpha = (ap.0, add(add(ap.1, da), cross(w.0, du)));
-                    (w, (up.0, add(up.1, du)), alpha)
-                }
+            let (w, u) = (link.plus_joint4(wp, dw), link.plus_joint4(up, du));
+            // (ap + S a) + w x (S v), with S x zero in one half.
+            let alpha = match link.kind {
+                JointKind::Revolute => (
+                    add(add(ap.0, da), cross(w.0, du)),
+                    add(ap.1, cross(w.1, du)),
+                ),
+                JointKind::Prismatic => (ap.0, add(add(ap.1, da), cross(w.0, du))),
             };
             let iner = &link.inertia4;
             let (iw, iu) = (iner.apply(w), iner.apply(u));
@@ -819,11 +832,7 @@ multiversion! {
         for i in (0..model.dof()).rev() {
             let link = &model.links[i];
             let f = data.pf[i];
-            let transmitted = match link.kind {
-                JointKind::Revolute => dot(link.axis4, f.0),
-                JointKind::Prismatic => dot(link.axis4, f.1),
-            };
-            tau[i] = transmitted + model.armature[i] * a[i];
+            tau[i] = link.transmitted4(f) + model.armature[i] * a[i];
             if let Some(p) = link.parent {
                 data.pf[p] = add6(data.pf[p], data.pxup[i].force_in_parent(f));
             }
@@ -860,18 +869,14 @@ pub fn kinetic_form(model: &TreeModel, data: &mut TreeData, q: &[f64], s: &[f64]
 multiversion! {
     /// The recursion of [`kinetic_form`] on the transforms already at `q`.
     fn kinetic_pass / kinetic_pass_baseline(model: &TreeModel, data: &mut TreeData, s: &[f64]) -> f64 {
-        use packed::{add, dot, scale, ZERO};
+        use packed::{dot, scale, ZERO};
         let mut sum = 0.0;
         for (i, link) in model.links.iter().enumerate() {
             let up = match link.parent {
                 Some(p) => data.pxup[i].motion(data.pu[p]),
                 None => (ZERO, ZERO),
             };
-            let d = scale(link.axis4, s[i]);
-            let u = match link.kind {
-                JointKind::Revolute => (add(up.0, d), up.1),
-                JointKind::Prismatic => (up.0, add(up.1, d)),
-            };
+            let u = link.plus_joint4(up, scale(link.axis4, s[i]));
             let iu = link.inertia4.apply(u);
             sum += dot(u.0, iu.0) + dot(u.1, iu.1) + model.armature[i] * s[i] * s[i];
             data.pu[i] = u;

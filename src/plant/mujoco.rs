@@ -1352,19 +1352,15 @@ impl Plant for MujocoPlant {
             mq[i] = tq[i];
             mqd[i] = tqd[i];
         }
-        if self.q_std.iter().chain(&self.qd_std).all(|s| *s == 0.0) {
-            self.sampling.sense(mq, mqd);
-            return;
-        }
         for i in 0..n {
             if self.q_std[i] > 0.0 {
-                measured.q[i] += self.q_std[i] * normal(&mut self.noise);
+                mq[i] += self.q_std[i] * normal(&mut self.noise);
             }
             if self.qd_std[i] > 0.0 {
-                measured.qd[i] += self.qd_std[i] * normal(&mut self.noise);
+                mqd[i] += self.qd_std[i] * normal(&mut self.noise);
             }
         }
-        self.sampling.sense(&mut measured.q, &mut measured.qd);
+        self.sampling.sense(mq, mqd);
     }
 
     fn apply(&mut self, tau: &[f64], applied: &mut [f64]) -> Result<()> {

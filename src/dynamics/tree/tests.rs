@@ -432,7 +432,8 @@ fn cached_transforms_belong_to_one_model_and_one_q() {
 #[test]
 fn the_avx2_and_baseline_copies_give_the_same_bits() {
     // The dispatching functions run the AVX2 copy on a CPU that has it; the `_baseline`
-    // copies are the same code for the baseline instruction set.
+    // copies are the same code for the baseline instruction set. Transforms, model torque,
+    // kinetic form and RNEA in turn.
     let mut rng = ChaCha8Rng::seed_from_u64(29);
     for trial in 0..40 {
         let n = 1 + trial % 12;
@@ -453,24 +454,8 @@ fn the_avx2_and_baseline_copies_give_the_same_bits() {
             kinetic_pass_baseline(&model, &mut d2, &s),
         );
         assert_eq!(k1.to_bits(), k2.to_bits(), "trial {trial}");
-    }
-}
-
-#[test]
-fn the_rnea_copies_give_the_same_bits() {
-    let mut rng = ChaCha8Rng::seed_from_u64(31);
-    for trial in 0..40 {
-        let n = 1 + trial % 12;
-        let model = TreeModel::new(rand_tree(&mut rng, n, true)).unwrap();
-        let (mut d1, mut d2) = (model.make_data(), model.make_data());
-        let q = rand_state(&mut rng, n, 3.0);
-        let [qd, qdd] = [4.0, 10.0].map(|k| rand_state(&mut rng, n, k));
-        update_packed_xforms(&model, &mut d1, &q);
-        update_packed_xforms(&model, &mut d2, &q);
-        let (mut t1, mut t2) = (vec![0.0; n], vec![0.0; n]);
-        rnea_pass(&model, &mut d1, Some(&qd), Some(&qdd), &mut t1);
-        rnea_pass_baseline(&model, &mut d2, Some(&qd), Some(&qdd), &mut t2);
-        let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&t1), bits(&t2), "trial {trial}");
+        rnea_pass(&model, &mut d1, Some(&qd), Some(&a), &mut t1);
+        rnea_pass_baseline(&model, &mut d2, Some(&qd), Some(&a), &mut t2);
+        assert_eq!(bits(&t1), bits(&t2), "rnea, trial {trial}");
     }
 }
