@@ -94,6 +94,16 @@ fn check_update_with_junit_writes_both_and_the_new_golden_file_checks() {
         }
         a
     };
+    // A report into a folder that does not exist is refused before anything is written.
+    let missing = dir.path().join("no/such/j.xml");
+    let mut bad = args(true);
+    bad[5] = missing.to_string_lossy().into_owned();
+    let r = run(&bad.iter().map(String::as_str).collect::<Vec<_>>());
+    common::assert_clean_failure(&r, "does not exist");
+    assert!(
+        !base.exists(),
+        "no golden file may be written before the refusal"
+    );
     let r = run(&args(true).iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     assert!(base.join("ci_step.json").is_file());

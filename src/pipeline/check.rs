@@ -102,6 +102,16 @@ fn check_outputs(
     if let Some(j) = &opts.junit {
         fsguard::check_output_vs_inputs(j, &refs(inputs))?;
         check_replace(j, opts.force, "JUnit report", |t| t.starts_with(JUNIT_HEAD))?;
+        // Checked before any scenario runs or any golden file is written, so a report that
+        // cannot be written leaves nothing half done.
+        let folder = j.parent().filter(|p| !p.as_os_str().is_empty());
+        if folder.is_some_and(|f| !f.is_dir()) {
+            return Err(Error::Config(format!(
+                "JUnit report {}: the folder {} does not exist",
+                j.display(),
+                folder.unwrap_or(j).display()
+            )));
+        }
     }
     if opts.update {
         for sc in scs {
