@@ -3,15 +3,19 @@
 //! serialises.
 //!
 //! - Space: the box mapped onto the unit cube, `u = (x - lo) / (hi - lo)`.
-//! - Targets: `t = ln f` (costs span orders of magnitude; `f` floored at 1e-300),
-//!   standardised to mean 0 and standard deviation 1.
+//! - Targets: `t = f` or `t = ln f` (`f` floored at 1e-300), standardised to mean 0 and
+//!   standard deviation 1, whichever explains the scores better: the two warpings are
+//!   compared by the marginal likelihood of the scores themselves, i.e. each one's GP
+//!   likelihood of `t` plus the log Jacobian of `f -> t` (`-n ln sd` for both, and
+//!   `-sum ln f` for the logarithm). Costs that span orders of magnitude, or hold a
+//!   divergence penalty, pick the logarithm; a smooth bowl such as a sphere picks `f`.
 //! - Prior: `GP(0, k)` with the isotropic Matern 5/2 kernel
 //!   `k(r) = s^2 (1 + sqrt5 r / l + 5 r^2 / (3 l^2)) exp(-sqrt5 r / l) + g delta`, the
 //!   amplitude `s^2` profiled out and the length scale `l` and nugget `g` the pair of a grid
 //!   with the largest marginal likelihood (the whole grid every [`REFIT_EVERY`] points, the
-//!   neighbours of the last choice in between).
+//!   neighbours of the last choice in between), for each warping.
 //! - Acquisition: `EI(u) = (t* - mu - xi) Phi(z) + sd phi(z)`, `z = (t* - mu - xi) / sd`,
-//!   `t*` the best target and `xi` = 0.01, maximised over random points of the cube, points
+//!   `t*` the best target and `xi` = 0, maximised over random points of the cube, points
 //!   around the three best so far at three scales, and a short hill climb from the best of
 //!   them.
 //! - The first points are the start (when given) and a Latin hypercube of the rest of the
@@ -32,7 +36,10 @@ pub const REFIT_EVERY: usize = 10;
 const LENGTHS: [f64; 9] = [0.05, 0.08, 0.13, 0.2, 0.32, 0.5, 0.8, 1.3, 2.0];
 /// Nuggets of the grid (relative to the standardised targets' unit variance).
 const NUGGETS: [f64; 3] = [1e-6, 1e-3, 3e-2];
-const XI: f64 = 0.01;
+/// The expected improvement's margin: zero, the classic EI. (A margin in standardised
+/// units, 0.01 sd, kept it from refining a minimum already found: on a 4-dimensional
+/// sphere its best value after 50 evaluations was 7.5 times the one at zero.)
+const XI: f64 = 0.0;
 /// Random candidates of the acquisition per step.
 const RANDOM_CANDIDATES: usize = 500;
 /// Candidates around each of the three best points, per scale.
@@ -142,6 +149,17 @@ impl<'a> Gp<'a> {
         let z = imp / sd;
         imp * phi_cdf(z) + sd * phi_pdf(z)
     }
+}
+
+/// The chosen GP: grid indices, warping and the targets it was fitted to.
+struct Fit<'a> {
+    gp: Gp<'a>,
+    length: usize,
+    nugget: usize,
+    /// Fitted to `ln f` (else to `f`); read by the tests.
+    #[cfg_attr(not(test), allow(dead_code))]
+    log: bool,
+    targets: DVector<f64>,
 }
 
 /// A Latin hypercube of `k` points in `[0, 1]^n`.
@@ -272,18 +290,26 @@ impl Bo {
         };
     }
 
-    fn targets(&self) -> DVector<f64> {
+    /// The standardised targets of one warping (`log`: `ln f`, else `f`) and that warping's
+    /// term of the negative log likelihood of the scores: `n ln sd`, plus `sum ln f` for the
+    /// logarithm (the log Jacobian of `f -> t`, negated).
+    fn targets(&self, log: bool) -> (DVector<f64>, f64) {
         let t: Vec<f64> = self
             .state
             .costs
             .iter()
-            .map(|c| c.max(1e-300).ln())
+            .map(|c| if log { c.max(1e-300).ln() } else { *c })
             .collect();
         let n = t.len() as f64;
         let mean = t.iter().sum::<f64>() / n;
         let var = t.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
         let sd = if var > 0.0 { var.sqrt() } else { 1.0 };
-        DVector::from_iterator(t.len(), t.iter().map(|v| (v - mean) / sd))
+        let mut jac = n * sd.ln();
+        if log {
+            jac += t.iter().sum::<f64>();
+        }
+        let z = DVector::from_iterator(t.len(), t.iter().map(|v| (v - mean) / sd));
+        (z, jac)
     }
 
     /// The grid points tried at this step: all of them every [`REFIT_EVERY`] points, the
@@ -307,30 +333,58 @@ impl Bo {
         }
     }
 
-    /// Fits the GP and maximises the expected improvement.
-    fn propose(&mut self) -> Vec<f64> {
-        let t = self.targets();
-        let points = self.state.points.clone();
-        let mut fit: Option<(Gp, usize, usize)> = None;
-        for (a, b) in self.grid() {
-            if let Some(gp) = Gp::fit(&points, &t, LENGTHS[a], NUGGETS[b]) {
-                if fit.as_ref().is_none_or(|(f, _, _)| gp.nll < f.nll) {
-                    fit = Some((gp, a, b));
+    /// The GP of the largest marginal likelihood of the scores over the grid and both
+    /// warpings, with its standardised targets.
+    fn fit<'p>(&self, points: &'p [Vec<f64>]) -> Option<Fit<'p>> {
+        let mut fit: Option<(Fit, f64)> = None;
+        for log in [false, true] {
+            let (t, jac) = self.targets(log);
+            for (a, b) in self.grid() {
+                let Some(gp) = Gp::fit(points, &t, LENGTHS[a], NUGGETS[b]) else {
+                    continue;
+                };
+                let nll = gp.nll + jac;
+                if nll.is_finite() && fit.as_ref().is_none_or(|f| nll < f.1) {
+                    let (length, nugget, targets) = (a, b, t.clone());
+                    fit = Some((
+                        Fit {
+                            gp,
+                            length,
+                            nugget,
+                            log,
+                            targets,
+                        },
+                        nll,
+                    ));
                 }
             }
         }
+        fit.map(|f| f.0)
+    }
+
+    /// Fits the GP and maximises the expected improvement.
+    fn propose(&mut self) -> Vec<f64> {
+        let points = self.state.points.clone();
+        let fit = self.fit(&points);
         let n = self.lo.len();
         let step = points.len();
         let mut r = crate::seeds::rng(
             crate::seeds::sample_seed(self.seed, step),
             crate::seeds::STREAM_BO,
         );
-        let Some((gp, a, b)) = fit else {
+        let Some(Fit {
+            gp,
+            length,
+            nugget,
+            targets: t,
+            ..
+        }) = fit
+        else {
             // No grid point gave a positive-definite matrix: a random point.
             return (0..n).map(|_| r.gen::<f64>()).collect();
         };
-        self.state.length = a;
-        self.state.nugget = b;
+        self.state.length = length;
+        self.state.nugget = nugget;
         let best_t = t.iter().copied().fold(f64::INFINITY, f64::min);
         let mut order: Vec<usize> = (0..points.len()).collect();
         order.sort_by(|x, y| t[*x].total_cmp(&t[*y]).then(x.cmp(y)));
@@ -406,6 +460,29 @@ mod tests {
         assert_eq!(first, 1e-3 + 16.0, "the start is scored first");
         assert!(best < 0.1, "{best}");
         assert!(f(&bo.best()) == best);
+    }
+
+    /// Scores `f` at the design's points and returns whether the GP then fitted `ln f`.
+    fn picks_log(f: impl Fn(&[f64]) -> f64) -> bool {
+        let (lo, hi) = (vec![-5.0; 3], vec![5.0; 3]);
+        let mut bo = Bo::new("t", None, 20, &lo, &hi, 3).unwrap();
+        for _ in 0..19 {
+            let v = f(&bo.ask());
+            bo.tell(v);
+        }
+        bo.state.points.push(bo.state.next.clone());
+        bo.state.costs.push(f(&bo.ask()));
+        let points = bo.state.points.clone();
+        bo.fit(&points).unwrap().log
+    }
+
+    #[test]
+    fn the_warping_follows_the_likelihood_of_the_scores() {
+        assert!(!picks_log(sphere), "a smooth bowl is modelled as it is");
+        assert!(
+            picks_log(|x| (2.0 * x[0] + x[1]).exp()),
+            "a cost spanning decades is modelled in its logarithm"
+        );
     }
 
     #[test]
