@@ -555,14 +555,16 @@ impl PyScenario {
         crate::tune::TuningProblem::new(py, learner)
     }
 
-    /// Tunes the parameters `x` of your controller with the built-in extremum seeker:
+    /// Tunes the parameters `x` of your controller with one of the tool's tuners:
     /// `factory(x)` makes the controller (a callable or an object with `torque`) for the
     /// tuner's probe `x`; each iteration runs it once and scores the run with the learning
     /// cost Q of the scenario's `[learning]` weights c1, c2 (ones without `[learning]`).
-    /// `es` is a dict of `[learning.es]` settings (default: SPSA, additive, log cost);
-    /// `lower`, `upper` are the box. Returns a dict: `x` (the tuner's estimate), `best_x`,
+    /// `scheme` is "es", "spsa", "cmaes" or "bo" (default: SPSA); `es` is a dict of
+    /// `[learning.es]` settings for es and spsa (default: SPSA, additive, log cost),
+    /// `settings` one of `[learning.cmaes]` or `[learning.bo]` settings for those (they
+    /// search the log box, so `lower` > 0); `lower`, `upper` are the box. Returns a dict: `x` (the tuner's estimate), `best_x`,
     /// `best_cost`, `names` and `history` (one dict per iteration: x, cost; NaN if diverged).
-    #[pyo3(signature = (factory, x0, lower, upper, *, iterations=50, es=None, names=None))]
+    #[pyo3(signature = (factory, x0, lower, upper, *, iterations=50, es=None, names=None, scheme=None, settings=None))]
     #[allow(clippy::too_many_arguments)]
     fn tune(
         &mut self,
@@ -574,15 +576,20 @@ impl PyScenario {
         iterations: u64,
         es: Option<&Bound<'_, PyAny>>,
         names: Option<Vec<String>>,
+        scheme: Option<String>,
+        settings: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyObject> {
-        let es = match es {
-            Some(d) => Some(
-                py.import("json")?
-                    .call_method1("dumps", (d,))?
-                    .extract::<String>()?,
-            ),
-            None => None,
+        let json = |d: Option<&Bound<'_, PyAny>>| -> PyResult<Option<String>> {
+            match d {
+                Some(d) => Ok(Some(
+                    py.import("json")?
+                        .call_method1("dumps", (d,))?
+                        .extract::<String>()?,
+                )),
+                None => Ok(None),
+            }
         };
+        let (es, settings) = (json(es)?, json(settings)?);
         let args = crate::tune::TuneArgs {
             factory,
             x0,
@@ -590,6 +597,8 @@ impl PyScenario {
             upper,
             iterations,
             es,
+            scheme,
+            settings,
             names,
         };
         crate::tune::tune_controller(py, &mut self.sc, args)

@@ -174,6 +174,10 @@ pub struct TuneArgs<'a, 'py> {
     pub upper: Vec<f64>,
     pub iterations: u64,
     pub es: Option<String>,
+    /// `es`, `spsa`, `cmaes` or `bo` (default: SPSA through `es`'s settings).
+    pub scheme: Option<String>,
+    /// `[learning.cmaes]` or `[learning.bo]` settings as a JSON object.
+    pub settings: Option<String>,
     pub names: Option<Vec<String>>,
 }
 
@@ -185,13 +189,33 @@ fn es_config(
     a: &TuneArgs,
     seed: u64,
 ) -> PyResult<cobot_track::config::learning::EsConfig> {
+    // tune(scheme="es") is the sinusoidal dither, "spsa" (and no scheme) SPSA.
+    let named = match a.scheme.as_deref() {
+        Some("es") => Some("sinusoid"),
+        Some(_) => Some("spsa"),
+        None => None,
+    };
     let mut v: serde_json::Value = match &a.es {
         Some(text) => serde_json::from_str(text)
             .map_err(|e| raise(py, "ConfigError", format!("tune(es=...): {e}")))?,
         None => serde_json::json!({
-            "scheme": "spsa", "parametrization": "additive", "cost_signal": "log",
+            "scheme": named.unwrap_or("spsa"), "parametrization": "additive", "cost_signal": "log",
         }),
     };
+    if let (Some(name), Some(obj)) = (named, v.as_object_mut()) {
+        let given = obj
+            .get("scheme")
+            .and_then(|s| s.as_str())
+            .unwrap_or("sinusoid");
+        if obj.contains_key("scheme") && given != name {
+            return Err(raise(
+                py,
+                "ConfigError",
+                format!("tune(es=...): scheme = {given:?} contradicts tune(scheme=...), which asks for {name:?}"),
+            ));
+        }
+        obj.insert("scheme".into(), serde_json::json!(name));
+    }
     let Some(obj) = v.as_object_mut() else {
         return Err(raise(
             py,
@@ -213,9 +237,82 @@ fn es_config(
     Ok(cfg)
 }
 
-/// Tunes the parameter vector of a Python controller with the built-in extremum seeker
-/// (sinusoidal dither or SPSA): every iteration builds `factory(x)` at the tuner's probe x,
-/// runs it once on the scenario's plant and scores the run with the learning cost
+/// The tuner of `a.scheme` over the Python controller's parameters: extremum seeking or
+/// SPSA from `es`'s settings, CMA-ES or Bayesian optimisation from `settings` in the unit
+/// cube of the log box (which needs `0 < lower`). `es` and `settings` each belong to their
+/// schemes only.
+fn build_tuner(
+    py: Python<'_>,
+    a: &TuneArgs,
+    names: &[String],
+    seed: u64,
+) -> PyResult<Box<dyn cobot_track::tune::Tuner>> {
+    use cobot_track::tune::{BoxSearch, ExtremumSeeking};
+    let scheme = a.scheme.as_deref().unwrap_or("spsa");
+    let search = matches!(scheme, "cmaes" | "bo");
+    let misplaced = if search && a.es.is_some() {
+        Some("es=... holds [learning.es] settings, for scheme es or spsa; give settings=...")
+    } else if !search && a.settings.is_some() {
+        Some("settings=... holds [learning.cmaes] or [learning.bo] settings; use es=... for es or spsa")
+    } else {
+        None
+    };
+    if let Some(m) = misplaced {
+        return Err(raise(
+            py,
+            "ConfigError",
+            format!("tune(scheme={scheme:?}): {m}"),
+        ));
+    }
+    let settings = |what: &str| -> PyResult<serde_json::Value> {
+        match &a.settings {
+            Some(text) => serde_json::from_str(text).map_err(|e| {
+                raise(
+                    py,
+                    "ConfigError",
+                    format!("tune(settings=...): {what}: {e}"),
+                )
+            }),
+            None => Ok(serde_json::json!({})),
+        }
+    };
+    let bad = |e: serde_json::Error| raise(py, "ConfigError", format!("tune(settings=...): {e}"));
+    if search && !a.lower.iter().all(|v| v.is_finite() && *v > 0.0) {
+        return Err(raise(
+            py,
+            "ConfigError",
+            format!("tune(scheme={scheme:?}): searches the log box, so every lower bound must be finite and > 0 (got {:?})", a.lower),
+        ));
+    }
+    let bx = (a.lower.clone(), a.upper.clone());
+    Ok(match scheme {
+        "es" | "spsa" => {
+            let cfg = es_config(py, a, seed)?;
+            Box::new(ExtremumSeeking::new(cfg, a.x0.clone(), names).py(py)?)
+        }
+        "cmaes" => {
+            let cfg: cobot_track::tune::CmaesConfig =
+                serde_json::from_value(settings("[learning.cmaes]")?).map_err(bad)?;
+            Box::new(BoxSearch::cmaes(&cfg, names, a.x0.clone(), bx, a.iterations, seed).py(py)?)
+        }
+        "bo" => {
+            let cfg: cobot_track::tune::BoConfig =
+                serde_json::from_value(settings("[learning.bo]")?).map_err(bad)?;
+            Box::new(BoxSearch::bo(&cfg, names, a.x0.clone(), bx, a.iterations, seed).py(py)?)
+        }
+        other => {
+            return Err(raise(
+                py,
+                "ConfigError",
+                format!("tune(scheme={other:?}): unknown scheme; give one of \"es\", \"spsa\", \"cmaes\", \"bo\""),
+            ))
+        }
+    })
+}
+
+/// Tunes the parameter vector of a Python controller with any of the tool's tuners
+/// (`es`, `spsa`, `cmaes`, `bo`): every iteration builds `factory(x)` at the tuner's probe
+/// x, runs it once on the scenario's plant and scores the run with the learning cost
 /// `Q = integral of e^T C1 e + e_dot^T C2 e_dot dt` (`c1`, `c2`: the scenario's
 /// `[learning]` weights, or ones); a diverged run is penalised as in learn.
 pub fn tune_controller(
@@ -253,8 +350,7 @@ pub fn tune_controller(
         Some(l) => (l.c1.clone(), l.c2.clone()),
         None => (vec![1.0; n], vec![1.0; n]),
     };
-    let cfg = es_config(py, &a, sc.config.plant.seed)?;
-    let mut es = cobot_track::tune::ExtremumSeeking::new(cfg, a.x0.clone(), &names).py(py)?;
+    let mut es = build_tuner(py, &a, &names, sc.config.plant.seed)?;
     let history = pyo3::types::PyList::empty(py);
     let (mut best_cost, mut best_x) = (f64::INFINITY, a.x0.clone());
     for it in 0..a.iterations {

@@ -227,6 +227,44 @@ def test_the_builtin_tuner_tunes_a_python_controllers_parameters(scenarios_dir):
         sc.tune(make, [2.0, 1.0], [0.5, 0.2], [200.0, 50.0], es={"scheme": "nope"})
 
 
+def test_every_scheme_tunes_a_python_controllers_parameters(scenarios_dir):
+    # The same tuners as learn's: es (sinusoidal dither), spsa, cmaes and bo over the
+    # parameters of a Python controller; cmaes and bo search the log box.
+    sc = ct.loads(short("paper_sine.toml", 1.0), base_dir=scenarios_dir)
+
+    def make(x):
+        kp, kd = x
+        return lambda t, q, qd, q_ref, qd_ref, qdd_ref: -kp * (q - q_ref) - kd * (qd - qd_ref)
+
+    box = ([2.0, 1.0], [0.5, 0.2], [200.0, 50.0])
+    dither = {"amplitudes": [0.1, 0.1], "frequencies": [1.1, 1.7], "adaptation_gain": [0.05, 0.05],
+              "parametrization": "log"}
+    for scheme, kw in [("es", {"es": dither}), ("spsa", {}), ("cmaes", {}), ("bo", {"settings": {"initial": 4}})]:
+        res = sc.tune(make, *box, iterations=12, scheme=scheme, **kw)
+        costs = [h["cost"] for h in res["history"]]
+        assert len(costs) == 12 and all(np.isfinite(costs)), scheme
+        assert res["best_cost"] == min(costs), scheme
+        if scheme in ("cmaes", "bo"):
+            assert min(costs) < 0.8 * costs[0], (scheme, costs)
+            xs = np.array([h["x"] for h in res["history"]])
+            assert np.all(xs >= box[1]) and np.all(xs <= box[2]), scheme
+            again = sc.tune(make, *box, iterations=12, scheme=scheme, **kw)
+            assert [h["cost"] for h in again["history"]] == costs, scheme
+    for bad, msg in [
+        (dict(scheme="nope"), "unknown scheme"),
+        (dict(scheme="bo", es={"scheme": "spsa"}), "give settings="),
+        (dict(scheme="spsa", settings={"initial": 3}), "use es="),
+        (dict(scheme="es", es={"scheme": "spsa"}), "contradicts"),
+        (dict(scheme="bo", settings={"initial": 100}), "larger than the budget"),
+        (dict(scheme="cmaes", settings={"sigma0": -1.0}), "sigma0"),
+        (dict(scheme="bo", settings={"bogus": 1}), "unknown field"),
+    ]:
+        with pytest.raises(ct.ConfigError, match=msg):
+            sc.tune(make, *box, iterations=12, **bad)
+    with pytest.raises(ct.ConfigError, match="lower bound must be finite and > 0"):
+        sc.tune(make, [2.0, 1.0], [-0.5, 0.2], [200.0, 50.0], iterations=12, scheme="cmaes")
+
+
 def test_an_external_twin_reproduces_pd_with_gravity_and_pdr(tmp_path, repo, scenarios_dir):
     import sys
 
