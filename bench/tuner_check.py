@@ -30,6 +30,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+# One BLAS/OpenMP thread per process: scikit-optimize's GP otherwise spreads each small
+# linear-algebra call over every core, and on a shared 2-core machine a call to
+# gp_minimize took 2 to 4 s instead of about 0.4 s. Set before numpy is first imported.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 ROOT = Path(__file__).resolve().parent.parent
 VENV = ROOT / "bench" / ".venv-tuners"
 X0, SIGMA0, LO, HI, TARGET = 3.0, 2.0, -5.0, 5.0, 1e-8

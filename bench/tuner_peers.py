@@ -14,7 +14,8 @@ All of them search the same space as the tool's CMA-ES and Bayesian optimisation
 cube of the log box, k_i = lower_i (upper_i / lower_i)^u_i, starting from the start gains,
 which are scored first (episode 1), so the first cost is theirs for every scheme. A
 diverged episode (a NaN cost or an exception) scores 10 times the first episode's cost, as
-in the tool. Seeds 1..10, a budget of 300 episodes (`--quick`: seed 1, 20 episodes).
+in the tool. Seeds 1..10, a budget of 300 episodes (`--quick`: seed 1, 20 episodes); the
+committed `py-skopt-gp` rows ran with `--budget 30` (docs/tuners.md says why).
 
 The output is a list of rows in the format of tuners.json (no held-out costs); merge them
 with the tool's rows and render the table and figure:
@@ -32,11 +33,18 @@ in log-gain space) instead of the package, to check this script without it.
 import argparse
 import json
 import math
+import os
 import sys
 import time
 import tomllib
 import warnings
 from pathlib import Path
+
+# One BLAS/OpenMP thread per process: scikit-optimize's GP otherwise spreads each small
+# linear-algebra call over every core, and on a shared 2-core machine a call to
+# gp_minimize took 2 to 4 s instead of about 0.4 s. Set before numpy is first imported.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import numpy as np
 

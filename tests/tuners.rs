@@ -351,13 +351,12 @@ fn study_tuners_quick_runs_every_scheme_on_every_arm() {
 #[ignore = "slow tier: run by .ci/run"]
 fn the_pypi_peer_checks_pass() {
     // Builds bench/.venv-tuners from PyPI on first use (network), then compares the tool's
-    // CMA-ES with PyPI's cmaes, and runs the peers' script on its self-test problem.
+    // CMA-ES with PyPI's cmaes and its Bayesian optimisation with gp_minimize and optuna's
+    // TPE (4 dimensions, 3 seeds), and runs the peers' script on its self-test problem.
     let bin = env!("CARGO_BIN_EXE_cobot-track");
     let out = std::process::Command::new("python3")
         .arg(root("bench/tuner_check.py"))
-        // The CMA-ES check only: scikit-optimize's gp_minimize takes many minutes even in 4
-        // dimensions (`bench/tuner_check.py --only bo` runs that part by hand).
-        .args(["--quick", "--only", "cmaes", "--binary", bin])
+        .args(["--quick", "--binary", bin])
         .output()
         .expect("python3 runs");
     let stdout = String::from_utf8_lossy(&out.stdout);
