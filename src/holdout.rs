@@ -59,8 +59,8 @@ fn cost_of(log: &crate::run::RunLog, c1: &[f64], c2: &[f64], dt: f64) -> (f64, f
     (obs.q, obs.effort)
 }
 
-/// Scores `gains` with the scenario's learning controller (`learning.controller`, a `pdr`)
-/// on held-out plants 0..n of its `[sweep]`, in parallel on `threads` worker threads
+/// Scores `gains` with the scenario's learning controller (`learning.controller`: a `pd`,
+/// `pdr` or `computed_torque`) on held-out plants 0..n of its `[sweep]`, in parallel on `threads` worker threads
 /// (`None`: one per core). The result is in plant order and the same at any thread count.
 /// Each plant runs the scenario's reference for its duration, with the noise seed of its
 /// sweep index.

@@ -305,12 +305,14 @@ impl Learner {
                     cfg.controller
                 ))
             })?;
+        // Any built-in feedback law: its Kp, Kd are the tuned vector.
+        use crate::control::ControllerConfig as C;
         if !matches!(
             sc.config.controllers[ctrl],
-            crate::control::ControllerConfig::Pdr { .. }
+            C::Pd { .. } | C::Pdr { .. } | C::ComputedTorque { .. }
         ) {
             return Err(Error::Config(format!(
-                "learning.controller = '{}': gains are learned for a controller of type \"pdr\"",
+                "learning.controller = '{}': gains are learned for a controller of type \"pd\", \"pdr\" or \"computed_torque\"",
                 cfg.controller
             )));
         }

@@ -378,3 +378,45 @@ fn the_pypi_peer_checks_pass() {
         String::from_utf8_lossy(&peers.stderr)
     );
 }
+
+#[test]
+fn the_gains_of_pd_and_computed_torque_are_learned_too() {
+    // The tuned vector is any built-in feedback law's Kp, Kd: PDR's controller table
+    // turned into a PD and a computed-torque one, learned by CMA-ES from the same start.
+    let pdr_only = "s = [5.0, 5.0]\nkappa = 0.5\nbound = { d0 = 1.0, d1 = 0.5 }\n";
+    for kind in ["pd", "computed_torque"] {
+        let dir = tempfile::tempdir().unwrap();
+        let text = cmaes_text("")
+            .replace("iterations = 4 ", "iterations = 10 ")
+            .replace("type = \"pdr\"", &format!("type = \"{kind}\""))
+            .replace(pdr_only, "");
+        assert!(
+            !text.contains("kappa ="),
+            "{kind}: the PDR-only keys are gone"
+        );
+        std::fs::write(dir.path().join("c.toml"), &text).unwrap();
+        let r = run_in(dir.path(), &["learn", "c.toml", "--out", "res"]);
+        assert_eq!(r.code, 0, "{kind}: {}", r.stderr);
+        let csv = std::fs::read_to_string(dir.path().join("res/learning.csv")).unwrap();
+        let costs: Vec<f64> = csv
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(costs.len(), 10, "{kind}");
+        let best = costs.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(best < costs[0], "{kind}: {costs:?}");
+    }
+    // An external controller has no gains the tool can set.
+    let ext = cmaes_text("").replace(
+        "type = \"pdr\"",
+        "type = \"external\"\ncommand = [\"true\"]",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let ext = ext
+        .replace(pdr_only, "")
+        .replace("kp = [10.0, 10.0]\nkd = [5.0, 5.0]\n", "");
+    std::fs::write(dir.path().join("c.toml"), ext).unwrap();
+    let r = run_in(dir.path(), &["learn", "c.toml", "--out", "res"]);
+    assert_clean_failure(&r, "gains are learned for a controller of type");
+}
