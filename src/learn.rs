@@ -289,6 +289,14 @@ fn learning_plants(sc: &Scenario, k: u64) -> Result<(Vec<Scenario>, Vec<LearnPla
 impl Learner {
     /// Builds the learner from a scenario with a `[learning]` table.
     pub fn new(sc: Scenario) -> Result<Self> {
+        Self::with_budget(sc, None)
+    }
+
+    /// [`Self::new`] for a run of `budget` iterations instead of `learning.iterations` (the
+    /// command line's `--iterations`): CMA-ES's population and Bayesian optimisation's
+    /// initial design are checked against it. Everything else, SPSA's schedule and the
+    /// resume fingerprint included, follows the scenario.
+    pub fn with_budget(sc: Scenario, budget: Option<u64>) -> Result<Self> {
         let cfg = sc
             .config
             .learning
@@ -344,7 +352,7 @@ impl Learner {
             &nominal,
             &names,
             (&lo, &hi),
-            sc.config.plant.seed,
+            (sc.config.plant.seed, budget.unwrap_or(cfg.iterations)),
         )?;
         let inputs = input_prints(&sc.config, &sc.dir)?;
         let fingerprint = combined_print(&inputs);
@@ -829,14 +837,16 @@ impl Learner {
 }
 
 /// The tuner of `scheme` over the start gains `nominal` in the box `[lo, hi]`; `seed` (the
-/// plant's) seeds SPSA, CMA-ES and Bayesian optimisation unless their settings name one.
+/// plant's) seeds SPSA, CMA-ES and Bayesian optimisation unless their settings name one;
+/// `budget` (the iterations of this run) bounds CMA-ES's population and Bayesian
+/// optimisation's initial design.
 pub fn build_tuner(
     cfg: &LearningConfig,
     scheme: LearnScheme,
     nominal: &[f64],
     names: &[String],
     (lo, hi): (&[f64], &[f64]),
-    seed: u64,
+    (seed, budget): (u64, u64),
 ) -> Result<Box<dyn Tuner>> {
     let bx = (lo.to_vec(), hi.to_vec());
     Ok(match scheme {
@@ -858,7 +868,7 @@ pub fn build_tuner(
             names,
             nominal.to_vec(),
             bx,
-            cfg.iterations,
+            budget,
             seed,
         )?),
         LearnScheme::Bo => Box::new(BoxSearch::bo(
@@ -866,7 +876,7 @@ pub fn build_tuner(
             names,
             nominal.to_vec(),
             bx,
-            cfg.iterations,
+            budget,
             seed,
         )?),
     })

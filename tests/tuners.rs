@@ -420,3 +420,86 @@ fn the_gains_of_pd_and_computed_torque_are_learned_too() {
     let r = run_in(dir.path(), &["learn", "c.toml", "--out", "res"]);
     assert_clean_failure(&r, "gains are learned for a controller of type");
 }
+
+#[test]
+fn an_edited_search_state_in_a_checkpoint_is_refused() {
+    use cobot_track::tune::SearchState;
+    for scheme in [LearnScheme::Cmaes, LearnScheme::Bo] {
+        let (cfg, dir) = short(scheme, 20);
+        let mut l = learner_from(&cfg, &dir);
+        for _ in 0..8 {
+            l.step().unwrap();
+        }
+        let cp = l.checkpoint();
+        type Edit = fn(&mut SearchState);
+        let edits: Vec<(&str, Edit)> = match scheme {
+            LearnScheme::Cmaes => vec![
+                ("a cost of -1", |s| {
+                    if let SearchState::Cmaes(c) = s {
+                        c.told.push(-1.0)
+                    }
+                }),
+                ("outside the box", |s| {
+                    if let SearchState::Cmaes(c) = s {
+                        c.population[0][0] = 1.7
+                    }
+                }),
+                ("not symmetric positive definite", |s| {
+                    if let SearchState::Cmaes(c) = s {
+                        c.cov[0] = -1.0
+                    }
+                }),
+            ],
+            _ => vec![("a cost of -1", |s| {
+                if let SearchState::Bo(b) = s {
+                    b.costs[1] = -1.0
+                }
+            })],
+        };
+        for (want, edit) in edits {
+            let mut bad = cp.clone();
+            edit(bad.state.search.as_mut().unwrap());
+            let mut fresh = learner_from(&cfg, &dir);
+            let e = fresh.restore(bad).unwrap_err().to_string();
+            assert!(e.contains(want), "{scheme:?}: {e}");
+        }
+        learner_from(&cfg, &dir).restore(cp).unwrap();
+    }
+}
+
+#[test]
+fn the_budget_of_cmaes_and_bo_is_the_runs_iterations() {
+    // `--iterations` is the budget the population and the initial design must fit.
+    let dir = tempfile::tempdir().unwrap();
+    let text = cmaes_text("[learning.cmaes]\npopulation = 19\n")
+        .replace("iterations = 4 ", "iterations = 30 ");
+    std::fs::write(dir.path().join("c.toml"), &text).unwrap();
+    let r = run_in(
+        dir.path(),
+        &["learn", "c.toml", "--out", "a", "--iterations", "3"],
+    );
+    assert_clean_failure(&r, "larger than a budget of 3 iterations");
+    let text = text
+        .replace("population = 19", "population = 25")
+        .replace("iterations = 30 ", "iterations = 20 ");
+    std::fs::write(dir.path().join("c.toml"), &text).unwrap();
+    let r = run_in(
+        dir.path(),
+        &["learn", "c.toml", "--out", "b", "--iterations", "30"],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let r = run_in(
+        dir.path(),
+        &[
+            "study",
+            "tuners",
+            "--quick",
+            "--schemes",
+            "bo,bo",
+            "--out",
+            "t",
+        ],
+    );
+    assert_clean_failure(&r, "--schemes: bo is named twice");
+    assert!(!dir.path().join("t").exists());
+}

@@ -334,6 +334,26 @@ pub fn tune_controller(
             ),
         ));
     }
+    if a.iterations == 0 {
+        return Err(raise(
+            py,
+            "ConfigError",
+            "tune(iterations=0): at least one iteration is needed".into(),
+        ));
+    }
+    for i in 0..k {
+        let (l, h, x) = (a.lower[i], a.upper[i], a.x0[i]);
+        let msg = if !(l.is_finite() && h.is_finite() && l < h) {
+            format!(
+                "tune(): lower[{i}] = {l}, upper[{i}] = {h}: the box needs finite lower < upper"
+            )
+        } else if !(x.is_finite() && l <= x && x <= h) {
+            format!("tune(): x0[{i}] = {x} lies outside [lower, upper] = [{l}, {h}]")
+        } else {
+            continue;
+        };
+        return Err(raise(py, "ConfigError", msg));
+    }
     let names = a
         .names
         .clone()

@@ -261,6 +261,20 @@ def test_every_scheme_tunes_a_python_controllers_parameters(scenarios_dir):
     ]:
         with pytest.raises(ct.ConfigError, match=msg):
             sc.tune(make, *box, iterations=12, **bad)
+    nan = float("nan")
+    for x0, lo, hi, msg in [
+        ([2.0, 1.0], [0.5, 0.2], [nan, 50.0], "finite lower < upper"),
+        ([2.0, 1.0], [300.0, 0.2], [200.0, 50.0], "finite lower < upper"),
+        ([500.0, 1.0], [0.5, 0.2], [200.0, 50.0], "outside"),
+        ([nan, 1.0], [0.5, 0.2], [200.0, 50.0], "outside"),
+    ]:
+        for scheme in ("spsa", "cmaes", "bo"):
+            with pytest.raises(ct.ConfigError, match=msg):
+                sc.tune(make, x0, lo, hi, iterations=12, scheme=scheme)
+    with pytest.raises(ct.ConfigError, match="at least one iteration"):
+        sc.tune(make, *box, iterations=0)
+    with pytest.raises(ct.ConfigError, match="give a dict"):
+        sc.tune(make, *box, iterations=12, scheme="bo", settings=[1, 2])
     with pytest.raises(ct.ConfigError, match="lower bound must be finite and > 0"):
         sc.tune(make, [2.0, 1.0], [-0.5, 0.2], [200.0, 50.0], iterations=12, scheme="cmaes")
 

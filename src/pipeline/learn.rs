@@ -57,7 +57,8 @@ pub fn learn_into_on(
     threads: Option<usize>,
 ) -> Result<Option<Learner>> {
     check_iterations(opts)?;
-    let mut learner = Learner::new(sc).context("setting up the learning")?;
+    let mut learner =
+        Learner::with_budget(sc, opts.iterations).context("setting up the learning")?;
     if let Some(t) = threads {
         learner.set_threads(t)?;
     }

@@ -438,6 +438,16 @@ fn check_options(opts: &StudyOptions) -> Result<()> {
     if opts.schemes.is_empty() {
         bail!("--schemes: name at least one of es, spsa, cmaes, bo");
     }
+    if let Some(s) = (1..opts.schemes.len()).find(|&i| opts.schemes[..i].contains(&opts.schemes[i]))
+    {
+        bail!("--schemes: {} is named twice", opts.schemes[s].name());
+    }
+    if let Some(i) = (1..opts.arms.len()).find(|&i| opts.arms[..i].contains(&opts.arms[i])) {
+        bail!(
+            "--arms: {} is named twice",
+            crate::fsguard::clip(&opts.arms[i], 40)
+        );
+    }
     for a in &opts.arms {
         if !PROBLEMS.iter().any(|p| p.arm == a) {
             bail!(

@@ -235,6 +235,19 @@ impl Cmaes {
                 self.p.lambda
             )));
         }
+        let inside = |x: &Vec<f64>| (0..n).all(|i| (self.lo[i]..=self.hi[i]).contains(&x[i]));
+        if !inside(&s.mean) || !s.population.iter().all(inside) {
+            return Err(Error::Config(
+                "the checkpoint's CMA-ES state holds a mean or a candidate outside the box".into(),
+            ));
+        }
+        let c = DMatrix::from_row_slice(n, n, &s.cov);
+        let symmetric = (0..n).all(|i| (0..i).all(|j| c[(i, j)] == c[(j, i)]));
+        if !symmetric || c.cholesky().is_none() {
+            return Err(Error::Config(
+                "the checkpoint's CMA-ES covariance is not symmetric positive definite".into(),
+            ));
+        }
         self.state = s;
         Ok(())
     }

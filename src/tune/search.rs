@@ -79,6 +79,35 @@ fn check_penalty(key: &str, p: f64) -> Result<()> {
     }
 }
 
+/// The box of a search over the log of the gains: one `0 < min < max` pair per gain, all
+/// finite, and the start gains inside it.
+fn check_box(key: &str, nominal: &[f64], lo: &[f64], hi: &[f64]) -> Result<()> {
+    let n = nominal.len();
+    if n == 0 || lo.len() != n || hi.len() != n {
+        return Err(Error::Config(format!(
+            "{key}: the box has {} lower and {} upper bounds for {n} start values",
+            lo.len(),
+            hi.len()
+        )));
+    }
+    for i in 0..n {
+        let (l, h, x) = (lo[i], hi[i], nominal[i]);
+        if !(l.is_finite() && h.is_finite() && l > 0.0 && l < h) {
+            return Err(Error::Config(format!(
+                "{key}: bound {} is [{l}, {h}]: the log box needs finite 0 < min < max",
+                i + 1
+            )));
+        }
+        if !(x.is_finite() && l <= x && x <= h) {
+            return Err(Error::Config(format!(
+                "{key}: start value {} = {x} lies outside its bounds [{l}, {h}]",
+                i + 1
+            )));
+        }
+    }
+    Ok(())
+}
+
 impl BoxSearch {
     /// The start gains in the unit cube of the log box.
     fn unit_start(nominal: &[f64], lo: &[f64], hi: &[f64]) -> Vec<f64> {
@@ -132,6 +161,7 @@ impl BoxSearch {
     ) -> Result<Self> {
         const K: &str = "learning.cmaes";
         check_penalty(K, cfg.divergence_penalty)?;
+        check_box(K, &nominal, &lo, &hi)?;
         let u0 = Self::unit_start(&nominal, &lo, &hi);
         let n = u0.len();
         let (zero, one) = (vec![0.0; n], vec![1.0; n]);
@@ -140,7 +170,7 @@ impl BoxSearch {
         let lambda = c.population() as u64;
         if lambda + 1 > budget {
             return Err(Error::Config(format!(
-                "{K}.population = {lambda}: larger than the budget allows (learning.iterations = {budget}: the start gains and at least one generation need {})",
+                "{K}.population = {lambda}: larger than a budget of {budget} iterations allows (the start gains and at least one generation need {})",
                 lambda + 1
             )));
         }
@@ -173,12 +203,13 @@ impl BoxSearch {
     ) -> Result<Self> {
         const K: &str = "learning.bo";
         check_penalty(K, cfg.divergence_penalty)?;
+        check_box(K, &nominal, &lo, &hi)?;
         let u0 = Self::unit_start(&nominal, &lo, &hi);
         let n = u0.len();
         let initial = cfg.initial.unwrap_or(n + 1);
         if initial as u64 > budget {
             return Err(Error::Config(format!(
-                "{K}.initial = {initial}: larger than the budget (learning.iterations = {budget})"
+                "{K}.initial = {initial}: larger than the budget of {budget} iterations"
             )));
         }
         let seed = cfg.seed.unwrap_or(seed);
@@ -310,6 +341,18 @@ impl Tuner for BoxSearch {
                 "checkpoint has {} gains but {} are tuned",
                 s.theta.len(),
                 self.nominal.len()
+            )));
+        }
+        // Learning costs are tracking costs (or the divergence penalty): never negative.
+        let costs = match &s.search {
+            Some(SearchState::Cmaes(cs)) => &cs.told,
+            Some(SearchState::Bo(bs)) => &bs.costs,
+            None => unreachable!("the schemes were compared above"),
+        };
+        if let Some(c) = costs.iter().find(|c| !(c.is_finite() && **c >= 0.0)) {
+            return Err(Error::Config(format!(
+                "the checkpoint's {} state holds a cost of {c}: learning costs are finite and >= 0",
+                mine.name()
             )));
         }
         match (&mut self.core, s.search.clone()) {
