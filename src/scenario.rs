@@ -392,10 +392,13 @@ impl ScenarioConfig {
         } else {
             i.qd.clone()
         };
-        Ok((
-            validate::joints("initial.q", &q, n, Sign::Any)?,
-            validate::joints("initial.qd", &qd, n, Sign::Any)?,
-        ))
+        let q = validate::joints("initial.q", &q, n, Sign::Any)?;
+        let key = match &i.keyframe {
+            Some(name) => format!("initial.keyframe = \"{name}\""),
+            None => "initial.q".to_string(),
+        };
+        check_start_in_range(&key, &q, plant)?;
+        Ok((q, validate::joints("initial.qd", &qd, n, Sign::Any)?))
     }
 
     /// The steady-state window [s]: default 20 % of the duration.
@@ -613,6 +616,27 @@ pub fn pair_tables(
         )));
     }
     Ok(pairing)
+}
+
+/// A start pose (`[initial] q`, or the keyframe it names) outside a joint's range (the model
+/// file's) is refused, naming the joint, the value and the range; unlimited joints are not
+/// checked.
+fn check_start_in_range(key: &str, q: &[f64], plant: &MujocoPlant) -> Result<()> {
+    for (j, r) in plant.joint_ranges().iter().enumerate() {
+        let Some((lo, hi)) = r else { continue };
+        if q[j] < lo - validate::START_RANGE_TOLERANCE
+            || q[j] > hi + validate::START_RANGE_TOLERANCE
+        {
+            return Err(cfg(format!(
+                "{key}: joint {} ({}) starts at {}, outside its range [{lo}, {hi}] in {}",
+                j + 1,
+                plant.joint_names()[j],
+                show(q[j]),
+                plant.path().display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// A reference that leaves a joint's range (the model file's) is refused, naming the joint

@@ -48,6 +48,10 @@ fn fail(kind: Kind, msg: String) -> Error {
     }
 }
 
+/// How far [rad or m] a start pose may lie outside a joint's range and still be accepted:
+/// round-off only (a range written in degrees and converted, say), never a real excursion.
+pub const START_RANGE_TOLERANCE: f64 = 1e-9;
+
 /// A value as it appears in a message: short even for 309-digit numbers.
 pub fn show(v: f64) -> String {
     if v.is_finite() && v.abs() >= 1e15 {

@@ -941,6 +941,27 @@ impl MujocoPlant {
             .unwrap_or(0);
         let (nq, nu) = (m.nq() as usize, m.nu() as usize);
         self.hold_qpos = m.key_qpos()[k * nq..(k + 1) * nq].to_vec();
+        // The joints held at the keyframe (not the arm's: the scenario checks those, numbered
+        // as the arm's) must start inside their ranges too.
+        for j in 0..m.njnt() as usize {
+            let hinge_or_slide = matches!(
+                m.jnt_type()[j],
+                mjtJoint::mjJNT_HINGE | mjtJoint::mjJNT_SLIDE
+            );
+            if self.arm_ids.contains(&j) || !hinge_or_slide || !m.jnt_limited()[j] {
+                continue;
+            }
+            let v = self.hold_qpos[m.jnt_qposadr()[j] as usize];
+            let [lo, hi] = m.jnt_range()[j];
+            let tol = crate::validate::START_RANGE_TOLERANCE;
+            if v < lo - tol || v > hi + tol {
+                return Err(cfg_err(format!(
+                    "{key} = \"{name}\": held joint '{}' starts at {v}, outside its range [{lo}, {hi}] in {}",
+                    name_of(m, MjtObjBase::mjOBJ_JOINT, j),
+                    self.path.display()
+                )));
+            }
+        }
         self.hold_ctrl = m.key_ctrl()[k * nu..(k + 1) * nu].to_vec();
         let q = self.true_state().q;
         self.reset(&q, &vec![0.0; q.len()])
