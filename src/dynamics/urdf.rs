@@ -15,6 +15,54 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 
 use crate::error::{Error, Result};
 
+/// Where a URDF's text really uses xacro: the first `<xacro:...>` element, or the first
+/// `${...}` substitution in an attribute value or a text (comments do not count), with its
+/// line (from 1). A `xmlns:xacro` declaration alone is not a use: many plain URDFs (Drake's,
+/// say) carry it. Text that is not well-formed XML is left to the URDF parser's message.
+pub fn xacro_use(text: &str) -> Option<(String, usize)> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let line_at = |at: usize| {
+        1 + text.as_bytes()[..at.min(text.len())]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+    };
+    loop {
+        let before = reader.buffer_position() as usize;
+        let ev = reader.read_event().ok()?;
+        let after = (reader.buffer_position() as usize).min(text.len());
+        let raw = text.get(before..after).unwrap_or("");
+        match &ev {
+            Event::Eof => return None,
+            Event::Start(e) | Event::Empty(e) => {
+                let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                if name.starts_with("xacro:") {
+                    let at = before + raw.find('<').unwrap_or(0);
+                    return Some((format!("element <{name}>"), line_at(at)));
+                }
+            }
+            Event::Text(_) | Event::CData(_) => {}
+            _ => continue,
+        }
+        if let Some(k) = raw.find("${") {
+            let end = raw[k..].find('}').map_or(raw.len(), |e| k + e + 1);
+            let sub = crate::error::clip(&raw[k..end], 60);
+            return Some((format!("substitution {sub}"), line_at(before + k)));
+        }
+    }
+}
+
+/// The message refusing a URDF's text that uses xacro ([`xacro_use`]); `None` when it
+/// does not.
+pub fn xacro_refusal(text: &str) -> Option<String> {
+    xacro_use(text).map(|(what, line)| {
+        format!(
+            "uses xacro (the {what} at line {line}): expand it to a URDF first (`xacro FILE > arm.urdf`, from ROS) and give that"
+        )
+    })
+}
+
 /// Kind of a moving joint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -236,11 +284,14 @@ impl ChainModel {
     /// joints; returns the model and its mimic joints.
     pub fn read_tree_file(path: &Path) -> Result<(Self, Vec<Mimic>)> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        if path.extension().is_some_and(|e| e == "xacro") || text.contains("xmlns:xacro") {
+        if path.extension().is_some_and(|e| e == "xacro") {
             return Err(urdf_err(
                 path,
                 "is a xacro macro file: expand it to a URDF first (`xacro FILE > arm.urdf`, from ROS) and give that",
             ));
+        }
+        if let Some(why) = xacro_refusal(&text) {
+            return Err(urdf_err(path, &why));
         }
         if text.contains("<mujoco") {
             return Err(urdf_err(
@@ -576,5 +627,36 @@ pub fn tree_to_body(b: &crate::dynamics::TreeBody) -> Body {
         damping: b.damping,
         armature: b.armature,
         friction: b.friction,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::xacro_use;
+
+    const NS: &str = "<robot name=\"r\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\">";
+
+    #[test]
+    fn a_namespace_declaration_alone_is_no_use_of_xacro() {
+        let t = format!("{NS}\n<!-- ${{x}} <xacro:macro> -->\n<link name=\"a\"/>\n</robot>");
+        assert_eq!(xacro_use(&t), None);
+        assert_eq!(xacro_use("<robot><link name=\"a\">"), None);
+        assert_eq!(xacro_use("not xml <<<"), None);
+    }
+
+    #[test]
+    fn the_first_xacro_element_or_substitution_is_named_with_its_line() {
+        let t = format!("{NS}\n<link name=\"a\"/>\n  <xacro:include filename=\"b\"/>\n</robot>");
+        assert_eq!(
+            xacro_use(&t),
+            Some(("element <xacro:include>".to_string(), 3))
+        );
+        let t = format!("{NS}\n<link name=\"${{prefix}}a\"/>\n</robot>");
+        assert_eq!(
+            xacro_use(&t),
+            Some(("substitution ${prefix}".to_string(), 2))
+        );
+        let t = format!("{NS}\n<link name=\"a\">\n<x>\n${{v}}</x></link></robot>");
+        assert_eq!(xacro_use(&t), Some(("substitution ${v}".to_string(), 4)));
     }
 }

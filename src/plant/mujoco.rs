@@ -120,11 +120,8 @@ pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
         .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
     let loaded = if is_urdf {
         let text = crate::fsguard::read_input_text(path, "model", crate::fsguard::MAX_MODEL_BYTES)?;
-        if text.contains("xmlns:xacro") {
-            return Err(Error::Config(format!(
-                "{} is a xacro macro file: expand it to a URDF first (`xacro FILE > arm.urdf`, from ROS) and give that",
-                path.display()
-            )));
+        if let Some(why) = crate::dynamics::urdf::xacro_refusal(&text) {
+            return Err(Error::Config(format!("{}: {why}", path.display())));
         }
         let prepared = super::urdf_files::prepare_urdf(path, &text)?;
         for n in &prepared.notices {
