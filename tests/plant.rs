@@ -353,3 +353,92 @@ fn the_bench_replay_follows_the_closed_loop_bit_for_bit() {
     let off = sc.plant.time_replay(&q0, &qd0, &undisturbed).unwrap();
     assert_ne!(off.q_end, q_end);
 }
+
+/// arm7 (tests/models) with `payload`, built from `dir` (which holds the model as arm7.xml).
+fn arm7_with(dir: &std::path::Path, payload: Option<PayloadConfig>) -> MujocoPlant {
+    let mut cfg = plant_config("arm7.xml");
+    cfg.perturbation.payload = payload;
+    cfg.build(dir).unwrap()
+}
+
+#[test]
+fn a_payload_on_a_welded_body_moves_with_the_body_it_is_welded_to() {
+    // The tool has no joint: it is welded to link7 at a rotated pose. A payload in the tool's
+    // frame must give the dynamics of the same mass and inertia written into the model file
+    // as a body welded to the tool (MuJoCo composes those itself).
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root("tests/models/arm7.xml")).unwrap();
+    std::fs::write(tmp.path().join("arm7.xml"), &text).unwrap();
+    let payload = PayloadConfig {
+        body: Some("tool".into()),
+        mass: 0.8,
+        offset: [0.02, -0.03, 0.05],
+        inertia: [0.002, 0.003, 0.004],
+    };
+    let welded = arm7_with(tmp.path(), Some(payload.clone()));
+    assert!(
+        welded
+            .notices()
+            .iter()
+            .any(|n| n.contains("'tool'") && n.contains("'link7'")),
+        "{:?}",
+        welded.notices()
+    );
+    let in_file = tmp.path().join("in_file");
+    std::fs::create_dir_all(&in_file).unwrap();
+    let extra = "<site name=\"tip\"";
+    assert!(text.contains(extra));
+    let edited = text.replacen(
+        extra,
+        "<body name=\"load\" pos=\"0.02 -0.03 0.05\"><inertial pos=\"0 0 0\" mass=\"0.8\" \
+         diaginertia=\"0.002 0.003 0.004\"/></body>\n<site name=\"tip\"",
+        1,
+    );
+    std::fs::write(in_file.join("arm7.xml"), edited).unwrap();
+    let truth = arm7_with(&in_file, None);
+    let bare = arm7_with(tmp.path(), None);
+    let q = [0.3, 0.5, -0.4, -1.2, 0.6, 0.8, -0.7];
+    let qd = [0.2, -0.1, 0.3, 0.1, -0.2, 0.4, 0.5];
+    let (h, b) = welded.mass_and_bias(&q, &qd).unwrap();
+    let (h_true, b_true) = truth.mass_and_bias(&q, &qd).unwrap();
+    let (h_bare, _) = bare.mass_and_bias(&q, &qd).unwrap();
+    let worst = |a: &[f64], c: &[f64]| {
+        a.iter()
+            .zip(c)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        worst(&h, &h_true) < 1e-12,
+        "H differs by {:e}",
+        worst(&h, &h_true)
+    );
+    assert!(
+        worst(&b, &b_true) < 1e-12,
+        "bias differs by {:e}",
+        worst(&b, &b_true)
+    );
+    // The payload changed the dynamics at all (a payload dropped would pass the above only
+    // if the reference were dropped too).
+    assert!(worst(&h, &h_bare) > 1e-3);
+
+    // A point mass on the tool equals the same point mass on link7 at the tool's pose.
+    let r = nalgebra::Rotation3::from_euler_angles(0.1, 0.2, 0.3);
+    let at =
+        nalgebra::Vector3::new(0.001, 0.002, 0.045) + r * nalgebra::Vector3::new(0.02, -0.03, 0.05);
+    let point = |body: &str, offset: [f64; 3]| PayloadConfig {
+        body: Some(body.into()),
+        mass: 0.8,
+        offset,
+        inertia: [0.0; 3],
+    };
+    let on_tool = arm7_with(tmp.path(), Some(point("tool", [0.02, -0.03, 0.05])));
+    let on_link7 = arm7_with(tmp.path(), Some(point("link7", [at.x, at.y, at.z])));
+    let (h1, _) = on_tool.mass_and_bias(&q, &qd).unwrap();
+    let (h2, _) = on_link7.mass_and_bias(&q, &qd).unwrap();
+    assert!(
+        worst(&h1, &h2) < 1e-12,
+        "H differs by {:e}",
+        worst(&h1, &h2)
+    );
+}

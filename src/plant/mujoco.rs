@@ -7,7 +7,7 @@ use std::sync::{Arc, Once};
 use mujoco_rs::mujoco_c::{mjtBias, mjtDisableBit, mjtIntegrator, mjtJoint, mjtTrn, mjtWarning};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
-use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 
 use super::arm::{check_couplings, switch_off_actuators, JointTable};
@@ -432,8 +432,27 @@ fn set_timing(m: &mut MjModel, config: &PlantConfig) -> Result<usize> {
     Ok(k as usize)
 }
 
-fn is_moving(m: &MjModel, b: usize) -> bool {
-    m.body_jntnum()[b] > 0
+/// The body that carries body `b` when it moves: `b` itself when it has a joint, else the
+/// first ancestor with one (a body welded, through jointless bodies, to a moving one: a
+/// hand on the last link), with the pose of `b` in that body's frame. `None` when `b` is the
+/// world or welded to it.
+fn moving_body(m: &MjModel, b: usize) -> Option<(usize, Isometry3<f64>)> {
+    let mut a = b;
+    let mut pose = Isometry3::identity();
+    while a != 0 {
+        if m.body_jntnum()[a] > 0 {
+            return Some((a, pose));
+        }
+        let [x, y, z] = m.body_pos()[a];
+        let [w, i, j, k] = m.body_quat()[a];
+        let local = Isometry3::from_parts(
+            Translation3::new(x, y, z),
+            UnitQuaternion::from_quaternion(Quaternion::new(w, i, j, k)),
+        );
+        pose = local * pose;
+        a = m.body_parentid()[a] as usize;
+    }
+    None
 }
 
 /// `[[plant.perturbation.bodies]]`: mass and inertia scales, COM shifts.
@@ -454,9 +473,11 @@ fn perturb_bodies(m: &mut MjModel, bodies: &[BodyPerturbation]) -> Result<()> {
             &bp.body,
             nbody,
         )?;
-        if !is_moving(m, b) {
+        // A body welded to a moving one moves with it and is perturbed in place (MuJoCo
+        // carries its mass on the moving body); one welded to the world is refused.
+        if moving_body(m, b).is_none() {
             return Err(cfg_err(format!(
-                "{key}.body = '{}' has no joint: perturbing a body that does not move changes nothing",
+                "{key}.body = '{}' is fixed to the world (no joint on it or on a body above it): perturbing a body that does not move changes nothing",
                 bp.body
             )));
         }
@@ -608,9 +629,18 @@ fn perturb_joints(
 
 /// `[plant.perturbation.payload]`: a point-like mass (with its own inertia) rigidly added to a
 /// body; the body's COM and inertia follow by the parallel-axis theorem.
-fn add_payload(m: &mut MjModel, pl: &PayloadConfig, last_joint: usize) -> Result<()> {
+///
+/// On a body without a joint welded to a moving one (a hand on the last link), the payload
+/// is given in that body's frame and added to the moving body, its centre and inertia carried
+/// through the welded body's pose; a notice names the moving body.
+fn add_payload(
+    m: &mut MjModel,
+    pl: &PayloadConfig,
+    last_joint: usize,
+    notices: &mut Vec<String>,
+) -> Result<()> {
     let key = "plant.perturbation.payload";
-    let b = match &pl.body {
+    let named = match &pl.body {
         Some(name) => find(
             m,
             MjtObjBase::mjOBJ_BODY,
@@ -620,11 +650,12 @@ fn add_payload(m: &mut MjModel, pl: &PayloadConfig, last_joint: usize) -> Result
         )?,
         None => m.jnt_bodyid()[last_joint] as usize,
     };
-    if !is_moving(m, b) {
+    let Some((b, pose)) = moving_body(m, named) else {
         return Err(cfg_err(format!(
-            "{key}.body: the payload must sit on a body that moves"
+            "{key}.body = '{}' is fixed to the world (no joint on it or on a body above it): the payload must sit on a body that moves",
+            name_of(m, MjtObjBase::mjOBJ_BODY, named)
         )));
-    }
+    };
     check_num(&format!("{key}.mass"), pl.mass, 0.0, false)?;
     for a in 0..3 {
         check_num(
@@ -637,10 +668,25 @@ fn add_payload(m: &mut MjModel, pl: &PayloadConfig, last_joint: usize) -> Result
     }
     let pi = Matrix3::from_diagonal(&Vector3::from(pl.inertia));
     check_inertia(&format!("{key}.inertia"), &pi).map_err(cfg_err)?;
+    // The payload's centre and inertia in the moving body's frame.
+    let rot = pose.rotation.to_rotation_matrix();
+    let pi = rot.matrix() * pi * rot.matrix().transpose();
+    let c1 = pose * nalgebra::Point3::from(Vector3::from(pl.offset));
+    let c1 = c1.coords;
+    if b != named {
+        let show = |v: &Vector3<f64>| format!("[{:.6}, {:.6}, {:.6}]", v.x, v.y, v.z);
+        let text = format!(
+            "{key}: body '{}' has no joint; the payload is added to '{}', the moving body it is welded to, at {} in that body's frame",
+            name_of(m, MjtObjBase::mjOBJ_BODY, named),
+            name_of(m, MjtObjBase::mjOBJ_BODY, b),
+            show(&c1)
+        );
+        super::urdf_files::notice(&text);
+        notices.push(text);
+    }
     let m0 = m.body_mass()[b];
     let c0 = Vector3::from(m.body_ipos()[b]);
     let i0 = body_inertia_matrix(m, b);
-    let c1 = Vector3::from(pl.offset);
     let mt = m0 + pl.mass;
     let c = (c0 * m0 + c1 * pl.mass) / mt;
     let shift =
@@ -778,7 +824,7 @@ impl MujocoPlant {
             from_model.clone(),
         )?;
         if let Some(pl) = &p.payload {
-            add_payload(&mut m, pl, *arm.ids.last().unwrap_or(&0))?;
+            add_payload(&mut m, pl, *arm.ids.last().unwrap_or(&0), &mut notices)?;
         }
         check_moving_bodies(&m)?;
         skip_stages_that_do_nothing(&mut m);
