@@ -602,7 +602,7 @@ fn cases() -> Vec<Case> {
             needle: "output folder ..".into(),
         },
         scenario_case("a body perturbed twice", edit("[[plant.perturbation.joints]]", "[[plant.perturbation.bodies]]\nbody = \"link2\"\nmass_scale = 1.1\n[[plant.perturbation.joints]]"), "'link2' is declared twice"),
-        scenario_case("a body that does not move", edit("body = \"link2\"", "body = \"base\""), "'base' has no joint"),
+        scenario_case("a body that does not move", edit("body = \"link2\"", "body = \"base\""), "'base' is fixed to the world"),
         scenario_case("a run shorter than one control period", edit("duration = 1.0", "duration = 0.0004"), "shorter than one control period"),
         scenario_case("a steady-state window shorter than one control period", edit("steady_state_window = 0.5", "steady_state_window = 0.0005"), "at least one control period"),
         scenario_case("two links with one name", edit(&format!("{m}/two_link.urdf"), "arm.urdf"), "two links are named 'link2'")
