@@ -127,6 +127,49 @@ impl SweepConfig {
         Ok(())
     }
 
+    /// Checks that every plant the sweep can draw builds, before any sample runs: each
+    /// parameter at each end of its range (uniform `low` and `high`, a normal's `min` and
+    /// `max`, its mean where a side is open), the others at the scenario's values, built as
+    /// a sample's scenario is. A normal without `min` on a quantity that must not be
+    /// negative (a scale, a mass, damping, friction, armature, a torque limit, a noise std)
+    /// is refused: it can draw any value below its mean.
+    pub fn check_ends(&self, cfg: &ScenarioConfig, dir: &std::path::Path) -> Result<()> {
+        for (i, p) in self.parameters.iter().enumerate() {
+            let key = format!("sweep.parameters[{i}] (target '{}')", p.target);
+            let ends = match p.distribution {
+                Distribution::Uniform => [
+                    ("low", p.low.unwrap_or(0.0)),
+                    ("high", p.high.unwrap_or(0.0)),
+                ],
+                Distribution::Normal => {
+                    let mean = p.mean.unwrap_or(0.0);
+                    if p.min.is_none() && p.std.unwrap_or(0.0) > 0.0 && non_negative(&p.target) {
+                        return Err(err(format!(
+                            "{key}: a normal distribution without min can draw a negative value, \
+                             which this quantity cannot take; give min (and max) to clip it"
+                        )));
+                    }
+                    [
+                        p.min.map_or(("mean", mean), |v| ("min", v)),
+                        p.max.map_or(("mean", mean), |v| ("max", v)),
+                    ]
+                }
+            };
+            for (which, v) in ends {
+                let mut c = cfg.clone();
+                apply(&mut c.plant, &p.target, v).map_err(err)?;
+                c.build(dir).map_err(|e| match e {
+                    Error::Config(m) => err(format!(
+                        "{key} at its {which} end {}: {m}",
+                        crate::validate::show(v)
+                    )),
+                    other => other,
+                })?;
+            }
+        }
+        Ok(())
+    }
+
     /// The values of sample `i`.
     pub fn draw(&self, i: usize) -> Vec<f64> {
         let mut r = crate::plant::disturbance::rng(self.seed, 1000 + i as u64);
@@ -163,6 +206,17 @@ pub fn apply_sample(
     }
     plant.seed = crate::seeds::sample_seed(sweep.seed, i);
     Ok(())
+}
+
+/// Whether a target's quantity must not be negative (the plant refuses a negative value).
+fn non_negative(target: &str) -> bool {
+    let field = target.rsplit('.').next().unwrap_or("");
+    match target.split('.').next() {
+        Some("body") => matches!(field, "mass_scale" | "inertia_scale"),
+        Some("joint") | Some("payload") => true,
+        Some("disturbance") => field == "std",
+        _ => false,
+    }
 }
 
 /// Sets one target of a plant configuration.

@@ -142,6 +142,8 @@ fn plan(scenario: &Path, opts: &SweepOptions) -> Result<Plan> {
     sw.check(&cfg.plant).context("checking [sweep]")?;
     // Build once up front: a scenario that does not build fails here, not in a worker.
     let probe = cfg.build(&dir).context("loading the scenario")?;
+    // Every end of every range too: a bad end is refused here, not at a sample mid-sweep.
+    sw.check_ends(&cfg, &dir).context("checking [sweep]")?;
     let shard = opts.shard;
     let per_shard = opts
         .samples
