@@ -3225,3 +3225,405 @@ fn a_second_run_into_an_output_another_run_is_writing_is_refused() {
     assert!(first_done.success());
     assert!(out.join("gains.toml").is_file());
 }
+
+// ---------------------------------------------------------------------------------------
+// Start poses outside the joint ranges (initial q, keyframes) are refused before any run
+// ---------------------------------------------------------------------------------------
+
+/// Text edits (from, to), each applied once.
+type Edits = Vec<(String, String)>;
+
+fn edits(e: &[(&str, &str)]) -> Edits {
+    e.iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect()
+}
+
+/// A test model of the repository copied into the case's `models/` folder, edited.
+fn test_model(name: &'static str, e: Edits) -> Prep {
+    Box::new(move |d: &Path| {
+        let mut t = repo_text(&format!("tests/models/{name}"));
+        for (from, to) in &e {
+            t = rep(&t, from, to);
+        }
+        put(d, &format!("models/{name}"), t.as_bytes())
+    })
+}
+
+/// A test scenario of the repository in the case's `s/` folder (its models in `models/`),
+/// run for 0.2 s, edited.
+fn test_scenario(name: &'static str, e: Edits) -> Prep {
+    Box::new(move |d: &Path| {
+        let mut t = repo_text(&format!("tests/scenarios/{name}"));
+        for long in ["\nduration = 4.0\n", "\nduration = 3.0\n"] {
+            t = t.replacen(long, "\nduration = 0.2\n", 1);
+        }
+        for (from, to) in &e {
+            t = rep(&t, from, to);
+        }
+        put(d, &format!("s/{name}"), t.as_bytes())
+    })
+}
+
+/// `cobot-track run s/NAME --out out` after the given set-ups.
+fn arm_case(what: &str, name: &str, preps: Vec<Prep>) -> Case {
+    let mut c = Case::new(what, &["run", &format!("s/{name}"), "--out", "out"]);
+    c.prep = preps;
+    c
+}
+
+/// The arm7 scenario's reference table, before which an `[initial]` table is put.
+const ARM7_REFERENCE: &str = "[reference]\ntype = \"sine\"\n";
+
+/// arm7_sine.toml starting at `[initial] lines`.
+fn arm7_start(lines: &str) -> Prep {
+    test_scenario(
+        "arm7_sine.toml",
+        vec![(
+            ARM7_REFERENCE.to_string(),
+            format!("[initial]\n{lines}\n\n{ARM7_REFERENCE}"),
+        )],
+    )
+}
+
+fn start_range_cases() -> Vec<Case> {
+    let arm7 = |model: Edits, start: &str| {
+        vec![
+            test_model("arm7.xml", model),
+            test_model("arm7.urdf", Vec::new()),
+            arm7_start(start),
+        ]
+    };
+    let home = (
+        "qpos=\"0 0.5 0 -1.2 0 0.8 0\"",
+        "qpos=\"0 2.6 0 -1.2 0 0.8 0\"",
+    );
+    let fingers = (
+        "0 0.5 0 -1.2 0 0.8 0 0.02 0.02\"",
+        "0 0.5 0 -1.2 0 0.8 0 0.05 0.02\"",
+    );
+    vec![
+        arm_case(
+            "arm7 [initial] q with joint2 = 2.5 (range +-2.094)",
+            "arm7_sine.toml",
+            arm7(Vec::new(), "q = [0.0, 2.5, 0.0, -1.2, 0.0, 0.8, 0.0]"),
+        )
+        .fails(&[
+            &["initial.q"],
+            &["joint 2 (joint2)"],
+            &["2.5"],
+            &["[-2.094, 2.094]"],
+        ]),
+        arm_case(
+            "arm7 [initial] q with joint7 = -3.06 (range +-3.054)",
+            "arm7_sine.toml",
+            arm7(Vec::new(), "q = [0.0, 0.5, 0.0, -1.2, 0.0, 0.8, -3.06]"),
+        )
+        .fails(&[
+            &["initial.q"],
+            &["joint 7 (joint7)"],
+            &["-3.06"],
+            &["[-3.054, 3.054]"],
+        ]),
+        arm_case(
+            "arm7 [initial] keyframe with joint2 = 2.6 in the MJCF",
+            "arm7_sine.toml",
+            arm7(edits(&[home]), "keyframe = \"home\""),
+        )
+        .fails(&[
+            &["initial.keyframe = \"home\""],
+            &["joint 2 (joint2)"],
+            &["2.6"],
+            &["[-2.094, 2.094]"],
+        ]),
+        arm_case(
+            "gripper keyframe holding finger_left at 0.05 (range [0, 0.04])",
+            "arm7_gripper_sine.toml",
+            vec![
+                test_model("arm7_gripper.xml", edits(&[fingers])),
+                test_model("arm7_gripper.urdf", Vec::new()),
+                test_scenario("arm7_gripper_sine.toml", Vec::new()),
+            ],
+        )
+        .fails(&[
+            &["initial.keyframe = \"home\""],
+            &["finger_left"],
+            &["0.05"],
+            &["[0, 0.04]"],
+        ]),
+        arm_case(
+            "arm7 [initial] q at the end of joint2's range (2.094) runs",
+            "arm7_sine.toml",
+            arm7(Vec::new(), "q = [0.0, 2.094, 0.0, -1.2, 0.0, 0.8, 0.0]"),
+        )
+        .outputs(&["out"])
+        .limit(120)
+        .succeeds(),
+        arm_case(
+            "arm7 [initial] q 1e-12 past joint2's range (round-off) runs",
+            "arm7_sine.toml",
+            arm7(
+                Vec::new(),
+                "q = [0.0, 2.094000000001, 0.0, -1.2, 0.0, 0.8, 0.0]",
+            ),
+        )
+        .outputs(&["out"])
+        .limit(120)
+        .succeeds(),
+    ]
+}
+
+#[test]
+fn start_poses_outside_joint_ranges_are_refused() {
+    run_class(
+        17,
+        "start poses outside the joint ranges",
+        start_range_cases(),
+    );
+}
+
+// ---------------------------------------------------------------------------------------
+// A URDF is refused as xacro only when it uses xacro, not for declaring its namespace
+// ---------------------------------------------------------------------------------------
+
+/// models/two_link.urdf with the xacro namespace declared on `<robot>` (as Drake's URDFs
+/// do), then `extra` put at the start of link1.
+fn xacro_urdf(extra: &str) -> String {
+    let t = rep(
+        &repo_text("models/two_link.urdf"),
+        "<robot name=\"two_link\">",
+        "<robot name=\"two_link\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\">",
+    );
+    rep(
+        &t,
+        "<link name=\"link1\">",
+        &format!("<link name=\"link1\">{extra}"),
+    )
+}
+
+/// The line of `needle` in `text`, from 1.
+fn line_of(text: &str, needle: &str) -> usize {
+    1 + text[..text.find(needle).expect("present")]
+        .matches('\n')
+        .count()
+}
+
+fn xacro_cases() -> Vec<Case> {
+    let model = |nominal: &str, plant: &str| {
+        strings(&[
+            "model",
+            "--nominal",
+            nominal,
+            "--q",
+            "0.3,0.5",
+            "--qd",
+            "0,0",
+            "--plant",
+            plant,
+        ])
+    };
+    let ns_only = xacro_urdf("<!-- ${not a substitution: a comment} -->");
+    let element = xacro_urdf("\n<xacro:property name=\"m\" value=\"1\"/>");
+    let sub = rep(
+        &xacro_urdf(""),
+        "<mass value=\"",
+        "<mass value=\"${m}\" other=\"",
+    );
+    let element_line = line_of(&element, "<xacro:property");
+    let sub_line = line_of(&sub, "${m}");
+    let scenario_ns = base().replace("two_link.urdf", "ns.urdf");
+    vec![
+        Case::new(
+            "namespace only, as the plant and the nominal of `model`",
+            &[],
+        )
+        .file("ns.urdf", ns_only.clone())
+        .file("two_link.urdf", repo_text("models/two_link.urdf"))
+        .args_from(move |_| model("ns.urdf", "ns.urdf"))
+        .succeeds(),
+        Case::new(
+            "namespace only, as a scenario's nominal",
+            &["run", "ns.toml", "--out", "out"],
+        )
+        .in_project()
+        .file("ns.urdf", ns_only)
+        .file("ns.toml", scenario_ns)
+        .outputs(&["out"])
+        .limit(120)
+        .succeeds(),
+        Case::new("an <xacro:property> element, as the plant", &[])
+            .file("x.urdf", element.clone())
+            .file("two_link.urdf", repo_text("models/two_link.urdf"))
+            .args_from(move |_| model("two_link.urdf", "x.urdf"))
+            .fails_with(vec![
+                strings(&["x.urdf"]),
+                strings(&["<xacro:property>"]),
+                vec![format!("line {element_line}")],
+                strings(&["expand it"]),
+            ]),
+        Case::new("an <xacro:property> element, as the nominal", &[])
+            .file("x.urdf", element)
+            .file("two_link.xml", repo_text("models/two_link.xml"))
+            .args_from(move |_| model("x.urdf", "two_link.xml"))
+            .fails_with(vec![
+                strings(&["x.urdf"]),
+                strings(&["<xacro:property>"]),
+                vec![format!("line {element_line}")],
+            ]),
+        Case::new("a ${m} substitution in an attribute, as the plant", &[])
+            .file("x.urdf", sub)
+            .file("two_link.urdf", repo_text("models/two_link.urdf"))
+            .args_from(move |_| model("two_link.urdf", "x.urdf"))
+            .fails_with(vec![
+                strings(&["x.urdf"]),
+                strings(&["${m}"]),
+                vec![format!("line {sub_line}")],
+            ]),
+    ]
+}
+
+#[test]
+fn a_urdf_is_xacro_only_when_it_uses_xacro() {
+    run_class(18, "xacro namespace alone is accepted", xacro_cases());
+}
+
+// ---------------------------------------------------------------------------------------
+// A payload or a body perturbation on a body welded to a moving one is accepted
+// ---------------------------------------------------------------------------------------
+
+/// arm7_sine.toml with `table` put before its reference.
+fn arm7_with(table: &str) -> Vec<Prep> {
+    vec![
+        test_model("arm7.xml", Vec::new()),
+        test_model("arm7.urdf", Vec::new()),
+        test_scenario(
+            "arm7_sine.toml",
+            vec![(
+                ARM7_REFERENCE.to_string(),
+                format!("{table}\n\n{ARM7_REFERENCE}"),
+            )],
+        ),
+    ]
+}
+
+fn welded_cases() -> Vec<Case> {
+    let payload = |body: &str| {
+        format!(
+            "[plant.perturbation.payload]\nbody = \"{body}\"\nmass = 1.5\noffset = [0.0, 0.0, 0.05]"
+        )
+    };
+    let bodies =
+        |body: &str| format!("[[plant.perturbation.bodies]]\nbody = \"{body}\"\nmass_scale = 1.4");
+    vec![
+        arm_case(
+            "a payload on the tool (welded to link7) runs, the note naming link7",
+            "arm7_sine.toml",
+            arm7_with(&payload("tool")),
+        )
+        .outputs(&["out"])
+        .limit(120)
+        .check(|d, o| {
+            if o.code != Some(0) {
+                return Err(format!("exit {:?}: {}", o.code, clip(&o.stderr)));
+            }
+            if !(o.stderr.contains("'tool'") && o.stderr.contains("'link7'")) {
+                return Err(format!(
+                    "no note naming the moving body: {}",
+                    clip(&o.stderr)
+                ));
+            }
+            read(d, "out/metrics.json").map(|_| ())
+        }),
+        arm_case(
+            "a body perturbation on the tool (welded to link7) runs",
+            "arm7_sine.toml",
+            arm7_with(&bodies("tool")),
+        )
+        .outputs(&["out"])
+        .limit(120)
+        .succeeds(),
+        arm_case(
+            "a payload on the base (welded to the world) is refused",
+            "arm7_sine.toml",
+            arm7_with(&payload("base")),
+        )
+        .fails(&[
+            &["plant.perturbation.payload.body"],
+            &["'base'"],
+            &["world"],
+        ]),
+        arm_case(
+            "a body perturbation on the base (welded to the world) is refused",
+            "arm7_sine.toml",
+            arm7_with(&bodies("base")),
+        )
+        .fails(&[
+            &["plant.perturbation.bodies[1].body"],
+            &["'base'"],
+            &["world"],
+        ]),
+    ]
+}
+
+#[test]
+fn a_payload_on_a_welded_body_rides_on_the_body_it_is_welded_to() {
+    run_class(
+        19,
+        "payloads and perturbations on welded bodies",
+        welded_cases(),
+    );
+}
+
+// ---------------------------------------------------------------------------------------
+// Every end of every sweep range is checked before sample 0
+// ---------------------------------------------------------------------------------------
+
+fn sweep_end_cases() -> Vec<Case> {
+    let sweep = |from: &str, to: &str| rep(&sweep_text(), from, to);
+    let args = &["sweep", "w.toml", "--samples", "40", "--out", "res"];
+    vec![
+        Case::new("a uniform mass_scale on [-0.05, 1.5]", args)
+            .in_project()
+            .file(
+                "w.toml",
+                sweep("low = 1.0\nhigh = 1.6", "low = -0.05\nhigh = 1.5"),
+            )
+            .quick(15.0)
+            .fails(&[
+                &["sweep.parameters[0]"],
+                &["body.link2.mass_scale"],
+                &["low end -0.05"],
+            ]),
+        Case::new("a uniform joint damping on [-0.1, 0.8]", args)
+            .in_project()
+            .file(
+                "w.toml",
+                sweep("low = 0.1\nhigh = 0.8", "low = -0.1\nhigh = 0.8"),
+            )
+            .quick(15.0)
+            .fails(&[
+                &["sweep.parameters[2]"],
+                &["joint.joint1.damping"],
+                &["low end -0.1"],
+            ]),
+        Case::new("a clipped normal whose min is 0 on a mass_scale", args)
+            .in_project()
+            .file("w.toml", sweep("min = 0.9\n", "min = 0.0\n"))
+            .quick(15.0)
+            .fails(&[&["sweep.parameters[1]"], &["min end 0"]]),
+        Case::new("a normal without min on a mass_scale", args)
+            .in_project()
+            .file("w.toml", sweep("min = 0.9\nmax = 1.2\n", ""))
+            .quick(15.0)
+            .fails(&[
+                &["sweep.parameters[1]"],
+                &["body.link1.mass_scale"],
+                &["without min"],
+            ]),
+    ]
+}
+
+#[test]
+fn every_end_of_every_sweep_range_is_checked_before_sample_0() {
+    run_class(20, "sweep range ends", sweep_end_cases());
+}
