@@ -3,8 +3,11 @@
 //! A golden file is the `metrics.json` of a run (`DIR/<scenario name>.json`). Every metric of
 //! every controller and joint is compared under a per-metric tolerance
 //! `|now - golden| <= abs + rel |golden|`; metrics that are `null` (a step that never settled)
-//! must stay `null`, and a controller's divergence status must not change. Tolerances have
-//! defaults ([`Tolerances::default`]) and can be overridden by `DIR/tolerances.toml`.
+//! must stay `null`. A run that diverged never passes: it is a failing `diverged` row that
+//! gives its divergence time (and the golden run's, where that diverged too), whatever the
+//! golden file says; a golden run that diverged where the new one does not fails as well.
+//! Tolerances have defaults ([`Tolerances::default`]) and can be overridden by
+//! `DIR/tolerances.toml`.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -347,7 +350,6 @@ fn compare_facts(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) 
     }
     let empty = serde_json::Map::new();
     let nc_all = now["controllers"].as_object().unwrap_or(&empty);
-    let period = num(&now["control_period_s"]).unwrap_or(0.0);
     for (name, gc) in golden["controllers"].as_object().unwrap_or(&empty) {
         let Some(nc) = nc_all.get(name) else { continue };
         if let Some(g) = gc.get("steps") {
@@ -364,18 +366,6 @@ fn compare_facts(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) 
             let (g, n) = (num(g), num(&nc["simulated_time_s"]));
             let allowed = 1e-9 * g.unwrap_or(0.0).abs();
             out.push(fact_row(scenario, name, "simulated_time_s", g, n, allowed));
-        }
-        let (gd, nd) = (&gc["diverged"]["time"], &nc["diverged"]["time"]);
-        if !gd.is_null() && !nd.is_null() {
-            // Within one control period of the golden divergence time.
-            out.push(fact_row(
-                scenario,
-                name,
-                "diverged_at_s",
-                num(gd),
-                num(nd),
-                period,
-            ));
         }
         if let Some(gl) = gc.get("lyapunov").filter(|v| !v.is_null()) {
             for k in ["initial", "max", "final"] {
@@ -440,14 +430,21 @@ pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) ->
             ));
             continue;
         };
-        let (gd, nd) = (!gc["diverged"].is_null(), !nc["diverged"].is_null());
-        if gd != nd {
-            let note = if nd {
-                "now diverges"
-            } else {
-                "no longer diverges"
-            };
-            out.push(row(name, "diverged".into(), None, None, 0.0, false, note));
+        let (gd, nd) = (diverged_at(gc), diverged_at(nc));
+        if let (Some(g), None) = (gd, nd) {
+            let note = format!(
+                "no longer diverges; the golden run DIVERGED at t = {}",
+                secs(g)
+            );
+            out.push(row(
+                name,
+                "diverged".into(),
+                Some(g),
+                None,
+                0.0,
+                false,
+                &note,
+            ));
         }
         let gj = gc["joints"].as_array().map(Vec::as_slice).unwrap_or(&[]);
         let nj = nc["joints"].as_array().map(Vec::as_slice).unwrap_or(&[]);
@@ -507,6 +504,30 @@ pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) ->
             }
         }
     }
+    // A run that diverged fails, also where the golden run diverged too (at whatever time).
+    for (name, nc) in n {
+        let Some(t) = diverged_at(nc) else { continue };
+        let gd = g.get(name).map(diverged_at);
+        let note = match gd {
+            Some(Some(gt)) => format!(
+                "{name} DIVERGED at t = {}; the golden run too, at t = {}",
+                secs(t),
+                secs(gt)
+            ),
+            Some(None) => format!("{name} DIVERGED at t = {}; the golden run did not", secs(t)),
+            None => format!("{name} DIVERGED at t = {}", secs(t)),
+        };
+        let golden = gd.flatten();
+        out.push(row(
+            name,
+            "diverged".into(),
+            golden,
+            Some(t),
+            0.0,
+            false,
+            &note,
+        ));
+    }
     for name in n.keys().filter(|k| !g.contains_key(*k)) {
         out.push(row(
             name,
@@ -519,6 +540,18 @@ pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) ->
         ));
     }
     out
+}
+
+/// A controller's divergence time in a metrics document: `Some` when it diverged (a time
+/// that is not a number reads as NaN, still a divergence).
+pub fn diverged_at(controller: &Value) -> Option<f64> {
+    let d = &controller["diverged"];
+    (!d.is_null()).then(|| num(&d["time"]).unwrap_or(f64::NAN))
+}
+
+/// Seconds as every command prints a divergence time.
+fn secs(t: f64) -> String {
+    format!("{t:.4} s")
 }
 
 fn fmt(v: Option<f64>) -> String {
@@ -644,9 +677,49 @@ mod tests {
         assert_eq!(failed, vec!["joint1.rmse_deg", "joint1.settling_time_s"]);
         let rows = compare("s", &doc(1.0, None, false), &doc(1.0, None, true), &tol);
         assert!(rows.iter().any(|r| r.metric == "diverged" && !r.passed));
-        assert!(table(&rows).contains("now diverges"));
+        let t = table(&rows);
+        assert!(
+            t.contains("PD DIVERGED at t = 1.0000 s; the golden run did not"),
+            "{t}"
+        );
         let x = junit(&rows);
         assert!(x.contains("failures=\"1\"") && x.contains("<failure"));
+        assert!(x.contains("DIVERGED at t = 1.0000 s"), "{x}");
+    }
+
+    #[test]
+    fn a_diverged_run_never_passes_even_against_a_diverged_golden_run() {
+        let tol = Tolerances::default();
+        let d = doc(1.0, None, true);
+        // The golden file was made from the same diverged run: still a failure, with both times.
+        let rows = compare("s", &d, &d, &tol);
+        let failed: Vec<&Comparison> = rows.iter().filter(|r| !r.passed).collect();
+        assert_eq!(failed.len(), 1, "{rows:?}");
+        let r = failed[0];
+        assert_eq!(
+            (r.controller.as_str(), r.metric.as_str()),
+            ("PD", "diverged")
+        );
+        assert_eq!((r.golden, r.now), (Some(1.0), Some(1.0)));
+        assert!(
+            r.note
+                .contains("PD DIVERGED at t = 1.0000 s; the golden run too, at t = 1.0000 s"),
+            "{}",
+            r.note
+        );
+        assert!(junit(&rows).contains("failures=\"1\""));
+        // The golden run diverged and this one does not: a failure naming the golden time.
+        let rows = compare("s", &d, &doc(1.0, None, false), &tol);
+        let r = rows.iter().find(|r| !r.passed).unwrap();
+        assert!(r.note.contains("no longer diverges"), "{}", r.note);
+        assert_eq!(r.golden, Some(1.0));
+        // A new controller that diverged says so too.
+        let mut n = doc(1.0, None, false);
+        n["controllers"]["X"] = json!({"diverged": {"time": 0.25, "reason": "x"}, "joints": []});
+        let rows = compare("s", &doc(1.0, None, false), &n, &tol);
+        assert!(rows
+            .iter()
+            .any(|r| r.controller == "X" && r.note == "X DIVERGED at t = 0.2500 s"));
     }
 
     fn full_doc() -> Value {
@@ -700,14 +773,14 @@ mod tests {
                 "{metric}: failed rows {failed:?}"
             );
         }
-        // Both diverged: the times must agree within one control period.
+        // Both diverged: a failure that states both times.
         let (mut a, mut b) = (full_doc(), full_doc());
         a["controllers"]["PDR"]["diverged"] = json!({"time": 1.0, "reason": "x"});
         b["controllers"]["PDR"]["diverged"] = json!({"time": 1.5, "reason": "x"});
         let rows = compare("s", &a, &b, &tol);
-        assert!(rows
-            .iter()
-            .any(|r| r.metric == "diverged_at_s" && !r.passed));
+        assert!(rows.iter().any(|r| r.metric == "diverged"
+            && !r.passed
+            && (r.golden, r.now) == (Some(1.0), Some(1.5))));
         // A golden file without these keys (an older one) compares the metrics alone.
         let old = json!({"controllers": {"PDR": {"joints": [{"rmse_deg": 1.0}]}}});
         assert!(compare("s", &old, &full_doc(), &tol)

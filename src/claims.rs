@@ -13,6 +13,8 @@
 //! verdict under each variant of the choices the paper leaves open (`sensitivity`); both are
 //! filled in by the reproduction (`crate::verdicts`).
 
+use std::collections::BTreeMap;
+
 use serde::Serialize;
 use serde_json::{json, Value};
 
@@ -130,6 +132,11 @@ pub struct Claim {
     pub readings: Vec<Reading>,
     /// The verdict under each variant of the open choices; empty when not evaluated.
     pub sensitivity: Vec<VariantVerdict>,
+    /// Where a run the claim judges diverged: per comparison (`step`, `sine`), per
+    /// controller, the divergence time [s]. Such a claim does not hold under any reading.
+    /// Left out of the JSON when no judged run diverged.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub diverged_at_s: BTreeMap<String, BTreeMap<String, f64>>,
 }
 
 fn find<'a>(runs: &'a [ControllerRun], name: &str) -> Option<&'a ControllerRun> {
@@ -200,6 +207,60 @@ struct Verdict {
     summary: String,
     /// In the order of the claim's `READINGS`.
     readings: Vec<bool>,
+    /// The judged runs that diverged (then `holds` and every reading are false).
+    diverged: Vec<Diverged>,
+}
+
+/// A judged run that diverged: its comparison (`step`, `sine`), controller and time [s].
+struct Diverged {
+    comparison: &'static str,
+    controller: String,
+    time: f64,
+}
+
+/// "NAME DIVERGED at t = T s", the way every command reports a divergence.
+fn diverged_text(name: &str, time: f64) -> String {
+    format!("{name} DIVERGED at t = {time:.4} s")
+}
+
+/// The runs among `runs` (of the `comparison`) that diverged.
+fn divergences(comparison: &'static str, runs: &[&ControllerRun]) -> Vec<Diverged> {
+    runs.iter()
+        .filter_map(|r| {
+            r.diverged.as_ref().map(|d| Diverged {
+                comparison,
+                controller: r.name.clone(),
+                time: d.time,
+            })
+        })
+        .collect()
+}
+
+/// `v`, unless a run it judged diverged: then the claim does not hold under any reading
+/// (the partial run's numbers prove nothing), and the summary says where it diverged first.
+fn unless_diverged(mut v: Verdict, diverged: Vec<Diverged>) -> Verdict {
+    if diverged.is_empty() {
+        return v;
+    }
+    let what: Vec<String> = diverged
+        .iter()
+        .map(|d| {
+            format!(
+                "{} on the {}",
+                diverged_text(&d.controller, d.time),
+                d.comparison
+            )
+        })
+        .collect();
+    v.summary = format!(
+        "{}: a diverged run does not hold; {}",
+        what.join(", "),
+        v.summary
+    );
+    v.holds = false;
+    v.readings.iter_mut().for_each(|r| *r = false);
+    v.diverged = diverged;
+    v
 }
 
 /// A claim's check (`None`: the runs it needs are missing).
@@ -298,7 +359,7 @@ pub fn evaluate(ev: &Evidence) -> Vec<Claim> {
                     .as_ref()
                     .map(|v| v.measured.clone())
                     .unwrap_or(json!(null)),
-                holds: r.is_some_and(|v| v.holds),
+                holds: r.as_ref().is_some_and(|v| v.holds),
                 held_out: None,
                 held_out_ood: None,
                 readings: d
@@ -318,6 +379,15 @@ pub fn evaluate(ev: &Evidence) -> Vec<Claim> {
                     })
                     .collect(),
                 sensitivity: Vec::new(),
+                diverged_at_s: r.as_ref().map_or_else(BTreeMap::new, |v| {
+                    let mut m: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
+                    for d in &v.diverged {
+                        m.entry(d.comparison.into())
+                            .or_default()
+                            .insert(d.controller.clone(), d.time);
+                    }
+                    m
+                }),
             }
         })
         .collect()
@@ -367,6 +437,7 @@ fn learning_cost(ev: &Evidence) -> Option<Verdict> {
             measured: json!({"iterations": n}),
             summary: format!("{n} iterations: too few to judge"),
             readings: vec![false, false],
+            diverged: Vec::new(),
         });
     };
     let (a, b) = (*a, *b);
@@ -392,6 +463,7 @@ fn learning_cost(ev: &Evidence) -> Option<Verdict> {
                "last_tenth_median_change": flat}),
         summary,
         readings: vec![falls_fast, converged],
+        diverged: Vec::new(),
     })
 }
 
@@ -408,7 +480,7 @@ fn secs(v: f64) -> String {
 fn step_settling(ev: &Evidence) -> Option<Verdict> {
     let [pd, pdr, pdrf] = trio(ev.step)?;
     let inf = |v: Option<f64>| v.unwrap_or(f64::INFINITY);
-    let mut holds = pdrf.diverged.is_none();
+    let mut holds = true;
     let (mut per, mut text) = (Vec::new(), Vec::new());
     for j in 0..pdrf.metrics.len() {
         let s = [pd, pdr, pdrf].map(|r| inf(r.metrics[j].settling_time_s));
@@ -429,12 +501,17 @@ fn step_settling(ev: &Evidence) -> Option<Verdict> {
             sig3(e[0])
         ));
     }
-    Some(Verdict {
+    let verdict = Verdict {
         holds,
         measured: json!(per),
         summary: text.join("; "),
         readings: vec![holds],
-    })
+        diverged: Vec::new(),
+    };
+    Some(unless_diverged(
+        verdict,
+        divergences("step", &[pd, pdr, pdrf]),
+    ))
 }
 
 /// 3. Sine: steady-state error PDRF < PDR < PD; PDRF within 0.05 degrees.
@@ -463,12 +540,17 @@ fn sine_error(ev: &Evidence) -> Option<Verdict> {
             if e[2] <= 0.05 { "<=" } else { ">" }
         ));
     }
-    Some(Verdict {
+    let verdict = Verdict {
         holds,
         measured: json!(per),
         summary: text.join("; "),
         readings: vec![holds, by_mean],
-    })
+        diverged: Vec::new(),
+    };
+    Some(unless_diverged(
+        verdict,
+        divergences("sine", &[pd, pdr, pdrf]),
+    ))
 }
 
 /// The end of a run's log [s] (its last sample time plus one period).
@@ -523,6 +605,18 @@ fn effort_ratio(ev: &Evidence) -> Option<Verdict> {
         sig3(r[3]),
         sig3(r[1])
     );
+    // The runs reported beside but not judged: a divergence there is named, not scored.
+    let beside = |runs: &[&ControllerRun], ratio: String| {
+        let d: Vec<String> = runs
+            .iter()
+            .filter_map(|r| r.diverged.as_ref().map(|d| diverged_text(&r.name, d.time)))
+            .collect();
+        if d.is_empty() {
+            ratio
+        } else {
+            d.join(", ")
+        }
+    };
     if let Some((lim, limits)) = ev.sine_limited {
         if let Some([_, lpdr, lpdrf]) = trio(lim) {
             let l = ratios(lpdr, lpdrf);
@@ -530,34 +624,46 @@ fn effort_ratio(ev: &Evidence) -> Option<Verdict> {
             measured["limited_sine_PDRF_over_PDR"] =
                 json!({"whole": l[0], "first_0_5_s": l[1], "after_0_5_s": l[2], "last_2_s": l[3]});
             let lims: Vec<String> = limits.iter().map(|v| sig3(*v)).collect();
-            summary.push_str(&format!(
-                "; with torque limits {} N m: from 0.5 s on {}, whole run {}, first 0.5 s {}",
-                lims.join(" / "),
+            let ratio = format!(
+                "from 0.5 s on {}, whole run {}, first 0.5 s {}",
                 sig3(l[2]),
                 sig3(l[0]),
                 sig3(l[1])
+            );
+            summary.push_str(&format!(
+                "; with torque limits {} N m: {}",
+                lims.join(" / "),
+                beside(&[lpdr, lpdrf], ratio)
             ));
         }
     }
     summary.push_str(&format!(
         "; step (not judged): {}",
-        sig3(effort(spdrf) / effort(spdr))
+        beside(&[spdr, spdrf], sig3(effort(spdrf) / effort(spdr)))
     ));
-    Some(Verdict {
+    let verdict = Verdict {
         holds,
         measured,
         summary,
         readings: effort_readings(&r),
-    })
+        diverged: Vec::new(),
+    };
+    // Judged: PDRF against PDR on the sine.
+    Some(unless_diverged(verdict, divergences("sine", &[pdr, pdrf])))
 }
 
 /// 5. Step errors of the robust controllers below 0.025, PD's above.
 fn step_threshold(ev: &Evidence) -> Option<Verdict> {
     let [pd, pdr, pdrf] = trio(ev.step)?;
+    // NaN (no steady state) as soon as one joint has none: `f64::max` would drop it.
     let worst = |r: &ControllerRun| {
-        r.metrics
-            .iter()
-            .fold(0.0f64, |m, j| m.max(j.ss_max_abs_deg))
+        r.metrics.iter().fold(0.0f64, |m, j| {
+            if m.is_nan() || j.ss_max_abs_deg.is_nan() {
+                f64::NAN
+            } else {
+                m.max(j.ss_max_abs_deg)
+            }
+        })
     };
     let (a, b, c) = (worst(pd), worst(pdr), worst(pdrf));
     let holds = b < 0.025 && c < 0.025 && a > 0.025;
@@ -574,19 +680,26 @@ fn step_threshold(ev: &Evidence) -> Option<Verdict> {
         sig3(a),
         side(a)
     );
-    Some(Verdict {
+    let verdict = Verdict {
         holds,
         measured: json!({"ss_max_abs_deg": {"PD": a, "PDR": b, "PDRF": c},
                "ss_max_abs_rad": {"PD": rad(a), "PDR": rad(b), "PDRF": rad(c)},
                "holds_if_unit_is_rad": in_rad}),
         summary,
         readings: vec![holds, in_rad],
-    })
+        diverged: Vec::new(),
+    };
+    Some(unless_diverged(
+        verdict,
+        divergences("step", &[pd, pdr, pdrf]),
+    ))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::metrics::JointMetrics;
+    use crate::run::{Divergence, RunLog};
 
     fn close(a: [f64; 2], b: [f64; 2]) -> bool {
         (a[0] - b[0]).abs() < 5e-7 && (a[1] - b[1]).abs() < 5e-7
@@ -712,5 +825,139 @@ mod tests {
         });
         assert!(all.iter().all(|c| !c.holds));
         assert!(all[1].summary.contains("missing"), "{}", all[1].summary);
+    }
+
+    /// A two-joint run of 3 s at 10 ms with torque `tau` on both joints and the given
+    /// steady-state max and mean |e| [deg] and settling time; diverged at `diverged` s.
+    fn run(name: &str, tau: f64, e: [f64; 3], diverged: Option<f64>) -> ControllerRun {
+        let mut log = RunLog::new(2);
+        for k in 0..300 {
+            log.t.push(k as f64 * 0.01);
+            for v in [&mut log.q, &mut log.qd, &mut log.q_ref, &mut log.qd_ref] {
+                v.extend([0.0, 0.0]);
+            }
+            log.tau.extend([tau, tau]);
+            log.tau_cmd.extend([tau, tau]);
+            log.lyapunov.push(None);
+        }
+        let m = JointMetrics {
+            rmse_deg: e[0],
+            rmse_rad: e[0].to_radians(),
+            max_abs_deg: e[0],
+            max_abs_rad: e[0].to_radians(),
+            ss_mean_abs_deg: e[1],
+            ss_mean_abs_rad: e[1].to_radians(),
+            ss_max_abs_deg: e[0],
+            ss_max_abs_rad: e[0].to_radians(),
+            iae: 0.0,
+            itae: 0.0,
+            settling_time_s: Some(e[2]),
+            rise_time_s: None,
+            overshoot_pct: None,
+            effort: tau * tau * 3.0,
+            peak_torque: tau,
+            saturation_time_s: 0.0,
+        };
+        ControllerRun {
+            name: name.into(),
+            log,
+            diverged: diverged.map(|time| Divergence {
+                time,
+                reason: "joint 1 beyond the angle limit".into(),
+            }),
+            warnings: Vec::new(),
+            metrics: vec![m.clone(), m],
+        }
+    }
+
+    /// PD, PDR and PDRF runs on which claims 2 to 5 hold; PDRF diverged at `pdrf_diverged`.
+    fn trio_runs(pdrf_diverged: Option<f64>) -> Vec<ControllerRun> {
+        vec![
+            run("PD", 1.0, [0.1, 0.05, 2.0], None),
+            run("PDR", 1.0, [0.02, 0.01, 1.0], None),
+            run("PDRF", 1.1, [0.01, 0.005, 0.5], pdrf_diverged),
+        ]
+    }
+
+    fn judged(runs: &[ControllerRun]) -> Vec<Claim> {
+        evaluate(&Evidence {
+            learning: &[],
+            step: runs,
+            sine: runs,
+            sine_limited: None,
+        })
+    }
+
+    #[test]
+    fn a_claim_whose_judged_run_diverged_does_not_hold_and_says_when() {
+        let ok = judged(&trio_runs(None));
+        for c in &ok[1..] {
+            assert!(c.holds, "claim {}: {}", c.id, c.summary);
+            assert!(c.diverged_at_s.is_empty());
+            assert!(serde_json::to_value(c)
+                .unwrap()
+                .get("diverged_at_s")
+                .is_none());
+        }
+        // The same numbers, but PDRF diverged at 1 ms: claims 2 to 5 do not hold under any
+        // reading, whatever the partial run's metrics say.
+        let bad = judged(&trio_runs(Some(0.001)));
+        for c in &bad[1..] {
+            assert!(!c.holds, "claim {}: {}", c.id, c.summary);
+            assert!(c.readings.iter().all(|r| !r.holds), "claim {}", c.id);
+            assert!(
+                c.summary
+                    .starts_with("PDRF DIVERGED at t = 0.0010 s on the "),
+                "claim {}: {}",
+                c.id,
+                c.summary
+            );
+            let json = serde_json::to_value(c).unwrap();
+            let comparison = if matches!(c.id, 2 | 5) {
+                "step"
+            } else {
+                "sine"
+            };
+            assert_eq!(
+                json["diverged_at_s"][comparison]["PDRF"], 0.001,
+                "claim {}: {json}",
+                c.id
+            );
+            assert_eq!(json["holds"], false);
+        }
+        let md = crate::tables::claims_markdown(&bad);
+        assert!(md.contains("PDRF DIVERGED at t = 0.0010 s"), "{md}");
+        // As a diverged run really comes back: no steady state (NaN), never a zero error.
+        let mut runs = trio_runs(Some(0.001));
+        for m in runs[2].metrics.iter_mut() {
+            m.ss_max_abs_deg = f64::NAN;
+            m.ss_mean_abs_deg = f64::NAN;
+            m.settling_time_s = None;
+        }
+        let c5 = &judged(&runs)[4];
+        assert!(
+            !c5.holds && c5.summary.contains("PDRF n/a deg"),
+            "{}",
+            c5.summary
+        );
+        assert!(
+            c5.measured["ss_max_abs_deg"]["PDRF"].is_null(),
+            "{}",
+            c5.measured
+        );
+        // A diverged PD fails the claims that compare with it; claim 4 judges PDR and PDRF.
+        let mut runs = trio_runs(None);
+        runs[0].diverged = Some(Divergence {
+            time: 0.5,
+            reason: "x".into(),
+        });
+        let c = judged(&runs);
+        assert!(!c[1].holds && !c[2].holds && !c[4].holds);
+        assert!(
+            c[3].holds && c[3].diverged_at_s.is_empty(),
+            "{}",
+            c[3].summary
+        );
+        assert_eq!(c[1].diverged_at_s["step"]["PD"], 0.5);
     }
 }

@@ -108,7 +108,12 @@ pub fn joint_metrics(
             } else {
                 ss.iter().sum::<f64>() / ss.len() as f64
             };
-            let ss_max = ss.iter().fold(0.0f64, |m, v| m.max(*v));
+            // NaN, like the mean, when the window holds no sample (not a zero error).
+            let ss_max = if ss.is_empty() {
+                f64::NAN
+            } else {
+                ss.iter().fold(0.0f64, |m, v| m.max(*v))
+            };
             let iae = e.iter().map(|v| v.abs() * period).sum();
             let itae = e
                 .iter()
@@ -190,6 +195,16 @@ mod tests {
         assert_eq!(m.peak_torque, 1.0);
         assert!((m.saturation_time_s - 0.5).abs() < 1e-9);
         assert_eq!(m.settling_time_s, None);
+    }
+
+    #[test]
+    fn an_empty_steady_state_window_has_no_error_not_a_zero_one() {
+        // A run with no sample (stopped at its first step) has nothing to measure there.
+        let m = &joint_metrics(&log_of(&[], &[], 1e-3), 1e-3, 1.0, None)[0];
+        assert!(m.ss_max_abs_deg.is_nan() && m.ss_max_abs_rad.is_nan());
+        assert!(m.ss_mean_abs_deg.is_nan() && m.ss_mean_abs_rad.is_nan());
+        let v = serde_json::to_value(m).unwrap();
+        assert!(v["ss_max_abs_deg"].is_null() && v["ss_mean_abs_rad"].is_null());
     }
 
     #[test]

@@ -30,6 +30,8 @@ pub struct SampleRow {
     /// Drawn parameter values, in declaration order.
     pub values: Vec<f64>,
     pub diverged: bool,
+    /// When it diverged, the divergence time [s]; `None` exactly when it did not.
+    pub diverged_at_s: Option<f64>,
     /// Per joint: steady-state max |e| [deg], RMSE [deg]; then total effort.
     pub ss_max_abs_deg: Vec<f64>,
     pub rmse_deg: Vec<f64>,
@@ -349,6 +351,7 @@ pub fn run_samples(
                     controller: r.name,
                     values: values.clone(),
                     diverged: r.diverged.is_some(),
+                    diverged_at_s: r.diverged.as_ref().map(|d| d.time),
                     ss_max_abs_deg: r.metrics.iter().map(|m| m.ss_max_abs_deg).collect(),
                     rmse_deg: r.metrics.iter().map(|m| m.rmse_deg).collect(),
                     effort: r.metrics.iter().map(|m| m.effort).sum(),
@@ -360,11 +363,13 @@ pub fn run_samples(
         .collect()
 }
 
-/// `samples.csv`: one row per sample and controller.
+/// `samples.csv`: one row per sample and controller. `diverged_at_s` is the divergence
+/// time, empty for a run that did not diverge.
 pub fn to_csv(sweep: &SweepConfig, joints: usize, rows: &[SampleRow]) -> String {
     let mut cols = vec!["sample".to_string(), "controller".into()];
     cols.extend(sweep.parameters.iter().map(|p| p.target.clone()));
     cols.push("diverged".into());
+    cols.push(DIVERGED_AT.into());
     for j in 1..=joints {
         cols.push(format!("ss_max_abs_deg_{j}"));
     }
@@ -377,6 +382,7 @@ pub fn to_csv(sweep: &SweepConfig, joints: usize, rows: &[SampleRow]) -> String 
         let mut v = vec![r.sample.to_string(), r.controller.clone()];
         v.extend(r.values.iter().map(|x| x.to_string()));
         v.push((r.diverged as u8).to_string());
+        v.push(r.diverged_at_s.map(|t| t.to_string()).unwrap_or_default());
         v.extend(r.ss_max_abs_deg.iter().map(|x| x.to_string()));
         v.extend(r.rmse_deg.iter().map(|x| x.to_string()));
         v.push(r.effort.to_string());
@@ -385,6 +391,9 @@ pub fn to_csv(sweep: &SweepConfig, joints: usize, rows: &[SampleRow]) -> String 
     }
     s
 }
+
+/// The column of the divergence time in `samples.csv`.
+const DIVERGED_AT: &str = "diverged_at_s";
 
 /// The header line of `samples.csv`.
 fn csv_header(sweep: &SweepConfig, joints: usize) -> String {
@@ -396,6 +405,14 @@ fn csv_header(sweep: &SweepConfig, joints: usize) -> String {
 pub fn from_csv_checked(text: &str, sweep: &SweepConfig, joints: usize) -> Result<Vec<SampleRow>> {
     let header = text.lines().next().unwrap_or("");
     let want = csv_header(sweep, joints);
+    if header == want.replace(&format!(",{DIVERGED_AT}"), "") {
+        // Written before the divergence time was recorded: that time cannot be made up.
+        return Err(err(format!(
+            "samples.csv line 1: the header has no `{DIVERGED_AT}` column (written by an older \
+             cobot-track, before sweeps recorded divergence times); run that sweep or shard \
+             again"
+        )));
+    }
     if header != want {
         return Err(err(format!(
             "samples.csv line 1: the header is not `{}`",
@@ -517,7 +534,7 @@ pub fn from_csv(text: &str, params: usize, joints: usize) -> Result<Vec<SampleRo
     let mut out = Vec::new();
     for (n, line) in text.lines().enumerate().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        let want = 2 + params + 1 + 2 * joints + 1;
+        let want = 2 + params + 2 + 2 * joints + 1;
         if f.len() != want {
             return Err(err(format!(
                 "samples.csv line {}: {} fields, expected {want}",
@@ -536,25 +553,49 @@ pub fn from_csv(text: &str, params: usize, joints: usize) -> Result<Vec<SampleRo
         };
         let nums =
             |a: usize, b: usize| -> Result<Vec<f64>> { f[a..b].iter().map(|s| num(s)).collect() };
+        let diverged = match f[2 + params] {
+            "1" => true,
+            "0" => false,
+            other => {
+                return Err(err(format!(
+                    "samples.csv line {}: diverged = '{}': must be 0 or 1",
+                    n + 1,
+                    crate::fsguard::clip(other, 40)
+                )))
+            }
+        };
+        let at = f[3 + params];
+        let diverged_at_s = match (diverged, at) {
+            (false, "") => None,
+            (true, t) => match num(t)? {
+                t if t.is_finite() && t >= 0.0 => Some(t),
+                t => {
+                    return Err(err(format!(
+                        "samples.csv line {}: {DIVERGED_AT} = {}: must be a time >= 0",
+                        n + 1,
+                        crate::validate::show(t)
+                    )))
+                }
+            },
+            (false, t) => {
+                return Err(err(format!(
+                    "samples.csv line {}: {DIVERGED_AT} = '{}' for a run that did not diverge \
+                     (must be empty)",
+                    n + 1,
+                    crate::fsguard::clip(t, 40)
+                )))
+            }
+        };
         out.push(SampleRow {
             sample: f[0]
                 .parse()
                 .map_err(|_| err(format!("samples.csv line {}: bad sample index", n + 1)))?,
             controller: f[1].to_string(),
             values: nums(2, 2 + params)?,
-            diverged: match f[2 + params] {
-                "1" => true,
-                "0" => false,
-                other => {
-                    return Err(err(format!(
-                        "samples.csv line {}: diverged = '{}': must be 0 or 1",
-                        n + 1,
-                        crate::fsguard::clip(other, 40)
-                    )))
-                }
-            },
-            ss_max_abs_deg: nums(3 + params, 3 + params + joints)?,
-            rmse_deg: nums(3 + params + joints, 3 + params + 2 * joints)?,
+            diverged,
+            diverged_at_s,
+            ss_max_abs_deg: nums(4 + params, 4 + params + joints)?,
+            rmse_deg: nums(4 + params + joints, 4 + params + 2 * joints)?,
             effort: num(f[want - 1])?,
         });
     }
@@ -588,6 +629,9 @@ pub fn summary(rows: &[SampleRow]) -> serde_json::Value {
         }
         let mut v: Vec<f64> = ok.iter().map(|r| r.effort).collect();
         m.insert("effort".into(), serde_json::json!(stats(&mut v)));
+        // The divergence times of the samples that diverged (null when none did).
+        let mut v: Vec<f64> = rs.iter().filter_map(|r| r.diverged_at_s).collect();
+        m.insert(DIVERGED_AT.into(), serde_json::json!(stats(&mut v)));
         m.insert("samples".into(), serde_json::json!(rs.len()));
         m.insert(
             "fraction_diverged".into(),
@@ -644,6 +688,7 @@ mod tests {
             controller: "PD".into(),
             values: vec![0.1 + 0.2],
             diverged: false,
+            diverged_at_s: None,
             ss_max_abs_deg: vec![1.0 / 3.0, 2.0f64.sqrt()],
             rmse_deg: vec![1e-300, 7.0],
             effort: std::f64::consts::PI,
@@ -653,9 +698,27 @@ mod tests {
         let odd = vec![SampleRow {
             ss_max_abs_deg: vec![f64::NAN, f64::INFINITY],
             diverged: true,
+            diverged_at_s: Some(0.1 + 0.7),
             ..rows[0].clone()
         }];
-        let back = from_csv(&to_csv(&sw, 2, &odd), 1, 2).unwrap();
+        let text = to_csv(&sw, 2, &odd);
+        assert!(text.starts_with("sample,controller,payload.mass,diverged,diverged_at_s,"));
+        let back = from_csv(&text, 1, 2).unwrap();
         assert!(back[0].ss_max_abs_deg[0].is_nan() && back[0].ss_max_abs_deg[1] == f64::INFINITY);
+        assert_eq!(back[0].diverged_at_s, Some(0.1 + 0.7));
+        let s = summary(&back);
+        assert_eq!(s["controllers"]["PD"]["diverged_at_s"]["max"], 0.1 + 0.7);
+        assert!(summary(&rows)["controllers"]["PD"]["diverged_at_s"].is_null());
+        // The time and the flag must agree.
+        let no_time = text.replace(&format!(",1,{},", 0.1 + 0.7), ",1,,");
+        assert_ne!(no_time, text);
+        assert!(from_csv(&no_time, 1, 2).is_err());
+        let stray = to_csv(&sw, 2, &rows).replace(",0,,", ",0,0.5,");
+        let e = from_csv(&stray, 1, 2).unwrap_err().to_string();
+        assert!(e.contains("did not diverge"), "{e}");
+        // A file from before the column existed is refused with the reason.
+        let old = to_csv(&sw, 2, &rows).replacen(",diverged_at_s", "", 1);
+        let e = from_csv_checked(&old, &sw, 2).unwrap_err().to_string();
+        assert!(e.contains("no `diverged_at_s` column"), "{e}");
     }
 }

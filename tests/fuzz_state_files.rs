@@ -289,6 +289,7 @@ fn sample_files() {
                 controller: c.into(),
                 values: values.clone(),
                 diverged: i == 4,
+                diverged_at_s: (i == 4).then_some(0.125),
                 ss_max_abs_deg: vec![0.5 + i as f64, 0.25],
                 rmse_deg: vec![1.0 / 3.0, 2.0],
                 effort: 10.0,

@@ -147,7 +147,8 @@ pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Res
         let runs = sc.run_all().context("running the scenario")?;
         let doc = metrics_document(&sc, &runs);
         if opts.update {
-            // The JUnit report of an update lists every value written, each passing.
+            // The JUnit report of an update lists every value written, each passing but a
+            // diverged run's, which fails there as in any check.
             rows.extend(compare(&sc.config.name, &doc, &doc, &tol));
             docs.push((golden, serde_json::to_string_pretty(&doc)? + "\n"));
             continue;
@@ -165,15 +166,36 @@ pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Res
             fsguard::write_file_atomic(j, junit(&rows).as_bytes(), true, &refs(&inputs))?;
             println!("wrote {} ({} values baselined)", j.display(), rows.len());
         }
-        return Ok(Outcome::Done);
+        // The golden file records a divergence, but a diverged run is never a pass: the
+        // update says so and ends non-zero, as `run` does.
+        let diverged: Vec<String> = rows
+            .iter()
+            .filter(|r| r.metric == "diverged" && !r.passed)
+            .map(|r| {
+                println!(
+                    "{} {}: DIVERGED at t = {:.4} s (recorded in the golden file; a check against it fails)",
+                    r.scenario,
+                    r.controller,
+                    r.now.unwrap_or(f64::NAN)
+                );
+                format!("{}/{}", r.scenario, r.controller)
+            })
+            .collect();
+        return Ok(if diverged.is_empty() {
+            Outcome::Done
+        } else {
+            Outcome::Diverged(diverged)
+        });
     }
     print!("{}", table(&rows));
     if let Some(j) = &opts.junit {
         fsguard::write_file_atomic(j, junit(&rows).as_bytes(), true, &refs(&inputs))?;
     }
-    let failed: Vec<String> = rows
+    // Diverged runs first: the error line lists only the first few failures.
+    let mut failing: Vec<&Comparison> = rows.iter().filter(|r| !r.passed).collect();
+    failing.sort_by_key(|r| r.metric != "diverged");
+    let failed: Vec<String> = failing
         .iter()
-        .filter(|r| !r.passed)
         .map(|r| format!("{}/{}/{}", r.scenario, r.controller, r.metric))
         .collect();
     if failed.is_empty() {
