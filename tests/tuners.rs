@@ -153,7 +153,7 @@ fn bad_tuner_settings_end_with_a_clear_message() {
         ),
         (
             cmaes_text("[learning.cmaes]\npopulation = 9\n"),
-            "learning.cmaes.population = 9: larger than the budget",
+            "learning.cmaes.population = 9: larger than a budget of 4 iterations",
         ),
         (
             cmaes_text("[learning.cmaes]\nsigma0 = 0.0\n"),

@@ -265,16 +265,20 @@ fn build_tuner(
         ));
     }
     let settings = |what: &str| -> PyResult<serde_json::Value> {
-        match &a.settings {
+        let v: serde_json::Value = match &a.settings {
             Some(text) => serde_json::from_str(text).map_err(|e| {
-                raise(
-                    py,
-                    "ConfigError",
-                    format!("tune(settings=...): {what}: {e}"),
-                )
-            }),
-            None => Ok(serde_json::json!({})),
+                let m = format!(
+                    "tune(settings=...): {what}: {e} (NaN and infinities are not settings)"
+                );
+                raise(py, "ConfigError", m)
+            })?,
+            None => serde_json::json!({}),
+        };
+        if !v.is_object() {
+            let m = format!("tune(settings=...): give a dict of {what} settings");
+            return Err(raise(py, "ConfigError", m));
         }
+        Ok(v)
     };
     let bad = |e: serde_json::Error| raise(py, "ConfigError", format!("tune(settings=...): {e}"));
     if search && !a.lower.iter().all(|v| v.is_finite() && *v > 0.0) {
