@@ -504,7 +504,29 @@ pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) ->
             }
         }
     }
-    // A run that diverged fails, also where the golden run diverged too (at whatever time).
+    out.extend(divergences(scenario, g, n));
+    for name in n.keys().filter(|k| !g.contains_key(*k)) {
+        out.push(row(
+            name,
+            "new".into(),
+            None,
+            None,
+            0.0,
+            false,
+            "controller not in the golden file",
+        ));
+    }
+    out
+}
+
+/// A run that diverged fails, also where the golden run diverged too (at whatever time):
+/// one failing `diverged` row per diverged controller of `now`, with both times.
+fn divergences(
+    scenario: &str,
+    g: &serde_json::Map<String, Value>,
+    n: &serde_json::Map<String, Value>,
+) -> Vec<Comparison> {
+    let mut out = Vec::new();
     for (name, nc) in n {
         let Some(t) = diverged_at(nc) else { continue };
         let gd = g.get(name).map(diverged_at);
@@ -517,27 +539,16 @@ pub fn compare(scenario: &str, golden: &Value, now: &Value, tol: &Tolerances) ->
             Some(None) => format!("{name} DIVERGED at t = {}; the golden run did not", secs(t)),
             None => format!("{name} DIVERGED at t = {}", secs(t)),
         };
-        let golden = gd.flatten();
-        out.push(row(
-            name,
-            "diverged".into(),
-            golden,
-            Some(t),
-            0.0,
-            false,
-            &note,
-        ));
-    }
-    for name in n.keys().filter(|k| !g.contains_key(*k)) {
-        out.push(row(
-            name,
-            "new".into(),
-            None,
-            None,
-            0.0,
-            false,
-            "controller not in the golden file",
-        ));
+        out.push(Comparison {
+            scenario: scenario.to_string(),
+            controller: name.to_string(),
+            metric: "diverged".into(),
+            golden: gd.flatten(),
+            now: Some(t),
+            allowed: 0.0,
+            passed: false,
+            note,
+        });
     }
     out
 }

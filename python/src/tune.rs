@@ -314,6 +314,36 @@ fn build_tuner(
     })
 }
 
+/// The controller of one tuning episode: what `factory(x)` returned, a Python controller
+/// (a callable or an object with `torque`), or a command (a list of strings) run as an
+/// external lock-step controller (docs/protocol.md) in the scenario's folder.
+fn episode_controller(
+    py: Python<'_>,
+    sc: &cobot_track::scenario::Scenario,
+    obj: &Bound<'_, PyAny>,
+    slot: crate::controller::Slot,
+) -> PyResult<Box<dyn cobot_track::control::Controller>> {
+    use cobot_track::control::ControllerConfig;
+    if obj.is_instance_of::<pyo3::types::PyList>() {
+        let command: Vec<String> = obj.extract().map_err(|_| {
+            raise(py, "ConfigError", "tune(): factory(x) returned a list that is not a command (program and arguments, all strings)".into())
+        })?;
+        let cfg = ControllerConfig::External {
+            name: "tuned".into(),
+            command,
+            timeout: None,
+            start_timeout: None,
+        };
+        return cfg
+            .build(sc.nominal.clone(), "tune(factory)", &sc.dir)
+            .py(py);
+    }
+    let n = cobot_track::plant::Plant::dof(&sc.plant);
+    Ok(Box::new(crate::controller::PyController::new(
+        obj, n, "tuned", slot,
+    )?))
+}
+
 /// Tunes the parameter vector of a Python controller with any of the tool's tuners
 /// (`es`, `spsa`, `cmaes`, `bo`): every iteration builds `factory(x)` at the tuner's probe
 /// x, runs it once on the scenario's plant and scores the run with the learning cost
@@ -382,11 +412,11 @@ pub fn tune_controller(
         let x = es.probe();
         let obj = a.factory.call1((array1(py, &x),))?;
         let slot = std::sync::Arc::new(std::sync::Mutex::new(None));
-        let mut ctrl = crate::controller::PyController::new(&obj, n, "tuned", slot.clone())?;
+        let mut ctrl = episode_controller(py, sc, &obj, slot.clone())?;
         let mut obs = cobot_track::learn::CostObserver::new(&c1, &c2, sc.plant.control_period());
         let out = cobot_track::run::simulate(
             &mut sc.plant,
-            &mut ctrl,
+            ctrl.as_mut(),
             sc.reference.as_ref(),
             &sc.options,
             &mut obs,

@@ -279,6 +279,41 @@ def test_every_scheme_tunes_a_python_controllers_parameters(scenarios_dir):
         sc.tune(make, [2.0, 1.0], [-0.5, 0.2], [200.0, 50.0], iterations=12, scheme="cmaes")
 
 
+EXTERNAL_PD = """import json, struct, sys
+kp, kd = float(sys.argv[1]), float(sys.argv[2])
+hello = json.loads(sys.stdin.buffer.readline()); n = hello["n"]
+sys.stdout.buffer.write(b'{"ok": true}\\n'); sys.stdout.flush()
+frame, answer = struct.Struct("<%dd" % (1 + 5 * n)), struct.Struct("<%dd" % n)
+while (data := sys.stdin.buffer.read(frame.size)):
+    x = frame.unpack(data); q, qd, q_ref, qd_ref = (x[1 + k*n:1 + (k+1)*n] for k in range(4))
+    sys.stdout.buffer.write(answer.pack(*[-kp*(q[i]-q_ref[i]) - kd*(qd[i]-qd_ref[i]) for i in range(n)]))
+    sys.stdout.buffer.flush()
+"""
+
+
+def test_an_external_controllers_parameters_are_tuned(tmp_path, scenarios_dir):
+    # factory(x) returns a command: each episode runs that program as an external
+    # lock-step controller, here a PD taking its gains on the command line. Its costs
+    # are those of the same PD written in Python.
+    import sys
+
+    prog = tmp_path / "pd.py"
+    prog.write_text(EXTERNAL_PD)
+    sc = ct.loads(short("paper_sine.toml", 0.3, window=0.1), base_dir=scenarios_dir)
+    box = ([20.0, 5.0], [1.0, 0.5], [400.0, 100.0])
+    ext = sc.tune(lambda x: [sys.executable, str(prog), repr(float(x[0])), repr(float(x[1]))], *box,
+                  iterations=8, scheme="cmaes")
+
+    def py_pd(x):
+        kp, kd = float(x[0]), float(x[1])
+        return lambda t, q, qd, q_ref, qd_ref, qdd_ref: -kp * (q - q_ref) - kd * (qd - qd_ref)
+
+    ref = sc.tune(py_pd, *box, iterations=8, scheme="cmaes")
+    assert [h["cost"] for h in ext["history"]] == pytest.approx([h["cost"] for h in ref["history"]], rel=1e-12)
+    with pytest.raises(ct.ConfigError, match="not a command"):
+        sc.tune(lambda x: [sys.executable, 3], *box, iterations=2)
+
+
 def test_an_external_twin_reproduces_pd_with_gravity_and_pdr(tmp_path, repo, scenarios_dir):
     import sys
 
