@@ -299,11 +299,36 @@ fn study_tuners_renders_merged_rows_and_refuses_bad_files() {
         &["study", "tuners", "--from", "bad.json", "--out", "x"],
     );
     assert_clean_failure(&r, "bad.json: not a list of tuner rows");
+    // Rows are checked like any file read back: counts, costs and curves.
+    for (bad, want) in [
+        (
+            row("arm7", "bo", "-3"),
+            "row 1 (arm7 bo): episodes_to_5pct = -3",
+        ),
+        (
+            row("arm7", "bo", "5").replace("\"final_cost\": 0.01", "\"final_cost\": -1"),
+            "final_cost = -1: must be a finite number >= 0",
+        ),
+        (
+            row("arm7", "bo", "5").replace("\"q3\": [1.0, 0.6, 0.02]", "\"q3\": [1.0]"),
+            "curve: median, q1 and q3 must be lists of one length",
+        ),
+    ] {
+        std::fs::write(dir.path().join("bad.json"), format!("[{bad}]")).unwrap();
+        let r = run_in(
+            dir.path(),
+            &["study", "tuners", "--from", "bad.json", "--out", "x"],
+        );
+        assert_clean_failure(&r, want);
+        assert!(!dir.path().join("x").exists());
+    }
     let r = run(&["study", "tuners", "--schemes", "es,annealing", "--out", "x"]);
     assert_clean_failure(
         &r,
         "unknown scheme 'annealing': must be one of es, spsa, cmaes, bo",
     );
+    let r = run(&["study", "tuners", "--threads", "0", "--out", "x"]);
+    assert_clean_failure(&r, "--threads 0: at least one worker thread");
     let r = run(&["study", "tuners", "--arms", "ur10", "--out", "x"]);
     assert_clean_failure(&r, "--arms: unknown arm 'ur10'");
 }

@@ -137,6 +137,56 @@ pub struct Row {
     pub curve: Option<Curve>,
 }
 
+impl Row {
+    /// What a row read back must hold: names of at most 64 characters, at least one seed,
+    /// episode counts >= 1 (and within the budget when it is given), costs, times and
+    /// curves finite and >= 0, the three curves of one length.
+    fn check(&self) -> std::result::Result<(), String> {
+        let name_ok = |s: &str| !s.is_empty() && s.chars().count() <= 64;
+        if !name_ok(&self.arm) || !name_ok(&self.scheme) {
+            return Err("arm and scheme must be names of 1 to 64 characters".into());
+        }
+        if self.seeds == 0 {
+            return Err("seeds = 0: at least one".into());
+        }
+        let budget = self.budget.map_or(f64::INFINITY, |b| b as f64);
+        for (k, v) in [
+            ("episodes_to_20pct", self.episodes_to_20pct),
+            ("episodes_to_5pct", self.episodes_to_5pct),
+        ] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 1.0 && *v <= budget)) {
+                return Err(format!(
+                    "{k} = {v}: must be an episode count from 1 to the budget, or null"
+                ));
+            }
+        }
+        let values = [
+            ("final_cost", Some(self.final_cost)),
+            ("final_cost_rel", self.final_cost_rel),
+            ("start_cost", self.start_cost),
+            ("ms_per_episode", self.ms_per_episode),
+            ("held_out_cost", self.held_out_cost),
+            ("held_out_start_cost", self.held_out_start_cost),
+        ];
+        for (k, v) in values {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(format!("{k} = {v}: must be a finite number >= 0"));
+            }
+        }
+        if let Some(c) = &self.curve {
+            let same = c.q1.len() == c.median.len() && c.q3.len() == c.median.len();
+            let all = c.median.iter().chain(&c.q1).chain(&c.q3);
+            if !same || !all.copied().all(|v| v.is_finite() && v >= 0.0) {
+                return Err(
+                    "curve: median, q1 and q3 must be lists of one length of finite numbers >= 0"
+                        .into(),
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One learning run of the benchmark.
 struct RunResult {
     arm: usize,
@@ -432,6 +482,12 @@ fn check_options(opts: &StudyOptions) -> Result<()> {
     crate::fsguard::cap_count("--seeds", opts.seeds, 1000)?;
     crate::fsguard::cap_count("--budget", opts.budget, crate::fsguard::MAX_ITERATIONS)?;
     crate::fsguard::cap_count("--held-out", opts.held_out, 10_000)?;
+    if let Some(t) = opts.threads {
+        crate::fsguard::cap_count("--threads", t as u64, crate::fsguard::MAX_THREADS)?;
+        if t == 0 {
+            bail!("--threads 0: at least one worker thread");
+        }
+    }
     if opts.seeds == 0 || opts.budget == 0 || opts.held_out == 0 {
         bail!("--seeds, --budget and --held-out must be at least 1");
     }
@@ -586,6 +642,17 @@ pub fn read_rows(path: &Path) -> Result<Vec<Row>> {
             crate::fsguard::clip(&e.to_string(), 200)
         ))
     })?;
+    for (i, r) in rows.iter().enumerate() {
+        r.check().map_err(|e| {
+            Error::Config(format!(
+                "{}: row {} ({} {}): {e}",
+                path.display(),
+                i + 1,
+                crate::fsguard::clip(&r.arm, 64),
+                crate::fsguard::clip(&r.scheme, 64)
+            ))
+        })?;
+    }
     Ok(rows)
 }
 
