@@ -155,7 +155,7 @@ fn floor_char(text: &str, i: usize) -> usize {
 
 /// The name of a table header line (`[a.b]` or `[[a.b]]`) and whether it is an array of
 /// tables; `None` for any other line.
-fn header(line: &str) -> Option<(String, bool)> {
+pub(crate) fn toml_header(line: &str) -> Option<(String, bool)> {
     let t = line.split('#').next().unwrap_or("").trim();
     let (inner, array) = if let Some(r) = t.strip_prefix("[[") {
         (r.strip_suffix("]]")?, true)
@@ -182,7 +182,7 @@ pub fn toml_location(text: &str, offset: usize) -> (Option<String>, Option<Strin
     let mut counts: std::collections::BTreeMap<String, usize> = Default::default();
     let mut table = None;
     for l in text[..line_end].lines() {
-        if let Some((name, array)) = header(l) {
+        if let Some((name, array)) = toml_header(l) {
             if array {
                 let n = counts.entry(name.clone()).or_insert(0);
                 table = Some(format!("{name}[{n}]"));
@@ -194,7 +194,7 @@ pub fn toml_location(text: &str, offset: usize) -> (Option<String>, Option<Strin
     }
     let line = &text[line_start..line_end];
     let key = match line.split_once('=') {
-        Some((k, _)) if header(line).is_none() && !k.trim().is_empty() => {
+        Some((k, _)) if toml_header(line).is_none() && !k.trim().is_empty() => {
             Some(k.trim().trim_matches('"').to_string())
         }
         _ => None,

@@ -484,7 +484,8 @@ struct ModelArgs {
 fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
     use pipeline::model::{model, model_states, State};
     if let Some(file) = &a.states {
-        let out = model_states(&a.nominal, &a.armature, file)?;
+        let arm = pipeline::model::arm_flags(&a.joints, &a.joint_map)?;
+        let out = model_states(&a.nominal, &a.armature, file, &arm)?;
         println!("{}", serde_json::to_string(&out)?);
         return Ok(Outcome::Done);
     }

@@ -14,6 +14,11 @@ pub trait Trajectory: Send + Sync {
     fn step_info(&self) -> Option<StepInfo> {
         None
     }
+    /// Which keys to check when the reference evaluates to a non-finite value, in the terms
+    /// of its declaration (a quintic has no frequencies).
+    fn keys_to_check(&self) -> &'static str {
+        "its values"
+    }
     /// Where the arm starts by default: `q_ref(0)`, or a step's start value.
     fn initial_position(&self) -> Vec<f64> {
         let n = self.dof();
@@ -105,6 +110,9 @@ struct Step {
 }
 
 impl Trajectory for Step {
+    fn keys_to_check(&self) -> &'static str {
+        "its start, amplitude, time and smoothing"
+    }
     fn dof(&self) -> usize {
         self.info.start.len()
     }
@@ -173,6 +181,9 @@ impl Sines {
 }
 
 impl Trajectory for Sines {
+    fn keys_to_check(&self) -> &'static str {
+        "its amplitudes, frequencies, phases and offset"
+    }
     fn dof(&self) -> usize {
         self.offset.len()
     }
@@ -203,6 +214,9 @@ struct Path {
 }
 
 impl Trajectory for Path {
+    fn keys_to_check(&self) -> &'static str {
+        "its poses and times (from, to, t0, t1; or the waypoints' q and time)"
+    }
     fn dof(&self) -> usize {
         self.points[0].1.len()
     }

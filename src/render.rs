@@ -317,9 +317,9 @@ impl Renderer {
         }
         if i64::from(width) > i64::from(offw) || i64::from(height) > i64::from(offh) {
             return Err(Error::Config(format!(
-                "render size {width}x{height} exceeds the offscreen buffer of {} ({offw}x{offh}); \
-                 raise <visual><global offwidth=\"..\" offheight=\"..\"/> in the model",
-                plant.path().display()
+                "render size {width}x{height} exceeds the offscreen buffer of {} ({offw}x{offh}); {}",
+                plant.path().display(),
+                buffer_hint(plant.path())
             )));
         }
         let gl = OsMesa::new(width, height)?;
@@ -903,4 +903,20 @@ fn encode_mp4(
         ));
     }
     Ok(mp4)
+}
+
+/// How to get a larger offscreen buffer, in the terms of the plant's file format: an MJCF
+/// declares it in `<visual><global>`; a URDF has no such element (MuJoCo reads only
+/// `<compiler>` and `<option>` from a URDF's `<mujoco>` block).
+fn buffer_hint(path: &std::path::Path) -> &'static str {
+    let urdf = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
+    if urdf {
+        "a URDF cannot declare a larger buffer: render within that size (--width, --height), \
+         or convert the URDF to MJCF (MuJoCo's `compile` sample does) and raise \
+         <visual><global offwidth=\"..\" offheight=\"..\"/> there"
+    } else {
+        "raise <visual><global offwidth=\"..\" offheight=\"..\"/> in the model"
+    }
 }

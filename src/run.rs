@@ -127,10 +127,10 @@ fn closed_loop(
                 diverged: Some(Divergence {
                     time: t,
                     reason: format!(
-                        "joint {} reached {:.3} (beyond the angle limit {})",
+                        "joint {} reached {} (beyond the angle limit {})",
                         j + 1,
-                        truth.q[j],
-                        opts.angle_limit
+                        crate::validate::show_fixed(truth.q[j], 3),
+                        crate::validate::show(opts.angle_limit)
                     ),
                 }),
             });
@@ -142,9 +142,10 @@ fn closed_loop(
                 warnings: warnings(plant),
                 diverged: Some(Divergence {
                     time: t,
-                    reason:
-                        "the reference is not finite here (check its amplitudes and frequencies)"
-                            .into(),
+                    reason: format!(
+                        "the reference is not finite here (check {})",
+                        reference.keys_to_check()
+                    ),
                 }),
             });
         }

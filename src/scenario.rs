@@ -385,7 +385,10 @@ impl ScenarioConfig {
         let q = match (&i.keyframe, i.q.is_empty()) {
             (Some(name), true) => plant.keyframe("initial.keyframe", name)?,
             (Some(_), false) => return Err(cfg("initial: give q or keyframe, not both".into())),
-            (None, _) => i.q.clone(),
+            // An `[initial]` without q (empty, or qd alone) starts at the reference's start,
+            // as no table does.
+            (None, true) => reference.initial_position(),
+            (None, false) => i.q.clone(),
         };
         let qd = if i.qd.is_empty() {
             vec![0.0; n]

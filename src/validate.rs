@@ -52,12 +52,26 @@ fn fail(kind: Kind, msg: String) -> Error {
 /// round-off only (a range written in degrees and converted, say), never a real excursion.
 pub const START_RANGE_TOLERANCE: f64 = 1e-9;
 
-/// A value as it appears in a message: short even for 309-digit numbers.
+/// A value as it appears in a message, an inventory or a report: plain between 1e-4 and
+/// 1e6, in exponent form beyond (`1e308`, not 309 digits; `2.5e-7`, not a row of zeros).
+/// The one helper every user-facing number goes through.
 pub fn show(v: f64) -> String {
-    if v.is_finite() && v.abs() >= 1e15 {
+    let a = v.abs();
+    if v.is_finite() && (a >= 1e6 || (a != 0.0 && a < 1e-4)) {
         format!("{v:e}")
     } else {
         v.to_string()
+    }
+}
+
+/// [`show`] with `digits` decimals in plain form (`0.500000`), for tables that line
+/// numbers up; beyond 1e6 or below 1e-4 the same exponent form with `digits` decimals.
+pub fn show_fixed(v: f64, digits: usize) -> String {
+    let a = v.abs();
+    if v.is_finite() && (a >= 1e6 || (a != 0.0 && a < 1e-4)) {
+        format!("{v:.digits$e}")
+    } else {
+        format!("{v:.digits$}")
     }
 }
 
@@ -144,5 +158,19 @@ mod tests {
         assert!(number("x", 0.0, Sign::Positive).is_err());
         let e = number("x", -1e308, Sign::Positive).unwrap_err().to_string();
         assert!(e.len() < 80, "{e}");
+    }
+
+    #[test]
+    fn numbers_beyond_a_million_or_below_1e_4_are_in_exponent_form() {
+        assert_eq!(show(0.5), "0.5");
+        assert_eq!(show(-3.0), "-3");
+        assert_eq!(show(999999.0), "999999");
+        assert_eq!(show(1e6), "1e6");
+        assert_eq!(show(1e308), "1e308");
+        assert_eq!(show(-2.5e-7), "-2.5e-7");
+        assert_eq!(show(0.0), "0");
+        assert_eq!(show(f64::INFINITY), "inf");
+        assert_eq!(show_fixed(0.5, 6), "0.500000");
+        assert_eq!(show_fixed(1e308, 3), "1.000e308");
     }
 }

@@ -103,11 +103,37 @@ pub struct BoundConfig {
 /// Gains from one rule for the whole arm instead of `kp`/`kd` lists: a closed-loop bandwidth
 /// `W` [rad/s] and damping ratio `zeta`, applied to the inertia each joint sees at the start
 /// pose (docs/control.md#gains-from-a-bandwidth).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct GainRule {
     pub bandwidth: f64,
     pub damping_ratio: f64,
+}
+
+impl<'de> Deserialize<'de> for GainRule {
+    /// A table `{ bandwidth, damping_ratio }`; anything else is refused naming both forms
+    /// `gains` takes (a PDRF controller's is a gains file's path), not "expected struct".
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error as _;
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Rule {
+            bandwidth: f64,
+            damping_ratio: f64,
+        }
+        let v = toml::Value::deserialize(d)?;
+        if !v.is_table() {
+            return Err(D::Error::custom(format!(
+                "got {}; give a rule {{ bandwidth, damping_ratio }} (a gains file path (string) \
+                 is for type = \"pdrf\")",
+                super::locate::quoted(&v)
+            )));
+        }
+        let r: Rule = v.try_into().map_err(D::Error::custom)?;
+        Ok(GainRule {
+            bandwidth: r.bandwidth,
+            damping_ratio: r.damping_ratio,
+        })
+    }
 }
 
 /// The `bound` key of a PDR / PDRF controller: coefficients `{ d0, d1, d2 }`, or
@@ -184,7 +210,8 @@ impl<'de> Deserialize<'de> for BoundSpec {
         match v {
             toml::Value::String(s) if s == "derived" => Ok(BoundSpec::Derived(None)),
             toml::Value::String(s) => Err(D::Error::custom(format!(
-                "bound = \"{s}\": give \"derived\" or a table {{ d0, d1, d2 }}"
+                "got {}; give \"derived\" or a table {{ d0, d1, d2 }}",
+                super::locate::quoted(&toml::Value::String(s))
             ))),
             toml::Value::Table(t) if t.contains_key("derived") => {
                 let r: Recorded = toml::Value::Table(t).try_into().map_err(D::Error::custom)?;
@@ -195,7 +222,8 @@ impl<'de> Deserialize<'de> for BoundSpec {
                 .map(BoundSpec::Coefficients)
                 .map_err(D::Error::custom),
             other => Err(D::Error::custom(format!(
-                "bound = {other}: give \"derived\" or a table {{ d0, d1, d2 }}"
+                "got {}; give \"derived\" or a table {{ d0, d1, d2 }}",
+                super::locate::quoted(&other)
             ))),
         }
     }

@@ -255,13 +255,28 @@ pub struct Cvar {
 }
 
 /// How the costs of several plants combine into one.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Risk {
     /// The mean over the plants.
     Mean(MeanWord),
     /// CVaR_alpha: the mean of the worst `ceil(alpha K)` of the K plants' costs.
     Cvar(Cvar),
+}
+
+impl<'de> Deserialize<'de> for Risk {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error as _;
+        let v = toml::Value::deserialize(d)?;
+        if v.is_table() {
+            // The table form: its own error (a missing `cvar`, an unknown key) says more.
+            return v.try_into().map(Risk::Cvar).map_err(D::Error::custom);
+        }
+        super::locate::one_of(v, "\"mean\" or a table { cvar = alpha }", |v| {
+            v.clone().try_into().map(Risk::Mean).map_err(|_| v)
+        })
+        .map_err(D::Error::custom)
+    }
 }
 
 impl Default for Risk {
@@ -537,7 +552,7 @@ impl GainsFile {
     /// Parses and checks the text of a gains file for an arm with these joints; `path`
     /// names it in messages.
     pub fn parse(path: &Path, text: &str, joints: &[String]) -> Result<Self> {
-        let g: GainsFile = toml::from_str(text).map_err(|e| Error::from_toml(path, text, &e))?;
+        let g: GainsFile = super::locate::parse(path, text)?;
         if g.joints != joints {
             return Err(Error::Config(format!(
                 "{}: the gains are for joints {}, but the arm has {:?}",
@@ -714,11 +729,29 @@ pub enum AutoWord {
 }
 
 /// `frequencies`: an explicit list, or `"auto"` (the tool picks a non-resonant set).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum DitherFrequencies {
     List(Vec<f64>),
     Auto(AutoWord),
+}
+
+impl<'de> Deserialize<'de> for DitherFrequencies {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        super::locate::one_of(
+            d,
+            "a list of frequencies [rad/s], one per gain, or \"auto\"",
+            |v| {
+                if let Ok(a) = v.clone().try_into() {
+                    return Ok(DitherFrequencies::Auto(a));
+                }
+                v.clone()
+                    .try_into()
+                    .map(DitherFrequencies::List)
+                    .map_err(|_| v)
+            },
+        )
+    }
 }
 
 /// SPSA settings (`[learning.es.spsa]`): the step `a_k = a / (k + 1 + A)^alpha` and the

@@ -88,11 +88,29 @@ impl SamplingConfig {
 }
 
 /// Encoder counts: one number for every joint or a list with one per joint.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum EncoderCounts {
     All(f64),
     PerJoint(Vec<f64>),
+}
+
+impl<'de> Deserialize<'de> for EncoderCounts {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        super::locate::one_of(
+            d,
+            "a number of counts for every joint, or a list with one per joint",
+            |v| match v {
+                toml::Value::Integer(i) => Ok(EncoderCounts::All(i as f64)),
+                toml::Value::Float(f) => Ok(EncoderCounts::All(f)),
+                v => v
+                    .clone()
+                    .try_into()
+                    .map(EncoderCounts::PerJoint)
+                    .map_err(|_| v),
+            },
+        )
+    }
 }
 
 /// The source of the velocity the controller sees.

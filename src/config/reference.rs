@@ -5,11 +5,24 @@ use serde::{Deserialize, Serialize};
 
 /// A joint-space pose: one value per joint, or the name of a keyframe of the plant's model
 /// file (an MJCF `<key name="home" qpos="...">`), e.g. `offset = "home"`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Pose {
     Values(Vec<f64>),
     Keyframe(String),
+}
+
+impl<'de> Deserialize<'de> for Pose {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        super::locate::one_of(
+            d,
+            "a list of joint values (numbers) or the name of a keyframe (string)",
+            |v| match v {
+                toml::Value::String(s) => Ok(Pose::Keyframe(s)),
+                v => v.clone().try_into().map(Pose::Values).map_err(|_| v),
+            },
+        )
+    }
 }
 
 impl ReferenceConfig {

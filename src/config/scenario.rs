@@ -213,8 +213,11 @@ impl ScenarioConfig {
     /// Parses scenario text; `path` names it in messages (no file is read).
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
         toml::from_str(text).map_err(|e| {
+            if let Some(located) = super::locate::located::<Self>(path, text, &e) {
+                return super::locate::plain(located);
+            }
             let key = culprit_key(text, &e);
-            Error::from_toml_with_key(path, text, &e, key.as_deref())
+            super::locate::plain(Error::from_toml_with_key(path, text, &e, key.as_deref()))
         })
     }
 }

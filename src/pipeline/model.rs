@@ -198,12 +198,18 @@ fn evaluate(m: &TreeModel, s: &State) -> Result<serde_json::Value> {
     Ok(out)
 }
 
-/// `cobot-track model --states FILE`: every state of a JSON array, evaluated.
+/// `cobot-track model --states FILE`: every state of a JSON array, evaluated. `--joints`
+/// and `--joint-map` are refused, as by the single-state form without a MuJoCo side (this
+/// form has none), rather than ignored.
 pub fn model_states(
     nominal_file: &Path,
     armature: &[f64],
     file: &Path,
+    arm: &ArmConfig,
 ) -> Result<serde_json::Value> {
+    if !arm.is_empty() {
+        bail!("--joints and --joint-map need the MuJoCo side (--plant FILE or --mujoco), which --states does not take");
+    }
     let (m, _) = nominal(nominal_file, armature)?;
     let text = fsguard::read_input_text(file, "states file", fsguard::MAX_STATE_BYTES)?;
     let states: Vec<State> = serde_json::from_str(&text)

@@ -28,6 +28,8 @@ pub struct JointTable {
     pub dof_adr: Vec<usize>,
     /// Hinge or slide (one position, one velocity).
     pub simple: Vec<bool>,
+    /// What each joint is (`hinge`, `slide`, `ball`, `free`), for messages.
+    pub kind: Vec<&'static str>,
 }
 
 impl JointTable {
@@ -39,6 +41,7 @@ impl JointTable {
             qpos_adr: Vec::with_capacity(njnt),
             dof_adr: Vec::with_capacity(njnt),
             simple: Vec::with_capacity(njnt),
+            kind: Vec::with_capacity(njnt),
         };
         for j in 0..njnt {
             let name = name_of(m, MjtObjBase::mjOBJ_JOINT, j);
@@ -69,6 +72,12 @@ impl JointTable {
                 m.jnt_type()[j],
                 mjtJoint::mjJNT_HINGE | mjtJoint::mjJNT_SLIDE
             ));
+            t.kind.push(match m.jnt_type()[j] {
+                mjtJoint::mjJNT_HINGE => "hinge",
+                mjtJoint::mjJNT_SLIDE => "slide",
+                mjtJoint::mjJNT_BALL => "ball",
+                _ => "free",
+            });
         }
         t
     }
@@ -85,9 +94,10 @@ impl JointTable {
     pub fn select_all(&self, path: &Path) -> Result<Vec<usize>> {
         if let Some(j) = self.simple.iter().position(|s| !s) {
             return Err(Error::Model(format!(
-                "{}: joint '{}' is not a hinge or slide; only hinge and slide joints are supported",
+                "{}: joint '{}' is a {} joint; only hinge and slide joints are supported",
                 path.display(),
-                self.names[j]
+                self.names[j],
+                self.kind[j]
             )));
         }
         if self.names.is_empty() {
@@ -104,7 +114,18 @@ impl JointTable {
             return Err(Error::Model(format!("{} has no joints", path.display())));
         }
         if wanted.is_empty() {
-            if is_chain(&self.parent) && self.simple.iter().all(|s| *s) {
+            if let Some(j) = self.simple.iter().position(|s| !s) {
+                // A ball or free joint is not a branch: name it as what it is.
+                return Err(Error::Config(format!(
+                    "arm: joint '{}' of {} is a {} joint, which cannot be controlled; give [arm] \
+                     joints = [...] naming hinge and slide joints only; chains from the root: {}",
+                    self.names[j],
+                    path.display(),
+                    self.kind[j],
+                    self.chains_text()
+                )));
+            }
+            if is_chain(&self.parent) {
                 return Ok((0..self.names.len()).collect());
             }
             return Err(Error::Config(format!(
@@ -127,7 +148,9 @@ impl JointTable {
             }
             if !self.simple[j] {
                 return Err(Error::Model(format!(
-                    "arm.joints[{k}] = '{w}': only hinge and slide joints can be controlled"
+                    "arm.joints[{k}] = '{w}': it is a {} joint; only hinge and slide joints can be \
+                     controlled",
+                    self.kind[j]
                 )));
             }
             let expected = out.last().copied();

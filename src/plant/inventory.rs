@@ -45,7 +45,10 @@ fn differs(a: f64, b: f64) -> bool {
 }
 
 fn fmt_v(v: &[f64]) -> String {
-    let parts: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
+    let parts: Vec<String> = v
+        .iter()
+        .map(|x| crate::validate::show_fixed(*x, 6))
+        .collect();
     format!("[{}]", parts.join(", "))
 }
 
@@ -206,8 +209,8 @@ fn bodies(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant) {
         if differs(nom.mass, got.mass) {
             c.push(
                 format!("{}.mass [kg]", b.name),
-                format!("{:.6}", nom.mass),
-                format!("{:.6}", got.mass),
+                crate::validate::show_fixed(nom.mass, 6),
+                crate::validate::show_fixed(got.mass, 6),
                 !differs(got.mass, orig.mass),
             );
         }
@@ -321,8 +324,8 @@ fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &Fil
             if differs(nom, val) {
                 c.push(
                     format!("{}.{what}", b.joint),
-                    format!("{nom:.6}"),
-                    format!("{val:.6}"),
+                    crate::validate::show_fixed(nom, 6),
+                    crate::validate::show_fixed(val, 6),
                     !differs(val, in_file),
                 );
             }
@@ -331,7 +334,7 @@ fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &Fil
             c.push(
                 format!("{}.torque_limit [N m]", b.joint),
                 "none".into(),
-                format!("{:.6}", limits[j]),
+                crate::validate::show_fixed(limits[j], 6),
                 limits[j] == plant.model_torque_limits()[j],
             );
         }
@@ -339,7 +342,7 @@ fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &Fil
             c.push(
                 format!("{}.disturbance bound |Xi| [N m]", b.joint),
                 "0".into(),
-                format!("{:.6}", xi[j]),
+                crate::validate::show_fixed(xi[j], 6),
                 false,
             );
         }
@@ -347,7 +350,11 @@ fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &Fil
             c.push(
                 format!("{}.sensor noise std (q [rad], qd [rad/s])", b.joint),
                 "0, 0".into(),
-                format!("{}, {}", q_std[j], qd_std[j]),
+                format!(
+                    "{}, {}",
+                    crate::validate::show(q_std[j]),
+                    crate::validate::show(qd_std[j])
+                ),
                 false,
             );
         }
