@@ -1565,3 +1565,71 @@ mod tests {
         assert_eq!(short_number(1e308), "1e308");
     }
 }
+
+/// The key of a state file's integrity hash.
+pub const INTEGRITY_KEY: &str = "integrity";
+
+/// The integrity hash of a state file's content: `fnv1a64:` and 16 hexadecimal digits over
+/// the compact JSON of `v` (object keys in the order written).
+fn integrity_of(v: &serde_json::Value) -> String {
+    let mut h = Fnv64::new();
+    h.write(serde_json::to_string(v).unwrap_or_default().as_bytes());
+    format!("fnv1a64:{}", h.hex())
+}
+
+/// The JSON text of a state file the tool will read back (a checkpoint): `v` with an
+/// [`INTEGRITY_KEY`] over the rest, so that [`unseal`] can tell an edited file from the one
+/// written. `v` must be a JSON object.
+pub fn seal(v: serde_json::Value) -> String {
+    let mut v = v;
+    let hash = integrity_of(&v);
+    if let serde_json::Value::Object(m) = &mut v {
+        m.insert(INTEGRITY_KEY.into(), serde_json::Value::String(hash));
+    }
+    serde_json::to_string(&v).unwrap_or_default()
+}
+
+/// The content of a sealed state file `path` (`what` names it: "learning checkpoint"),
+/// the integrity key removed; refused, saying why, when it is not JSON, has no integrity
+/// hash (an older version's file, or one not written by the tool) or was edited after the
+/// tool wrote it. Layout alone (re-indenting) is not an edit.
+pub fn unseal(path: &Path, text: &str, what: &str) -> Result<serde_json::Value, String> {
+    let start_over = "pass --force to start over";
+    let mut v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        format!(
+            "{}: not a {what}: {}",
+            path.display(),
+            clip(&e.to_string(), 200)
+        )
+    })?;
+    let Some(m) = v.as_object_mut() else {
+        return Err(format!(
+            "{}: not a {what}: not a JSON object",
+            path.display()
+        ));
+    };
+    let recorded = match m.remove(INTEGRITY_KEY) {
+        Some(serde_json::Value::String(s)) => s,
+        Some(_) => {
+            return Err(format!(
+                "{}: the {what}'s {INTEGRITY_KEY} is not a string; {start_over}",
+                path.display()
+            ))
+        }
+        None => {
+            return Err(format!(
+                "{}: the {what} has no {INTEGRITY_KEY} hash (written by an older version of the \
+                 tool, or not by it), so it cannot be checked; {start_over}",
+                path.display()
+            ))
+        }
+    };
+    if integrity_of(&v) != recorded {
+        return Err(format!(
+            "{}: the {what} was edited since the tool wrote it (its {INTEGRITY_KEY} hash no \
+             longer matches its content); {start_over}",
+            path.display()
+        ));
+    }
+    Ok(v)
+}

@@ -86,6 +86,10 @@ pub fn evaluate_held_out(
         )));
     }
     sweep.check(&cfg.plant)?;
+    // Every range at both ends before the first held-out plant, as `sweep` does.
+    sweep
+        .check_ends(cfg, dir)
+        .map_err(|e| Error::Config(format!("held-out plants: checking [sweep]: {e}")))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .build()

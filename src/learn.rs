@@ -268,6 +268,11 @@ fn learning_plants(sc: &Scenario, k: u64) -> Result<(Vec<Scenario>, Vec<LearnPla
         )));
     };
     sweep.check(&sc.config.plant)?;
+    // Every range at both ends before the first iteration, as `sweep` does before sample 0:
+    // a plant that cannot be built is refused now, not after hours of learning.
+    sweep
+        .check_ends(&sc.config, &sc.dir)
+        .map_err(|e| Error::Config(format!("learning.plants = {k}: checking [sweep]: {e}")))?;
     let mut pool = Vec::new();
     let mut drawn = Vec::new();
     for i in 0..k {
@@ -995,18 +1000,21 @@ pub fn checkpoint_path(out: &Path) -> PathBuf {
     out.with_file_name(format!("{name}.checkpoint.json"))
 }
 
-/// Writes a checkpoint atomically.
+/// Writes a checkpoint atomically, sealed with an integrity hash over its content
+/// ([`crate::fsguard::seal`]).
 pub fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<()> {
-    let text = serde_json::to_string(cp).map_err(|e| Error::Config(e.to_string()))?;
-    crate::output::write_atomic(path, text.as_bytes())
+    let v = serde_json::to_value(cp).map_err(|e| Error::Config(e.to_string()))?;
+    crate::output::write_atomic(path, crate::fsguard::seal(v).as_bytes())
 }
 
-/// Reads a checkpoint (a regular file of at most [`crate::fsguard::MAX_STATE_BYTES`]); its
-/// fields are checked against the learner by [`Learner::restore`].
+/// Reads a checkpoint (a regular file of at most [`crate::fsguard::MAX_STATE_BYTES`]): one
+/// edited since the tool wrote it, or without an integrity hash, is refused; its fields are
+/// then checked against the learner by [`Learner::restore`].
 pub fn read_checkpoint(path: &Path) -> Result<Checkpoint> {
     let text =
         crate::fsguard::read_input_text(path, "checkpoint", crate::fsguard::MAX_STATE_BYTES)?;
-    parse_checkpoint(path, &text)
+    let v = crate::fsguard::unseal(path, &text, "learning checkpoint").map_err(Error::Config)?;
+    parse_checkpoint(path, &v.to_string())
 }
 
 /// Parses the text of a checkpoint; `path` names it in messages.

@@ -394,6 +394,10 @@ struct SweepArgs {
     /// Continue from DIR.checkpoint.json.
     #[arg(long)]
     resume: bool,
+    /// For resubmitted jobs: keep OUT when it holds this shard of this very sweep (exit 0),
+    /// recompute it, saying so, when the sweep changed since (a stale checkpoint included).
+    #[arg(long)]
+    keep_current: bool,
 }
 
 #[derive(clap::Args)]
@@ -646,6 +650,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<Outcome> {
         shard,
         force: a.force,
         resume: a.resume,
+        keep_current: a.keep_current,
     };
     Ok(pipeline::sweep::sweep(&a.scenario, &a.out, &opts)?)
 }
@@ -776,6 +781,27 @@ fn print_error(msg: &str) {
     eprintln!("error: {}", fsguard::clip(&one_line, MAX_MESSAGE));
 }
 
+/// A panic (a bug: user input is refused with an error, never a panic) is reported as one
+/// line, whatever `RUST_BACKTRACE` says: where and what, not a multi-line backtrace.
+fn one_line_panics() {
+    std::panic::set_hook(Box::new(|info| {
+        let what = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        // "panicked", as the default hook says it, so that tests looking for panics find it.
+        print_error(&format!(
+            "internal error (a bug, please report it): panicked{at}: {what}"
+        ));
+    }));
+}
+
 /// `first, second, ... and N more`.
 fn listed(names: &[String]) -> String {
     const SHOWN: usize = 10;
@@ -795,6 +821,7 @@ fn main() -> ExitCode {
     // Signals are answered from the start: during set-up and runs they remove the staging
     // and end the process; learning and sweep loops stop at a checkpoint.
     pipeline::install_interrupt_handler();
+    one_line_panics();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version

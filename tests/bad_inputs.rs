@@ -122,6 +122,19 @@ fn scenario_case(what: &'static str, text: String, needle: &str) -> Case {
     }
 }
 
+/// `s.toml:LINE:1: ` for the line of `text` that holds `snippet` (lines from 1).
+fn at(text: &str, snippet: &str) -> String {
+    let i = text.find(snippet).expect("the snippet is in the text");
+    format!("s.toml:{}:1: ", text[..i].matches('\n').count() + 1)
+}
+
+/// A scenario case whose message must start at the line of `snippet` in `text`, then say
+/// `rest` (`controllers[1].bound: ...`).
+fn located_case(what: &'static str, text: String, snippet: &str, rest: &str) -> Case {
+    let needle = format!("{}{rest}", at(&text, snippet));
+    scenario_case(what, text, &needle)
+}
+
 fn args(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
@@ -633,8 +646,102 @@ fn cases() -> Vec<Case> {
         },
         scenario_case("a reference that overflows", edit("[reference]\ntype = \"waypoints\"\npoints = [{ time = 0.0, q = [0.0, 0.0] }, { time = 0.5, q = [0.2, -0.1] }]", "[reference]\ntype = \"sine\"\namplitude = [1.0, 1.0]\nfrequency = [1e300, 1.0]"), "reference: position, velocity or acceleration is not finite"),
     ];
+    v.extend(message_cases(&m, &mjcf));
     v.retain(|c| !c.needle.is_empty());
     v
+}
+
+/// Errors inside tagged tables name the entry, key and line; forms are listed; numbers are
+/// short; joints are named as what they are; hints fit the format.
+fn message_cases(m: &str, mjcf: &str) -> Vec<Case> {
+    let pdr = "name = \"PDR\"";
+    vec![
+        located_case(
+            "bound = 5 in the second controller",
+            edit("bound = { d0 = 1.0, d1 = 0.5 }", "bound = 5"),
+            "bound = 5",
+            "controllers[1].bound: got 5; give \"derived\" or a table { d0, d1, d2 } (at `bound = 5`)",
+        ),
+        located_case(
+            "kappa = \"x\" in the second controller",
+            edit("kappa = 0.5", "kappa = \"x\""),
+            "kappa = \"x\"",
+            "controllers[1].kappa: invalid type: string \"x\", expected a number, or a list",
+        ),
+        located_case(
+            "an unknown key in the third controller",
+            edit("name = \"PDRF\"", "name = \"PDRF\"\nkapa = 1"),
+            "kapa = 1",
+            "controllers[2].kapa: unknown field `kapa`",
+        ),
+        {
+            // The parser places this one itself, at the value (column 8).
+            let text = edit("type = \"pdr\"", "type = \"pdx\"");
+            let needle = at(&text, "type = \"pdx\"").replace(":1: ", ":8: ")
+                + "controllers[1].type: unknown variant `pdx`, expected one of `pd`, `pdr`";
+            scenario_case("an unknown controller type in the second controller", text, &needle)
+        },
+        located_case(
+            "a missing key in the second controller names its header",
+            edit("s = [5.0, 5.0]\nkappa = 0.5\nbound = { d0 = 1.0, d1", "kappa = 0.5\nbound = { d0 = 1.0, d1"),
+            &format!("[[controllers]]\n{pdr}"),
+            "controllers[1]: missing field `s`",
+        ),
+        located_case(
+            "a wrong type in a disturbance term",
+            edit("amplitude = 0.3", "amplitude = \"x\""),
+            "amplitude = \"x\"",
+            "plant.perturbation.disturbance[0].amplitude: invalid type: string \"x\", expected a number",
+        ),
+        located_case(
+            "a waypoint of the reference with a wrong type",
+            edit("type = \"waypoints\"", "type = \"waypoints\"\npoint = 1"),
+            "point = 1",
+            "reference.point: unknown field `point`",
+        ),
+        scenario_case(
+            "gains = 5 lists the forms of gains",
+            edit("type = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]", "type = \"pd\"\ngains = 5"),
+            "controllers[0].gains: got 5; give a rule { bandwidth, damping_ratio } (a gains file path (string) is for type = \"pdrf\")",
+        ),
+        scenario_case(
+            "a reference offset that is neither pose nor keyframe",
+            edit(
+                "[reference]\ntype = \"waypoints\"\npoints = [{ time = 0.0, q = [0.0, 0.0] }, { time = 0.5, q = [0.2, -0.1] }]",
+                "[reference]\ntype = \"sine\"\namplitude = [0.1, 0.1]\nfrequency = [1.0, 1.0]\noffset = 5",
+            ),
+            "reference.offset: got 5; give a list of joint values (numbers) or the name of a keyframe (string)",
+        ),
+        Case {
+            what: "frequencies = \"aut\" lists the forms",
+            files: vec![("l.toml", learn_text().replace("frequencies = [1.97, 1.19, 2.75, 0.39]", "frequencies = \"aut\""))],
+            args: args(&["learn", "l.toml", "--out", "res"]),
+            needle: "learning.es.frequencies: got \"aut\"; give a list of frequencies [rad/s], one per gain, or \"auto\"".into(),
+        },
+        scenario_case(
+            "a kappa of -1234567 prints in exponent form",
+            edit("kappa = 0.5", "kappa = -1234567.0"),
+            "controllers[1] (PDR).kappa = -1.234567e6: must be a finite number > 0",
+        ),
+        scenario_case(
+            "a ball joint is named as such",
+            edit(&format!("{m}/two_link.xml"), "ball.xml"),
+            "joint 'joint1' of ball.xml is a ball joint",
+        )
+        .with_file("ball.xml", mjcf.replace("<joint name=\"joint1\" damping=\"0.2\"/>", "<joint name=\"joint1\" type=\"ball\" damping=\"0.2\"/>")),
+        Case {
+            what: "a URDF plant's render-size hint fits a URDF",
+            files: vec![("s.toml", edit(&format!("{m}/two_link.xml"), &format!("{m}/two_link.urdf")))],
+            args: args(&["render", "s.toml", "--controller", "PD", "--out", "r", "--width", "5000"]),
+            needle: "a URDF cannot declare a larger buffer".into(),
+        },
+        Case {
+            what: "model --states with --joints",
+            files: vec![("states.json", "[{\"q\": [0.0, 0.0], \"qd\": [0.0, 0.0]}]".into())],
+            args: args(&["model", "--nominal", &format!("{m}/two_link.urdf"), "--states", "states.json", "--joints", "joint1"]),
+            needle: "--joints and --joint-map need the MuJoCo side".into(),
+        },
+    ]
 }
 
 fn entries(dir: &Path) -> Vec<String> {

@@ -918,11 +918,35 @@ fn sweep_checkpoint(
     let csv = read(dir, &format!("{full}/samples.csv"))?;
     let rows = keep(csv.lines().map(str::to_string).collect());
     let cp = serde_json::json!({"meta": meta, "samples_csv": rows.join("\n") + "\n"});
+    // Sealed as the tool seals its own: the cases test the checks behind the seal.
     put(
         dir,
         &format!("{out}.checkpoint.json"),
-        serde_json::to_string(&cp).unwrap().as_bytes(),
+        cobot_track::fsguard::seal(cp).as_bytes(),
     )
+}
+
+/// [`edit_json`] of a sealed state file, sealed again afterwards as the tool would, so that
+/// the field-by-field checks behind the integrity hash are what a case meets.
+fn edit_sealed(dir: &Path, rel: &str, f: impl Fn(&mut serde_json::Value)) -> Result<(), String> {
+    edit_json(dir, rel, |v| {
+        if let Some(m) = v.as_object_mut() {
+            m.remove(cobot_track::fsguard::INTEGRITY_KEY);
+        }
+        f(v)
+    })?;
+    let v: serde_json::Value =
+        serde_json::from_str(&read(dir, rel)?).map_err(|e| format!("{rel}: {e}"))?;
+    put(dir, rel, cobot_track::fsguard::seal(v).as_bytes())
+}
+
+/// Replaces the first `from` in the text of `rel` by `to`, as an editor would (no reseal).
+fn edit_text(dir: &Path, rel: &str, from: &str, to: &str) -> Result<(), String> {
+    let t = read(dir, rel)?;
+    if !t.contains(from) {
+        return Err(format!("{rel} holds no {from}"));
+    }
+    put(dir, rel, t.replacen(from, to, 1).as_bytes())
 }
 
 fn sample_of(line: &str) -> usize {
@@ -1879,7 +1903,77 @@ fn class7() -> Vec<Case> {
         v
     };
     let changed = &["two_link.xml", "changed", "model"];
+    let shard0 = [
+        "sweep",
+        "w.toml",
+        "--samples",
+        "4",
+        "--shard",
+        "0/2",
+        "--out",
+        "s0",
+        "--threads",
+        "1",
+        "--keep-current",
+    ];
     vec![
+        Case::new(
+            "sweep --keep-current keeps a shard of this very sweep",
+            &shard0,
+        )
+        .in_project()
+        .prep(shards)
+        .check(|_, o| {
+            if o.code == Some(0) && o.stdout.contains("complete for this sweep; kept") {
+                Ok(())
+            } else {
+                Err(format!("code {:?}: {}{}", o.code, o.stdout, o.stderr))
+            }
+        }),
+        Case::new(
+            "sweep --keep-current recomputes a shard of a changed sweep, saying so",
+            &shard0,
+        )
+        .in_project()
+        .prep(shards)
+        .prep(|d| change_model(d, "two_link.xml"))
+        .check(|_, o| {
+            let said = o.stderr.contains("shard 0/2 in s0 is stale")
+                && o.stderr.contains("two_link.xml")
+                && o.stderr.contains("recomputing");
+            if o.code == Some(0) && said {
+                Ok(())
+            } else {
+                Err(format!("code {:?}: {}", o.code, o.stderr))
+            }
+        })
+        .outputs(&["s0"]),
+        Case::new(
+            "sweep-merge of a stale and a fresh shard names the change",
+            &["sweep-merge", "s0", "s1", "--out", "m"],
+        )
+        .in_project()
+        .prep(shards)
+        .prep(|d| change_model(d, "two_link.xml"))
+        .prep(|d| {
+            tool_ok(
+                d,
+                &[
+                    "sweep",
+                    "w.toml",
+                    "--samples",
+                    "4",
+                    "--shard",
+                    "1/2",
+                    "--out",
+                    "s1",
+                    "--threads",
+                    "1",
+                    "--force",
+                ],
+            )
+        })
+        .fails(&[&["s1 belongs to another sweep than s0"], &["two_link.xml"]]),
         Case::new("learn --resume after the model file changed", &[])
             .in_project()
             .prep(|d| learn_checkpoint(d, "l.toml", "res").map(|_| ()))
@@ -1986,7 +2080,7 @@ fn class7() -> Vec<Case> {
 
 fn class8() -> Vec<Case> {
     let tamper =
-        |f: fn(&mut serde_json::Value)| move |d: &Path| edit_json(d, "res.checkpoint.json", f);
+        |f: fn(&mut serde_json::Value)| move |d: &Path| edit_sealed(d, "res.checkpoint.json", f);
     let sweep_full = |d: &Path| {
         tool_ok(
             d,
@@ -2014,6 +2108,41 @@ fn class8() -> Vec<Case> {
         "--resume",
     ];
     vec![
+        Case::new("learning checkpoint edited by hand (integrity hash)", &[])
+            .in_project()
+            .prep(|d| learn_checkpoint(d, "l.toml", "res").map(|_| ()))
+            .prep(|d| {
+                edit_text(
+                    d,
+                    "res.checkpoint.json",
+                    "\"iteration\":",
+                    "\"iteration\":1",
+                )
+            })
+            .args_from(resume_args("l.toml", "res", 0))
+            .fails(&[
+                &["res.checkpoint.json"],
+                &["edited since the tool wrote it"],
+            ]),
+        Case::new("learning checkpoint without an integrity hash", &[])
+            .in_project()
+            .prep(|d| learn_checkpoint(d, "l.toml", "res").map(|_| ()))
+            .prep(|d| {
+                edit_json(d, "res.checkpoint.json", |v| {
+                    v.as_object_mut().unwrap().remove("integrity");
+                })
+            })
+            .args_from(resume_args("l.toml", "res", 0))
+            .fails(&[&["no integrity hash"], &["--force"]]),
+        Case::new(
+            "sweep checkpoint edited by hand (integrity hash)",
+            &resume_sweep,
+        )
+        .in_project()
+        .prep(sweep_full)
+        .prep(|d| sweep_checkpoint(d, "full", "res", |rows| rows[..3].to_vec()))
+        .prep(|d| edit_text(d, "res.checkpoint.json", "\"samples\":8", "\"samples\":9"))
+        .fails(&[&["sweep checkpoint was edited since the tool wrote it"]]),
         Case::new(
             "learning checkpoint with best_gains = [-5, 1e300, 10, 5]",
             &[],

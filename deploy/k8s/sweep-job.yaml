@@ -55,12 +55,10 @@ spec:
               i="$JOB_COMPLETION_INDEX"
               dir="$OUT/$i"
               mkdir -p "$OUT"
-              # A retried pod whose shard is complete does nothing; one that was interrupted
-              # continues the checkpoint its predecessor wrote.
-              if [ -f "$dir/shard.json" ]; then
-                echo "shard $i/$SHARDS is already complete in $dir"
-                exit 0
-              fi
+              # A retried pod whose shard is complete for this very sweep does nothing, one
+              # that was interrupted continues the checkpoint its predecessor wrote, and a
+              # stale shard or checkpoint (the sweep changed since) is recomputed, saying so:
+              # cobot-track decides (--keep-current), comparing fingerprints.
               if [ -f "$dir.checkpoint.json" ]; then
                 echo "continuing from $dir.checkpoint.json"
                 set -- --resume
@@ -70,7 +68,7 @@ spec:
               # exec: cobot-track replaces the shell, so it is the container's only process
               # and gets the pod's SIGTERM exactly once, from the container runtime.
               exec cobot-track sweep "$SCENARIO" --samples "$SAMPLES" --shard "$i/$SHARDS" \
-                --threads "$THREADS" --out "$dir" "$@"
+                --threads "$THREADS" --out "$dir" --keep-current "$@"
           resources:
             requests:
               cpu: "4"               # = THREADS

@@ -34,7 +34,10 @@ THREADS=${THREADS:-${SLURM_CPUS_PER_TASK:-1}}       # worker threads per shard
 #   stops cobot-track the same way and requeues the task.
 # - A task that starts while its checkpoint exists (requeued, or resubmitted with
 #   `sbatch --array=I ...`) continues with --resume; the result is the same bit for bit.
-# - A task whose shard is already complete (requeued or resubmitted) does nothing.
+# - A task whose shard is already complete (requeued or resubmitted) does nothing, when the
+#   shard is of this very sweep; cobot-track (--keep-current) compares the shard's
+#   fingerprint with the scenario and recomputes a stale shard or checkpoint (a resubmitted
+#   job with a changed scenario, model or sweep table), saying which and what changed.
 set -uo pipefail
 
 task=${SLURM_ARRAY_TASK_ID:?submit this file as an array job (sbatch --array=0-N)}
@@ -47,12 +50,8 @@ dir="$OUT/$task"
 checkpoint="$dir.checkpoint.json"
 echo "$(date -Is) task $task/$SHARDS (job ${SLURM_JOB_ID:-?}, restart $restarts) on $(hostname -s)"
 
-if [[ -f $dir/shard.json ]]; then
-    echo "shard $task/$SHARDS is already complete in $dir"
-    exit 0
-fi
 args=(sweep "$SCENARIO" --samples "$SAMPLES" --shard "$task/$SHARDS"
-      --threads "$THREADS" --out "$dir")
+      --threads "$THREADS" --out "$dir" --keep-current)
 if [[ -f $checkpoint ]]; then
     echo "continuing from $checkpoint"
     args+=(--resume)

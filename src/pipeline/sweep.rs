@@ -90,6 +90,84 @@ pub struct SweepOptions {
     pub shard: Shard,
     pub force: bool,
     pub resume: bool,
+    /// For a resubmitted job: leave an output that already holds this very shard of this
+    /// very sweep, and recompute (saying so) one that holds a shard of a changed sweep,
+    /// its checkpoint included.
+    pub keep_current: bool,
+}
+
+/// What `--keep-current` found in the output folder.
+enum Existing {
+    /// Nothing finished there (or the flag not given): run as asked.
+    Run,
+    /// The same shard of the same sweep is complete: nothing to do.
+    Current,
+}
+
+/// `--keep-current`: compares a finished shard (`OUT/shard.json`) and a checkpoint with the
+/// plan, and clears what is stale, saying which shard and what changed.
+fn keep_current(out: &Path, p: &Plan, opts: &mut SweepOptions) -> Result<Existing> {
+    if !opts.keep_current {
+        return Ok(Existing::Run);
+    }
+    let same = |m: &SweepMeta| {
+        m.fingerprint == p.meta.fingerprint
+            && m.samples == p.meta.samples
+            && m.shard == p.meta.shard
+            && m.parameters == p.meta.parameters
+            && m.joints == p.meta.joints
+    };
+    let what = |m: &SweepMeta| {
+        if m.fingerprint != p.meta.fingerprint {
+            describe_change(&m.inputs, &p.meta.inputs)
+        } else {
+            "the samples, shard or parameters differ".to_string()
+        }
+    };
+    let shard = format!("shard {}/{}", p.meta.shard.index, p.meta.shard.count);
+    let record = out.join("shard.json");
+    if record.is_file() {
+        let text = fsguard::read_input_text(&record, "shard record", MAX_SMALL_STATE_BYTES)?;
+        match serde_json::from_str::<SweepMeta>(&text) {
+            Ok(m) if same(&m) => {
+                println!(
+                    "{shard} in {} is complete for this sweep; kept",
+                    out.display()
+                );
+                return Ok(Existing::Current);
+            }
+            Ok(m) => eprintln!(
+                "{shard} in {} is stale ({}): recomputing it",
+                out.display(),
+                what(&m)
+            ),
+            Err(_) => eprintln!(
+                "{shard}: {} is not a shard record: recomputing the shard",
+                record.display()
+            ),
+        }
+        opts.force = true;
+        opts.resume = false;
+        return Ok(Existing::Run);
+    }
+    let checkpoint = crate::learn::checkpoint_path(out);
+    if opts.resume && checkpoint.is_file() {
+        let text = fsguard::read_input_text(&checkpoint, "sweep checkpoint", MAX_STATE_BYTES)?;
+        let meta = fsguard::unseal(&checkpoint, &text, "sweep checkpoint")
+            .ok()
+            .and_then(|v| serde_json::from_value::<SweepCheckpoint>(v).ok())
+            .map(|cp| cp.meta);
+        if let Some(m) = meta.filter(|m| !same(m)) {
+            eprintln!(
+                "the checkpoint {} of {shard} is stale ({}): recomputing the shard",
+                checkpoint.display(),
+                what(&m)
+            );
+            opts.force = true;
+            opts.resume = false;
+        }
+    }
+    Ok(Existing::Run)
 }
 
 fn write_sweep(
@@ -183,7 +261,8 @@ fn plan(scenario: &Path, opts: &SweepOptions) -> Result<Plan> {
 fn resume_rows(checkpoint: &Path, p: &Plan) -> Result<Vec<SampleRow>> {
     let meta = &p.meta;
     let text = fsguard::read_input_text(checkpoint, "sweep checkpoint", MAX_STATE_BYTES)?;
-    let cp: SweepCheckpoint = serde_json::from_str(&text)
+    let v = fsguard::unseal(checkpoint, &text, "sweep checkpoint").map_err(Error::msg)?;
+    let cp: SweepCheckpoint = serde_json::from_value(v)
         .map_err(|e| Error::msg(fsguard::clip(&e.to_string(), 200)))
         .with_context(|| format!("{} is not a sweep checkpoint", checkpoint.display()))?;
     if cp.meta.fingerprint != meta.fingerprint {
@@ -222,6 +301,11 @@ fn resume_rows(checkpoint: &Path, p: &Plan) -> Result<Vec<SampleRow>> {
 /// `cobot-track sweep`: every controller on sampled plants, in parallel, into `out`.
 pub fn sweep(scenario: &Path, out: &Path, opts: &SweepOptions) -> Result<Outcome> {
     let p = plan(scenario, opts)?;
+    let mut opts = opts.clone();
+    if let Existing::Current = keep_current(out, &p, &mut opts)? {
+        return Ok(Outcome::Done);
+    }
+    let opts = &opts;
     let (checkpoint, staging) = resumable_output(out, opts.resume, opts.force, "sweep", &p.inputs)?;
     let mut rows = if opts.resume {
         resume_rows(&checkpoint, &p)?
@@ -259,7 +343,10 @@ pub fn sweep(scenario: &Path, out: &Path, opts: &SweepOptions) -> Result<Outcome
             samples_csv: mc::to_csv(&p.sw, p.meta.joints, &rows),
             meta: p.meta,
         };
-        write_atomic(&checkpoint, serde_json::to_string(&cp)?.as_bytes())?;
+        write_atomic(
+            &checkpoint,
+            fsguard::seal(serde_json::to_value(&cp)?).as_bytes(),
+        )?;
         eprintln!(
             "interrupted; checkpoint written to {} (continue with --resume)",
             checkpoint.display()
@@ -344,8 +431,14 @@ pub fn merge(shards: &[PathBuf], out: &Path, force: bool) -> Result<PathBuf> {
                 || m0.joints != s.meta.joints
                 || sw0 != &s.sweep
             {
+                let why = if m0.fingerprint != s.meta.fingerprint {
+                    describe_change(&m0.inputs, &s.meta.inputs)
+                } else {
+                    "the samples, shard count, joints or sweep table differ".to_string()
+                };
                 bail!(
-                    "{} belongs to another sweep than {}",
+                    "{} belongs to another sweep than {} ({why}): rerun the stale shards \
+                     (sweep --keep-current recomputes them)",
                     d.display(),
                     shards[0].display()
                 );

@@ -250,6 +250,14 @@ fn polish(mut w: Vec<f64>) -> (Vec<f64>, f64) {
     (w, s)
 }
 
+/// An upper bound on the separation any set of `n` frequencies can keep: the `n`
+/// frequencies and the ends 0 and pi are `n + 2` points of [0, pi] at least `s` apart, so
+/// `(n + 1) s <= pi`. A required separation above it is refused before any search (which
+/// takes tens of seconds for many gains).
+pub fn separation_bound(n: usize) -> f64 {
+    PI / (n as f64 + 1.0)
+}
+
 /// The non-resonant set of `n` frequencies with the largest separation the search finds, and
 /// that separation, rounded down to 1e-4 rad/iteration (so the set passes
 /// `check_dither_set` with it). Deterministic: it depends on `n` only. Sorted ascending.
@@ -296,6 +304,17 @@ mod tests {
 
     fn names(n: usize) -> Vec<String> {
         (0..n).map(|i| format!("g{i}")).collect()
+    }
+
+    #[test]
+    fn no_set_found_beats_the_separation_bound() {
+        for n in [1, 2, 4, 8, 12] {
+            let (w, s) = auto_frequencies(n);
+            assert!(separation(&w) <= separation_bound(n) + 1e-12, "{n}: {w:?}");
+            assert!(s <= separation_bound(n));
+        }
+        // 80 gains: at most pi / 81 = 0.0388 < the default min_separation 0.05.
+        assert!(separation_bound(80) < 0.05);
     }
 
     #[test]

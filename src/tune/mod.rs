@@ -273,8 +273,14 @@ fn dither_set(cfg: &EsConfig, n: usize, names: &[String]) -> Result<(Vec<f64>, b
                      automatic frequencies are per iteration already"
                 )));
             }
-            let (w, s) = auto_frequencies(n);
             let need = auto_threshold(cfg);
+            // Refused at once when no set can keep the separation, without searching.
+            let foreseen = dither::separation_bound(n) < need;
+            let (w, s) = if foreseen {
+                (Vec::new(), dither::separation_bound(n))
+            } else {
+                auto_frequencies(n)
+            };
             if s < need {
                 let spsa = "scheme = \"spsa\" (simultaneous perturbation: two runs per \
                             gradient estimate, whatever the number of gains)";
@@ -292,10 +298,16 @@ fn dither_set(cfg: &EsConfig, n: usize, names: &[String]) -> Result<(Vec<f64>, b
                         std::f64::consts::TAU / s.max(1e-9)
                     ),
                 };
+                let found = if foreseen {
+                    "no non-resonant dither set can keep its frequencies and 0 and pi more \
+                     than pi / (n + 1) ="
+                } else {
+                    "the best non-resonant dither set found keeps its frequencies, their \
+                     doubles, sums and differences and 0 and pi only"
+                };
                 return Err(Error::Config(format!(
-                    "{K}.frequencies = \"auto\": for {n} gains the best non-resonant dither set \
-                     found keeps its frequencies, their doubles, sums and differences and 0 \
-                     and pi only {s:.4} rad/iteration apart, {why}"
+                    "{K}.frequencies = \"auto\": for {n} gains {found} {s:.4} rad/iteration \
+                     apart, {why}"
                 )));
             }
             return Ok((w, true));
