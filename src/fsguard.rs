@@ -1633,3 +1633,38 @@ pub fn unseal(path: &Path, text: &str, what: &str) -> Result<serde_json::Value, 
     }
     Ok(v)
 }
+
+#[cfg(test)]
+mod seal_tests {
+    use super::*;
+
+    #[test]
+    fn a_sealed_file_reads_back_and_an_edited_or_unsealed_one_is_refused_saying_why() {
+        let p = Path::new("res.checkpoint.json");
+        let v = serde_json::json!({"state": {"iteration": 6, "theta": [1.5, -2e300]}});
+        let text = seal(v.clone());
+        assert_eq!(unseal(p, &text, "learning checkpoint").unwrap(), v);
+        // Layout is not content.
+        let pretty = serde_json::to_string_pretty(
+            &serde_json::from_str::<serde_json::Value>(&text).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(unseal(p, &pretty, "learning checkpoint").unwrap(), v);
+        let edited = text.replace("\"iteration\":6", "\"iteration\":7");
+        let e = unseal(p, &edited, "learning checkpoint").unwrap_err();
+        assert!(
+            e.contains(
+                "res.checkpoint.json: the learning checkpoint was edited since the tool wrote it"
+            ),
+            "{e}"
+        );
+        let e = unseal(p, &serde_json::to_string(&v).unwrap(), "sweep checkpoint").unwrap_err();
+        assert!(
+            e.contains("has no integrity hash") && e.contains("--force"),
+            "{e}"
+        );
+        assert!(unseal(p, "[1, 2]", "sweep checkpoint")
+            .unwrap_err()
+            .contains("not a JSON object"));
+    }
+}

@@ -327,3 +327,56 @@ pub(crate) fn plain(e: Error) -> Error {
         message: m,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Doc {
+        #[allow(dead_code)]
+        items: Vec<Item>,
+    }
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+    enum Item {
+        A {
+            #[allow(dead_code)]
+            x: f64,
+        },
+        B {
+            #[allow(dead_code)]
+            y: Vec<f64>,
+        },
+    }
+
+    fn message(text: &str) -> String {
+        parse::<Doc>(Path::new("d.toml"), text)
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn errors_inside_tagged_array_entries_name_the_entry_key_and_line() {
+        let ok = "[[items]]\ntype = \"a\"\nx = 1.0\n";
+        let e = message(&format!("{ok}[[items]]\ntype = \"b\"\n# note\ny = 5\n"));
+        assert!(
+            e.starts_with("d.toml:7:1: items[1].y: invalid type: integer `5`, expected a list"),
+            "{e}"
+        );
+        let e = message(&format!(
+            "{ok}{ok}[[items]]\ntype = \"a\"\nx = 1.0\nz = 2\n"
+        ));
+        assert!(
+            e.starts_with("d.toml:10:1: items[2].z: unknown field `z`"),
+            "{e}"
+        );
+        let e = message(&format!("{ok}[[items]]\ntype = \"b\"\n"));
+        assert!(
+            e.starts_with("d.toml:4:1: items[1]: missing field `y`"),
+            "{e}"
+        );
+    }
+}
