@@ -33,6 +33,17 @@ use serde::{Deserialize, Serialize};
 pub const MAX_SCENARIO_BYTES: u64 = 4 << 20;
 /// Most bytes of a model file (MJCF or URDF): 64 MiB, room for inline meshes.
 pub const MAX_MODEL_BYTES: u64 = 64 << 20;
+/// Most bytes of a model together with every file it makes MuJoCo open (includes, meshes,
+/// textures, height fields, skins, sub-models): 256 MiB. A detailed arm's meshes are tens of
+/// MiB; MuJoCo holds several times a mesh's bytes while compiling it.
+pub const MAX_MODEL_TOTAL_BYTES: u64 = 256 << 20;
+/// Most joints of a model (MJCF `<joint>`/`<freejoint>`, URDF `<joint>`, fixed ones
+/// included): a humanoid with two hands has about 60.
+pub const MAX_JOINTS: u64 = 256;
+/// Most bodies of a model (MJCF `<body>`, URDF `<link>`; the world not counted).
+pub const MAX_BODIES: u64 = 1024;
+/// Most geoms of an MJCF model.
+pub const MAX_GEOMS: u64 = 10_000;
 /// Most bytes of a small state file the tool reads back (gains.toml, tolerances.toml, a
 /// golden file, shard.json, sweep.toml, an output manifest): 16 MiB.
 pub const MAX_SMALL_STATE_BYTES: u64 = 16 << 20;

@@ -223,6 +223,47 @@ fn link_inertial(path: &Path, link: &urdf_rs::Link) -> Result<Inertial> {
     })
 }
 
+/// Refuses a URDF with more links than [`crate::fsguard::MAX_BODIES`] or more joints than
+/// [`crate::fsguard::MAX_JOINTS`] (the `<link>` and `<joint>` children of `<robot>`; those
+/// of a `<transmission>` only name joints), counted on the text before anything is parsed
+/// into memory: urdf-rs and MuJoCo's importer take gigabytes for 100,000 links. The counting
+/// pass holds no more than one element at a time; malformed XML is left to the parser's own
+/// message.
+pub fn check_urdf_counts(path: &Path, text: &str) -> Result<()> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let (mut depth, mut links, mut joints) = (0usize, 0u64, 0u64);
+    loop {
+        let (e, open) = match reader.read_event() {
+            Ok(Event::Start(e)) => (e, true),
+            Ok(Event::Empty(e)) => (e, false),
+            Ok(Event::End(_)) => {
+                depth = depth.saturating_sub(1);
+                continue;
+            }
+            Ok(Event::Eof) | Err(_) => break,
+            Ok(_) => continue,
+        };
+        if depth == 1 {
+            match e.local_name().as_ref() {
+                b"link" => links += 1,
+                b"joint" => joints += 1,
+                _ => {}
+            }
+        }
+        depth += usize::from(open);
+    }
+    for (n, max, what) in [
+        (links, crate::fsguard::MAX_BODIES, "links"),
+        (joints, crate::fsguard::MAX_JOINTS, "joints"),
+    ] {
+        if n > max {
+            return Err(urdf_err(path, format!("{n} {what}; at most {max}")));
+        }
+    }
+    Ok(())
+}
+
 impl ChainModel {
     /// Reads and checks a URDF file whose moving joints form one serial chain without mimic
     /// joints; a tree is refused with the chains it has.
@@ -283,7 +324,7 @@ impl ChainModel {
     /// Reads and checks a URDF file whose moving joints may form a tree and include mimic
     /// joints; returns the model and its mimic joints.
     pub fn read_tree_file(path: &Path) -> Result<(Self, Vec<Mimic>)> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::fsguard::read_input_text(path, "URDF", crate::fsguard::MAX_MODEL_BYTES)?;
         if path.extension().is_some_and(|e| e == "xacro") {
             return Err(urdf_err(
                 path,
@@ -311,6 +352,7 @@ impl ChainModel {
 
     /// Parses URDF text of a tree with its mimic joints.
     pub fn tree_from_urdf_str(text: &str, path: &Path) -> Result<(Self, Vec<Mimic>)> {
+        check_urdf_counts(path, text)?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| urdf_err(path, e.to_string()))?;
         Self::from_robot(&robot, path)
     }

@@ -10,6 +10,8 @@ pub mod disturbance;
 #[cfg(feature = "mujoco")]
 pub mod inventory;
 #[cfg(feature = "mujoco")]
+pub mod mjcf_files;
+#[cfg(feature = "mujoco")]
 pub mod mjcf_nominal;
 #[cfg(feature = "mujoco")]
 mod mujoco;

@@ -96,9 +96,25 @@ fn full_load_error(path: &Path, vfs: Option<&mujoco_rs::wrappers::MjVfs>, short:
 }
 
 /// Loads a MuJoCo model (MJCF or URDF) from a file, with errors that name the file: a
-/// regular file of at most [`crate::fsguard::MAX_MODEL_BYTES`] (checked before MuJoCo
-/// opens it, so a FIFO or a device never blocks it), MuJoCo's message in full on one line.
+/// regular file of at most [`crate::fsguard::MAX_MODEL_BYTES`], and every file it makes
+/// MuJoCo open a regular file too, all within the size and count caps (checked before
+/// MuJoCo opens any, so a FIFO or a device never blocks it:
+/// [`super::mjcf_files::scan_mjcf`], [`super::urdf_files::prepare_urdf`]); MuJoCo's message
+/// in full on one line. The compiled model's bodies, joints and geoms are checked against
+/// the caps once more.
 pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
+    let m = load_unchecked(path)?;
+    super::mjcf_files::Counts {
+        // The world body is not counted.
+        bodies: (m.nbody() as u64).saturating_sub(1),
+        joints: m.njnt() as u64,
+        geoms: m.ngeom() as u64,
+    }
+    .check(path, "as compiled")?;
+    Ok(m)
+}
+
+fn load_unchecked(path: &Path) -> Result<MjModel> {
     quiet_mujoco_log();
     crate::fsguard::check_input(path, "model", crate::fsguard::MAX_MODEL_BYTES)?;
     if path.as_os_str().as_encoded_bytes().contains(&0) {
@@ -143,6 +159,7 @@ pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
             other => other,
         })
     } else {
+        super::mjcf_files::scan_mjcf(path)?;
         MjModel::from_xml(path)
     };
     loaded.map_err(|e| Error::MujocoLoad {

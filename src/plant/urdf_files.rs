@@ -77,7 +77,10 @@ fn find_in_package(pkg: &str, rest: &str, roots: &[PathBuf]) -> Option<PathBuf> 
             dirs.extend(entries.flatten().map(|e| e.path().join(pkg)));
         }
     }
-    dirs.into_iter().map(|d| d.join(rest)).find(|p| p.is_file())
+    // Whatever is there is taken (and a FIFO or a folder refused by the caller), not skipped.
+    dirs.into_iter()
+        .map(|d| d.join(rest))
+        .find(|p| std::fs::metadata(p).is_ok())
 }
 
 /// Where a mesh URI points, or why it cannot be used.
@@ -103,7 +106,7 @@ fn resolve_mesh(uri: &str, dir: &Path, roots: &[PathBuf]) -> std::result::Result
             "'{ext}' meshes cannot be read (MuJoCo reads STL, OBJ, MSH)"
         ));
     }
-    if !path.is_file() {
+    if std::fs::metadata(&path).is_err() {
         return Err(format!("{} does not exist", path.display()));
     }
     std::path::absolute(&path).map_err(|e| e.to_string())
@@ -115,6 +118,30 @@ pub struct PreparedUrdf {
     pub text: String,
     /// One line per dropped element or resolved package, for the user.
     pub notices: Vec<String>,
+    /// The mesh files MuJoCo will open, each once (absolute).
+    pub files: Vec<PathBuf>,
+}
+
+/// Counts a mesh file once against the caps: a regular file (a FIFO, a device or a folder is
+/// refused, not dropped: MuJoCo would block on it or read it without end), the URDF and its
+/// meshes together at most [`crate::fsguard::MAX_MODEL_TOTAL_BYTES`].
+fn take_mesh(path: &Path, file: &Path, files: &mut Vec<PathBuf>, bytes: &mut u64) -> Result<()> {
+    if files.iter().any(|f| f == file) {
+        return Ok(());
+    }
+    let max = crate::fsguard::MAX_MODEL_TOTAL_BYTES;
+    *bytes = bytes.saturating_add(crate::fsguard::check_input(file, "mesh", max)?);
+    if *bytes > max {
+        return Err(Error::Model(format!(
+            "{}: the URDF and its meshes hold more than the {} MiB limit ({} bytes up to {})",
+            path.display(),
+            max >> 20,
+            bytes,
+            file.display()
+        )));
+    }
+    files.push(file.to_path_buf());
+    Ok(())
 }
 
 /// Text edits: replace bytes `start..end` by `with`.
@@ -154,9 +181,26 @@ fn mesh_tag(e: &quick_xml::events::BytesStart, file: &Path, empty: bool) -> Stri
     s
 }
 
+/// `text` with the edits made (they do not overlap).
+fn apply_edits(text: &str, mut edits: Vec<Edit>) -> String {
+    edits.sort_by_key(|e| e.start);
+    let mut out = String::with_capacity(text.len() + 256);
+    let mut at = 0;
+    for e in &edits {
+        out.push_str(&text[at..e.start]);
+        out.push_str(&e.with);
+        at = e.end;
+    }
+    out.push_str(&text[at..]);
+    out
+}
+
 /// Rewrites the URDF at `path` (its text `text`) for loading from memory.
 pub fn prepare_urdf(path: &Path, text: &str) -> Result<PreparedUrdf> {
+    crate::dynamics::urdf::check_urdf_counts(path, text)?;
     let dir = path.parent().unwrap_or(Path::new("."));
+    let mut files = Vec::new();
+    let mut bytes = text.len() as u64;
     let roots = package_paths();
     let mut reader = Reader::from_str(text);
     let mut edits: Vec<Edit> = Vec::new();
@@ -193,11 +237,14 @@ pub fn prepare_urdf(path: &Path, text: &str) -> Result<PreparedUrdf> {
                             .and_then(|a| a.unescape_value().ok().map(|v| v.into_owned()))
                             .unwrap_or_default();
                         match resolve_mesh(&uri, dir, &roots) {
-                            Ok(file) => edits.push(Edit {
-                                start: before,
-                                end: after,
-                                with: mesh_tag(e, &file, empty),
-                            }),
+                            Ok(file) => {
+                                take_mesh(path, &file, &mut files, &mut bytes)?;
+                                edits.push(Edit {
+                                    start: before,
+                                    end: after,
+                                    with: mesh_tag(e, &file, empty),
+                                });
+                            }
                             Err(why) => {
                                 if let Some((_, el, drop)) = open.as_mut() {
                                     *drop = true;
@@ -254,15 +301,7 @@ pub fn prepare_urdf(path: &Path, text: &str) -> Result<PreparedUrdf> {
             with: "<mujoco><compiler strippath=\"false\"/></mujoco>".into(),
         });
     }
-    edits.sort_by_key(|e| e.start);
-    let mut out = String::with_capacity(text.len() + 256);
-    let mut at = 0;
-    for e in &edits {
-        out.push_str(&text[at..e.start]);
-        out.push_str(&e.with);
-        at = e.end;
-    }
-    out.push_str(&text[at..]);
+    let out = apply_edits(text, edits);
     if !notices.is_empty() {
         notices.push(format!(
             "{} mesh element(s) of {} dropped; the dynamics come from the links' <inertial>s \
@@ -271,7 +310,11 @@ pub fn prepare_urdf(path: &Path, text: &str) -> Result<PreparedUrdf> {
             path.display()
         ));
     }
-    Ok(PreparedUrdf { text: out, notices })
+    Ok(PreparedUrdf {
+        text: out,
+        notices,
+        files,
+    })
 }
 
 #[cfg(test)]
