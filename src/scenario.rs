@@ -44,7 +44,9 @@ pub struct InputPrint {
 
 /// The prints of a scenario configuration whose paths are relative to `dir` (or absolute):
 /// first its settings (the TOML without provenance and with the paths it names left out),
-/// then the content of the nominal URDF, the plant model and each gains file.
+/// then the content of the nominal URDF, the plant model and each gains file. After each
+/// model come the files it makes MuJoCo open (includes, meshes, textures, ...:
+/// [`crate::plant::mjcf_files::model_files`]), named relative to the model's folder.
 pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>> {
     let mut c = cfg.clone();
     c.provenance = None;
@@ -67,14 +69,40 @@ pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>>
         what: "settings".into(),
         hash: h.hex(),
     }];
-    for (key, path) in files {
+    for (i, (key, path)) in files.into_iter().enumerate() {
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
+        let what = format!("{key} {}", crate::fsguard::clip(&name, 80));
         out.push(InputPrint {
-            what: format!("{key} {}", crate::fsguard::clip(&name, 80)),
+            what: what.clone(),
             hash: crate::fsguard::fingerprint_files(&[&path])?,
+        });
+        // The two models (not the gains files) with what they open.
+        if i < 2 {
+            out.extend(dependent_prints(&what, &path)?);
+        }
+    }
+    Ok(out)
+}
+
+/// Prints of the files the model at `path` opens, each named `WHAT: FILE` with FILE relative
+/// to the model's folder when inside it (else its name), so that a moved project keeps them.
+fn dependent_prints(what: &str, path: &Path) -> Result<Vec<InputPrint>> {
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut out = Vec::new();
+    for f in crate::plant::mjcf_files::model_files(path)? {
+        let rel = f
+            .strip_prefix(dir)
+            .ok()
+            .or_else(|| f.file_name().map(Path::new))
+            .unwrap_or(&f)
+            .display()
+            .to_string();
+        out.push(InputPrint {
+            what: format!("{what}: {}", crate::fsguard::clip(&rel, 120)),
+            hash: crate::fsguard::fingerprint_files(&[&f])?,
         });
     }
     Ok(out)

@@ -126,11 +126,17 @@ pub(crate) fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst)
 }
 
-/// Every file a scenario reads: the scenario itself, its nominal URDF, its plant model and
-/// its gains files, for the checks of the outputs against the inputs.
+/// Every file a scenario reads: the scenario itself, its nominal URDF, its plant model, the
+/// files the two models make MuJoCo open (includes, meshes, ...) and its gains files, for
+/// the checks of the outputs against the inputs. A model that cannot be scanned adds
+/// nothing here: loading it fails with the reason.
 pub fn scenario_inputs(path: &Path, cfg: &ScenarioConfig, dir: &Path) -> Vec<PathBuf> {
     let mut v = vec![path.to_path_buf()];
-    v.extend(cfg.input_files(dir));
+    let files = cfg.input_files(dir);
+    for model in files.iter().take(2) {
+        v.extend(crate::plant::mjcf_files::model_files(model).unwrap_or_default());
+    }
+    v.extend(files);
     v
 }
 
