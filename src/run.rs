@@ -261,6 +261,40 @@ impl RunLog {
         }
     }
 
+    /// Bytes of a log of `steps` rows of `n` joints: six joint vectors, the time and the
+    /// Lyapunov value per row.
+    pub fn bytes(n: usize, steps: usize) -> u64 {
+        let row = 6 * n as u64 * 8 + 8 + std::mem::size_of::<Option<f64>>() as u64;
+        row.saturating_mul(steps as u64)
+    }
+
+    /// [`RunLog::with_capacity`], failing with an error naming the bytes when memory cannot
+    /// be had, instead of aborting the process.
+    pub fn try_with_capacity(n: usize, steps: usize) -> Result<Self> {
+        let oom = |_| {
+            Error::Config(format!(
+                "a run log of {steps} control steps x {n} joints needs {} MiB, which cannot be \
+                 allocated; shorten the run or lengthen plant.control_period",
+                Self::bytes(n, steps) >> 20
+            ))
+        };
+        let mut log = RunLog::new(n);
+        let rows = n.checked_mul(steps).ok_or(()).map_err(oom)?;
+        for v in [
+            &mut log.q,
+            &mut log.qd,
+            &mut log.q_ref,
+            &mut log.qd_ref,
+            &mut log.tau_cmd,
+            &mut log.tau,
+        ] {
+            v.try_reserve_exact(rows).map_err(|_| oom(()))?;
+        }
+        log.t.try_reserve_exact(steps).map_err(|_| oom(()))?;
+        log.lyapunov.try_reserve_exact(steps).map_err(|_| oom(()))?;
+        Ok(log)
+    }
+
     /// A log with room for `steps` rows, so that recording never reallocates.
     pub fn with_capacity(n: usize, steps: usize) -> Self {
         let v = || Vec::with_capacity(n * steps);

@@ -29,6 +29,9 @@ pub use crate::config::scenario::{
 pub const MAX_CONTROL_STEPS: u64 = 10_000_000;
 /// Most physics steps in one run.
 pub const MAX_PHYSICS_STEPS: u64 = 1_000_000_000;
+/// Most bytes of one run's log ([`RunLog::bytes`]): 4 GiB, which a 7-joint arm reaches at
+/// 10 million control steps (3.6 GB); a 256-joint model gets about 350,000 steps.
+pub const MAX_LOG_BYTES: u64 = 4 << 30;
 
 /// One part of what a checkpoint or a sweep shard is tied to: the scenario's settings, or
 /// the content of one file it reads. Paths do not enter it, so a project moved elsewhere
@@ -372,6 +375,16 @@ impl ScenarioConfig {
         if steps > MAX_CONTROL_STEPS as f64 {
             return Err(cfg(format!(
                 "duration / plant.control_period = {steps:.3e} control steps; at most {MAX_CONTROL_STEPS} per run"
+            )));
+        }
+        let log = RunLog::bytes(plant.dof(), steps.round() as usize);
+        if log > MAX_LOG_BYTES {
+            return Err(cfg(format!(
+                "duration / plant.control_period = {steps:.3e} control steps x {} joints: a run \
+                 log of {} MiB; at most {} MiB per run",
+                plant.dof(),
+                log >> 20,
+                MAX_LOG_BYTES >> 20
             )));
         }
         if steps * plant.substeps() as f64 > MAX_PHYSICS_STEPS as f64 {
@@ -750,7 +763,7 @@ impl Scenario {
     /// this scenario's plant with its settings (duration, initial state, reference, noise,
     /// disturbances, divergence detection), with a full log, and scores it.
     pub fn run_with(&mut self, name: &str, ctrl: &mut dyn Controller) -> Result<ControllerRun> {
-        let mut log = RunLog::with_capacity(self.plant.dof(), self.steps());
+        let mut log = RunLog::try_with_capacity(self.plant.dof(), self.steps())?;
         log.units = self.units();
         let outcome = simulate(
             &mut self.plant,

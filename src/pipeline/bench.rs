@@ -61,7 +61,7 @@ fn time_loop(sc: &mut Scenario, k: usize, repeat: usize) -> Result<LoopTiming> {
     };
     let mut ratios = Vec::with_capacity(repeat.max(1));
     for _ in 0..repeat.max(1) {
-        let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
+        let mut log = RunLog::try_with_capacity(sc.plant.dof(), sc.steps())?;
         let t0 = std::time::Instant::now();
         sc.simulate(k, &mut log)?;
         let closed = t0.elapsed().as_secs_f64();

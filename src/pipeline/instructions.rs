@@ -82,7 +82,7 @@ fn closed_and_replay(sc: &mut Scenario, name: &str) -> Result<serde_json::Value>
         ))
     })?;
     let (q0, qd0) = (sc.options.q0.clone(), sc.options.qd0.clone());
-    let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
+    let mut log = RunLog::try_with_capacity(sc.plant.dof(), sc.steps())?;
     count_closed_loop(sc, k, &mut log)?;
     let q_end = sc.plant.true_state().q;
     let replay = sc.plant.time_replay(&q0, &qd0, &log.tau)?;

@@ -38,16 +38,88 @@ fn max_abs_diff<'a>(a: impl Iterator<Item = &'a f64>, b: impl Iterator<Item = &'
 #[derive(Debug, Clone, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct State {
+    #[serde(deserialize_with = "joint_vector")]
     pub q: Vec<f64>,
+    #[serde(deserialize_with = "joint_vector")]
     pub qd: Vec<f64>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "some_joint_vector")]
     pub v: Option<Vec<f64>>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "some_joint_vector")]
     pub a: Option<Vec<f64>>,
 }
 
 /// Most states of one `--states` file.
 pub const MAX_STATES: usize = 100_000;
+/// Most states x joints^2 of one `--states` call: each state's output holds two joints x
+/// joints matrices (H and C), kept in memory until printed. 5,000,000 lets a 7-joint arm
+/// have all [`MAX_STATES`] states (4.9 million) and a 256-joint model 76.
+pub const MAX_STATE_ENTRIES: u64 = 5_000_000;
+
+/// A JSON array read one element at a time: refused at the element past `max` (so a huge
+/// array never sits in memory), each element also bounded by its own reader.
+struct Bounded<T> {
+    items: Vec<T>,
+    max: usize,
+    what: &'static str,
+}
+
+impl<'de, T: serde::Deserialize<'de>> serde::de::Visitor<'de> for Bounded<T> {
+    type Value = Vec<T>;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(f, "an array of at most {} {}", self.max, self.what)
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(mut self, mut seq: A) -> Result<Vec<T>, A::Error> {
+        while let Some(x) = seq.next_element::<T>()? {
+            if self.items.len() == self.max {
+                return Err(serde::de::Error::custom(format!(
+                    "more than {} {}; at most {}",
+                    self.max, self.what, self.max
+                )));
+            }
+            self.items.push(x);
+        }
+        Ok(self.items)
+    }
+}
+
+fn bounded<'de, T: serde::Deserialize<'de>, D: serde::Deserializer<'de>>(
+    d: D,
+    max: usize,
+    what: &'static str,
+) -> Result<Vec<T>, D::Error> {
+    d.deserialize_seq(Bounded {
+        items: Vec::new(),
+        max,
+        what,
+    })
+}
+
+/// A state's vector: at most [`fsguard::MAX_JOINTS`] entries, one per joint.
+fn joint_vector<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    bounded(d, fsguard::MAX_JOINTS as usize, "entries (one per joint)")
+}
+
+/// [`joint_vector`], or `null`.
+fn some_joint_vector<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<f64>>, D::Error> {
+    struct Joints(Vec<f64>);
+    impl<'de> serde::Deserialize<'de> for Joints {
+        fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            joint_vector(d).map(Joints)
+        }
+    }
+    Ok(<Option<Joints> as serde::Deserialize>::deserialize(d)?.map(|j| j.0))
+}
+
+/// The states of a `--states` file, at most [`MAX_STATES`].
+struct States(Vec<State>);
+
+impl<'de> serde::Deserialize<'de> for States {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        bounded(d, MAX_STATES, "states").map(States)
+    }
+}
 
 /// The nominal model the controllers would use: the file's tree (MJCF or URDF, by its
 /// extension) with `armature` (replacing the file's, when given) and the file's gravity.
@@ -206,14 +278,18 @@ pub fn model_states(
 ) -> Result<serde_json::Value> {
     let (m, _) = nominal(nominal_file, armature)?;
     let text = fsguard::read_input_text(file, "states file", fsguard::MAX_STATE_BYTES)?;
-    let states: Vec<State> = serde_json::from_str(&text)
+    // Counted while parsing: the array is refused at its state past the cap.
+    let States(states) = serde_json::from_str(&text)
         .map_err(Error::from)
         .with_context(|| format!("{} is not a JSON array of states", file.display()))?;
-    if states.len() > MAX_STATES {
+    let n = m.dof() as u64;
+    if (states.len() as u64).saturating_mul(n * n) > MAX_STATE_ENTRIES {
         bail!(
-            "{}: {} states; at most {MAX_STATES} per call",
+            "{}: {} states of a {n}-joint model; at most {MAX_STATE_ENTRIES} states x joints^2 \
+             per call ({} states here)",
             file.display(),
-            states.len()
+            states.len(),
+            MAX_STATE_ENTRIES / (n * n).max(1)
         );
     }
     let out: Result<Vec<_>> = states
