@@ -29,6 +29,9 @@ pub use crate::config::scenario::{
 pub const MAX_CONTROL_STEPS: u64 = 10_000_000;
 /// Most physics steps in one run.
 pub const MAX_PHYSICS_STEPS: u64 = 1_000_000_000;
+/// Most bytes of one run's log ([`RunLog::bytes`]): 4 GiB, which a 7-joint arm reaches at
+/// 10 million control steps (3.6 GB); a 256-joint model gets about 350,000 steps.
+pub const MAX_LOG_BYTES: u64 = 4 << 30;
 
 /// One part of what a checkpoint or a sweep shard is tied to: the scenario's settings, or
 /// the content of one file it reads. Paths do not enter it, so a project moved elsewhere
@@ -44,7 +47,9 @@ pub struct InputPrint {
 
 /// The prints of a scenario configuration whose paths are relative to `dir` (or absolute):
 /// first its settings (the TOML without provenance and with the paths it names left out),
-/// then the content of the nominal URDF, the plant model and each gains file.
+/// then the content of the nominal URDF, the plant model and each gains file. After each
+/// model come the files it makes MuJoCo open (includes, meshes, textures, ...:
+/// [`crate::plant::mjcf_files::model_files`]), named relative to the model's folder.
 pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>> {
     let mut c = cfg.clone();
     c.provenance = None;
@@ -67,14 +72,40 @@ pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>>
         what: "settings".into(),
         hash: h.hex(),
     }];
-    for (key, path) in files {
+    for (i, (key, path)) in files.into_iter().enumerate() {
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
+        let what = format!("{key} {}", crate::fsguard::clip(&name, 80));
         out.push(InputPrint {
-            what: format!("{key} {}", crate::fsguard::clip(&name, 80)),
+            what: what.clone(),
             hash: crate::fsguard::fingerprint_files(&[&path])?,
+        });
+        // The two models (not the gains files) with what they open.
+        if i < 2 {
+            out.extend(dependent_prints(&what, &path)?);
+        }
+    }
+    Ok(out)
+}
+
+/// Prints of the files the model at `path` opens, each named `WHAT: FILE` with FILE relative
+/// to the model's folder when inside it (else its name), so that a moved project keeps them.
+fn dependent_prints(what: &str, path: &Path) -> Result<Vec<InputPrint>> {
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut out = Vec::new();
+    for f in crate::plant::mjcf_files::model_files(path)? {
+        let rel = f
+            .strip_prefix(dir)
+            .ok()
+            .or_else(|| f.file_name().map(Path::new))
+            .unwrap_or(&f)
+            .display()
+            .to_string();
+        out.push(InputPrint {
+            what: format!("{what}: {}", crate::fsguard::clip(&rel, 120)),
+            hash: crate::fsguard::fingerprint_files(&[&f])?,
         });
     }
     Ok(out)
@@ -344,6 +375,16 @@ impl ScenarioConfig {
         if steps > MAX_CONTROL_STEPS as f64 {
             return Err(cfg(format!(
                 "duration / plant.control_period = {steps:.3e} control steps; at most {MAX_CONTROL_STEPS} per run"
+            )));
+        }
+        let log = RunLog::bytes(plant.dof(), steps.round() as usize);
+        if log > MAX_LOG_BYTES {
+            return Err(cfg(format!(
+                "duration / plant.control_period = {steps:.3e} control steps x {} joints: a run \
+                 log of {} MiB; at most {} MiB per run",
+                plant.dof(),
+                log >> 20,
+                MAX_LOG_BYTES >> 20
             )));
         }
         if steps * plant.substeps() as f64 > MAX_PHYSICS_STEPS as f64 {
@@ -725,7 +766,7 @@ impl Scenario {
     /// this scenario's plant with its settings (duration, initial state, reference, noise,
     /// disturbances, divergence detection), with a full log, and scores it.
     pub fn run_with(&mut self, name: &str, ctrl: &mut dyn Controller) -> Result<ControllerRun> {
-        let mut log = RunLog::with_capacity(self.plant.dof(), self.steps());
+        let mut log = RunLog::try_with_capacity(self.plant.dof(), self.steps())?;
         log.units = self.units();
         let outcome = simulate(
             &mut self.plant,
