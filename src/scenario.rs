@@ -461,6 +461,7 @@ impl ScenarioConfig {
             }
             (None, None, _) => return Ok(None),
         };
+        let table = crate::plant::uncertainty::expand_table(&table, plant, chain)?;
         let rec = crate::plant::uncertainty::record_from_table(&table, plant, chain)?;
         Ok(Some((table, rec)))
     }
@@ -538,6 +539,8 @@ impl ScenarioConfig {
         resolved.plant.timestep = Some(plant.timestep());
         resolved.plant.integrator = plant.integrator();
         resolved.plant.control_period = Some(plant.control_period());
+        // Wildcards and lists of bodies and joints, expanded as the plant applied them.
+        resolved.plant.perturbation = plant.config().perturbation.clone();
         // A keyframe stays named: it also holds the uncontrolled joints and their actuators.
         let keyframe = self.initial.as_ref().and_then(|i| i.keyframe.clone());
         resolved.initial = Some(InitialConfig {

@@ -232,6 +232,7 @@ fn apply(plant: &mut PlantConfig, target: &str, v: f64) -> std::result::Result<(
                 None => {
                     p.bodies.push(BodyPerturbation {
                         body: name.to_string(),
+                        bodies: Vec::new(),
                         mass_scale: 1.0,
                         inertia_scale: 1.0,
                         com_shift: [0.0; 3],

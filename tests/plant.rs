@@ -34,6 +34,7 @@ fn perturbed() -> PlantConfig {
     cfg.perturbation = PerturbationConfig {
         bodies: vec![BodyPerturbation {
             body: "link1".into(),
+            bodies: Vec::new(),
             mass_scale: 1.2,
             inertia_scale: 0.9,
             com_shift: [0.01, 0.0, -0.002],
@@ -41,6 +42,7 @@ fn perturbed() -> PlantConfig {
         joints: vec![
             JointPerturbation {
                 joint: "joint1".into(),
+                joints: Vec::new(),
                 damping: Some(0.45),
                 damping_scale: None,
                 frictionloss: Some(0.05),
@@ -49,6 +51,7 @@ fn perturbed() -> PlantConfig {
             },
             JointPerturbation {
                 joint: "joint2".into(),
+                joints: Vec::new(),
                 damping: None,
                 damping_scale: Some(3.0),
                 frictionloss: None,

@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{Error, Result};
+
 /// MuJoCo integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -134,12 +136,18 @@ fn one() -> f64 {
     1.0
 }
 
-/// Perturbation of one body's inertial parameters.
+/// Perturbation of one body's inertial parameters (or of several bodies alike).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BodyPerturbation {
-    /// Body name in the model (URDF link name).
+    /// Body name in the model (URDF link name), or `"*"`: every body that carries a
+    /// controlled joint. Not together with `bodies`.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub body: String,
+    /// Several bodies perturbed alike (instead of `body`); expanded, one entry per body, in
+    /// the resolved scenario.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bodies: Vec<String>,
     /// Multiplies the mass only; the rotational inertia is scaled by `inertia_scale`.
     #[serde(default = "one")]
     pub mass_scale: f64,
@@ -151,11 +159,17 @@ pub struct BodyPerturbation {
     pub com_shift: [f64; 3],
 }
 
-/// Perturbation of one joint.
+/// Perturbation of one joint (or of several joints alike).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointPerturbation {
+    /// Joint name in the model, or `"*"`: every controlled joint. Not together with `joints`.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub joint: String,
+    /// Several joints perturbed alike (instead of `joint`); expanded, one entry per joint, in
+    /// the resolved scenario.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joints: Vec<String>,
     /// Viscous damping [N m s/rad], replacing the model file's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub damping: Option<f64>,
@@ -181,6 +195,7 @@ impl JointPerturbation {
             None => {
                 joints.push(JointPerturbation {
                     joint: name.to_string(),
+                    joints: Vec::new(),
                     damping: None,
                     damping_scale: None,
                     frictionloss: None,
@@ -191,6 +206,131 @@ impl JointPerturbation {
             }
         };
         &mut joints[i]
+    }
+}
+
+/// The names a wildcard `"*"` stands for and the names an entry may list, for one kind of
+/// entry (bodies or joints).
+pub struct Names<'a> {
+    /// What `"*"` covers: the bodies of the controlled joints, or the controlled joints.
+    pub every: &'a [String],
+    /// Whether a listed name exists (a body or joint of the model).
+    pub known: &'a dyn Fn(&str) -> bool,
+    /// The names the refusal of an unknown one offers.
+    pub offer: &'a [String],
+}
+
+/// Entries naming one thing each or several (`field = "*"`, `fields = [...]`), expanded to one
+/// entry per name so that everything downstream reads one name. A name covered by two entries
+/// is refused: a wildcard plus an exception would silently drop the wildcard's other values
+/// for that name, so an exception is written by listing the others instead of `"*"`. Tables
+/// without a wildcard or a list are returned as they are (their own checks name their keys).
+pub fn expand_names<T: Clone>(
+    table: &str,
+    (field, fields): (&str, &str),
+    entries: &[T],
+    get: impl Fn(&T) -> (&str, &[String]),
+    set: impl Fn(&mut T, String),
+    names: &Names,
+) -> Result<Vec<T>> {
+    let grouped = entries.iter().any(|e| {
+        let (one, many) = get(e);
+        one.is_empty() || one == "*" || !many.is_empty()
+    });
+    if !grouped {
+        return Ok(entries.to_vec());
+    }
+    let mut out: Vec<T> = Vec::new();
+    let mut owner: Vec<(String, usize)> = Vec::new();
+    for (i, e) in entries.iter().enumerate() {
+        let key = format!("{table}[{i}]");
+        for name in covered(&key, (field, fields), get(e), names)? {
+            if let Some((_, j)) = owner.iter().find(|(n, _)| *n == name) {
+                return Err(Error::Config(format!(
+                    "{key}: {field} '{}' is also covered by {table}[{j}]; each {field} takes one \
+                     entry (for an exception to \"*\", list the others in {fields} = [...])",
+                    clip(&name)
+                )));
+            }
+            owner.push((name.clone(), i));
+            let mut one = e.clone();
+            set(&mut one, name);
+            out.push(one);
+        }
+    }
+    Ok(out)
+}
+
+fn clip(s: &str) -> String {
+    crate::fsguard::clip(s, 40)
+}
+
+/// The names one entry covers: `"*"` every one, a list those (each known, none twice), else
+/// the one name.
+fn covered(
+    key: &str,
+    (field, fields): (&str, &str),
+    (one, many): (&str, &[String]),
+    names: &Names,
+) -> Result<Vec<String>> {
+    match (one, many.is_empty()) {
+        ("", true) => Err(Error::Config(format!(
+            "{key}: give {field} = \"NAME\" (or \"*\" for every one) or {fields} = [...]"
+        ))),
+        (_, false) if !one.is_empty() => Err(Error::Config(format!(
+            "{key}: give {field} or {fields}, not both"
+        ))),
+        ("*", true) => Ok(names.every.to_vec()),
+        (_, true) => Ok(vec![one.to_string()]),
+        _ => {
+            for (k, n) in many.iter().enumerate() {
+                if !(names.known)(n) {
+                    return Err(Error::Config(format!(
+                        "{key}.{fields}[{k}] = '{}': no such {field} (known: {})",
+                        clip(n),
+                        clip(&names.offer.join(", "))
+                    )));
+                }
+                if many[..k].contains(n) {
+                    return Err(Error::Config(format!(
+                        "{key}.{fields}[{k}] = '{}' is listed twice",
+                        clip(n)
+                    )));
+                }
+            }
+            Ok(many.to_vec())
+        }
+    }
+}
+
+impl PerturbationConfig {
+    /// `[[plant.perturbation.bodies]]` and `[[plant.perturbation.joints]]` with every `"*"`
+    /// and list expanded to one entry per body or joint.
+    pub fn expanded(&self, bodies: &Names, joints: &Names) -> Result<Self> {
+        let mut out = self.clone();
+        out.bodies = expand_names(
+            "plant.perturbation.bodies",
+            ("body", "bodies"),
+            &self.bodies,
+            |b| (b.body.as_str(), b.bodies.as_slice()),
+            |b, n| {
+                b.body = n;
+                b.bodies.clear();
+            },
+            bodies,
+        )?;
+        out.joints = expand_names(
+            "plant.perturbation.joints",
+            ("joint", "joints"),
+            &self.joints,
+            |j| (j.joint.as_str(), j.joints.as_slice()),
+            |j, n| {
+                j.joint = n;
+                j.joints.clear();
+            },
+            joints,
+        )?;
+        Ok(out)
     }
 }
 
@@ -273,5 +413,95 @@ impl PlantConfig {
     /// The model path resolved against the folder of the file that declared it.
     pub fn model_path(&self, base: &Path) -> PathBuf {
         base.join(&self.model)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn body(name: &str, list: &[&str], mass: f64) -> BodyPerturbation {
+        BodyPerturbation {
+            body: name.into(),
+            bodies: list.iter().map(|s| s.to_string()).collect(),
+            mass_scale: mass,
+            inertia_scale: 1.0,
+            com_shift: [0.0; 3],
+        }
+    }
+
+    fn expand(bodies: Vec<BodyPerturbation>) -> Result<Vec<(String, f64)>> {
+        let every: Vec<String> = ["link1", "link2", "link3"].map(String::from).to_vec();
+        let known = |n: &str| n == "tool" || every.iter().any(|b| b == n);
+        let names = Names {
+            every: &every,
+            known: &known,
+            offer: &every,
+        };
+        let p = PerturbationConfig {
+            bodies,
+            ..PerturbationConfig::default()
+        };
+        let out = p.expanded(&names, &names)?;
+        Ok(out
+            .bodies
+            .into_iter()
+            .map(|b| (b.body, b.mass_scale))
+            .collect())
+    }
+
+    #[test]
+    fn wildcards_and_lists_expand_to_one_entry_per_name() {
+        let got = expand(vec![body("*", &[], 1.2)]).unwrap();
+        let names: Vec<&str> = got.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["link1", "link2", "link3"]);
+        assert!(got.iter().all(|(_, m)| *m == 1.2));
+        // A list may name any body of the model; an exception to "*" is a list of the others.
+        let got = expand(vec![
+            body("", &["link1", "tool"], 1.1),
+            body("link2", &[], 2.0),
+        ]);
+        assert_eq!(
+            got.unwrap(),
+            [
+                ("link1".into(), 1.1),
+                ("tool".into(), 1.1),
+                ("link2".into(), 2.0)
+            ]
+        );
+        // Plain tables pass through as they are.
+        assert_eq!(
+            expand(vec![body("x", &[], 1.0)]).unwrap(),
+            [("x".into(), 1.0)]
+        );
+    }
+
+    #[test]
+    fn a_name_covered_twice_or_an_unclear_entry_is_refused() {
+        for (bodies, needle) in [
+            (
+                vec![body("*", &[], 1.2), body("link2", &[], 1.3)],
+                "bodies[1]: body 'link2' is also covered by plant.perturbation.bodies[0]",
+            ),
+            (
+                vec![body("link1", &["link2"], 1.0)],
+                "give body or bodies, not both",
+            ),
+            (
+                vec![body("", &[], 1.0), body("*", &[], 1.0)],
+                "bodies[0]: give body",
+            ),
+            (
+                vec![body("", &["link1", "nope"], 1.0)],
+                "bodies[1] = 'nope': no such body",
+            ),
+            (
+                vec![body("", &["link1", "link1"], 1.0)],
+                "'link1' is listed twice",
+            ),
+        ] {
+            let e = expand(bodies).unwrap_err().to_string();
+            assert!(e.contains(needle), "{e}");
+        }
     }
 }

@@ -9,6 +9,9 @@
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+use super::plant::{expand_names, Names};
+use crate::error::Result;
+
 /// Reads an optional `[lo, hi]`: exactly two numbers.
 fn pair<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
     use serde::de::Error as _;
@@ -43,7 +46,13 @@ pub struct UncertaintyConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BodyUncertainty {
+    /// The body, or `"*"`: every body of the controlled arm. Not together with `bodies`.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub body: String,
+    /// Several bodies with the same ranges (instead of `body`); expanded in the resolved
+    /// scenario.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bodies: Vec<String>,
     /// True mass / nominal mass, `0 < lo <= hi`; default `[1, 1]`.
     #[serde(
         default,
@@ -65,7 +74,13 @@ pub struct BodyUncertainty {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointUncertainty {
+    /// The joint, or `"*"`: every controlled joint. Not together with `joints`.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub joint: String,
+    /// Several joints with the same ranges (instead of `joint`); expanded in the resolved
+    /// scenario.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joints: Vec<String>,
     /// True viscous damping [N m s/rad or N s/m], `0 <= lo <= hi`; default the nominal's.
     #[serde(
         default,
@@ -96,4 +111,35 @@ pub struct JointUncertainty {
         skip_serializing_if = "Option::is_none"
     )]
     pub disturbance: Option<[f64; 2]>,
+}
+
+impl UncertaintyConfig {
+    /// The table with every `"*"` and list expanded to one entry per body or joint (a name
+    /// covered twice refused, as in `[[plant.perturbation.bodies]]`).
+    pub fn expanded(&self, bodies: &Names, joints: &Names) -> Result<Self> {
+        let mut out = self.clone();
+        out.bodies = expand_names(
+            "uncertainty.bodies",
+            ("body", "bodies"),
+            &self.bodies,
+            |b| (b.body.as_str(), b.bodies.as_slice()),
+            |b, n| {
+                b.body = n;
+                b.bodies.clear();
+            },
+            bodies,
+        )?;
+        out.joints = expand_names(
+            "uncertainty.joints",
+            ("joint", "joints"),
+            &self.joints,
+            |j| (j.joint.as_str(), j.joints.as_slice()),
+            |j, n| {
+                j.joint = n;
+                j.joints.clear();
+            },
+            joints,
+        )?;
+        Ok(out)
+    }
 }

@@ -176,6 +176,7 @@ fn drawn_plant(base: &PlantConfig, box_: &[Dim], values: &[f64]) -> PlantConfig 
                 .unwrap_or_else(|| {
                     bodies.push(crate::config::plant::BodyPerturbation {
                         body: name.to_string(),
+                        bodies: Vec::new(),
                         mass_scale: 1.0,
                         inertia_scale: 1.0,
                         com_shift: [0.0; 3],

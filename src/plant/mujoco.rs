@@ -15,8 +15,8 @@ use super::disturbance::{normal, rng, Disturbance};
 use super::sampling::Sampling;
 use super::{Plant, State};
 use crate::config::plant::{
-    BodyPerturbation, DisturbanceConfig, Integrator, JointPerturbation, PayloadConfig, PlantConfig,
-    SensorNoiseConfig,
+    BodyPerturbation, DisturbanceConfig, Integrator, JointPerturbation, Names, PayloadConfig,
+    PerturbationConfig, PlantConfig, SensorNoiseConfig,
 };
 use crate::dynamics::urdf::check_inertia;
 use crate::error::{Error, Result};
@@ -455,6 +455,40 @@ fn moving_body(m: &MjModel, b: usize) -> Option<(usize, Isometry3<f64>)> {
     None
 }
 
+/// The perturbation with `"*"` and lists expanded: `body = "*"` is every body carrying a
+/// controlled joint, `joint = "*"` every controlled joint.
+fn expand_perturbation(
+    m: &MjModel,
+    table: &JointTable,
+    arm: &ArmJoints,
+    p: &PerturbationConfig,
+) -> Result<PerturbationConfig> {
+    let mut moving: Vec<String> = Vec::new();
+    for &j in &arm.ids {
+        let b = name_of(m, MjtObjBase::mjOBJ_BODY, m.jnt_bodyid()[j] as usize);
+        if !moving.contains(&b) {
+            moving.push(b);
+        }
+    }
+    let all: Vec<String> = (1..m.nbody() as usize)
+        .map(|b| name_of(m, MjtObjBase::mjOBJ_BODY, b))
+        .collect();
+    let body_known = |n: &str| all.iter().any(|b| b == n);
+    let joint_known = |n: &str| table.names.iter().any(|j| j == n);
+    p.expanded(
+        &Names {
+            every: &moving,
+            known: &body_known,
+            offer: &moving,
+        },
+        &Names {
+            every: &arm.names,
+            known: &joint_known,
+            offer: &arm.names,
+        },
+    )
+}
+
 /// `[[plant.perturbation.bodies]]`: mass and inertia scales, COM shifts.
 fn perturb_bodies(m: &mut MjModel, bodies: &[BodyPerturbation]) -> Result<()> {
     let nbody = m.nbody() as usize;
@@ -801,7 +835,7 @@ fn sensor_noise(s: Option<&SensorNoiseConfig>, n: usize) -> Result<(Vec<f64>, Ve
 }
 
 impl MujocoPlant {
-    fn new(config: PlantConfig, base: &Path, wanted: &[String]) -> Result<Self> {
+    fn new(mut config: PlantConfig, base: &Path, wanted: &[String]) -> Result<Self> {
         let path = config.model_path(base);
         // Mesh files that are missing leave their geoms out (with a notice) when no body
         // needs them for its inertia: the dynamics are the file's own.
@@ -811,6 +845,7 @@ impl MujocoPlant {
         switch_off_actuators(&mut m, &arm.ids, &mut notices);
         let file = FileValues::read(&m);
         let substeps = set_timing(&mut m, &config)?;
+        config.perturbation = expand_perturbation(&m, &table, &arm, &config.perturbation)?;
         let p = &config.perturbation;
         perturb_bodies(&mut m, &p.bodies)?;
         let mut from_model = model_limits(&m, &arm.ids);

@@ -8,6 +8,7 @@ use mujoco_rs::prelude::*;
 use super::mujoco::{body_inertia_matrix, MujocoPlant};
 use super::Plant;
 use crate::config::controller::{DerivedBody, DerivedJoint, DerivedRecord};
+use crate::config::plant::Names;
 use crate::config::uncertainty::{BodyUncertainty, JointUncertainty, UncertaintyConfig};
 use crate::dynamics::{ChainModel, GRAVITY};
 use crate::error::{Error, Result};
@@ -168,6 +169,7 @@ pub fn table_from_points(
         if ms != [1.0, 1.0] || is != [1.0, 1.0] {
             u.bodies.push(BodyUncertainty {
                 body: b.name.clone(),
+                bodies: Vec::new(),
                 mass_scale: Some(ms),
                 inertia_scale: Some(is),
             });
@@ -176,6 +178,7 @@ pub fn table_from_points(
     for (j, name) in plant.joint_names().iter().enumerate() {
         u.joints.push(JointUncertainty {
             joint: name.clone(),
+            joints: Vec::new(),
             damping: Some(hull(points, |p| p.damping[j])),
             armature: Some(hull(points, |p| p.armature[j])),
             frictionloss: Some(hull(points, |p| p.frictionloss[j])),
@@ -226,6 +229,31 @@ fn joint_index(name: &str, plant: &MujocoPlant, chain: &ChainModel) -> Option<us
         .iter()
         .position(|j| j == name)
         .or_else(|| chain.bodies.iter().position(|b| b.joint == name))
+}
+
+/// The table with `"*"` and lists expanded: `body = "*"` is every body of the nominal chain,
+/// `joint = "*"` every controlled joint; joints may be listed by plant or nominal name.
+pub fn expand_table(
+    u: &UncertaintyConfig,
+    plant: &MujocoPlant,
+    chain: &ChainModel,
+) -> Result<UncertaintyConfig> {
+    let bodies: Vec<String> = chain.bodies.iter().map(|b| b.name.clone()).collect();
+    let joints = plant.joint_names().to_vec();
+    let body_known = |n: &str| bodies.iter().any(|b| b == n);
+    let joint_known = |n: &str| joint_index(n, plant, chain).is_some();
+    u.expanded(
+        &Names {
+            every: &bodies,
+            known: &body_known,
+            offer: &bodies,
+        },
+        &Names {
+            every: &joints,
+            known: &joint_known,
+            offer: &joints,
+        },
+    )
 }
 
 /// The bound's ranges from a declared `[uncertainty]` table: every value checked (messages
