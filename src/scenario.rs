@@ -189,6 +189,12 @@ impl ScenarioConfig {
             config.uncertainty = Some(table.clone());
             crate::plant::uncertainty::record_derived(&mut config, rec);
         }
+        if let Some(l) = config.learning.as_mut() {
+            // Bounds given as factors of the start gains are recorded as numbers.
+            if let Some((_, c)) = controllers.iter().find(|(name, _)| *name == l.controller) {
+                l.absolute_bounds(&c.gains().to_flat());
+            }
+        }
         config.arm.joints = plant.joint_names().to_vec();
         config.arm.pairing = pairing.rows.clone();
         Ok(Scenario {

@@ -25,8 +25,8 @@ fn short(scheme: LearnScheme, iterations: u64) -> (ScenarioConfig, std::path::Pa
     l.iterations = iterations;
     l.scheme = Some(scheme);
     if matches!(scheme, LearnScheme::Cmaes | LearnScheme::Bo) {
-        l.min = Some(std::mem::take(&mut l.es.min));
-        l.max = Some(std::mem::take(&mut l.es.max));
+        l.min = Some(std::mem::take(&mut l.es.min).into());
+        l.max = Some(std::mem::take(&mut l.es.max).into());
         l.es = Default::default();
     }
     (cfg, dir)

@@ -53,11 +53,13 @@ pub struct LearningConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scheme: Option<LearnScheme>,
     /// The box of the gains, flat kp1, kd1, kp2, kd2, ... (or `[learning.es] min`, `max`;
-    /// default: a tenth to ten times the start gains).
+    /// default: a tenth to ten times the start gains). Each entry is a number or a factor of
+    /// the start gain (`"x0.1"`); one factor (`min = "x0.1"`) is for every gain. The resolved
+    /// scenario records the absolute numbers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub min: Option<Vec<f64>>,
+    pub min: Option<GainBounds>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max: Option<Vec<f64>>,
+    pub max: Option<GainBounds>,
     /// CMA-ES settings (`scheme = "cmaes"` only; defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cmaes: Option<CmaesConfig>,
@@ -67,6 +69,76 @@ pub struct LearningConfig {
     /// Extremum-seeking and SPSA settings.
     #[serde(default, skip_serializing_if = "EsConfig::is_unset")]
     pub es: EsConfig,
+}
+
+/// One bound of `[learning] min` or `max`: an absolute gain or a factor of the start gain.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GainBound {
+    Value(f64),
+    /// `"xF"`: F times the start gain (F a finite number > 0).
+    Factor(String),
+}
+
+/// `[learning] min` or `max`: one factor for every gain, or one bound per gain.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GainBounds {
+    All(String),
+    Each(Vec<GainBound>),
+}
+
+impl From<Vec<f64>> for GainBounds {
+    fn from(v: Vec<f64>) -> Self {
+        GainBounds::Each(v.into_iter().map(GainBound::Value).collect())
+    }
+}
+
+/// The factor of `"xF"`, refused unless F is a finite number > 0.
+fn factor(key: &str, s: &str) -> Result<f64> {
+    let f = s
+        .trim()
+        .strip_prefix('x')
+        .and_then(|f| f.trim().parse::<f64>().ok());
+    match f {
+        Some(f) if f.is_finite() && f > 0.0 => Ok(f),
+        _ => Err(validate::config(format!(
+            "{key} = \"{}\": a bound is a number or a factor of the start gain such as \"x0.1\" (x, then a number > 0)",
+            crate::fsguard::clip(s, 40)
+        ))),
+    }
+}
+
+impl GainBounds {
+    /// The absolute bounds for the start gains `nominal`; `key` names the list in messages.
+    /// The list's length is checked by the box.
+    pub fn values(&self, key: &str, nominal: &[f64]) -> Result<Vec<f64>> {
+        match self {
+            GainBounds::All(s) => {
+                let f = factor(key, s)?;
+                Ok(nominal.iter().map(|k| k * f).collect())
+            }
+            GainBounds::Each(v) => v
+                .iter()
+                .enumerate()
+                .map(|(i, b)| match b {
+                    GainBound::Value(x) => Ok(*x),
+                    GainBound::Factor(s) => {
+                        let k = nominal.get(i).copied().unwrap_or(f64::NAN);
+                        Ok(k * factor(&format!("{key}[{i}]"), s)?)
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// Whether any bound is a factor of the start gain.
+    pub fn is_relative(&self) -> bool {
+        match self {
+            GainBounds::All(_) => true,
+            GainBounds::Each(v) => v.iter().any(|b| matches!(b, GainBound::Factor(_))),
+        }
+    }
 }
 
 /// The tuner of `[learning]` (docs/tuners.md).
@@ -373,6 +445,22 @@ impl LearningConfig {
         Ok(scheme)
     }
 
+    /// `[learning] min` and `max` with every factor of the start gains `nominal` replaced by
+    /// its absolute value, for the resolved scenario; unchanged when the bounds are numbers
+    /// or wrong (the box's checks report them).
+    pub fn absolute_bounds(&mut self, nominal: &[f64]) {
+        for (key, b) in [
+            ("learning.min", &mut self.min),
+            ("learning.max", &mut self.max),
+        ] {
+            if let Some(v) = b.as_ref().filter(|v| v.is_relative()) {
+                if let Ok(x) = v.values(key, nominal) {
+                    *b = Some(x.into());
+                }
+            }
+        }
+    }
+
     /// The box `[min, max]` of the gains, checked: one entry per gain, finite, `0 < min <
     /// max`, the start gains inside. Given as `[learning] min, max` or `[learning.es] min,
     /// max`; neither: a tenth to ten times the start gains.
@@ -386,7 +474,11 @@ impl LearningConfig {
                     nominal.iter().map(|k| k / 10.0).collect(),
                     nominal.iter().map(|k| k * 10.0).collect(),
                 ),
-                (Some(a), Some(b)) if !es_box => ("learning", a.clone(), b.clone()),
+                (Some(a), Some(b)) if !es_box => (
+                    "learning",
+                    a.values("learning.min", nominal)?,
+                    b.values("learning.max", nominal)?,
+                ),
                 (Some(_), Some(_)) => return Err(validate::config(
                     "learning.min, max and learning.es.min, max: the box is given twice; keep one",
                 )),
@@ -902,4 +994,47 @@ impl EsConfig {
 
 fn default_separation() -> f64 {
     0.05
+}
+
+#[cfg(test)]
+mod bound_tests {
+    use super::*;
+
+    fn learning(min: &str, max: &str) -> LearningConfig {
+        let text = format!(
+            "controller = \"PDR\"\niterations = 1\nc1 = [1.0]\nc2 = [1.0]\nmin = {min}\nmax = {max}\n"
+        );
+        toml::from_str(&text).unwrap()
+    }
+
+    #[test]
+    fn bounds_may_be_factors_of_the_start_gains() {
+        let names: Vec<String> = ["kp1", "kd1"].map(String::from).to_vec();
+        let nominal = [10.0, 4.0];
+        let l = learning("\"x0.1\"", "[\"x10\", 100.0]");
+        let (lo, hi) = l.gain_box(&nominal, &names).unwrap();
+        assert_eq!(lo, [1.0, 0.4]);
+        assert_eq!(hi, [100.0, 100.0]);
+        // The resolved scenario records the numbers.
+        let mut r = l.clone();
+        r.absolute_bounds(&nominal);
+        assert_eq!(r.min, Some(vec![1.0, 0.4].into()));
+        assert_eq!(r.max, Some(vec![100.0, 100.0].into()));
+        assert_eq!(r.gain_box(&nominal, &names).unwrap(), (lo, hi));
+        for (min, needle) in [
+            (
+                "\"0.1\"",
+                "learning.min = \"0.1\": a bound is a number or a factor",
+            ),
+            ("[\"x0.1\", \"x-2\"]", "learning.min[1] = \"x-2\""),
+            ("[\"x0\", 1.0]", "learning.min[0] = \"x0\""),
+            ("\"x2\"", "the start gain kp1 = 10 lies outside"),
+        ] {
+            let e = learning(min, "\"x10\"")
+                .gain_box(&nominal, &names)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{e}");
+        }
+    }
 }

@@ -305,8 +305,8 @@ fn variant(arm: &Arm, scheme: LearnScheme, seed: u64, budget: u64) -> Result<Lea
         LearnScheme::Cmaes | LearnScheme::Bo => {
             let penalty = base.es.divergence_penalty;
             l.es = EsConfig::default();
-            l.min = Some(arm.lo.clone());
-            l.max = Some(arm.hi.clone());
+            l.min = Some(arm.lo.clone().into());
+            l.max = Some(arm.hi.clone().into());
             if scheme == LearnScheme::Cmaes {
                 l.cmaes = Some(CmaesConfig {
                     seed: Some(seed),
