@@ -92,6 +92,7 @@ pub fn baselines(
     let rule = GainRule {
         bandwidth: w,
         damping_ratio: z,
+        inertia_floor: None,
     };
     let pdr =
         |name: &str, kp: Vec<f64>, kd: Vec<f64>, gains: Option<GainRule>| ControllerConfig::Pdr {

@@ -129,6 +129,9 @@ pub struct Scenario {
     pub derived: Option<DerivedRecord>,
     pub options: RunOptions,
     pub ss_window: f64,
+    /// Warnings about how the scenario was read (a bandwidth rule's light joints), printed on
+    /// stderr when it is loaded and kept in the run's inventory notices.
+    pub notes: Vec<String>,
 }
 
 /// The result of one controller's run.
@@ -178,6 +181,12 @@ impl ScenarioConfig {
         let uncertainty = self.declared_uncertainty(dir, &plant, &chain)?;
         let record = uncertainty.as_ref().map(|(_, r)| r);
         let (controllers, declared) = self.build_controllers(&nominal, dir, &q0, &chain, record)?;
+        let notes: Vec<String> = self
+            .controllers
+            .iter()
+            .enumerate()
+            .flat_map(|(i, c)| c.rule_notes(&format!("controllers[{i}]"), nominal.as_ref(), &q0))
+            .collect();
         let mut config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
         for (c, d) in config.controllers.iter_mut().zip(declared) {
             // The gains a bandwidth rule gave, beside the rule; PDRF keeps its absolute path.
@@ -214,6 +223,7 @@ impl ScenarioConfig {
                 angle_limit,
             },
             ss_window,
+            notes,
         })
     }
 

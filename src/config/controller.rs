@@ -108,6 +108,21 @@ pub struct BoundConfig {
 pub struct GainRule {
     pub bandwidth: f64,
     pub damping_ratio: f64,
+    /// The least inertia a joint is given by the rule (PD, PDR): a stand-in for the motor's
+    /// reflected inertia that a model file without armature lacks. Absent: none (a joint far
+    /// lighter than the rest is warned about).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia_floor: Option<InertiaFloor>,
+}
+
+/// `gains.inertia_floor`: the rule uses `max(H_ii(q0), floor)` for each joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
+pub enum InertiaFloor {
+    /// `{ fraction = f }`: f (0 < f <= 1) times the largest diagonal entry of H(q0).
+    Fraction(f64),
+    /// `{ inertia = x }`: x kg m^2 (kg on a slide joint), e.g. a motor's reflected inertia.
+    Inertia(f64),
 }
 
 /// The `bound` key of a PDR / PDRF controller: coefficients `{ d0, d1, d2 }`, or

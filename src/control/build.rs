@@ -8,7 +8,7 @@ use super::bound::{DerivedBound, RobustBound};
 use super::laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 use super::{check_positive_vec, Controller, FeedbackGains};
 use crate::config::controller::{
-    BoundSpec, ControllerConfig, DerivedRecord, GainRule, PerJoint, WhichGains,
+    BoundSpec, ControllerConfig, DerivedRecord, GainRule, InertiaFloor, PerJoint, WhichGains,
 };
 use crate::config::learning::GainsFile;
 use crate::dynamics::ChainModel;
@@ -131,25 +131,133 @@ pub fn rule_gains(
             validate::show(z)
         )));
     }
-    let n = nominal.dof();
-    let m: Vec<f64> = if inertia_scaled {
-        let h = nominal.mass_matrix(&nalgebra::DVector::from_column_slice(q0));
-        (0..n).map(|i| h[(i, i)]).collect()
+    let m = if inertia_scaled {
+        rule_inertias(key, rule, nominal, q0)?.1
     } else {
-        vec![1.0; n]
+        if rule.inertia_floor.is_some() {
+            return Err(Error::Config(format!(
+                "{key}.gains.inertia_floor: computed torque multiplies its feedback by H itself; \
+                 the floor is for pd and pdr"
+            )));
+        }
+        vec![1.0; nominal.dof()]
     };
-    if let Some(i) = m.iter().position(|&mi| !(mi.is_finite() && mi > 0.0)) {
-        return Err(Error::Config(format!(
-            "{key}.gains: joint {} sees an inertia of {} at the start pose; a bandwidth rule \
-             needs a positive one (give kp and kd)",
-            i + 1,
-            validate::show(m[i])
-        )));
-    }
     Ok(FeedbackGains {
         kp: m.iter().map(|mi| mi * w * w).collect(),
         kd: m.iter().map(|mi| 2.0 * z * mi * w).collect(),
     })
+}
+
+/// A joint whose inertia is below this fraction of the largest diagonal entry of H, with no
+/// floor, is warned about: its stiffness from the rule is too small to hold it against
+/// gravity and friction errors.
+pub const LIGHT_JOINT_FRACTION: f64 = 0.01;
+
+/// The inertia each joint sees at `q0` (`H_ii`, checked positive) and the one the rule uses
+/// (raised to `rule.inertia_floor`, checked).
+fn rule_inertias(
+    key: &str,
+    rule: &GainRule,
+    nominal: &dyn Dynamics,
+    q0: &[f64],
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let n = nominal.dof();
+    let h = nominal.mass_matrix(&nalgebra::DVector::from_column_slice(q0));
+    let raw: Vec<f64> = (0..n).map(|i| h[(i, i)]).collect();
+    if let Some(i) = raw.iter().position(|&mi| !(mi.is_finite() && mi > 0.0)) {
+        return Err(Error::Config(format!(
+            "{key}.gains: joint {} sees an inertia of {} at the start pose; a bandwidth rule \
+             needs a positive one (give kp and kd)",
+            i + 1,
+            validate::show(raw[i])
+        )));
+    }
+    let largest = raw.iter().fold(0.0f64, |a, &b| a.max(b));
+    let floor = match rule.inertia_floor {
+        None => 0.0,
+        Some(InertiaFloor::Fraction(f)) if f.is_finite() && f > 0.0 && f <= 1.0 => f * largest,
+        Some(InertiaFloor::Inertia(x)) if x.is_finite() && x > 0.0 && x <= 1e6 => x,
+        Some(InertiaFloor::Fraction(f)) => {
+            return Err(Error::Config(format!(
+                "{key}.gains.inertia_floor.fraction = {}: must be a number > 0 and <= 1",
+                validate::show(f)
+            )))
+        }
+        Some(InertiaFloor::Inertia(x)) => {
+            return Err(Error::Config(format!(
+                "{key}.gains.inertia_floor.inertia = {}: must be a number > 0 and <= 1e6 kg m^2",
+                validate::show(x)
+            )))
+        }
+    };
+    let used = raw.iter().map(|&mi| mi.max(floor)).collect();
+    Ok((raw, used))
+}
+
+/// What a bandwidth rule did to each joint worth a word (stderr and the run's notes): a
+/// joint raised to the inertia floor, or, with no floor, a joint lighter than
+/// [`LIGHT_JOINT_FRACTION`] of the heaviest, whose stiffness is then tiny. `key` names the
+/// controller; `names` are the joint names.
+pub fn rule_notes(
+    key: &str,
+    rule: &GainRule,
+    nominal: &dyn Dynamics,
+    q0: &[f64],
+    names: &[String],
+) -> Vec<String> {
+    let Ok((raw, used)) = rule_inertias(key, rule, nominal, q0) else {
+        return Vec::new();
+    };
+    let largest = raw.iter().fold(0.0f64, |a, &b| a.max(b));
+    let w2 = rule.bandwidth * rule.bandwidth;
+    let joint = |i: usize| {
+        names
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| format!("joint {}", i + 1))
+    };
+    let each = |pick: &dyn Fn(usize) -> bool, show: &dyn Fn(usize) -> String| -> Vec<String> {
+        (0..raw.len()).filter(|&i| pick(i)).map(show).collect()
+    };
+    let raised = each(&|i| used[i] > raw[i], &|i| {
+        format!("{} {:.3e} -> kp {:.4}", joint(i), raw[i], used[i] * w2)
+    });
+    let light = each(
+        &|i| rule.inertia_floor.is_none() && raw[i] < LIGHT_JOINT_FRACTION * largest,
+        &|i| {
+            format!(
+                "{} {:.3e} kg m^2 -> kp {:.4}",
+                joint(i),
+                raw[i],
+                raw[i] * w2
+            )
+        },
+    );
+    let mut out = Vec::new();
+    if !raised.is_empty() {
+        out.push(format!(
+            "{key}.gains: {} joint(s) raised to the inertia floor {:.3e} kg m^2: {}",
+            raised.len(),
+            used.iter()
+                .zip(&raw)
+                .find(|(u, r)| u > r)
+                .map_or(0.0, |(u, _)| *u),
+            raised.join(", ")
+        ));
+    }
+    if !light.is_empty() {
+        out.push(format!(
+            "{key}.gains: {} joint(s) see less than {} % of the largest inertia ({:.3e} kg m^2) \
+             at the start pose, so the rule makes them too soft to hold: {}; the model file may \
+             lack the motors' armature: add gains.inertia_floor = {{ fraction = 0.05 }} or \
+             {{ inertia = X }} (docs/control.md#gains-from-a-bandwidth)",
+            light.len(),
+            100.0 * LIGHT_JOINT_FRACTION,
+            largest,
+            light.join(", ")
+        ));
+    }
+    out
 }
 
 /// `kp`/`kd` given, or a rule, not both and not neither.
@@ -209,6 +317,21 @@ impl ControllerConfig {
             *kd = g.kd;
         }
         Ok(out)
+    }
+
+    /// The notes of its bandwidth rule ([`rule_notes`]); none for numbers or computed torque.
+    pub fn rule_notes(&self, key: &str, nominal: &dyn Dynamics, q0: &[f64]) -> Vec<String> {
+        match self {
+            ControllerConfig::Pd { gains: Some(r), .. }
+            | ControllerConfig::Pdr { gains: Some(r), .. } => rule_notes(
+                &format!("{key} ({})", self.name()),
+                r,
+                nominal,
+                q0,
+                &nominal.joint_names(),
+            ),
+            _ => Vec::new(),
+        }
     }
 
     /// Checks the declaration (`key` names it in messages) and builds the controller on the
@@ -408,6 +531,7 @@ mod tests {
     const RULE: GainRule = GainRule {
         bandwidth: 8.0,
         damping_ratio: 0.7,
+        inertia_floor: None,
     };
 
     #[test]
@@ -441,6 +565,63 @@ mod tests {
     }
 
     #[test]
+    fn an_inertia_floor_raises_light_joints_and_says_so() {
+        let arm = TwoLink::new(TwoLinkParams::paper());
+        let q0 = [0.3, -0.8];
+        let h = arm.mass_matrix(&nalgebra::DVector::from_column_slice(&q0));
+        let (heavy, light) = (h[(0, 0)], h[(1, 1)]);
+        assert!(light < heavy);
+        let floored = |f: InertiaFloor| GainRule {
+            inertia_floor: Some(f),
+            ..RULE
+        };
+        // A fraction 1 gives every joint the heaviest joint's inertia.
+        let rule = floored(InertiaFloor::Fraction(1.0));
+        let c = pd(vec![], vec![], Some(rule));
+        let (kp, kd) = gains_of(&c.with_rule_gains("c", &arm, &q0).unwrap());
+        assert!((kp[1] - heavy * 64.0).abs() < 1e-12 * kp[1]);
+        assert!((kd[1] - 2.0 * 0.7 * heavy * 8.0).abs() < 1e-12 * kd[1]);
+        let notes = c.rule_notes("controllers[0]", &arm, &q0);
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(notes[0].contains("1 joint(s) raised"), "{}", notes[0]);
+        // An absolute floor below both inertias changes nothing and says nothing.
+        let low = pd(
+            vec![],
+            vec![],
+            Some(floored(InertiaFloor::Inertia(light / 2.0))),
+        );
+        assert_eq!(
+            gains_of(&low.with_rule_gains("c", &arm, &q0).unwrap()),
+            gains_of(
+                &pd(vec![], vec![], Some(RULE))
+                    .with_rule_gains("c", &arm, &q0)
+                    .unwrap()
+            )
+        );
+        assert!(low.rule_notes("c", &arm, &q0).is_empty());
+        // Out of range, and on computed torque, refused.
+        for (f, needle) in [
+            (InertiaFloor::Fraction(0.0), "fraction = 0"),
+            (InertiaFloor::Fraction(1.5), "fraction = 1.5"),
+            (InertiaFloor::Inertia(f64::NAN), "inertia = NaN"),
+        ] {
+            let e = pd(vec![], vec![], Some(floored(f)))
+                .with_rule_gains("c", &arm, &q0)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{e}");
+        }
+        let ct = ControllerConfig::ComputedTorque {
+            name: "CT".into(),
+            kp: vec![],
+            kd: vec![],
+            gains: Some(floored(InertiaFloor::Fraction(0.1))),
+        };
+        let e = ct.with_rule_gains("c", &arm, &q0).unwrap_err().to_string();
+        assert!(e.contains("the floor is for pd and pdr"), "{e}");
+    }
+
+    #[test]
     fn rules_and_numbers_are_checked() {
         let arm = TwoLink::new(TwoLinkParams::paper());
         let q0 = [0.0, 0.0];
@@ -456,6 +637,7 @@ mod tests {
             let rule = GainRule {
                 bandwidth: w,
                 damping_ratio: z,
+                inertia_floor: None,
             };
             let e = err(pd(vec![], vec![], Some(rule)));
             assert!(e.contains(needle), "{e}");

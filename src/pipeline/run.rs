@@ -21,7 +21,11 @@ pub struct RunOutput {
 
 /// Loads and builds a scenario file, with the file named in errors.
 pub fn load_scenario(path: &Path) -> Result<Scenario> {
-    Scenario::from_file(path).context("loading the scenario")
+    let sc = Scenario::from_file(path).context("loading the scenario")?;
+    for n in &sc.notes {
+        eprintln!("warning: {n}");
+    }
+    Ok(sc)
 }
 
 /// Runs a built scenario and writes its outputs under `prefix` in the staging folder:
@@ -30,7 +34,8 @@ pub fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<Run
     if sc.pairing.renamed() || sc.pairing.rows.iter().any(|r| !r.controlled) {
         eprint!("joint pairing:\n{}", sc.pairing.table());
     }
-    let inv = inventory(&sc.chain, &sc.plant);
+    let mut inv = inventory(&sc.chain, &sc.plant);
+    inv.notices.extend(sc.notes.iter().cloned());
     print!("{inv}");
     let runs = sc.run_all().context("running the scenario")?;
     write_runs(&sc, &runs, &inv, staging, prefix)?;
@@ -114,7 +119,8 @@ pub fn inventory_of(scenario: &Path, out: Option<&Path>, force: bool) -> Result<
             .into());
         }
     }
-    let inv = inventory(&sc.chain, &sc.plant);
+    let mut inv = inventory(&sc.chain, &sc.plant);
+    inv.notices.extend(sc.notes.iter().cloned());
     print!("{inv}");
     if let Some(out) = out {
         let text = serde_json::to_string_pretty(&inv)? + "\n";
