@@ -559,6 +559,16 @@ pub enum Stopped {
     Budget,
 }
 
+impl Stopped {
+    /// The name written in files (`converged`, `budget`), printed the same way.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stopped::Converged => "converged",
+            Stopped::Budget => "budget",
+        }
+    }
+}
+
 /// Where a final gain sits relative to its bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -566,6 +576,17 @@ pub enum BoundSide {
     Inside,
     Lower,
     Upper,
+}
+
+impl BoundSide {
+    /// The name written in files (`inside`, `lower`, `upper`), printed the same way.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoundSide::Inside => "inside",
+            BoundSide::Lower => "lower",
+            BoundSide::Upper => "upper",
+        }
+    }
 }
 
 /// A final gain and its place in the box `[min, max]`: `fraction` =

@@ -168,8 +168,8 @@ pub fn print_learning(l: &Learner) {
     );
     let rule = l.stop_rule();
     println!(
-        "stopped = {:?}, converged = {} (moving median over {} iterations, rel_tol {}{})",
-        l.stopped(),
+        "stopped = {}, converged = {} (moving median over {} iterations, rel_tol {}{})",
+        l.stopped().name(),
         l.converged(),
         rule.window,
         rule.rel_tol,
@@ -182,7 +182,7 @@ pub fn print_learning(l: &Learner) {
     let pos: Vec<String> = l
         .positions()
         .iter()
-        .map(|p| format!("{} {:?} ({:.3} of the box)", p.gain, p.at, p.fraction))
+        .map(|p| format!("{} {} ({:.3} of the box)", p.gain, p.at.name(), p.fraction))
         .collect();
     println!("gains in their bounds (log space): {}", pos.join(", "));
 }
@@ -409,13 +409,13 @@ pub fn pareto(
     let dir = staging.commit()?;
     for p in &points {
         println!(
-            "rho = {}: tracking Q {:.5}, effort {:.1} N^2 m^2 s, {} of {} gains inside their bounds, stopped = {:?}",
+            "rho = {}: tracking Q {:.5}, effort {:.1} N^2 m^2 s, {} of {} gains inside their bounds, stopped = {}",
             p.rho,
             p.tracking,
             p.effort,
             p.inside,
             2 * p.gains.kp.len(),
-            p.stopped
+            p.stopped.name()
         );
     }
     println!("wrote {}", dir.display());
