@@ -720,3 +720,190 @@ fn the_base_scenario_of_the_suite_is_valid() {
     let r = run_in(dir.path(), &["run", "s.toml", "--out", "res"]);
     assert_eq!(r.code, 0, "{}", r.stderr);
 }
+
+/// `[learning]` with the box as factors of the start gains (`min`, `max` set to the
+/// arguments) instead of `[learning.es] min, max`.
+fn learn_with_box(min: &str, max: &str) -> String {
+    let t = learn_text();
+    let es = t.find("\nmin = [").expect("paper_learn.toml has an es box");
+    let end = t[es + 1..].find("\nmax = [").map(|i| es + 1 + i).unwrap();
+    let end = end + 1 + t[end + 1..].find('\n').unwrap();
+    let t = format!("{}{}", &t[..es], &t[end..]);
+    t.replacen(
+        "[learning]\n",
+        &format!("[learning]\nmin = {min}\nmax = {max}\n"),
+        1,
+    )
+}
+
+/// Wildcards and lists of bodies and joints, factor bounds of learning and the inertia
+/// floor of a bandwidth rule (real arms without friction).
+fn real_arms_cases() -> Vec<Case> {
+    let rule = |floor: &str| {
+        edit(
+            "kp = [10.0, 10.0]\nkd = [5.0, 5.0]\n[[controllers]]\nname = \"PDR\"",
+            &format!(
+                "gains = {{ bandwidth = 5.0, damping_ratio = 1.0, inertia_floor = {floor} }}\n[[controllers]]\nname = \"PDR\""
+            ),
+        )
+    };
+    vec![
+        scenario_case(
+            "a wildcard body and an explicit one",
+            edit("body = \"link2\"\nmass_scale = 1.3", "body = \"*\"\nmass_scale = 1.1\n[[plant.perturbation.bodies]]\nbody = \"link2\"\nmass_scale = 1.3"),
+            "plant.perturbation.bodies[1]: body 'link2' is also covered by plant.perturbation.bodies[0]",
+        ),
+        scenario_case(
+            "body and bodies together",
+            edit("body = \"link2\"", "body = \"link2\"\nbodies = [\"link1\"]"),
+            "plant.perturbation.bodies[0]: give body or bodies, not both",
+        ),
+        scenario_case(
+            "an unknown body in a list",
+            edit("body = \"link2\"", "bodies = [\"link2\", \"link9\"]"),
+            "plant.perturbation.bodies[0].bodies[1] = 'link9': no such body",
+        ),
+        scenario_case(
+            "a joint listed twice",
+            edit("joint = \"joint1\"\ndamping = 0.4", "joints = [\"joint1\", \"joint1\"]\ndamping = 0.4"),
+            "plant.perturbation.joints[0].joints[1] = 'joint1' is listed twice",
+        ),
+        scenario_case(
+            "a perturbation entry naming nothing",
+            edit("joint = \"joint1\"\ndamping = 0.4", "damping = 0.4"),
+            "plant.perturbation.joints[0]: give joint",
+        ),
+        scenario_case(
+            "an uncertainty wildcard and an explicit joint",
+            edit(
+                "[reference]",
+                "[[uncertainty.joints]]\njoint = \"*\"\ndamping = [0.1, 0.5]\n[[uncertainty.joints]]\njoint = \"joint2\"\ndamping = [0.1, 0.9]\n[reference]",
+            ),
+            "uncertainty.joints[1]: joint 'joint2' is also covered by uncertainty.joints[0]",
+        ),
+        scenario_case("an inertia floor fraction of 0", rule("{ fraction = 0.0 }"), "gains.inertia_floor.fraction = 0"),
+        scenario_case("an infinite inertia floor", rule("{ inertia = inf }"), "gains.inertia_floor.inertia = inf"),
+        scenario_case("an unknown inertia floor", rule("\"armature\""), "unknown variant `armature`"),
+        scenario_case(
+            "an inertia floor on computed torque",
+            edit(
+                "[[controllers]]\nname = \"PD\"",
+                "[[controllers]]\nname = \"CT\"\ntype = \"computed_torque\"\ngains = { bandwidth = 5.0, damping_ratio = 1.0, inertia_floor = { fraction = 0.1 } }\n[[controllers]]\nname = \"PD\"",
+            ),
+            "the floor is for pd and pdr",
+        ),
+        Case {
+            what: "a learning bound that is not a factor",
+            files: vec![("l.toml", learn_with_box("\"0.1x\"", "\"x10\""))],
+            args: args(&["learn", "l.toml", "--out", "res"]),
+            needle: "learning.min = \"0.1x\": a bound is a number or a factor of the start gain".into(),
+        },
+        Case {
+            what: "a negative learning factor",
+            files: vec![("l.toml", learn_with_box("\"x0.1\"", "[\"x10\", \"x-1\", 100.0, 50.0]"))],
+            args: args(&["learn", "l.toml", "--out", "res"]),
+            needle: "learning.max[1] = \"x-1\"".into(),
+        },
+        Case {
+            what: "a factor box that leaves out the start gains",
+            files: vec![("l.toml", learn_with_box("\"x2\"", "\"x10\""))],
+            args: args(&["learn", "l.toml", "--out", "res"]),
+            needle: "lies outside [min, max]".into(),
+        },
+    ]
+}
+
+#[test]
+fn real_arms_keys_fail_cleanly() {
+    let cases = real_arms_cases();
+    let mut failures = Vec::new();
+    for c in &cases {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, text) in &c.files {
+            std::fs::write(dir.path().join(name), text).unwrap();
+        }
+        let before = entries(dir.path());
+        let a: Vec<&str> = c.args.iter().map(String::as_str).collect();
+        let r = run_in(dir.path(), &a);
+        let after = entries(dir.path());
+        if let Err(why) = check(c, &r, &before, &after) {
+            failures.push(format!("{}: {why}", c.what));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn real_arms_wildcards_expand_in_the_resolved_scenario() {
+    // `*` is every body of a controlled joint; a list names joints; the resolved scenario
+    // records one entry per name, and it reruns.
+    let text = edit("body = \"link2\"", "body = \"*\"").replacen(
+        "joint = \"joint1\"\ndamping",
+        "joints = [\"joint1\", \"joint2\"]\ndamping",
+        1,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), text).unwrap();
+    let r = run_in(dir.path(), &["run", "s.toml", "--out", "res"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let resolved = std::fs::read_to_string(dir.path().join("res/scenario.resolved.toml")).unwrap();
+    let v: toml::Value = toml::from_str(&resolved).unwrap();
+    let p = &v["plant"]["perturbation"];
+    let names = |k: &str, f: &str| -> Vec<String> {
+        p[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e[f].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(names("bodies", "body"), ["link1", "link2"]);
+    assert_eq!(names("joints", "joint"), ["joint1", "joint2"]);
+    assert!(p["bodies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|b| b["mass_scale"].as_float() == Some(1.3)));
+    assert!(p["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|j| j["damping"].as_float() == Some(0.4)));
+    assert!(!resolved.contains("\"*\""));
+    std::fs::write(dir.path().join("again.toml"), &resolved).unwrap();
+    let r = run_in(dir.path(), &["run", "again.toml", "--out", "res2"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+}
+
+#[test]
+fn real_arms_factor_bounds_are_recorded_as_numbers() {
+    // Start gains Kp = (10, 10), Kd = (5, 5) (paper_learn.toml).
+    let dir = tempfile::tempdir().unwrap();
+    let text = learn_with_box("\"x0.1\"", "[\"x200\", 200.0, \"x50\", \"x10\"]");
+    std::fs::write(dir.path().join("l.toml"), text).unwrap();
+    let r = run_in(dir.path(), &["learn", "l.toml", "--out", "res"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    // Printed as the files write it.
+    assert!(r.stdout.contains("stopped = budget"), "{}", r.stdout);
+    assert!(r.stdout.contains("kp1 inside"), "{}", r.stdout);
+    let resolved = std::fs::read_to_string(dir.path().join("res/scenario.resolved.toml")).unwrap();
+    let v: toml::Value = toml::from_str(&resolved).unwrap();
+    let nums = |k: &str| -> Vec<f64> {
+        v["learning"][k]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_float().unwrap())
+            .collect()
+    };
+    assert_eq!(nums("min"), [1.0, 0.5, 1.0, 0.5]);
+    assert_eq!(nums("max"), [2000.0, 200.0, 500.0, 50.0]);
+    let gains = std::fs::read_to_string(dir.path().join("res/gains.toml")).unwrap();
+    let g: toml::Value = toml::from_str(&gains).unwrap();
+    let maxes: Vec<f64> = g["position"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["max"].as_float().unwrap())
+        .collect();
+    assert_eq!(maxes, [2000.0, 200.0, 500.0, 50.0]);
+}

@@ -448,3 +448,148 @@ fn the_readme_scenario_runs() {
     let metrics = std::fs::read_to_string(dir.path().join("res/metrics.json")).unwrap();
     assert!(metrics.contains("\"PDR\""), "{metrics}");
 }
+
+/// The file patterns the README's list of what `run` writes names (NAME a controller, J a
+/// joint).
+fn readme_run_outputs() -> Vec<String> {
+    let readme = std::fs::read_to_string(root("README.md")).unwrap();
+    let start = readme
+        .find("What `cobot-track run SCENARIO --out DIR` writes")
+        .expect("the README lists what run writes");
+    let mut out = Vec::new();
+    let list = readme[start..].find("\n- ").expect("a list follows") + start + 1;
+    for line in readme[list..].lines() {
+        if line.trim().is_empty() {
+            break;
+        }
+        if let Some(item) = line.strip_prefix("- ") {
+            let names = item.split(": ").next().unwrap();
+            out.extend(names.split('`').skip(1).step_by(2).map(String::from));
+        }
+    }
+    out
+}
+
+#[test]
+fn the_readme_lists_every_file_run_writes_real_arms() {
+    let listed = readme_run_outputs();
+    assert!(listed.len() >= 10, "{listed:?}");
+    let cwd = tempfile::tempdir().unwrap();
+    let r = run_in(
+        cwd.path(),
+        &["run", &paper("paper_sine.toml"), "--out", "res"],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let out = cwd.path().join("res");
+    let mut files = Vec::new();
+    for dir in [out.clone(), out.join("figures")] {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_file() {
+                files.push(p.strip_prefix(&out).unwrap().display().to_string());
+            }
+        }
+    }
+    // The file names with controller names and joint numbers replaced by NAME and J.
+    let pattern = |f: &str| -> String {
+        let f = ["PDRF", "PDR", "PD", "CT"]
+            .iter()
+            .fold(f.to_string(), |f, c| {
+                f.replace(&format!("{c}.csv"), "NAME.csv")
+            });
+        f.replace("joint1", "jointJ").replace("joint2", "jointJ")
+    };
+    for f in &files {
+        assert!(
+            listed.contains(&pattern(f)),
+            "run wrote {f}, which the README does not list"
+        );
+    }
+    // Everything the README lists for a tracking run was written (step plots are for steps).
+    for l in listed.iter().filter(|l| !l.contains("step_joint")) {
+        assert!(
+            files.iter().any(|f| pattern(f) == *l),
+            "the README lists {l}, which run did not write"
+        );
+    }
+}
+
+/// The bundled 7-DOF arm without the nominal armature, tracked for 0.2 s by a PD whose gains
+/// come from a bandwidth rule (`floor`: the rule's `inertia_floor`, or none).
+fn arm7_rule(floor: &str) -> String {
+    let t = std::fs::read_to_string(root("scenarios/arm7_learn.toml")).unwrap();
+    let t = t
+        .replace("../models/", &format!("{}/", root("models").display()))
+        .replacen("duration = 3.0 ", "duration = 0.2 ", 1);
+    let nominal_armature = t.find("\narmature = [").unwrap();
+    let end = nominal_armature + 1 + t[nominal_armature + 1..].find('\n').unwrap();
+    let t = format!("{}{}", &t[..nominal_armature], &t[end..]);
+    let controllers = t.find("[[controllers]]").unwrap();
+    format!(
+        "{}[[controllers]]\nname = \"PD\"\ntype = \"pd\"\ngains = {{ bandwidth = 10.0, damping_ratio = 1.0{floor} }}\n",
+        &t[..controllers]
+    )
+}
+
+#[test]
+fn real_arms_a_gain_rule_warns_about_light_joints_and_floors_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = write_scenario(dir.path(), &arm7_rule(""));
+    let r = run_in(dir.path(), &["run", &plain, "--out", "plain"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    // One line for the three wrist joints, on stderr and in the inventory's notices.
+    let warn: Vec<&str> = r
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("warning:"))
+        .collect();
+    assert_eq!(warn.len(), 1, "{}", r.stderr);
+    assert!(
+        warn[0].contains("3 joint(s) see less than 1 % of the largest inertia"),
+        "{}",
+        warn[0]
+    );
+    for j in ["joint5", "joint6", "joint7"] {
+        assert!(warn[0].contains(j), "{}", warn[0]);
+    }
+    assert!(warn[0].contains("inertia_floor"), "{}", warn[0]);
+    let inv: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("plain/inventory.json")).unwrap(),
+    )
+    .unwrap();
+    let notes = inv["notices"].as_array().unwrap();
+    assert!(notes
+        .iter()
+        .any(|n| n.as_str() == Some(&warn[0]["warning: ".len()..])));
+
+    let floored = arm7_rule(", inertia_floor = { fraction = 0.05 }");
+    std::fs::write(dir.path().join("floored.toml"), floored).unwrap();
+    let r = run_in(dir.path(), &["run", "floored.toml", "--out", "floored"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("3 joint(s) raised to the inertia floor"),
+        "{}",
+        r.stderr
+    );
+    let kp = |dir: &str| -> Vec<f64> {
+        let t = std::fs::read_to_string(Path::new(dir).join("scenario.resolved.toml")).unwrap();
+        let v: toml::Value = toml::from_str(&t).unwrap();
+        v["controllers"][0]["kp"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_float().unwrap())
+            .collect()
+    };
+    let (a, b) = (
+        kp(&dir.path().join("plain").display().to_string()),
+        kp(&dir.path().join("floored").display().to_string()),
+    );
+    // The heavy joints keep their gains; the wrist gets 5 % of the largest inertia's.
+    let largest = a.iter().fold(0.0f64, |m, k| m.max(*k));
+    assert_eq!(a[..4], b[..4]);
+    for j in 4..7 {
+        assert!(a[j] < 0.01 * largest, "{a:?}");
+        assert!((b[j] - 0.05 * largest).abs() < 1e-9 * largest, "{b:?}");
+    }
+}

@@ -2334,6 +2334,67 @@ fn class12() -> Vec<Case> {
         name_case(300),
         name_case(252),
     ]
+    .into_iter()
+    .chain(real_arms_class12())
+    .collect()
+}
+
+/// Wildcards and lists of bodies and joints, factor bounds and inertia floors: an absurd
+/// list, an absurd factor or floor is refused before anything is written; a wildcard run
+/// writes its folder only.
+fn real_arms_class12() -> Vec<Case> {
+    let many = format!("bodies = [{}]", vec!["\"link1\""; 100_000].join(", "));
+    let many = edit("body = \"link2\"", &many);
+    let wild = edit("body = \"link2\"", "body = \"*\"");
+    let floor = rep(
+        &edit(
+            "kp = [10.0, 10.0]\nkd = [5.0, 5.0]\n[[controllers]]\nname = \"PDR\"",
+            "gains = { bandwidth = 5.0, damping_ratio = 1.0, inertia_floor = { inertia = 1e300 } }\n[[controllers]]\nname = \"PDR\"",
+        ),
+        "duration = 1.0",
+        "duration = 20.0",
+    );
+    let learn = rep(
+        &learn_text(),
+        "[learning]\n",
+        "[learning]\nmin = \"x1e400\"\nmax = \"x10\"\n",
+    );
+    let learn = rep(&learn, "\nmin = [1.0, 0.5, 1.0, 0.5]", "");
+    let learn = rep(&learn, "\nmax = [2000.0, 200.0, 500.0, 50.0]", "");
+    vec![
+        Case::new(
+            "a list of 100000 bodies is refused at the first repeat",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(move |d| put(d, "s.toml", many.as_bytes()))
+        .fails(&[&["bodies[0].bodies[1]"], &["listed twice"]])
+        .quick(3.0),
+        Case::new(
+            "an inertia floor of 1e300 is refused before simulating",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(move |d| put(d, "s.toml", floor.as_bytes()))
+        .fails(&[&["inertia_floor.inertia = 1e300"]])
+        .quick(3.0),
+        Case::new(
+            "a learning factor beyond the numbers is refused",
+            &["learn", "l.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(move |d| put(d, "l.toml", learn.as_bytes()))
+        .fails(&[&["learning.min = \"x1e400\""]])
+        .quick(3.0),
+        Case::new(
+            "a wildcard body writes the run's folder only",
+            &["run", "s.toml", "--out", "res"],
+        )
+        .in_project()
+        .prep(move |d| put(d, "s.toml", wild.as_bytes()))
+        .succeeds()
+        .outputs(&["res"]),
+    ]
 }
 
 // ---------------------------------------------------------------------------------------
