@@ -160,6 +160,9 @@ pub struct Scenario {
     pub derived: Option<DerivedRecord>,
     pub options: RunOptions,
     pub ss_window: f64,
+    /// Warnings about how the scenario was read (a bandwidth rule's light joints), printed on
+    /// stderr when it is loaded and kept in the run's inventory notices.
+    pub notes: Vec<String>,
 }
 
 /// The result of one controller's run.
@@ -209,6 +212,12 @@ impl ScenarioConfig {
         let uncertainty = self.declared_uncertainty(dir, &plant, &chain)?;
         let record = uncertainty.as_ref().map(|(_, r)| r);
         let (controllers, declared) = self.build_controllers(&nominal, dir, &q0, &chain, record)?;
+        let notes: Vec<String> = self
+            .controllers
+            .iter()
+            .enumerate()
+            .flat_map(|(i, c)| c.rule_notes(&format!("controllers[{i}]"), nominal.as_ref(), &q0))
+            .collect();
         let mut config = self.resolved(dir, &plant, angle_limit, &q0, &qd0, ss_window);
         for (c, d) in config.controllers.iter_mut().zip(declared) {
             // The gains a bandwidth rule gave, beside the rule; PDRF keeps its absolute path.
@@ -219,6 +228,12 @@ impl ScenarioConfig {
         if let Some((table, rec)) = &uncertainty {
             config.uncertainty = Some(table.clone());
             crate::plant::uncertainty::record_derived(&mut config, rec);
+        }
+        if let Some(l) = config.learning.as_mut() {
+            // Bounds given as factors of the start gains are recorded as numbers.
+            if let Some((_, c)) = controllers.iter().find(|(name, _)| *name == l.controller) {
+                l.absolute_bounds(&c.gains().to_flat());
+            }
         }
         config.arm.joints = plant.joint_names().to_vec();
         config.arm.pairing = pairing.rows.clone();
@@ -239,6 +254,7 @@ impl ScenarioConfig {
                 angle_limit,
             },
             ss_window,
+            notes,
         })
     }
 
@@ -505,6 +521,7 @@ impl ScenarioConfig {
             }
             (None, None, _) => return Ok(None),
         };
+        let table = crate::plant::uncertainty::expand_table(&table, plant, chain)?;
         let rec = crate::plant::uncertainty::record_from_table(&table, plant, chain)?;
         Ok(Some((table, rec)))
     }
@@ -582,6 +599,8 @@ impl ScenarioConfig {
         resolved.plant.timestep = Some(plant.timestep());
         resolved.plant.integrator = plant.integrator();
         resolved.plant.control_period = Some(plant.control_period());
+        // Wildcards and lists of bodies and joints, expanded as the plant applied them.
+        resolved.plant.perturbation = plant.config().perturbation.clone();
         // A keyframe stays named: it also holds the uncontrolled joints and their actuators.
         let keyframe = self.initial.as_ref().and_then(|i| i.keyframe.clone());
         resolved.initial = Some(InitialConfig {
