@@ -702,7 +702,7 @@ fn message_cases(m: &str, mjcf: &str) -> Vec<Case> {
         scenario_case(
             "gains = 5 lists the forms of gains",
             edit("type = \"pd\"\nkp = [10.0, 10.0]\nkd = [5.0, 5.0]", "type = \"pd\"\ngains = 5"),
-            "controllers[0].gains: got 5; give a rule { bandwidth, damping_ratio } (a gains file path (string) is for type = \"pdrf\")",
+            "controllers[0].gains: got 5; give a rule { bandwidth, damping_ratio, inertia_floor (optional) } (a gains file path (string) is for type = \"pdrf\")",
         ),
         scenario_case(
             "a reference offset that is neither pose nor keyframe",

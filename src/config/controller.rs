@@ -134,11 +134,13 @@ impl<'de> Deserialize<'de> for GainRule {
         struct Rule {
             bandwidth: f64,
             damping_ratio: f64,
+            #[serde(default)]
+            inertia_floor: Option<InertiaFloor>,
         }
         let v = toml::Value::deserialize(d)?;
         if !v.is_table() {
             return Err(D::Error::custom(format!(
-                "got {}; give a rule {{ bandwidth, damping_ratio }} (a gains file path (string) \
+                "got {}; give a rule {{ bandwidth, damping_ratio, inertia_floor (optional) }} (a gains file path (string) \
                  is for type = \"pdrf\")",
                 super::locate::quoted(&v)
             )));
@@ -147,6 +149,7 @@ impl<'de> Deserialize<'de> for GainRule {
         Ok(GainRule {
             bandwidth: r.bandwidth,
             damping_ratio: r.damping_ratio,
+            inertia_floor: r.inertia_floor,
         })
     }
 }
