@@ -413,3 +413,42 @@ fn a_xacro_plant_is_refused_like_a_xacro_nominal() {
     ]);
     assert_clean_failure(&r, "xacro");
 }
+
+#[test]
+fn real_arms_joints_flag_keeps_the_armature_and_damping_breakdown() {
+    // A 7-DOF arm with a gripper: --joints controls the arm, the fingers are held. The
+    // breakdown (armature, damping, gravity per controlled joint) is there all the same.
+    let r = run(&[
+        "model",
+        "--nominal",
+        "models/arm7.urdf",
+        "--plant",
+        "tests/models/arm7_gripper.xml",
+        "--joints",
+        "joint1,joint2,joint3,joint4,joint5,joint6,joint7",
+        "--q",
+        "0,0.5,0,-1.2,0,0.8,0",
+        "--qd",
+        "0.1,0,0,0,0,0,0",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+    let b = &v["breakdown"];
+    assert!(b.is_object(), "no breakdown: {}", r.stdout);
+    let damping = b["damping"]["plant"].as_array().unwrap();
+    assert_eq!(damping.len(), 7);
+    assert_eq!(damping[0].as_f64(), Some(0.8));
+    assert_eq!(b["armature"]["plant"][6].as_f64(), Some(0.01));
+    let sources = v["difference_sources"].as_array().unwrap();
+    assert!(
+        sources[0].as_str().unwrap().starts_with("armature"),
+        "{sources:?}"
+    );
+    assert!(
+        sources.iter().any(|s| s
+            .as_str()
+            .unwrap()
+            .contains("not compared on a reduced arm")),
+        "{sources:?}"
+    );
+}

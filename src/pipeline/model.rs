@@ -282,14 +282,23 @@ pub fn model(
     out["mujoco"] = json!({ "file": file.display().to_string(), "M": rows(&mm), "bias": mj.bias });
     out["max_abs_diff"] = json!(diff);
     match crate::plant::mjcf_nominal(file) {
-        // The per-source breakdown compares whole trees: only when no joint was fixed.
+        // The per-body comparison needs whole trees: only when no joint was fixed.
         Ok(plant) if whole && plant.bodies.len() == n => {
-            let (sources, breakdown) = breakdown(&m, &plant, s, &mm, &mj.bias, &bias)?;
+            let (sources, breakdown) = breakdown(&m, &plant, true, s, &mm, &mj.bias, &bias)?;
             out["difference_sources"] = json!(sources);
             out["breakdown"] = breakdown;
         }
-        // A plant the tree cannot describe (e.g. a body with two joints), or a reduced arm: H
-        // and the bias only.
+        // A reduced arm (`--joints`): armature, damping and gravity of the controlled joints,
+        // and what is left of H and the bias, without the per-body list.
+        Ok(plant) => match controlled_bodies(&plant, reference.joints()) {
+            Some(sel) => {
+                let (sources, breakdown) = breakdown(&m, &sel, false, s, &mm, &mj.bias, &bias)?;
+                out["difference_sources"] = json!(sources);
+                out["breakdown"] = breakdown;
+            }
+            None => out["difference_sources"] = json!(sources(&h, &mm, &bias, &mj.bias)),
+        },
+        // A plant the tree cannot describe (e.g. a body with two joints): H and the bias only.
         _ => out["difference_sources"] = json!(sources(&h, &mm, &bias, &mj.bias)),
     }
     Ok(out)
@@ -307,33 +316,54 @@ fn differ(a: &[f64], b: &[f64]) -> bool {
     max_abs_diff(a.iter(), b.iter()) > SAME * scale
 }
 
+/// Distance [m] and angle [rad] below which two bodies' centres of mass, joint axes and
+/// joint positions count as the same.
+const GEOM_TOL: f64 = 1e-6;
+
 /// Per moving body (matched by position in the joint order): what of its mass, centre of
-/// mass, inertia and kinematics (joint origin and axis) differs between nominal and plant.
-fn body_differences(m: &TreeModel, plant: &[TreeBody]) -> Vec<serde_json::Value> {
+/// mass, inertia and joint (axis and position, type) differs between nominal and plant, all
+/// judged in the world frame at the state's `q`. A URDF puts a link's frame at its joint, an
+/// MJCF anywhere on the body; comparing body-frame numbers would report every body of two
+/// files that describe the same arm in different conventions.
+fn body_differences(m: &TreeModel, plant: &[TreeBody], q: &[f64]) -> Vec<serde_json::Value> {
+    let Ok(p) = TreeModel::new(plant.to_vec()) else {
+        return Vec::new();
+    };
+    if p.dof() != m.dof() || q.len() != m.dof() {
+        return Vec::new();
+    }
+    let (mut da, mut db) = (m.make_data(), p.make_data());
+    tree::forward_kinematics(m, &mut da, q);
+    tree::forward_kinematics(&p, &mut db, q);
     let mut out = Vec::new();
-    for (i, (a, b)) in m.bodies().iter().zip(plant).enumerate() {
+    for (i, (a, b)) in m.bodies().iter().zip(p.bodies()).enumerate() {
+        let (ra, rb) = (da.body_rotation(i), db.body_rotation(i));
+        let (pa, pb) = (da.body_position(i), db.body_position(i));
         let mut what = serde_json::Map::new();
         if differ(&[a.mass], &[b.mass]) {
             what.insert("mass".into(), json!([a.mass, b.mass]));
         }
-        if differ(a.com.as_slice(), b.com.as_slice()) {
-            what.insert("com".into(), json!([a.com.as_slice(), b.com.as_slice()]));
+        let (ca, cb) = (pa + ra * a.com, pb + rb * b.com);
+        if (ca - cb).norm() > GEOM_TOL {
+            what.insert("com_world".into(), json!([ca.as_slice(), cb.as_slice()]));
         }
-        if differ(a.inertia.as_slice(), b.inertia.as_slice()) {
-            let d = max_abs_diff(a.inertia.iter(), b.inertia.iter());
+        let (ia, ib) = (
+            ra * a.inertia * ra.transpose(),
+            rb * b.inertia * rb.transpose(),
+        );
+        if differ(ia.as_slice(), ib.as_slice()) {
+            let d = max_abs_diff(ia.iter(), ib.iter());
             what.insert("inertia_max_abs_diff".into(), json!(d));
         }
-        let (ta, tb) = (a.origin.translation.vector, b.origin.translation.vector);
-        let (ra, rb) = (
-            a.origin.rotation.to_rotation_matrix(),
-            b.origin.rotation.to_rotation_matrix(),
-        );
-        if differ(ta.as_slice(), tb.as_slice())
-            || differ(ra.matrix().as_slice(), rb.matrix().as_slice())
-            || differ(a.axis.as_slice(), b.axis.as_slice())
-            || a.kind != b.kind
-        {
-            what.insert("kinematics".into(), json!("joint origin, axis or type"));
+        let (ua, ub) = ((ra * a.axis).normalize(), (rb * b.axis).normalize());
+        let angle = ua.angle(&ub);
+        let off = pa - pb;
+        let apart = (off - ua * off.dot(&ua)).norm();
+        if angle > GEOM_TOL || apart > GEOM_TOL || a.kind != b.kind {
+            what.insert(
+                "kinematics".into(),
+                json!({ "axis_angle_rad": angle, "axis_distance_m": apart, "same_type": a.kind == b.kind }),
+            );
         }
         if !what.is_empty() {
             what.insert("joint".into(), json!(i + 1));
@@ -344,12 +374,29 @@ fn body_differences(m: &TreeModel, plant: &[TreeBody]) -> Vec<serde_json::Value>
     out
 }
 
+/// The plant's bodies of the controlled joints `joints`, in their order (`None` when one is
+/// not found).
+fn controlled_bodies(
+    plant: &crate::plant::MjcfNominal,
+    joints: &[String],
+) -> Option<crate::plant::MjcfNominal> {
+    let bodies = joints
+        .iter()
+        .map(|j| plant.bodies.iter().find(|b| &b.joint == j).cloned())
+        .collect::<Option<Vec<_>>>()?;
+    Some(crate::plant::MjcfNominal {
+        bodies,
+        ..plant.clone()
+    })
+}
+
 /// Names each source of a nominal-vs-plant difference: armature and damping (per joint,
 /// both sides), gravity, and what is left of H and the bias once the nominal takes the
 /// plant's armature (masses, inertias, kinematics), with the bodies that differ.
 fn breakdown(
     m: &TreeModel,
     plant: &crate::plant::MjcfNominal,
+    whole: bool,
     s: &State,
     mm: &DMatrix<f64>,
     mj_bias: &[f64],
@@ -365,7 +412,11 @@ fn breakdown(
     let h2 = with_arm.mass_matrix(&DVector::from_column_slice(&s.q));
     let rest_h = max_abs_diff(mm.iter(), h2.iter());
     let rest_bias = max_abs_diff(mj_bias.iter(), bias.iter());
-    let bodies = body_differences(m, &plant.bodies);
+    let bodies = if whole {
+        body_differences(m, &plant.bodies, &s.q)
+    } else {
+        Vec::new()
+    };
     let (g_nom, g_plant) = (m.gravity_vector(), plant.gravity);
     let mut out = Vec::new();
     if differ(m.armature(), &p_arm) {
@@ -410,7 +461,13 @@ fn breakdown(
         out.push(format!(
             "masses, inertias or kinematics: with the plant's armature H still differs by {rest_h:.3e} \
              and the bias by {rest_bias:.3e}; bodies that differ: {}",
-            if names.is_empty() { "none".into() } else { names.join("; ") }
+            if !whole {
+                "not compared on a reduced arm (--joints)".into()
+            } else if names.is_empty() {
+                "none".into()
+            } else {
+                names.join("; ")
+            }
         ));
     }
     if out.is_empty() {
