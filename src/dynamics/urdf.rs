@@ -679,6 +679,36 @@ mod tests {
     const NS: &str = "<robot name=\"r\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\">";
 
     #[test]
+    fn links_and_joints_are_counted_on_the_text_against_the_caps() {
+        let p = std::path::Path::new("big.urdf");
+        let chain = |n: usize| {
+            let mut t = String::from("<robot name=\"r\"><link name=\"l0\"/>");
+            for i in 1..=n {
+                t += &format!("<link name=\"l{i}\"/><joint name=\"j{i}\" type=\"fixed\"/>");
+            }
+            // A transmission only names a joint.
+            t + "<transmission><joint name=\"j1\"/></transmission></robot>"
+        };
+        let max = crate::fsguard::MAX_JOINTS as usize;
+        assert!(super::check_urdf_counts(p, &chain(max)).is_ok());
+        let e = super::check_urdf_counts(p, &chain(max + 1))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("big.urdf") && e.contains("257 joints; at most 256"),
+            "{e}"
+        );
+        let many_links = format!(
+            "<robot name=\"r\">{}</robot>",
+            "<link name=\"x\"/>".repeat(crate::fsguard::MAX_BODIES as usize + 1)
+        );
+        let e = super::check_urdf_counts(p, &many_links)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("1025 links; at most 1024"), "{e}");
+    }
+
+    #[test]
     fn a_namespace_declaration_alone_is_no_use_of_xacro() {
         let t = format!("{NS}\n<!-- ${{x}} <xacro:macro> -->\n<link name=\"a\"/>\n</robot>");
         assert_eq!(xacro_use(&t), None);
