@@ -3918,6 +3918,15 @@ fn model_file_resume_cases() -> Vec<Case> {
             .prep(|d| put(d, "m.stl", &stl(0.02)))
             .args_from(resume_args("l.toml", "res", 2))
             .fails(&[&["m.stl"], &["changed"]]),
+        Case::new(
+            "learn --resume with the include and mesh unchanged (allowed)",
+            &[],
+        )
+        .prep(arm_project)
+        .prep(|d| learn_checkpoint(d, "l.toml", "res").map(|_| ()))
+        .args_from(resume_args("l.toml", "res", 2))
+        .succeeds()
+        .outputs(&["res", "res.checkpoint.json"]),
     ]
 }
 
