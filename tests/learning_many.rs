@@ -153,7 +153,8 @@ fn the_automatic_dither_set_is_chosen_reported_and_refused_when_too_tight() {
             .len(),
         12
     );
-    // The paper scenario's washout 0.3 (corner 0.264) would attenuate the lowest of the 12.
+    // The paper scenario's washout 0.3 (corner 0.264) would attenuate the lowest of the 12:
+    // no set of 12 can keep more than pi / 13 = 0.2417, so it is refused without a search.
     std::fs::write(
         dir.path().join("auto.toml"),
         sinusoid.replace("washout = 0.05", "washout = 0.3"),
@@ -162,7 +163,7 @@ fn the_automatic_dither_set_is_chosen_reported_and_refused_when_too_tight() {
     let r = run_in(dir.path(), &["learn", "auto.toml", "--out", "res2"]);
     assert_ne!(r.code, 0);
     assert!(
-        r.stderr.contains("only 0.1308 rad/iteration apart")
+        r.stderr.contains("more than pi / (n + 1) = 0.2417 rad/iteration apart")
             && r.stderr.contains("use scheme = \"spsa\""),
         "{}",
         r.stderr
