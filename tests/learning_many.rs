@@ -163,7 +163,8 @@ fn the_automatic_dither_set_is_chosen_reported_and_refused_when_too_tight() {
     let r = run_in(dir.path(), &["learn", "auto.toml", "--out", "res2"]);
     assert_ne!(r.code, 0);
     assert!(
-        r.stderr.contains("more than pi / (n + 1) = 0.2417 rad/iteration apart")
+        r.stderr
+            .contains("more than pi / (n + 1) = 0.2417 rad/iteration apart")
             && r.stderr.contains("use scheme = \"spsa\""),
         "{}",
         r.stderr
