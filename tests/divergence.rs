@@ -161,6 +161,13 @@ fn the_claims_on_a_diverging_run_do_not_hold_and_give_the_time() {
     }
 }
 
+/// `check dv.toml --baseline golden EXTRA..` in `d`.
+fn check(d: &Path, extra: &[&str]) -> common::Run {
+    let mut args = vec!["check", "dv.toml", "--baseline", "golden"];
+    args.extend_from_slice(extra);
+    run_in(d, &args)
+}
+
 #[test]
 fn check_fails_on_a_diverged_run_against_a_golden_that_did_not_diverge() {
     let tmp = tempfile::tempdir().unwrap();
@@ -173,17 +180,7 @@ fn check_fails_on_a_diverged_run_against_a_golden_that_did_not_diverge() {
     )
     .unwrap();
     let before = hashes(d);
-    let r = run_in(
-        d,
-        &[
-            "check",
-            "dv.toml",
-            "--baseline",
-            "golden",
-            "--junit",
-            "j.xml",
-        ],
-    );
+    let r = check(d, &["--junit", "j.xml"]);
     assert_ne!(r.code, 0, "{}", r.stdout);
     assert!(!r.stdout.contains("check passed"), "{}", r.stdout);
     let row = diverged_row(&r.stdout, "PDRF");
@@ -209,18 +206,7 @@ fn check_fails_on_a_diverged_run_also_against_a_golden_updated_from_it() {
     diverging_scenario(d);
     // The update records the diverged run, says so and ends non-zero.
     let before = hashes(d);
-    let r = run_in(
-        d,
-        &[
-            "check",
-            "dv.toml",
-            "--baseline",
-            "golden",
-            "--update",
-            "--junit",
-            "u.xml",
-        ],
-    );
+    let r = check(d, &["--update", "--junit", "u.xml"]);
     assert_ne!(r.code, 0, "{}", r.stdout);
     assert!(r.stdout.contains("updated "), "{}", r.stdout);
     assert!(
@@ -241,17 +227,7 @@ fn check_fails_on_a_diverged_run_also_against_a_golden_updated_from_it() {
     assert!(u.contains("failures=\"1\""), "{u}");
     // The same run against the golden file made from it: still a failure, with both times.
     let before = hashes(d);
-    let r = run_in(
-        d,
-        &[
-            "check",
-            "dv.toml",
-            "--baseline",
-            "golden",
-            "--junit",
-            "j.xml",
-        ],
-    );
+    let r = check(d, &["--junit", "j.xml"]);
     assert_ne!(r.code, 0, "{}", r.stdout);
     assert!(!r.stdout.contains("check passed"), "{}", r.stdout);
     let row = diverged_row(&r.stdout, "PDRF");

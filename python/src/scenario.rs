@@ -573,7 +573,7 @@ impl PyScenario {
         x0: Vec<f64>,
         lower: Vec<f64>,
         upper: Vec<f64>,
-        iterations: u64,
+        iterations: i64,
         es: Option<&Bound<'_, PyAny>>,
         names: Option<Vec<String>>,
         scheme: Option<String>,
@@ -590,6 +590,7 @@ impl PyScenario {
             }
         };
         let (es, settings) = (json(es)?, json(settings)?);
+        let iterations = crate::tune::iteration_count(py, iterations)?;
         let args = crate::tune::TuneArgs {
             factory,
             x0,

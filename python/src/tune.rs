@@ -368,13 +368,6 @@ pub fn tune_controller(
             ),
         ));
     }
-    if a.iterations == 0 {
-        return Err(raise(
-            py,
-            "ConfigError",
-            "tune(iterations=0): at least one iteration is needed".into(),
-        ));
-    }
     for i in 0..k {
         let (l, h, x) = (a.lower[i], a.upper[i], a.x0[i]);
         let msg = if !(l.is_finite() && h.is_finite() && l < h) {
@@ -441,4 +434,18 @@ pub fn tune_controller(
     res.set_item("best_cost", best_cost)?;
     res.set_item("history", history)?;
     Ok(res.into_any().unbind())
+}
+
+/// `tune(iterations=N)` as a count: 1 to the CLI's cap on learning iterations (a negative or
+/// zero count is a `ConfigError`, not Python's `OverflowError`).
+pub fn iteration_count(py: Python<'_>, n: i64) -> PyResult<u64> {
+    let max = cobot_track::fsguard::MAX_ITERATIONS;
+    match u64::try_from(n) {
+        Ok(k) if (1..=max).contains(&k) => Ok(k),
+        _ => Err(raise(
+            py,
+            "ConfigError",
+            format!("tune(iterations={n}): give 1 to {max} iterations"),
+        )),
+    }
 }

@@ -271,8 +271,9 @@ def test_every_scheme_tunes_a_python_controllers_parameters(scenarios_dir):
         for scheme in ("spsa", "cmaes", "bo"):
             with pytest.raises(ct.ConfigError, match=msg):
                 sc.tune(make, x0, lo, hi, iterations=12, scheme=scheme)
-    with pytest.raises(ct.ConfigError, match="at least one iteration"):
-        sc.tune(make, *box, iterations=0)
+    for n in (0, -3, 10**7):
+        with pytest.raises(ct.ConfigError, match=r"give 1 to 1000000 iterations"):
+            sc.tune(make, *box, iterations=n)
     with pytest.raises(ct.ConfigError, match="give a dict"):
         sc.tune(make, *box, iterations=12, scheme="bo", settings=[1, 2])
     with pytest.raises(ct.ConfigError, match="lower bound must be finite and > 0"):
