@@ -136,6 +136,9 @@ pub enum GuardError {
     #[error("output folder {} was not written by cobot-track: {reason}; remove it or choose another folder", path.display())]
     NotOurs { path: PathBuf, reason: String },
 
+    #[error("output folder {} was written by cobot-track but holds work of yours: {reason}; it is not replaced, even with --force: move those files away or choose another folder", path.display())]
+    UserEdits { path: PathBuf, reason: String },
+
     #[error("output folder {} was written by an older cobot-track whose manifest has no content hashes, so edits to its files cannot be ruled out: move it away or delete it yourself, then run again", path.display())]
     OldManifest { path: PathBuf },
 
@@ -571,7 +574,7 @@ pub fn may_replace_dir(dir: &Path) -> Result<bool, GuardError> {
         .into_iter()
         .partition(|e| m.entries.binary_search(e).is_err());
     if !foreign.is_empty() {
-        return Err(GuardError::NotOurs {
+        return Err(GuardError::UserEdits {
             path: dir.to_path_buf(),
             reason: format!(
                 "{} {} added after it wrote the folder",
@@ -596,10 +599,10 @@ pub fn may_replace_dir(dir: &Path) -> Result<bool, GuardError> {
         })
         .collect();
     if !edited.is_empty() {
-        return Err(GuardError::NotOurs {
+        return Err(GuardError::UserEdits {
             path: dir.to_path_buf(),
             reason: format!(
-                "{} {} changed after it wrote the folder (--force replaces only files it wrote, unchanged)",
+                "{} {} changed after it wrote the folder",
                 first_few(&edited),
                 were(edited.len())
             ),

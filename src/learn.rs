@@ -460,12 +460,16 @@ impl Learner {
         let baseline: Vec<f64> = ev.plants.iter().flatten().map(|s| s.effort).collect();
         let (Some(q0), Some(e0)) = (ev.tracking, ev.effort) else {
             return Err(Error::Config(format!(
-                "learning.effort_weight = {rho}: the start gains diverge, and effort is priced by their run (Q_0 / E_0)"
+                "learning.effort_weight = {}: the start gains diverge, and effort is priced by their run (Q_0 / E_0)",
+                show(rho)
             )));
         };
         if !(e0 > 0.0 && e0.is_finite() && q0.is_finite()) {
             return Err(Error::Config(format!(
-                "learning.effort_weight = {rho}: the start gains' run has effort {e0} and Q {q0}; effort is priced by Q_0 / E_0, which needs E_0 > 0"
+                "learning.effort_weight = {}: the start gains' run has effort {} and Q {}; effort is priced by Q_0 / E_0, which needs E_0 > 0",
+                show(rho),
+                show(e0),
+                show(q0)
             )));
         }
         self.price = Some(EffortPrice {

@@ -19,6 +19,45 @@
 //! present: the same PDR law and extremum-seeking tuner can then run inside a user's own
 //! control loop on a real arm.
 
+/// `println!` that never panics: with stdout closed (`cobot-track run .. | head -1`) the line
+/// is dropped and the command goes on to write its results, instead of a panic that loses
+/// the run. Every line the library prints goes through these four.
+#[macro_export]
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use ::std::io::Write as _;
+        let _ = ::std::writeln!(::std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `print!` that never panics (see [`outln!`]).
+#[macro_export]
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use ::std::io::Write as _;
+        let _ = ::std::write!(::std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `eprintln!` that never panics: a closed stderr drops notes and messages, never the run
+/// or the clean-up of its staging (see [`outln!`]).
+#[macro_export]
+macro_rules! errln {
+    ($($t:tt)*) => {{
+        use ::std::io::Write as _;
+        let _ = ::std::writeln!(::std::io::stderr(), $($t)*);
+    }};
+}
+
+/// `eprint!` that never panics (see [`errln!`]).
+#[macro_export]
+macro_rules! errp {
+    ($($t:tt)*) => {{
+        use ::std::io::Write as _;
+        let _ = ::std::write!(::std::io::stderr(), $($t)*);
+    }};
+}
+
 pub mod config;
 pub mod control;
 pub mod dynamics;

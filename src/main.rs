@@ -490,7 +490,7 @@ fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
     if let Some(file) = &a.states {
         let arm = pipeline::model::arm_flags(&a.joints, &a.joint_map)?;
         let out = model_states(&a.nominal, &a.armature, file, &arm)?;
-        println!("{}", serde_json::to_string(&out)?);
+        cobot_track::outln!("{}", serde_json::to_string(&out)?);
         return Ok(Outcome::Done);
     }
     let mujoco = a
@@ -505,7 +505,7 @@ fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
     };
     let arm = pipeline::model::arm_flags(&a.joints, &a.joint_map)?;
     let out = model(&a.nominal, &a.armature, &state, mujoco, &arm)?;
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    cobot_track::outln!("{}", serde_json::to_string_pretty(&out)?);
     Ok(Outcome::Done)
 }
 
@@ -588,7 +588,7 @@ fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
                 target: f.target,
                 seeds: f.seeds,
             })?;
-            println!("{}", serde_json::to_string(&r)?);
+            cobot_track::outln!("{}", serde_json::to_string(&r)?);
             Ok(Outcome::Done)
         }
     }
@@ -599,9 +599,9 @@ fn cmd_bench(a: &BenchArgs) -> Result<Outcome> {
     if let Some(file) = &a.scenario {
         let b = pipeline::bench::bench_scenario(file, a.repeat)?;
         if a.json {
-            println!("{}", serde_json::to_string_pretty(&b)?);
+            cobot_track::outln!("{}", serde_json::to_string_pretty(&b)?);
         } else {
-            print!("{}", pipeline::bench::bench_scenario_table(&b));
+            cobot_track::out!("{}", pipeline::bench::bench_scenario_table(&b));
         }
         return Ok(Outcome::Done);
     }
@@ -611,9 +611,9 @@ fn cmd_bench(a: &BenchArgs) -> Result<Outcome> {
     };
     let b = pipeline::bench::bench(&a.scenarios, &opts)?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&b)?);
+        cobot_track::outln!("{}", serde_json::to_string_pretty(&b)?);
     } else {
-        print!("{}", pipeline::bench::bench_table(&b));
+        cobot_track::out!("{}", pipeline::bench::bench_table(&b));
     }
     Ok(Outcome::Done)
 }
@@ -622,7 +622,7 @@ fn cmd_render(a: &RenderArgs) -> Result<Outcome> {
     let opts = pipeline::render::render_options(a.fps, a.width, a.height)?;
     let (dir, summary) =
         pipeline::render::render(&a.scenario, &a.controller, &a.out, a.force, &opts)?;
-    println!(
+    cobot_track::outln!(
         "rendered {} frames of {} ({}x{} at {} fps) into {}{}",
         summary.frames,
         a.controller,
@@ -698,7 +698,7 @@ fn dispatch(command: &Command) -> Result<Outcome> {
                 learning: a.learning.clone(),
             };
             let out = pipeline::instructions::instructions(&a.scenario, &opts)?;
-            println!("{}", serde_json::to_string(&out)?);
+            cobot_track::outln!("{}", serde_json::to_string(&out)?);
             Outcome::Done
         }
         Command::Check(a) => {
@@ -758,7 +758,7 @@ fn usage_error(e: &clap::Error) -> ExitCode {
         e.kind(),
         ErrorKind::MissingSubcommand | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
     ) {
-        eprintln!("error: a command is required (see cobot-track --help)");
+        cobot_track::errln!("error: a command is required (see cobot-track --help)");
         return ExitCode::from(2);
     }
     let text = e.to_string();
@@ -768,7 +768,7 @@ fn usage_error(e: &clap::Error) -> ExitCode {
         .map(str::trim)
         .collect();
     let first = clip_quoted(&para.join(" "), 60);
-    eprintln!(
+    cobot_track::errln!(
         "error: {} (see cobot-track --help)",
         fsguard::clip(first.trim_start_matches("error: "), MAX_MESSAGE)
     );
@@ -778,7 +778,7 @@ fn usage_error(e: &clap::Error) -> ExitCode {
 /// Prints one `error:` line, its length capped.
 fn print_error(msg: &str) {
     let one_line = msg.lines().map(str::trim).collect::<Vec<_>>().join(" ");
-    eprintln!("error: {}", fsguard::clip(&one_line, MAX_MESSAGE));
+    cobot_track::errln!("error: {}", fsguard::clip(&one_line, MAX_MESSAGE));
 }
 
 /// A panic (a bug: user input is refused with an error, never a panic) is reported as one
@@ -830,10 +830,10 @@ fn main() -> ExitCode {
     #[cfg(feature = "mujoco")]
     {
         cobot_track::plant::urdf_files::set_package_paths(cli.package_path.clone());
-        cobot_track::plant::urdf_files::set_notice_sink(|n| eprintln!("note: {n}"));
+        cobot_track::plant::urdf_files::set_notice_sink(|n| cobot_track::errln!("note: {n}"));
     }
     let Some(command) = &cli.command else {
-        eprintln!("error: a command is required (see cobot-track --help)");
+        cobot_track::errln!("error: a command is required (see cobot-track --help)");
         return ExitCode::from(2);
     };
     match dispatch(command) {

@@ -265,7 +265,7 @@ fn run_jobs(papers: &[Paper], jobs: &[Job], threads: Option<usize>) -> Result<Ve
                 let p = &papers[j.reference];
                 let r = run_point(&p.cfg, &p.dir, j.controller, j.period, j.delay)?;
                 let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                println!(
+                outln!(
                     "[{k}/{total}] {} {}: period {} s, delay {} s: {}",
                     p.name,
                     p.cfg.controllers[j.controller].name(),

@@ -167,7 +167,7 @@ fn clear_stale(target: &Path, abs: &Path) -> Result<()> {
             fsguard::StagingState::Live => continue,
             fsguard::StagingState::Unproved(why) => {
                 if ours || temp {
-                    eprintln!("note: left {shown} alone: it is named like staging, but {why}");
+                    errln!("note: left {shown} alone: it is named like staging, but {why}");
                 }
                 continue;
             }
@@ -176,7 +176,7 @@ fn clear_stale(target: &Path, abs: &Path) -> Result<()> {
         let pid = m.pid;
         if ours && name.ends_with(".old") && std::fs::symlink_metadata(abs).is_err() {
             if std::fs::rename(p.join(ASIDE_NAME), abs).is_ok() {
-                eprintln!(
+                errln!(
                     "note: restored {} from {shown}, moved aside by process {pid} that ended before replacing it",
                     abs.display()
                 );
@@ -184,10 +184,10 @@ fn clear_stale(target: &Path, abs: &Path) -> Result<()> {
             }
         } else if ours || temp {
             if fsguard::remove_abandoned(&p) {
-                eprintln!("note: removed {shown}, left by process {pid} that is no longer running");
+                errln!("note: removed {shown}, left by process {pid} that is no longer running");
             }
         } else {
-            eprintln!(
+            errln!(
                 "note: {shown} is staging left by process {pid}, which is no longer running; remove it if it is not needed"
             );
         }

@@ -131,6 +131,38 @@ impl Report {
 }
 
 /// The scenario summary: what ran, on what plant, with which controllers.
+/// A declaration on one line, as TOML would write it inline (`type = "pdr", kp = [10, 10],
+/// bound = { d0 = 1, d1 = 0.5 }`), numbers beyond 1e6 in exponent form.
+fn declaration<T: serde::Serialize>(v: &T) -> String {
+    match toml::Value::try_from(v) {
+        Ok(toml::Value::Table(t)) => t
+            .iter()
+            .map(|(k, v)| format!("{k} = {}", inline(v)))
+            .collect::<Vec<_>>()
+            .join(", "),
+        Ok(other) => inline(&other),
+        Err(e) => format!("({e})"),
+    }
+}
+
+/// One TOML value inline.
+fn inline(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Float(x) => crate::validate::show(*x),
+        toml::Value::Array(a) => {
+            format!("[{}]", a.iter().map(inline).collect::<Vec<_>>().join(", "))
+        }
+        toml::Value::Table(t) => format!(
+            "{{ {} }}",
+            t.iter()
+                .map(|(k, v)| format!("{k} = {}", inline(v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        other => other.to_string(),
+    }
+}
+
 pub fn scenario_blocks(sc: &Scenario) -> Vec<Block> {
     use crate::plant::Plant;
     let c = &sc.config;
@@ -155,7 +187,7 @@ pub fn scenario_blocks(sc: &Scenario) -> Vec<Block> {
             ),
         ],
         vec!["seed".into(), c.plant.seed.to_string()],
-        vec!["reference".into(), format!("{:?}", c.reference)],
+        vec!["reference".into(), declaration(&c.reference)],
         vec![
             "steady-state window".into(),
             format!("last {} s", sc.ss_window),
@@ -167,10 +199,7 @@ pub fn scenario_blocks(sc: &Scenario) -> Vec<Block> {
     let ctrl: Vec<Vec<String>> = c
         .controllers
         .iter()
-        .map(|k| {
-            let s = toml::to_string(k).unwrap_or_default().replace('\n', "; ");
-            vec![k.name().to_string(), s]
-        })
+        .map(|k| vec![k.name().to_string(), declaration(k)])
         .collect();
     vec![
         Block::Heading(1, format!("Scenario {}", c.name)),

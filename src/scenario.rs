@@ -72,6 +72,13 @@ pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>>
         what: "settings".into(),
         hash: h.hex(),
     }];
+    // One print per setting too (`settings: sweep.parameters[0].high`), so that a refusal
+    // can say which one changed.
+    if let Ok(table) = text.parse::<toml::Table>() {
+        for (key, value) in &table {
+            setting_prints(key, value, 0, &mut out);
+        }
+    }
     for (i, (key, path)) in files.into_iter().enumerate() {
         let name = path
             .file_name()
@@ -88,6 +95,35 @@ pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>>
         }
     }
     Ok(out)
+}
+
+/// The prints of one setting, `key = value`: a leaf (a number, a string, a list of numbers)
+/// or, at most four levels down, the settings inside a table or a list of tables.
+fn setting_prints(key: &str, value: &toml::Value, depth: usize, out: &mut Vec<InputPrint>) {
+    const MAX_SETTING_PRINTS: usize = 10_000;
+    if out.len() > MAX_SETTING_PRINTS {
+        return;
+    }
+    match value {
+        toml::Value::Table(t) if depth < 4 => {
+            for (k, v) in t {
+                setting_prints(&format!("{key}.{k}"), v, depth + 1, out);
+            }
+        }
+        toml::Value::Array(a) if depth < 4 && a.iter().any(|v| v.is_table()) => {
+            for (i, v) in a.iter().enumerate() {
+                setting_prints(&format!("{key}[{i}]"), v, depth + 1, out);
+            }
+        }
+        leaf => {
+            let mut h = crate::fsguard::Fnv64::new();
+            h.write(leaf.to_string().as_bytes());
+            out.push(InputPrint {
+                what: format!("settings: {}", crate::fsguard::clip(key, 120)),
+                hash: h.hex(),
+            });
+        }
+    }
 }
 
 /// Prints of the files the model at `path` opens, each named `WHAT: FILE` with FILE relative
@@ -126,10 +162,11 @@ pub fn combined_print(prints: &[InputPrint]) -> String {
 /// What differs between the prints a checkpoint recorded and those of the inputs now: the
 /// files first (a changed model also changes the settings it fills in), then the settings.
 pub fn describe_change(old: &[InputPrint], now: &[InputPrint]) -> String {
+    let differs = |p: &&InputPrint| !old.iter().any(|o| o.what == p.what && o.hash == p.hash);
     let changed: Vec<&str> = now
         .iter()
-        .filter(|p| p.what != "settings")
-        .filter(|p| !old.iter().any(|o| o.what == p.what && o.hash == p.hash))
+        .filter(|p| p.what != "settings" && !p.what.starts_with("settings: "))
+        .filter(differs)
         .map(|p| p.what.as_str())
         .collect();
     if !changed.is_empty() && !old.is_empty() {
@@ -137,6 +174,29 @@ pub fn describe_change(old: &[InputPrint], now: &[InputPrint]) -> String {
             "{} changed since it was written",
             crate::fsguard::clip(&changed.join(", "), 200)
         );
+    }
+    // The settings, when the record has one print per setting: changed or added now, and
+    // those that are gone.
+    let setting = |p: &&InputPrint| p.what.starts_with("settings: ");
+    if old.iter().any(|p| setting(&p)) {
+        let mut keys: Vec<&str> = now
+            .iter()
+            .filter(setting)
+            .filter(differs)
+            .chain(
+                old.iter()
+                    .filter(setting)
+                    .filter(|p| !now.iter().any(|o| o.what == p.what)),
+            )
+            .map(|p| &p.what["settings: ".len()..])
+            .collect();
+        keys.dedup();
+        if !keys.is_empty() {
+            return format!(
+                "the scenario's {} changed since it was written",
+                crate::fsguard::clip(&keys.join(", "), 200)
+            );
+        }
     }
     "it was written for a different scenario (its settings or inputs differ)".into()
 }
@@ -837,5 +897,47 @@ impl Scenario {
     pub fn resolved_toml(&self) -> Result<String> {
         toml::to_string(&self.config)
             .map_err(|e| cfg(format!("cannot write the resolved scenario: {e}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_changed_setting_is_named_by_its_key() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper_sine.toml");
+        let (cfg, dir) = ScenarioConfig::load(&path).unwrap();
+        let old = input_prints(&cfg, &dir).unwrap();
+        assert_eq!(
+            describe_change(&old, &input_prints(&cfg, &dir).unwrap()),
+            "it was written for a different scenario (its settings or inputs differ)"
+        );
+        let mut c = cfg.clone();
+        c.plant.seed += 1;
+        c.duration = 3.0;
+        let why = describe_change(&old, &input_prints(&c, &dir).unwrap());
+        assert_eq!(
+            why,
+            "the scenario's duration, plant.seed changed since it was written"
+        );
+        // A table that is gone is named too.
+        let mut c = cfg.clone();
+        c.controllers.pop();
+        let why = describe_change(&old, &input_prints(&c, &dir).unwrap());
+        assert!(why.starts_with("the scenario's controllers[3]"), "{why}");
+        // A record without per-setting prints (an older file) gets the general words.
+        let settings_only: Vec<InputPrint> = old
+            .iter()
+            .filter(|p| !p.what.starts_with("settings: "))
+            .cloned()
+            .collect();
+        let mut c = cfg.clone();
+        c.plant.seed += 1;
+        let why = describe_change(&settings_only, &input_prints(&c, &dir).unwrap());
+        assert!(
+            why.starts_with("it was written for a different scenario"),
+            "{why}"
+        );
     }
 }

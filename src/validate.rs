@@ -111,6 +111,12 @@ pub fn at_least(key: &str, v: f64, min: f64, strict: bool) -> Result<()> {
 /// Checks a per-joint vector: `n` entries (when `n` is given), each admitted by `sign`.
 pub fn vector(key: &str, v: &[f64], n: Option<usize>, sign: Sign, kind: Kind) -> Result<()> {
     if let Some(n) = n {
+        if v.is_empty() && n > 0 {
+            return Err(fail(
+                kind,
+                format!("{key} is missing: give one number per joint ({n})"),
+            ));
+        }
         if v.len() != n {
             return Err(fail(
                 kind,

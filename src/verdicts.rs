@@ -240,8 +240,13 @@ impl HeldOutSet {
             ScenarioConfig::load(path).with_context(|| format!("loading {}", path.display()))?;
         let sweep = cfg
             .sweep
+            .clone()
             .ok_or_else(|| Error::Config(format!("{}: no [sweep] section", path.display())))?;
         sweep.check(&cfg.plant)?;
+        // Every range at both ends before the first held-out plant, as `sweep` does.
+        sweep
+            .check_ends(&cfg, &dir)
+            .with_context(|| format!("held-out set {}: checking [sweep]", path.display()))?;
         let mut plant = cfg.plant;
         // The set's model file resolves beside the set file, whichever scenario it goes in.
         let model = dir.join(&plant.model);
@@ -475,7 +480,7 @@ pub fn held_out(
             let r = judge_plant(cfgs, set, i, gains, &nominal, extras);
             let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             if k.is_multiple_of(every) || k == n {
-                println!("   [{k}/{n}] held-out plants of {} judged", set.name);
+                outln!("   [{k}/{n}] held-out plants of {} judged", set.name);
             }
             r
         })

@@ -593,3 +593,41 @@ fn real_arms_a_gain_rule_warns_about_light_joints_and_floors_them() {
         assert!((b[j] - 0.05 * largest).abs() < 1e-9 * largest, "{b:?}");
     }
 }
+
+#[test]
+fn a_closed_stdout_or_stderr_loses_no_run_and_leaves_no_staging() {
+    // `cobot-track run .. | head -1`: the reader goes away before the tool prints. The run
+    // must still write its results (it printed a panic before, or aborted when stderr was
+    // closed too, leaving its staging folder).
+    let tmp = tempfile::tempdir().unwrap();
+    for (out, close_stderr) in [("o1", false), ("o2", true)] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cobot-track"))
+            .args(["run", &paper("ci/ci_sine.toml"), "--out", out])
+            .current_dir(tmp.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let err = child.stderr.take();
+        let mut kept = String::new();
+        if close_stderr {
+            drop(err);
+        } else {
+            use std::io::Read;
+            err.unwrap().read_to_string(&mut kept).unwrap();
+        }
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(0), "{out}: {kept}");
+        assert!(!kept.contains("panicked"), "{kept}");
+        let d = tmp.path().join(out);
+        assert!(d.join("metrics.json").is_file() && d.join(".cobot-track-output").is_file());
+    }
+    let left: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

@@ -349,3 +349,23 @@ fn a_diverged_run_has_no_steady_state_metrics_but_a_time_late_in_the_run() {
     assert!(j["rmse_deg"].is_number());
     assert!(doc["controllers"]["wild"]["diverged"]["reason"].is_string());
 }
+
+#[test]
+fn an_empty_initial_table_means_the_default_start() {
+    // An `[initial]` table with neither q nor keyframe (it used to be refused for its empty
+    // q) starts where no table does: at rest at the reference's start.
+    let (mut cfg, dir) = ScenarioConfig::load(&root("scenarios/paper_step.toml")).unwrap();
+    cfg.duration = 0.2;
+    cfg.metrics.steady_state_window = Some(0.1);
+    cfg.initial = None;
+    let (sc, without) = run(&cfg, &dir);
+    let start = sc.reference.initial_position();
+    let empty: cobot_track::scenario::InitialConfig = toml::from_str("").unwrap();
+    cfg.initial = Some(empty);
+    let (_, with) = run(&cfg, &dir);
+    assert_eq!(without.len(), with.len());
+    for (a, b) in without.iter().zip(&with) {
+        assert_eq!(&a.log.q[..a.log.n], start.as_slice(), "{}", a.name);
+        assert_eq!(a.log.q, b.log.q, "{}", a.name);
+    }
+}

@@ -233,3 +233,48 @@ fn a_sweep_stopped_by_sigterm_resumes_to_the_same_result() {
     );
     assert!(!d.join("cut.checkpoint.json").exists());
 }
+
+#[test]
+fn a_wildcard_target_gives_its_one_draw_to_every_body() {
+    use cobot_track::config::plant::BodyPerturbation;
+    use cobot_track::config::sweep::{Distribution, SweepParameter};
+    use cobot_track::scenario::ScenarioConfig;
+    let (mut cfg, dir) = ScenarioConfig::load(&root("scenarios/paper_sweep.toml")).unwrap();
+    cfg.plant.perturbation.bodies.clear();
+    let mut sweep = cfg.sweep.clone().unwrap();
+    sweep.parameters.retain(|p| !p.target.starts_with("body."));
+    sweep.parameters.insert(
+        0,
+        SweepParameter {
+            target: "body.*.mass_scale".into(),
+            distribution: Distribution::Uniform,
+            low: Some(1.2),
+            high: Some(1.6),
+            mean: None,
+            std: None,
+            min: None,
+            max: None,
+        },
+    );
+    let (drawn, values) = cobot_track::sweep::sample_config(&cfg, &sweep, 3).unwrap();
+    let scale = values[0];
+    assert!((1.2..=1.6).contains(&scale), "{scale}");
+    let mut explicit = drawn.clone();
+    explicit.plant.perturbation.bodies = ["link1", "link2"]
+        .map(|b| BodyPerturbation {
+            body: b.into(),
+            bodies: Vec::new(),
+            mass_scale: scale,
+            inertia_scale: 1.0,
+            com_shift: [0.0; 3],
+        })
+        .to_vec();
+    let (q, qd) = ([0.3, -0.7], [0.2, 0.1]);
+    let hb = |c: &ScenarioConfig| c.plant.build(&dir).unwrap().mass_and_bias(&q, &qd).unwrap();
+    let (h_star, b_star) = hb(&drawn);
+    assert_eq!((h_star.clone(), b_star), hb(&explicit));
+    // and the draw did change the plant
+    let mut plain = drawn.clone();
+    plain.plant.perturbation.bodies.clear();
+    assert_ne!(h_star, hb(&plain).0);
+}

@@ -383,7 +383,8 @@ impl LearningConfig {
         let rho = self.effort_weight;
         if !(rho.is_finite() && rho >= 0.0) {
             return Err(validate::config(format!(
-                "learning.effort_weight = {rho}: must be a finite number >= 0"
+                "learning.effort_weight = {}: must be a finite number >= 0",
+                validate::show(rho)
             )));
         }
         if let Some(s) = &self.stop {

@@ -22,6 +22,7 @@ pub struct SweepParameter {
     /// What is drawn: `body.<name>.mass_scale | inertia_scale | com_shift_x | com_shift_y |
     /// com_shift_z`, `joint.<name>.damping | damping_scale | frictionloss | armature |
     /// torque_limit`, `payload.mass`, `disturbance.<index>.amplitude | value | std | frequency`.
+    /// A `<name>` of `*` gives one drawn value to every moving body / controlled joint.
     pub target: String,
     pub distribution: Distribution,
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -289,6 +289,11 @@ fn pick_gains(
             }
             Ok(None)
         }
+        (false, None) if kp.is_empty() || kd.is_empty() => Err(Error::Config(format!(
+            "{key}: {} is missing; give kp and kd (one per joint), or gains = {{ bandwidth = W, \
+             damping_ratio = Z }}",
+            if kp.is_empty() { "kp" } else { "kd" }
+        ))),
         (false, None) => Ok(None),
     }
 }

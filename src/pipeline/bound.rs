@@ -256,7 +256,7 @@ fn sweep(
 ) -> Result<Vec<SweepPoint>> {
     let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
     let chunk = kappas.len().div_ceil(threads.clamp(1, kappas.len().max(1)));
-    println!(
+    outln!(
         "  {}: PDR with the derived bound, kappa = {kappas:?}",
         base.name
     );
@@ -330,7 +330,7 @@ pub fn analyse(
              declares no [uncertainty] table and no [sweep] to derive d from \
              (docs/control.md#derived-bound)"
         );
-        println!("note: {why}");
+        outln!("note: {why}");
         let doc = json!({
             "scenario": name,
             "runs": eq19,
@@ -417,7 +417,7 @@ pub fn bound(
     print_summary(&entry.0);
     write_bound(&staging, "", vec![entry])?;
     let dir = staging.commit()?;
-    println!("wrote {}", dir.display());
+    outln!("wrote {}", dir.display());
     Ok((dir, Outcome::from_runs(&runs)))
 }
 
@@ -433,23 +433,23 @@ pub fn print_summary(doc: &Value) {
         );
         let f = pct(&r["eq19_violation_fraction"]);
         match r["diverged_at_s"].as_f64() {
-            Some(t) => println!(
+            Some(t) => outln!(
                 "{name} {ctrl}: DIVERGED at t = {t:.4} s; Eq. 19 violated on {f:.1} % of the \
                  steps before ({bound} bound)"
             ),
-            None => println!("{name} {ctrl}: Eq. 19 violated on {f:.1} % of steps ({bound} bound)"),
+            None => outln!("{name} {ctrl}: Eq. 19 violated on {f:.1} % of steps ({bound} bound)"),
         }
     }
     for p in doc["kappa_sweep"].as_array().into_iter().flatten() {
         let predicted = p["predicted_ultimate_bound"].as_f64().unwrap_or(f64::NAN);
         let f = pct(&p["eq19_violation_fraction"]);
         match p["diverged"]["time"].as_f64() {
-            Some(t) => println!(
+            Some(t) => outln!(
                 "{name} kappa = {}: DIVERGED at t = {t:.4} s (no final ‖phi‖; predicted ultimate \
                  bound {predicted:.4}); Eq. 19 violated on {f:.1} % of the steps before",
                 p["kappa"]
             ),
-            None => println!(
+            None => outln!(
                 "{name} kappa = {}: predicted ultimate bound {predicted:.4}, measured final ‖phi‖ {:.4}, Eq. 19 violated on {f:.1} %",
                 p["kappa"],
                 p["measured_final_norm"].as_f64().unwrap_or(f64::NAN),

@@ -160,11 +160,11 @@ pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Res
         std::fs::create_dir_all(baseline).map_err(|e| Error::io(baseline, e))?;
         for (p, text) in &docs {
             fsguard::write_file_atomic(p, text.as_bytes(), true, &refs(&inputs))?;
-            println!("updated {}", p.display());
+            outln!("updated {}", p.display());
         }
         if let Some(j) = &opts.junit {
             fsguard::write_file_atomic(j, junit(&rows).as_bytes(), true, &refs(&inputs))?;
-            println!("wrote {} ({} values baselined)", j.display(), rows.len());
+            outln!("wrote {} ({} values baselined)", j.display(), rows.len());
         }
         // The golden file records a divergence, but a diverged run is never a pass: the
         // update says so and ends non-zero, as `run` does.
@@ -172,7 +172,7 @@ pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Res
             .iter()
             .filter(|r| r.metric == "diverged" && !r.passed)
             .map(|r| {
-                println!(
+                outln!(
                     "{} {}: DIVERGED at t = {:.4} s (recorded in the golden file; a check against it fails)",
                     r.scenario,
                     r.controller,
@@ -187,7 +187,7 @@ pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Res
             Outcome::Diverged(diverged)
         });
     }
-    print!("{}", table(&rows));
+    out!("{}", table(&rows));
     if let Some(j) = &opts.junit {
         fsguard::write_file_atomic(j, junit(&rows).as_bytes(), true, &refs(&inputs))?;
     }
@@ -199,7 +199,7 @@ pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Res
         .map(|r| format!("{}/{}/{}", r.scenario, r.controller, r.metric))
         .collect();
     if failed.is_empty() {
-        println!("check passed");
+        outln!("check passed");
         Ok(Outcome::Done)
     } else {
         Ok(Outcome::CheckFailed(failed))

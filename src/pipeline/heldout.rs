@@ -32,7 +32,7 @@ pub fn write_held_out_plant(
         )));
     }
     if index >= crate::verdicts::HELD_OUT_PLANTS {
-        eprintln!(
+        errln!(
             "note: plant {index} is beyond the {} plants `cobot-track study` judges (its CSVs \
              number them 0 to {}): it is the set's sweep sample {index}, in no CSV row",
             crate::verdicts::HELD_OUT_PLANTS,
@@ -59,7 +59,7 @@ pub fn write_held_out_plant(
     let text = header + &sc.resolved_toml()?;
     let inputs = [set_file, on];
     crate::fsguard::write_file_atomic(out, text.as_bytes(), false, &inputs)?;
-    println!("wrote {}", out.display());
+    outln!("wrote {}", out.display());
     Ok(Outcome::Done)
 }
 

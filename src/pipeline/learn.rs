@@ -63,7 +63,7 @@ pub fn learn_into_on(
         learner.set_threads(t)?;
     }
     if !learner.tuner().frequencies_listed() {
-        println!("{}", learner.tuner().describe());
+        outln!("{}", learner.tuner().describe());
     }
     if opts.resume {
         let cp = read_checkpoint(checkpoint).context("resuming")?;
@@ -80,7 +80,7 @@ pub fn learn_into_on(
         );
     }
     if opts.resume {
-        eprintln!("resuming at iteration {}", learner.done());
+        errln!("resuming at iteration {}", learner.done());
     }
     if !iterate(&mut learner, total, Some(checkpoint))? {
         return Ok(None);
@@ -120,13 +120,13 @@ fn iterate(learner: &mut Learner, total: u64, checkpoint: Option<&Path>) -> Resu
             match checkpoint {
                 Some(cp) => {
                     write_checkpoint(cp, &learner.checkpoint())?;
-                    eprintln!(
+                    errln!(
                         "interrupted at iteration {}; checkpoint written to {} (continue with --resume)",
                         learner.done(),
                         cp.display()
                     );
                 }
-                None => eprintln!("interrupted at iteration {}", learner.done()),
+                None => errln!("interrupted at iteration {}", learner.done()),
             }
             return Ok(false);
         }
@@ -156,7 +156,7 @@ pub fn learning_figures(rows: &[LearnRow]) -> Vec<(String, Figure)> {
 /// where each gain sits in its box.
 pub fn print_learning(l: &Learner) {
     let g = l.gains_file();
-    println!(
+    outln!(
         "learned over {} iterations: Q {:.4} -> {:.4} ({:.1} % of the first); final Kp = {:?}, Kd = {:?}; best Q {:.4}",
         g.iterations,
         g.first_cost,
@@ -167,7 +167,7 @@ pub fn print_learning(l: &Learner) {
         g.best_cost
     );
     let rule = l.stop_rule();
-    println!(
+    outln!(
         "stopped = {}, converged = {} (moving median over {} iterations, rel_tol {}{})",
         l.stopped().name(),
         l.converged(),
@@ -184,7 +184,7 @@ pub fn print_learning(l: &Learner) {
         .iter()
         .map(|p| format!("{} {} ({:.3} of the box)", p.gain, p.at.name(), p.fraction))
         .collect();
-    println!("gains in their bounds (log space): {}", pos.join(", "));
+    outln!("gains in their bounds (log space): {}", pos.join(", "));
 }
 
 /// The checkpoint path and staging folder of a resumable command (`command` names it in
@@ -232,7 +232,7 @@ pub fn learn_on(
             let dir = staging.commit()?;
             let _ = std::fs::remove_file(&checkpoint);
             print_learning(&l);
-            println!("wrote {}", dir.display());
+            outln!("wrote {}", dir.display());
             Ok(Outcome::Done)
         }
     }
@@ -383,7 +383,7 @@ pub fn pareto(
     let staging = Staging::create(out, force, "learn", &refs(&inputs))?;
     let mut points = Vec::new();
     for (i, rho) in rhos.iter().enumerate() {
-        println!("== rho = {rho} ({} of {})", i + 1, rhos.len());
+        outln!("== rho = {rho} ({} of {})", i + 1, rhos.len());
         let Some((p, l)) = pareto_point(scenario, *rho, opts.iterations, threads)? else {
             return Ok(Outcome::Interrupted);
         };
@@ -408,7 +408,7 @@ pub fn pareto(
     write_figures(&staging, "", vec![("pareto".into(), figures::pareto(&fig))])?;
     let dir = staging.commit()?;
     for p in &points {
-        println!(
+        outln!(
             "rho = {}: tracking Q {:.5}, effort {:.1} N^2 m^2 s, {} of {} gains inside their bounds, stopped = {}",
             p.rho,
             p.tracking,
@@ -418,6 +418,6 @@ pub fn pareto(
             p.stopped.name()
         );
     }
-    println!("wrote {}", dir.display());
+    outln!("wrote {}", dir.display());
     Ok(Outcome::Done)
 }

@@ -33,8 +33,8 @@ pub fn study_margins(out: &Path, opts: &MarginsOptions) -> Result<Outcome> {
     let grid = Grid::new(opts.quick);
     let md = write_margins(&staging, &opts.scenarios, &grid, opts.threads)?;
     let dir = staging.commit()?;
-    print!("{md}");
-    println!("wrote {}", dir.join("margins").display());
+    out!("{md}");
+    outln!("wrote {}", dir.join("margins").display());
     Ok(Outcome::Done)
 }
 

@@ -94,13 +94,13 @@ pub fn install_interrupt_handler() {
         let first = !INTERRUPTED.swap(true, Ordering::SeqCst);
         if GRACEFUL.load(Ordering::SeqCst) > 0 {
             if !first {
-                eprintln!(
+                errln!(
                     "already stopping: writing the checkpoint (SIGKILL ends at once, without one)"
                 );
             }
             return;
         }
-        eprintln!("interrupted; partial output removed");
+        errln!("interrupted; partial output removed");
         fsguard::exit_after_cleanup(130);
     });
 }

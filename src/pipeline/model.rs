@@ -164,8 +164,9 @@ fn paired_nominal(
         let g = nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY);
         (full, mimics, g, Vec::new())
     };
-    let reference =
-        MujocoReference::load_arm(file, &arm.joints).context("loading the MuJoCo model")?;
+    let reference = MujocoReference::load_arm(file, &arm.joints)
+        .map_err(flag_words)
+        .context("loading the MuJoCo model")?;
     let all = reference.all_joints();
     if all.len() < full.dof() - mimics.len() {
         bail!(
@@ -181,7 +182,8 @@ fn paired_nominal(
         .iter()
         .filter_map(|n| all.iter().position(|(a, _, _)| a == n))
         .collect();
-    let pairing = pair_tables(&full, &mimics, &all, &controlled, &arm.joint_map)?;
+    let pairing =
+        pair_tables(&full, &mimics, &all, &controlled, &arm.joint_map).map_err(flag_words)?;
     let bodies = reduce(full.tree_bodies(), &pairing.kept, &pairing.fixed)?;
     let chain = ChainModel::from_tree_bodies(&full.name, bodies);
     if !armature.is_empty() {
@@ -333,7 +335,7 @@ pub fn model(
     };
     let (m, pairing, reference, notices) = paired_nominal(nominal_file, armature, file, arm)?;
     if pairing.renamed() || pairing.rows.iter().any(|r| !r.controlled) {
-        eprint!("{}", pairing.table());
+        errp!("{}", pairing.table());
     }
     let mut out = evaluate(&m, s)?;
     if !notices.is_empty() {
@@ -603,4 +605,16 @@ fn sources(h: &DMatrix<f64>, m: &DMatrix<f64>, b: &DVector<f64>, mb: &[f64]) -> 
         out.push("none: the two models agree".into());
     }
     out
+}
+
+/// A scenario key in a library message, as the `model` command spells its flag: the joints
+/// and the joint map come from `--joints` and `--joint-map` here, not from `[arm]`.
+fn flag_words(e: Error) -> Error {
+    match e {
+        Error::Config(m) => Error::Config(
+            m.replace("arm.joint_map", "--joint-map")
+                .replace("arm.joints", "--joints"),
+        ),
+        other => other,
+    }
 }

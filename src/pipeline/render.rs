@@ -63,14 +63,15 @@ pub fn render(
     let mut log = RunLog::with_capacity(sc.plant.dof(), sc.steps());
     let outcome = sc.simulate(k, &mut log).context("running the scenario")?;
     if let Some(d) = &outcome.diverged {
-        eprintln!(
+        errln!(
             "note: {controller} diverged at t = {:.4} s ({}); rendering up to there",
-            d.time, d.reason
+            d.time,
+            d.reason
         );
     }
     let summary = render_run(&sc.plant, &log, opts, staging.path()).context("rendering")?;
     if let Some(n) = &summary.notice {
-        eprintln!("note: {n}");
+        errln!("note: {n}");
     }
     let dir = staging.commit()?;
     Ok((dir, summary))

@@ -96,7 +96,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         .map_err(|e| crate::error::Error::io(staging.path(), e))?;
     let mut all = Vec::new();
     for (name, path, cfg, dir) in comparisons {
-        println!("== {name} comparison ({})", path.display());
+        outln!("== {name} comparison ({})", path.display());
         let sc = with_learned_gains(cfg, &dir, &path, &gains)?;
         all.push(run_into(sc, &staging, &format!("{name}/"))?);
     }
@@ -132,7 +132,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     let dir = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);
     print_claims(&claims);
-    println!(
+    outln!(
         "wrote {} in {:.2} s",
         dir.display(),
         started.elapsed().as_secs_f64()
@@ -149,13 +149,13 @@ fn learn_phase(
     checkpoint: &Path,
     opts: &ReproduceOptions,
 ) -> Result<Option<(Learner, Vec<VariantOutcome>)>> {
-    println!(
+    outln!(
         "== learning PDRF's gains ({})",
         opts.scenarios.join("paper_learn.toml").display()
     );
     let early = beyond.map(|b| b.early()).unwrap_or_default();
     if !early.is_empty() {
-        println!(
+        outln!(
             "   alongside: the {} sensitivity variants that do not start from its result",
             early.len()
         );
@@ -182,7 +182,7 @@ fn learn_phase(
 
 /// The robust bound of the step and sine runs (paper Eqs. 19, 42-47), into bound/.
 fn bound_analysis(step: &RunOutput, sine: &RunOutput, staging: &Staging) -> Result<()> {
-    println!("== the robust bound (paper Eqs. 19, 42-47)");
+    outln!("== the robust bound (paper Eqs. 19, 42-47)");
     let kappas = super::bound::DEFAULT_KAPPAS;
     let entries = [sine, step]
         .iter()
@@ -205,7 +205,7 @@ fn limited_sine(scenarios: &Path, gains: &Path, staging: &Staging) -> Result<Run
         .collect();
     verdicts::set_torque_limits(&mut cfg.plant, &names, &verdicts::TORQUE_LIMITS);
     cfg.name = format!("{}_torque_limited", cfg.name);
-    println!(
+    outln!(
         "== sine comparison with torque limits {:?} N m",
         verdicts::TORQUE_LIMITS
     );
@@ -215,7 +215,7 @@ fn limited_sine(scenarios: &Path, gains: &Path, staging: &Staging) -> Result<Run
 
 /// The claims on stdout: verdict, held-out fraction, and the variants that change it.
 fn print_claims(claims: &[Claim]) {
-    println!(
+    outln!(
         "== claims (nominal plant | held-out in distribution | out of distribution | variants that change the verdict)"
     );
     for c in claims {
@@ -226,7 +226,7 @@ fn print_claims(claims: &[Claim]) {
             .filter(|v| v.holds != c.holds)
             .map(|v| v.variant.as_str())
             .collect();
-        println!(
+        outln!(
             "  {} {verdict:<13} | {} | {} | {}",
             c.id,
             crate::tables::held_out_cell(c.held_out.as_ref()),
@@ -239,7 +239,7 @@ fn print_claims(claims: &[Claim]) {
                 changed.join("; ")
             }
         );
-        println!("      {}", c.summary);
+        outln!("      {}", c.summary);
     }
 }
 
@@ -354,7 +354,7 @@ fn render_pdrf(sine: &RunOutput, staging: &Staging) -> Result<()> {
     let Some(pdrf) = sine.runs.iter().find(|r| r.name == "PDRF") else {
         return Ok(());
     };
-    println!("== rendering the PDRF sine run");
+    outln!("== rendering the PDRF sine run");
     let render_dir = staging.create_dir(Path::new("render"))?;
     let opts = RenderOptions {
         width: 480,
@@ -363,6 +363,6 @@ fn render_pdrf(sine: &RunOutput, staging: &Staging) -> Result<()> {
     };
     let s = render_run(&sine.scenario.plant, &pdrf.log, &opts, &render_dir)
         .context("rendering the PDRF sine run")?;
-    println!("rendered {} frames into render/", s.frames);
+    outln!("rendered {} frames into render/", s.frames);
     Ok(())
 }

@@ -23,7 +23,7 @@ pub struct RunOutput {
 pub fn load_scenario(path: &Path) -> Result<Scenario> {
     let sc = Scenario::from_file(path).context("loading the scenario")?;
     for n in &sc.notes {
-        eprintln!("warning: {n}");
+        errln!("warning: {n}");
     }
     Ok(sc)
 }
@@ -32,14 +32,14 @@ pub fn load_scenario(path: &Path) -> Result<Scenario> {
 /// metrics, logs, the resolved scenario, the inventory, figures and a report.
 pub fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<RunOutput> {
     if sc.pairing.renamed() || sc.pairing.rows.iter().any(|r| !r.controlled) {
-        eprint!("joint pairing:\n{}", sc.pairing.table());
+        errp!("joint pairing:\n{}", sc.pairing.table());
     }
     let mut inv = inventory(&sc.chain, &sc.plant);
     inv.notices.extend(sc.notes.iter().cloned());
-    print!("{inv}");
+    out!("{inv}");
     let runs = sc.run_all().context("running the scenario")?;
     write_runs(&sc, &runs, &inv, staging, prefix)?;
-    print!("{}", comparison_table(&runs));
+    out!("{}", comparison_table(&runs));
     Ok(RunOutput {
         scenario: sc,
         runs,
@@ -100,7 +100,7 @@ pub fn run(scenario: &Path, out: &Path, force: bool) -> Result<(PathBuf, Outcome
     let staging = Staging::create(out, force, "run", &refs(&inputs))?;
     let runs = run_into(sc, &staging, "")?.runs;
     let dir = staging.commit()?;
-    println!("wrote {}", dir.display());
+    outln!("wrote {}", dir.display());
     Ok((dir, Outcome::from_runs(&runs)))
 }
 
@@ -121,7 +121,7 @@ pub fn inventory_of(scenario: &Path, out: Option<&Path>, force: bool) -> Result<
     }
     let mut inv = inventory(&sc.chain, &sc.plant);
     inv.notices.extend(sc.notes.iter().cloned());
-    print!("{inv}");
+    out!("{inv}");
     if let Some(out) = out {
         let text = serde_json::to_string_pretty(&inv)? + "\n";
         fsguard::write_file_atomic(out, text.as_bytes(), force, &refs(&inputs))?;

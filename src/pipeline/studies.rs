@@ -176,7 +176,7 @@ impl Beyond {
             || self.held_out(&learned, &extras),
             || verdicts::sensitivity(&self.cfgs, &late, Some(&checkpoint), &|| false),
         );
-        println!("   {:.1} s", t.elapsed().as_secs_f64());
+        outln!("   {:.1} s", t.elapsed().as_secs_f64());
         let held = held?;
         self.write_held_out(&held, staging)?;
         fill_held_out(claims, &held);
@@ -192,7 +192,7 @@ impl Beyond {
                 false => early.next(),
             })
             .collect();
-        println!(
+        outln!(
             "== sensitivity: {} variants re-learned and re-judged",
             outcomes.len()
         );
@@ -269,7 +269,7 @@ impl Beyond {
             } else {
                 "no random stream, so seed disjointness does not apply"
             };
-            println!(
+            outln!(
                 "== {n} held-out plants, {} ({}: {what}; sweep seed {}; {seeds})",
                 set.name,
                 set.file.file_name().unwrap_or_default().to_string_lossy(),
@@ -277,13 +277,13 @@ impl Beyond {
             );
         }
         let names: Vec<&str> = REFERENCES.iter().map(|r| r.0).collect();
-        println!(
+        outln!(
             "   with the baselines {} beside PDRF, and the held-out references {} on the first set",
             baselines::NAMES.join(", "),
             names.join(", ")
         );
         if late > 0 {
-            println!("   alongside: the {late} sensitivity variants that continue the learning");
+            outln!("   alongside: the {late} sensitivity variants that continue the learning");
         }
     }
 }
@@ -400,10 +400,10 @@ pub fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
 /// (the full grid) and the bound from declared uncertainty; the report's blocks that link
 /// every study's files.
 pub fn sampled_and_uncertainty(scenarios: &Path, staging: &Staging) -> Result<Vec<Block>> {
-    println!("== sampled-data margins (docs/sampled_data.md)");
+    outln!("== sampled-data margins (docs/sampled_data.md)");
     let grid = crate::margins::Grid::new(false);
     super::margins::write_margins(staging, scenarios, &grid, None)?;
-    println!("== the derived bound on plants inside and outside the declared uncertainty");
+    outln!("== the derived bound on plants inside and outside the declared uncertainty");
     let sine = scenarios.join("paper_sine.toml");
     super::uncertainty::uncertainty_study(staging, "uncertainty/", &sine, UNCERTAINTY_PLANTS)?;
     let png = std::fs::read(staging.path().join("margins/margins.png"))

@@ -537,7 +537,7 @@ fn run_all(arms: &[Arm], opts: &StudyOptions) -> Result<Vec<RunResult>> {
             .map(|&(ai, s, seed)| {
                 let r = run_one(&arms[ai], ai, s, seed, opts.budget)?;
                 let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                println!(
+                outln!(
                     "[{k}/{total}] {} {} seed {seed}: best {:.2} % of the start cost in {} episodes ({:.1} s)",
                     arms[ai].problem.arm,
                     s.name(),
@@ -566,7 +566,7 @@ pub fn study_tuners(out: &Path, opts: &StudyOptions) -> Result<Outcome> {
         .map(|p| load_arm(*p, &opts.scenarios))
         .collect::<Result<_>>()?;
     for a in &arms {
-        println!(
+        outln!(
             "{}: {} gains, start cost {:.6} ({})",
             a.problem.arm,
             a.nominal.len(),
@@ -619,8 +619,8 @@ pub fn study_tuners(out: &Path, opts: &StudyOptions) -> Result<Outcome> {
     staging.write("runs.csv", csv)?;
     write_results(&staging, &rows)?;
     let dir = staging.commit()?;
-    print!("{}", table(&rows));
-    println!("wrote {}", dir.display());
+    out!("{}", table(&rows));
+    outln!("wrote {}", dir.display());
     Ok(Outcome::Done)
 }
 
@@ -677,8 +677,8 @@ pub fn render_from(files: &[PathBuf], out: &Path, force: bool) -> Result<Outcome
     let staging = Staging::create(out, force, "study tuners", &refs(files))?;
     write_results(&staging, &rows)?;
     let dir = staging.commit()?;
-    print!("{}", table(&rows));
-    println!("wrote {}", dir.display());
+    out!("{}", table(&rows));
+    outln!("wrote {}", dir.display());
     Ok(Outcome::Done)
 }
 

@@ -69,6 +69,37 @@ impl SweepMeta {
         }
         Ok(())
     }
+
+    /// What differs between this record (written earlier) and `now`, in words: the inputs
+    /// or settings that changed, and the counts that differ (`samples 400, now 300`);
+    /// empty when the two are of the same shard of the same sweep.
+    fn differences(&self, now: &SweepMeta) -> String {
+        let mut v = Vec::new();
+        if self.fingerprint != now.fingerprint {
+            v.push(describe_change(&self.inputs, &now.inputs));
+        }
+        let shard = |s: &Shard| format!("{}/{}", s.index, s.count);
+        for (what, was, is) in [
+            ("samples", self.samples.to_string(), now.samples.to_string()),
+            ("shard", shard(&self.shard), shard(&now.shard)),
+            (
+                "parameters",
+                self.parameters.to_string(),
+                now.parameters.to_string(),
+            ),
+            ("joints", self.joints.to_string(), now.joints.to_string()),
+            ("scenario", self.scenario.clone(), now.scenario.clone()),
+        ] {
+            if was != is {
+                v.push(format!(
+                    "{what} {}, now {}",
+                    fsguard::clip(&was, 60),
+                    fsguard::clip(&is, 60)
+                ));
+            }
+        }
+        v.join("; ")
+    }
 }
 
 /// The finished samples travel as samples.csv text, which keeps NaN and infinities exactly
@@ -110,38 +141,26 @@ fn keep_current(out: &Path, p: &Plan, opts: &mut SweepOptions) -> Result<Existin
     if !opts.keep_current {
         return Ok(Existing::Run);
     }
-    let same = |m: &SweepMeta| {
-        m.fingerprint == p.meta.fingerprint
-            && m.samples == p.meta.samples
-            && m.shard == p.meta.shard
-            && m.parameters == p.meta.parameters
-            && m.joints == p.meta.joints
-    };
-    let what = |m: &SweepMeta| {
-        if m.fingerprint != p.meta.fingerprint {
-            describe_change(&m.inputs, &p.meta.inputs)
-        } else {
-            "the samples, shard or parameters differ".to_string()
-        }
-    };
+    let same = |m: &SweepMeta| m.differences(&p.meta).is_empty();
+    let what = |m: &SweepMeta| m.differences(&p.meta);
     let shard = format!("shard {}/{}", p.meta.shard.index, p.meta.shard.count);
     let record = out.join("shard.json");
     if record.is_file() {
         let text = fsguard::read_input_text(&record, "shard record", MAX_SMALL_STATE_BYTES)?;
         match serde_json::from_str::<SweepMeta>(&text) {
             Ok(m) if same(&m) => {
-                println!(
+                outln!(
                     "{shard} in {} is complete for this sweep; kept",
                     out.display()
                 );
                 return Ok(Existing::Current);
             }
-            Ok(m) => eprintln!(
+            Ok(m) => errln!(
                 "{shard} in {} is stale ({}): recomputing it",
                 out.display(),
                 what(&m)
             ),
-            Err(_) => eprintln!(
+            Err(_) => errln!(
                 "{shard}: {} is not a shard record: recomputing the shard",
                 record.display()
             ),
@@ -151,20 +170,23 @@ fn keep_current(out: &Path, p: &Plan, opts: &mut SweepOptions) -> Result<Existin
         return Ok(Existing::Run);
     }
     let checkpoint = crate::learn::checkpoint_path(out);
-    if opts.resume && checkpoint.is_file() {
+    if checkpoint.is_file() {
         let text = fsguard::read_input_text(&checkpoint, "sweep checkpoint", MAX_STATE_BYTES)?;
         let meta = fsguard::unseal(&checkpoint, &text, "sweep checkpoint")
             .ok()
             .and_then(|v| serde_json::from_value::<SweepCheckpoint>(v).ok())
             .map(|cp| cp.meta);
         if let Some(m) = meta.filter(|m| !same(m)) {
-            eprintln!(
+            errln!(
                 "the checkpoint {} of {shard} is stale ({}): recomputing the shard",
                 checkpoint.display(),
                 what(&m)
             );
             opts.force = true;
             opts.resume = false;
+        } else {
+            // A checkpoint of this very shard (or one that will not read: resuming says why).
+            opts.resume = true;
         }
     }
     Ok(Existing::Run)
@@ -265,21 +287,10 @@ fn resume_rows(checkpoint: &Path, p: &Plan) -> Result<Vec<SampleRow>> {
     let cp: SweepCheckpoint = serde_json::from_value(v)
         .map_err(|e| Error::msg(fsguard::clip(&e.to_string(), 200)))
         .with_context(|| format!("{} is not a sweep checkpoint", checkpoint.display()))?;
-    if cp.meta.fingerprint != meta.fingerprint {
-        let why = describe_change(&cp.meta.inputs, &meta.inputs);
+    let why = cp.meta.differences(meta);
+    if !why.is_empty() {
         bail!(
             "the checkpoint {} belongs to another sweep: {why} (pass --force to start over)",
-            checkpoint.display()
-        );
-    }
-    if cp.meta.samples != meta.samples
-        || cp.meta.shard != meta.shard
-        || cp.meta.parameters != meta.parameters
-        || cp.meta.joints != meta.joints
-        || cp.meta.scenario != meta.scenario
-    {
-        bail!(
-            "the checkpoint {} belongs to another sweep (samples, shard or scenario differ)",
             checkpoint.display()
         );
     }
@@ -294,7 +305,7 @@ fn resume_rows(checkpoint: &Path, p: &Plan) -> Result<Vec<SampleRow>> {
         .and_then(|rows| mc::check_rows(&rows, &spec).map(|()| rows))
         .with_context(|| format!("reading {}", checkpoint.display()))?;
     let done: BTreeSet<usize> = rows.iter().map(|r| r.sample).collect();
-    eprintln!("resuming with {} samples done", done.len());
+    errln!("resuming with {} samples done", done.len());
     Ok(rows)
 }
 
@@ -347,7 +358,7 @@ pub fn sweep(scenario: &Path, out: &Path, opts: &SweepOptions) -> Result<Outcome
             &checkpoint,
             fsguard::seal(serde_json::to_value(&cp)?).as_bytes(),
         )?;
-        eprintln!(
+        errln!(
             "interrupted; checkpoint written to {} (continue with --resume)",
             checkpoint.display()
         );
@@ -362,8 +373,8 @@ pub fn sweep(scenario: &Path, out: &Path, opts: &SweepOptions) -> Result<Outcome
     staging.write("timing.json", serde_json::to_string_pretty(&timing)? + "\n")?;
     let dir = staging.commit()?;
     let _ = std::fs::remove_file(&checkpoint);
-    print!("{}", tables::sweep_summary(&rows));
-    println!(
+    out!("{}", tables::sweep_summary(&rows));
+    outln!(
         "{ran} samples in {elapsed:.2} s on {} threads: {:.3} M simulated steps/s; wrote {}",
         pool.current_num_threads(),
         rate / 1e6,
@@ -431,11 +442,16 @@ pub fn merge(shards: &[PathBuf], out: &Path, force: bool) -> Result<PathBuf> {
                 || m0.joints != s.meta.joints
                 || sw0 != &s.sweep
             {
-                let why = if m0.fingerprint != s.meta.fingerprint {
-                    describe_change(&m0.inputs, &s.meta.inputs)
-                } else {
-                    "the samples, shard count, joints or sweep table differ".to_string()
-                };
+                let mut why = m0.differences(&s.meta);
+                // Shards of one sweep differ in their index alone.
+                why = why
+                    .split("; ")
+                    .filter(|w| !(w.starts_with("shard ") && m0.shard.count == s.meta.shard.count))
+                    .collect::<Vec<_>>()
+                    .join("; ");
+                if why.is_empty() {
+                    why = "the sweep tables differ".into();
+                }
                 bail!(
                     "{} belongs to another sweep than {} ({why}): rerun the stale shards \
                      (sweep --keep-current recomputes them)",
@@ -486,7 +502,7 @@ pub fn merge(shards: &[PathBuf], out: &Path, force: bool) -> Result<PathBuf> {
     };
     write_sweep(&staging, &merged, &sw, &rows)?;
     let dir = staging.commit()?;
-    print!("{}", tables::sweep_summary(&rows));
-    println!("merged {} shards into {}", seen.len(), dir.display());
+    out!("{}", tables::sweep_summary(&rows));
+    outln!("merged {} shards into {}", seen.len(), dir.display());
     Ok(dir)
 }

@@ -474,7 +474,7 @@ pub fn uncertainty_study(
     check_plants(plants)?;
     let (s, sc) = setup(scenario)?;
     let controller = s.pdr.name().to_string();
-    println!(
+    outln!(
         "  {}: {controller} with the derived bound on {plants} in-range and {plants} out-of-range plants",
         sc.config.name
     );
@@ -549,7 +549,7 @@ pub fn study_uncertainty(
     let staging = Staging::create(out, force, "study uncertainty", &refs(&inputs))?;
     let summary = pool.install(|| uncertainty_study(&staging, "uncertainty/", scenario, plants))?;
     let dir = staging.commit()?;
-    print!("{}", table(&summary));
-    println!("wrote {}", dir.join("uncertainty").display());
+    out!("{}", table(&summary));
+    outln!("wrote {}", dir.join("uncertainty").display());
     Ok(Outcome::Done)
 }

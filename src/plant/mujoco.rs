@@ -21,7 +21,7 @@ use crate::config::plant::{
 use crate::dynamics::urdf::check_inertia;
 use crate::error::{Error, Result};
 use crate::seeds::STREAM_SENSOR;
-use crate::validate::{at_least as check_num, config as cfg_err, Kind, Sign};
+use crate::validate::{at_least as check_num, config as cfg_err, show, Kind, Sign};
 
 static QUIET: Once = Once::new();
 
@@ -438,12 +438,16 @@ fn set_timing(m: &mut MjModel, config: &PlantConfig) -> Result<usize> {
     let k = (cp / dt).round();
     if k < 1.0 || (k * dt - cp).abs() > 1e-9 * cp {
         return Err(cfg_err(format!(
-            "plant.control_period = {cp}: must be a whole multiple of the timestep {dt} s"
+            "plant.control_period = {}: must be a whole multiple of the timestep {} s",
+            show(cp),
+            show(dt)
         )));
     }
     if k > 1e6 {
         return Err(cfg_err(format!(
-            "plant.control_period = {cp}: more than 1e6 physics steps of {dt} s per control period"
+            "plant.control_period = {}: more than 1e6 physics steps of {} s per control period",
+            show(cp),
+            show(dt)
         )));
     }
     Ok(k as usize)

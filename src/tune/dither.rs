@@ -367,7 +367,7 @@ mod tests {
         for n in [1usize, 2, 3, 4, 5, 6, 8, 12, 14, 18, 24, 36] {
             let t = std::time::Instant::now();
             let (w, s) = auto_frequencies(n);
-            println!(
+            outln!(
                 "n {n}: s {s} (pi/(2n) = {:.4}) in {:.3} s: {w:?}",
                 PI / (2.0 * n as f64),
                 t.elapsed().as_secs_f64()

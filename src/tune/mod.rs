@@ -254,7 +254,8 @@ fn check_common(cfg: &EsConfig, nominal: &[f64], names: &[String]) -> Result<()>
     let sep = cfg.min_separation;
     if !(sep.is_finite() && sep > 0.0 && sep <= std::f64::consts::FRAC_PI_4) {
         return Err(Error::Config(format!(
-            "{K}.min_separation = {sep}: must be in (0, pi/4]"
+            "{K}.min_separation = {}: must be in (0, pi/4]",
+            crate::validate::show(sep)
         )));
     }
     Ok(())
