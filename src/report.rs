@@ -189,7 +189,7 @@ pub fn scenario_blocks(sc: &Scenario) -> Vec<Block> {
 pub fn inventory_blocks(inv: &Inventory) -> Vec<Block> {
     let mut out = vec![Block::Heading(2, "Nominal model vs plant".into())];
     for n in &inv.notices {
-        out.push(Block::Para(format!("Notice: {n}")));
+        out.push(Block::Para(format!("note: {n}")));
     }
     if inv.differences.is_empty() {
         out.push(Block::Para(

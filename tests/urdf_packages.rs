@@ -88,18 +88,26 @@ fn unresolvable_meshes_are_dropped_with_a_notice_and_the_dynamics_stay_exact() {
     write_arm(tmp.path(), false);
     let r = model(tmp.path(), &[], None);
     assert_eq!(r.code, 0, "{}", r.stderr);
+    // One line for both, naming them, suggesting the flag as none was given.
+    let notes: Vec<&str> = r
+        .stderr
+        .lines()
+        .filter(|l| l.contains("mesh(es)"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{}", r.stderr);
+    assert!(notes[0].starts_with("note: "), "{}", r.stderr);
     assert!(
-        r.stderr
-            .contains("note: mesh 'package://cobot_test_description"),
+        notes[0].contains("package://cobot_test_description"),
         "{}",
         r.stderr
     );
+    assert!(notes[0].contains("give --package-path"), "{}", r.stderr);
     assert!(
         r.stderr.contains("somebody_elses_description"),
         "{}",
         r.stderr
     );
-    assert!(r.stderr.contains("2 mesh element(s)"), "{}", r.stderr);
+    assert!(notes[0].contains("2 mesh(es) not found"), "{}", r.stderr);
     assert!(max_diff(&r) <= 1e-9);
 }
 
@@ -115,7 +123,15 @@ fn package_meshes_resolve_through_the_flag_and_the_environment() {
         assert_eq!(r.code, 0, "{}", r.stderr);
         // Only the mesh nobody has is dropped.
         assert!(!r.stderr.contains("cobot_test_description"), "{}", r.stderr);
-        assert!(r.stderr.contains("1 mesh element(s)"), "{}", r.stderr);
+        assert!(r.stderr.contains("1 mesh(es) not found"), "{}", r.stderr);
+        // A folder was given: it is named, and the flag is not suggested.
+        assert!(
+            r.stderr.contains("package folders searched: "),
+            "{}",
+            r.stderr
+        );
+        assert!(r.stderr.contains("ws/src"), "{}", r.stderr);
+        assert!(!r.stderr.contains("give --package-path"), "{}", r.stderr);
         assert!(max_diff(&r) <= 1e-9);
     }
     // The resolved mesh is really loaded: a broken one makes MuJoCo fail, naming it.

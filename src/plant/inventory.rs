@@ -372,7 +372,7 @@ impl fmt::Display for Inventory {
             self.model_file, self.timestep, self.integrator, self.control_period
         )?;
         for n in &self.notices {
-            writeln!(f, "notice: {n}")?;
+            writeln!(f, "note: {n}")?;
         }
         if self.differences.is_empty() {
             return writeln!(f, "no differences between the nominal model and the plant");

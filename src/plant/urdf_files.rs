@@ -83,17 +83,98 @@ fn find_in_package(pkg: &str, rest: &str, roots: &[PathBuf]) -> Option<PathBuf> 
         .find(|p| std::fs::metadata(p).is_ok())
 }
 
+/// Why a mesh reference was dropped; one notice line per kind, however many meshes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Dropped {
+    /// A `package://` package (or its file) not in the search folders.
+    NoPackage,
+    /// A file path that does not exist.
+    Missing,
+    /// A format MuJoCo cannot read (COLLADA, ...).
+    Format,
+    /// A URI scheme other than `package://` and `file://`.
+    Scheme,
+}
+
+impl Dropped {
+    const ALL: [Dropped; 4] = [
+        Dropped::NoPackage,
+        Dropped::Missing,
+        Dropped::Format,
+        Dropped::Scheme,
+    ];
+
+    fn what(self) -> &'static str {
+        match self {
+            Dropped::NoPackage => "not found in the package folders",
+            Dropped::Missing => "not found",
+            Dropped::Format => "in a format MuJoCo cannot read (it reads STL, OBJ, MSH)",
+            Dropped::Scheme => "with a URI scheme other than package:// and file://",
+        }
+    }
+}
+
+/// Most mesh names one notice line lists.
+const LISTED: usize = 3;
+
+/// One line per kind of dropped mesh: the count, the first few names, and (for missing
+/// packages) the folders searched, so a long robot gives a short, actionable summary and
+/// `--package-path` is suggested only when none was given.
+fn drop_notices(path: &Path, dropped: &[(Dropped, String)], roots: &[PathBuf]) -> Vec<String> {
+    let mut out = Vec::new();
+    for kind in Dropped::ALL {
+        let names: Vec<&str> = dropped
+            .iter()
+            .filter(|(k, _)| *k == kind)
+            .map(|(_, n)| n.as_str())
+            .collect();
+        if names.is_empty() {
+            continue;
+        }
+        let mut list = names[..names.len().min(LISTED)].join(", ");
+        if names.len() > LISTED {
+            list += &format!(", ... ({} more)", names.len() - LISTED);
+        }
+        let mut line = format!(
+            "{}: {} mesh(es) {} (their <visual>/<collision> dropped; the dynamics come from \
+             the links' <inertial>s): {list}",
+            path.display(),
+            names.len(),
+            kind.what()
+        );
+        if kind == Dropped::NoPackage {
+            line += &searched(roots);
+        }
+        out.push(line);
+    }
+    out
+}
+
+/// The package folders searched, or what to give when there were none.
+fn searched(roots: &[PathBuf]) -> String {
+    if roots.is_empty() {
+        return "; no package folders given (give --package-path or set ROS_PACKAGE_PATH)".into();
+    }
+    let mut list: Vec<String> = roots
+        .iter()
+        .take(LISTED)
+        .map(|r| crate::fsguard::clip(&r.display().to_string(), 120))
+        .collect();
+    if roots.len() > LISTED {
+        list.push(format!("... ({} more)", roots.len() - LISTED));
+    }
+    format!("; package folders searched: {}", list.join(", "))
+}
+
 /// Where a mesh URI points, or why it cannot be used.
-fn resolve_mesh(uri: &str, dir: &Path, roots: &[PathBuf]) -> std::result::Result<PathBuf, String> {
+fn resolve_mesh(uri: &str, dir: &Path, roots: &[PathBuf]) -> std::result::Result<PathBuf, Dropped> {
     let path = if let Some(rest) = uri.strip_prefix("package://") {
         let (pkg, inner) = rest.split_once('/').unwrap_or((rest, ""));
-        find_in_package(pkg, inner, roots).ok_or_else(|| {
-            format!("package '{pkg}' or its file '{inner}' not found in the package folders")
-        })?
+        find_in_package(pkg, inner, roots).ok_or(Dropped::NoPackage)?
     } else if let Some(rest) = uri.strip_prefix("file://") {
         PathBuf::from(rest)
     } else if uri.contains("://") {
-        return Err("a URI scheme other than package:// and file://".into());
+        return Err(Dropped::Scheme);
     } else {
         dir.join(uri)
     };
@@ -102,14 +183,12 @@ fn resolve_mesh(uri: &str, dir: &Path, roots: &[PathBuf]) -> std::result::Result
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
     if !MESH_FORMATS.contains(&ext.as_str()) {
-        return Err(format!(
-            "'{ext}' meshes cannot be read (MuJoCo reads STL, OBJ, MSH)"
-        ));
+        return Err(Dropped::Format);
     }
     if std::fs::metadata(&path).is_err() {
-        return Err(format!("{} does not exist", path.display()));
+        return Err(Dropped::Missing);
     }
-    std::path::absolute(&path).map_err(|e| e.to_string())
+    std::path::absolute(&path).map_err(|_| Dropped::Missing)
 }
 
 /// A URDF rewritten for MuJoCo's importer, and what was changed.
@@ -204,7 +283,7 @@ pub fn prepare_urdf(path: &Path, text: &str) -> Result<PreparedUrdf> {
     let roots = package_paths();
     let mut reader = Reader::from_str(text);
     let mut edits: Vec<Edit> = Vec::new();
-    let mut notices = Vec::new();
+    let mut dropped: Vec<(Dropped, String)> = Vec::new();
     // The open <visual>/<collision> element: start byte, name, whether it must go.
     let mut open: Option<(usize, String, bool)> = None;
     let mut robot_end: Option<usize> = None;
@@ -246,17 +325,15 @@ pub fn prepare_urdf(path: &Path, text: &str) -> Result<PreparedUrdf> {
                                 });
                             }
                             Err(why) => {
-                                if let Some((_, el, drop)) = open.as_mut() {
+                                if let Some((_, _, drop)) = open.as_mut() {
                                     *drop = true;
-                                    notices.push(format!(
-                                        "mesh '{}' of a <{el}> dropped: {why}",
-                                        crate::fsguard::clip(&uri, 120)
-                                    ));
+                                    dropped.push((why, crate::fsguard::clip(&uri, 120)));
                                 } else {
                                     return Err(Error::Config(format!(
-                                        "{}: mesh '{}' outside a <visual> or <collision>: {why}",
+                                        "{}: mesh '{}' outside a <visual> or <collision>: {}",
                                         path.display(),
-                                        crate::fsguard::clip(&uri, 120)
+                                        crate::fsguard::clip(&uri, 120),
+                                        why.what()
                                     )));
                                 }
                             }
@@ -302,14 +379,7 @@ pub fn prepare_urdf(path: &Path, text: &str) -> Result<PreparedUrdf> {
         });
     }
     let out = apply_edits(text, edits);
-    if !notices.is_empty() {
-        notices.push(format!(
-            "{} mesh element(s) of {} dropped; the dynamics come from the links' <inertial>s \
-             (give --package-path or ROS_PACKAGE_PATH to keep them)",
-            notices.len(),
-            path.display()
-        ));
-    }
+    let notices = drop_notices(path, &dropped, &roots);
     Ok(PreparedUrdf {
         text: out,
         notices,
@@ -359,8 +429,43 @@ mod tests {
         assert!(!p.text.contains("package://"), "{}", p.text);
         assert!(p.text.contains("<box size"));
         assert!(p.text.contains("strippath=\"false\""));
-        assert_eq!(p.notices.len(), 3, "{:?}", p.notices);
-        assert!(p.notices[0].contains("arm_description"));
+        // One line for both, naming them and saying no package folders were given.
+        assert_eq!(p.notices.len(), 1, "{:?}", p.notices);
+        assert!(p.notices[0].contains("2 mesh(es) not found in the package folders"));
+        assert!(p.notices[0].contains("arm_description") && p.notices[0].contains("missing_pkg"));
+        assert!(p.notices[0].contains("give --package-path"));
+        // A missing plain file is a kind of its own: a line of its own.
+        let p2 = {
+            let text = URDF.replace("package://missing_pkg/l1.stl", "gone.stl");
+            prepare_urdf(&path, &text).unwrap()
+        };
+        assert_eq!(p2.notices.len(), 2, "{:?}", p2.notices);
+        assert!(
+            p2.notices[1].contains("1 mesh(es) not found (their"),
+            "{:?}",
+            p2.notices
+        );
+    }
+
+    #[test]
+    fn many_dropped_meshes_make_one_line_with_a_count() {
+        let dropped: Vec<(Dropped, String)> = (0..20)
+            .map(|i| (Dropped::NoPackage, format!("package://p/link{i}.stl")))
+            .collect();
+        let roots = vec![PathBuf::from("ws/src"), PathBuf::from("other")];
+        let n = drop_notices(Path::new("arm.urdf"), &dropped, &roots);
+        assert_eq!(n.len(), 1, "{n:?}");
+        assert!(n[0].contains("20 mesh(es)"), "{}", n[0]);
+        assert!(
+            n[0].contains("link0.stl, package://p/link1.stl, package://p/link2.stl, ... (17 more)")
+        );
+        assert!(!n[0].contains("link3.stl"));
+        assert!(
+            n[0].ends_with("package folders searched: ws/src, other"),
+            "{}",
+            n[0]
+        );
+        assert!(!n[0].contains("--package-path"));
     }
 
     #[test]
@@ -371,9 +476,7 @@ mod tests {
         let path = tmp.path().join("r.urdf");
         let dir = tmp.path();
         assert!(resolve_mesh("a.stl", dir, &[]).unwrap().is_absolute());
-        assert!(resolve_mesh("b.dae", dir, &[])
-            .unwrap_err()
-            .contains("cannot be read"));
+        assert_eq!(resolve_mesh("b.dae", dir, &[]), Err(Dropped::Format));
         assert!(resolve_mesh("http://x/a.stl", dir, &[]).is_err());
         let text = URDF.replace("package://arm_description/meshes/l1.stl", "a.stl");
         let p = prepare_urdf(&path, &text).unwrap();
