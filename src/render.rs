@@ -5,7 +5,8 @@
 //! Each frame shows the real arm, a translucent "ghost" of the arm at the reference pose, the
 //! end-effector path so far and a text overlay (MuJoCo's own font) in the top-left corner.
 //! The camera is fixed and looks along +y at the arm's x-z plane (x to the right, z up),
-//! framed to fit the arm's reach (measured from the model at `qpos0`).
+//! framed to fit the arm's reach at `qpos0`, and by [`render_run`] to the volume the arm
+//! sweeps over the run and its reference; a flat grey backdrop stands behind the arm.
 //!
 //! A [`Renderer`] owns an OpenGL context that is current on one thread, so it is neither
 //! `Send` nor `Sync`; create it on the thread that renders.
@@ -182,13 +183,21 @@ const TRACE_RGBA: [f32; 4] = [0.85, 0.1, 0.45, 1.0];
 const TRACE_GEOMS: usize = 600;
 /// Colour of the capsules drawn for a model whose moving bodies show no geom.
 const SKELETON_RGBA: [f32; 4] = [0.35, 0.55, 0.8, 1.0];
-/// A frame whose every channel is below this is black: an error, not an output.
-const BLACK_LEVEL: u8 = 8;
+/// A frame whose every pixel is this close to its first one in every channel is empty: an
+/// error, not an output.
+const BLANK_LEVEL: u8 = 8;
 /// Radius factor of the ghost's round geoms, so that a ghost that coincides with the arm
 /// shows as a translucent sheath instead of flickering through it.
 const GHOST_INFLATE: f64 = 1.15;
 /// Most frames one [`render_run`] writes.
 const MAX_FRAMES: u64 = fsguard::MAX_FRAMES;
+/// Background: a light neutral grey instead of MuJoCo's black, so that a dark arm, the
+/// translucent ghost and the trace all stand out.
+const BACKGROUND: [f32; 3] = [0.55, 0.57, 0.6];
+/// Largest side a URDF plant's offscreen buffer is raised to (a URDF cannot declare one).
+const MAX_URDF_BUFFER: u32 = 4096;
+/// Margin around the arm's swept volume in the frame (1 = touching the edges).
+const FRAME_MARGIN: f64 = 1.12;
 /// Camera azimuth in degrees: looking along +y, so x points right and z up.
 const CAMERA_AZIMUTH: f64 = 90.0;
 /// Camera elevation in degrees: slightly from above.
@@ -305,7 +314,7 @@ impl Renderer {
     /// the shadow map (`<visual><quality shadowsize/>`), i.e. when one exceeds the driver's
     /// maximum renderbuffer size.
     pub fn new(plant: &MujocoPlant, width: u32, height: u32) -> Result<Self> {
-        let model = plant.model_handle();
+        let model = buffer_model(plant, width, height);
         let (offw, offh) = {
             let g = &model.vis().global;
             (g.offwidth, g.offheight)
@@ -390,6 +399,39 @@ impl Renderer {
         })
     }
 
+    /// Appends a backdrop: a flat, self-lit box behind the arm, across the whole view, in
+    /// [`BACKGROUND`]'s colour. MuJoCo clears to black where there is no skybox (and a
+    /// compiled model cannot be given one); a real geom, unlike a post-processed colour, lets
+    /// the translucent ghost blend with it and catches the arm's shadow.
+    fn add_backdrop(&mut self) {
+        let d = self.cam.distance;
+        let c = self.cam.lookat;
+        // Behind the swept volume (the camera looks along +y), far enough not to cut the arm.
+        let behind = d.max(0.5);
+        let depth = d + behind;
+        let fovy = f64::from(self.model.vis().global.fovy).clamp(5.0, 120.0);
+        let half_h = 2.0 * depth * (fovy.to_radians() / 2.0).tan();
+        let half_w = half_h * f64::from(self.width) / f64::from(self.height);
+        // Self-lit at 60 %, the lights add the rest (about the same again under the headlight).
+        let rgba = [BACKGROUND[0], BACKGROUND[1], BACKGROUND[2], 1.0];
+        // SAFETY: as for the trace: mjv_initGeom's "none" material and texture, not a flex or
+        // skin, so the renderer reads no model-indexed array for it.
+        let geom = unsafe {
+            self.scene.try_create_geom(
+                MjtGeom::mjGEOM_BOX,
+                Some([half_w, 0.01, half_h]),
+                Some([c[0], c[1] + behind, c[2]]),
+                None,
+                Some(rgba),
+            )
+        };
+        if let Ok(g) = geom {
+            g.emission = 0.6;
+            g.specular = 0.0;
+            g.shininess = 0.0;
+        }
+    }
+
     /// Appends the skeleton capsules at the pose in `data` (or the ghost's), with `alpha`.
     fn add_skeleton(&mut self, ghost: bool) {
         let Some(sk) = &self.skeleton else { return };
@@ -417,6 +459,57 @@ impl Renderer {
                 Err(_) => break,
             }
         }
+    }
+
+    /// Points the camera at the volume the arm sweeps through `poses` (joint positions, e.g.
+    /// the logged and the reference trajectory) so that the arm fills the frame wherever it
+    /// goes, instead of framing its reach at `qpos0` (a small figure for a long arm that
+    /// stays folded). The volume is the box around the moving bodies' frames, centres of
+    /// mass and geoms (with their bounding spheres); the camera keeps its viewing direction.
+    /// Poses with non-finite entries are skipped; without a usable pose nothing changes.
+    pub fn fit_camera(&mut self, poses: &[&[f64]]) {
+        // Every body but the world: the arm's base counts (a floor or a room in the worldbody
+        // does not).
+        let moving = |b: usize| b != 0;
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        let mut grow = |p: &[f64; 3], r: f64| {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k] - r);
+                hi[k] = hi[k].max(p[k] + r);
+            }
+        };
+        for q in poses.iter().filter(|q| q.iter().all(|v| v.is_finite())) {
+            set_pose(&mut self.data, &self.qpos_adr, q);
+            self.data.kinematics();
+            for b in (0..self.model.nbody() as usize).filter(|&b| moving(b)) {
+                grow(&self.data.xpos()[b], 0.0);
+                grow(&self.data.xipos()[b], 0.0);
+            }
+            for (g, &b) in self.model.geom_bodyid().iter().enumerate() {
+                let r = self.model.geom_rbound()[g];
+                if moving(b as usize) && r.is_finite() && r < 1e3 {
+                    grow(&self.data.geom_xpos()[g], r);
+                }
+            }
+            if let Some(a) = self.data.xanchor().first() {
+                grow(a, 0.0);
+            }
+        }
+        if !(0..3).all(|k| hi[k] >= lo[k] && (hi[k] - lo[k]).is_finite()) {
+            return;
+        }
+        let half = |k: usize| ((hi[k] - lo[k]) / 2.0).max(0.02);
+        let fovy = f64::from(self.model.vis().global.fovy).clamp(5.0, 120.0);
+        let t = (fovy.to_radians() / 2.0).tan();
+        let aspect = f64::from(self.width) / f64::from(self.height);
+        // The camera looks along +y: x is across the frame, z up it, y is depth.
+        let fit = (half(2) / t).max(half(0) / (t * aspect));
+        self.cam.lookat = [
+            (lo[0] + hi[0]) / 2.0,
+            (lo[1] + hi[1]) / 2.0,
+            (lo[2] + hi[2]) / 2.0,
+        ];
+        self.cam.distance = FRAME_MARGIN * fit + half(1);
     }
 
     /// Frame width in pixels.
@@ -458,6 +551,7 @@ impl Renderer {
         self.data.fwd_position();
         self.scene
             .update(&mut self.data, &self.opt, &self.pert, &mut self.cam);
+        self.add_backdrop();
         self.add_skeleton(false);
 
         if let Some(r) = q_ref {
@@ -512,9 +606,15 @@ impl Renderer {
         self.con
             .read_pixels(Some(&mut self.rgb), None, &vp)
             .map_err(|e| Error::Model(format!("OSMesa: reading the frame failed: {e}")))?;
-        if self.rgb.iter().all(|&v| v < BLACK_LEVEL) {
+        // One colour everywhere (black, or the backdrop alone): nothing of the arm is seen.
+        let first = [self.rgb[0], self.rgb[1], self.rgb[2]];
+        let blank = self
+            .rgb
+            .chunks_exact(3)
+            .all(|px| (0..3).all(|k| px[k].abs_diff(first[k]) < BLANK_LEVEL));
+        if blank {
             return Err(Error::Model(
-                "the rendered frame is black: nothing of the model is lit or visible from the \
+                "the rendered frame is empty: nothing of the model is lit or visible from the \
                  camera (check the model's <light> and <visual> settings and geom groups)"
                     .into(),
             ));
@@ -581,6 +681,37 @@ impl Drop for Renderer {
             unsafe { ManuallyDrop::drop(&mut self.con) };
         }
     }
+}
+
+/// The plant's model with an offscreen buffer for `width x height`: a URDF cannot declare
+/// one (MuJoCo's default is 640x480), so a URDF plant's buffer is raised to the requested
+/// size (up to [`MAX_URDF_BUFFER`] a side) on a copy of the model, before the render
+/// context is made from it. An MJCF keeps the buffer its file declares: the file is the
+/// user's statement of what their GPU or driver may allocate, and the error says where to
+/// raise it.
+fn buffer_model(plant: &MujocoPlant, width: u32, height: u32) -> Arc<MjModel> {
+    let model = plant.model_handle();
+    let urdf = plant
+        .path()
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
+    let g = &model.vis().global;
+    let (w, h) = (
+        i32::try_from(width.min(MAX_URDF_BUFFER)).unwrap_or(0),
+        i32::try_from(height.min(MAX_URDF_BUFFER)).unwrap_or(0),
+    );
+    if !urdf || (w <= g.offwidth && h <= g.offheight) {
+        return model;
+    }
+    let mut m = (*model).clone();
+    // SAFETY: only two plain integers of the copy's visual settings are written; nothing
+    // indexes by them and no render context exists for the copy yet.
+    unsafe {
+        let global = &mut m.ffi_mut().vis.global;
+        global.offwidth = global.offwidth.max(w);
+        global.offheight = global.offheight.max(h);
+    }
+    Arc::new(m)
 }
 
 /// Writes the arm's joint positions into `data.qpos` (joints without an entry get 0).
@@ -705,6 +836,14 @@ pub fn render_run(
     }
     let count = count as usize;
     let mut r = Renderer::new(plant, opts.width, opts.height)?;
+    // The swept volume from at most ~400 poses of the run and of the reference.
+    let every = steps.div_ceil(200).max(1);
+    let poses: Vec<&[f64]> = (0..steps)
+        .step_by(every)
+        .chain(std::iter::once(steps - 1))
+        .flat_map(|k| [&log.q[k * n..(k + 1) * n], &log.q_ref[k * n..(k + 1) * n]])
+        .collect();
+    r.fit_camera(&poses);
 
     let frames_dir = dir.join("frames");
     // Never recreate a staging folder that a signal's cleanup has just removed.
@@ -913,9 +1052,7 @@ fn buffer_hint(path: &std::path::Path) -> &'static str {
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
     if urdf {
-        "a URDF cannot declare a larger buffer: render within that size (--width, --height), \
-         or convert the URDF to MJCF (MuJoCo's `compile` sample does) and raise \
-         <visual><global offwidth=\"..\" offheight=\"..\"/> there"
+        "a URDF plant renders at most 4096x4096"
     } else {
         "raise <visual><global offwidth=\"..\" offheight=\"..\"/> in the model"
     }

@@ -181,9 +181,59 @@ fn a_model_without_geoms_is_drawn_as_capsules_between_its_joints() {
 }
 
 #[test]
-fn a_black_frame_is_an_error_not_an_output() {
+fn an_unlit_black_arm_shows_as_a_silhouette_on_the_neutral_background() {
+    // No light and a black geom: on MuJoCo's black void this frame was empty; on the grey
+    // background the arm shows as a dark figure.
     let plant = plant_of("black.xml");
     let mut r = Renderer::new(&plant, W, H).unwrap();
-    let e = r.frame(&[0.3], None, &[], "").unwrap_err().to_string();
-    assert!(e.contains("frame is black"), "{e}");
+    let img = r.frame(&[0.3], None, &[], "").unwrap();
+    let dark = img
+        .chunks_exact(3)
+        .filter(|p| p.iter().all(|&v| v < 40))
+        .count();
+    let light = img
+        .chunks_exact(3)
+        .filter(|p| p.iter().all(|&v| v > 60))
+        .count();
+    let total = (W * H) as usize;
+    assert!(dark > total / 200, "{dark} dark pixels of {total}");
+    assert!(light > total / 2, "{light} background pixels of {total}");
+}
+
+#[test]
+fn hidden_collision_geoms_do_not_trigger_the_capsule_fallback() {
+    // Visual geoms in group 2, collision geoms in group 3 (hidden): the visual geoms are drawn
+    // (orange), not capsules (blue), and there is no notice.
+    let plant = plant_of("visual_collision_groups.xml");
+    let mut r = Renderer::new(&plant, W, H).unwrap();
+    assert!(r.notice().is_none(), "{:?}", r.notice());
+    let img = r.frame(&[0.2, -0.4], None, &[], "").unwrap();
+    let rgb = |p: &[u8]| (i32::from(p[0]), i32::from(p[1]), i32::from(p[2]));
+    let orange = img
+        .chunks_exact(3)
+        .map(rgb)
+        .filter(|&(r, g, b)| r > 120 && r > b + 60 && g + 20 < r)
+        .count();
+    let green = img
+        .chunks_exact(3)
+        .map(rgb)
+        .filter(|&(r, g, b)| g > r + 60 && g > b + 60)
+        .count();
+    assert!(orange > 50, "{orange} orange pixels");
+    assert_eq!(green, 0, "the hidden collision geoms were drawn");
+}
+
+#[test]
+fn a_urdf_plant_renders_above_640x480_and_an_mjcf_keeps_its_buffer() {
+    let urdf = plant_of("arm7.urdf");
+    let r = Renderer::new(&urdf, 800, 600).unwrap();
+    assert_eq!((r.width(), r.height()), (800, 600));
+    assert!(Renderer::new(&urdf, 5000, 600)
+        .err()
+        .is_some_and(|e| e.to_string().contains("4096x4096")));
+    // The MJCF arm declares no buffer: MuJoCo's 640x480 stands, and the error says where to
+    // raise it.
+    let mjcf = plant_of("arm7.xml");
+    let e = Renderer::new(&mjcf, 800, 600).err().unwrap().to_string();
+    assert!(e.contains("offwidth"), "{e}");
 }

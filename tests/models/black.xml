@@ -1,5 +1,5 @@
-<!-- A 1-joint arm whose only geom is black, with no light and no headlight: every frame of it
-     is black, which the renderer must refuse. -->
+<!-- A 1-joint arm whose only geom is black, with no light and no headlight: on the renderer's
+     neutral background it shows as a dark silhouette. -->
 <mujoco model="black">
   <visual>
     <headlight ambient="0 0 0" diffuse="0 0 0" specular="0 0 0"/>
