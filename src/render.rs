@@ -464,35 +464,44 @@ impl Renderer {
     /// Points the camera at the volume the arm sweeps through `poses` (joint positions, e.g.
     /// the logged and the reference trajectory) so that the arm fills the frame wherever it
     /// goes, instead of framing its reach at `qpos0` (a small figure for a long arm that
-    /// stays folded). The volume is the box around the moving bodies' frames, centres of
-    /// mass and geoms (with their bounding spheres); the camera keeps its viewing direction.
+    /// stays folded). The volume is the box around the bodies' frames, centres of mass and
+    /// geoms (their own boxes turned into the world); the camera keeps its viewing direction.
     /// Poses with non-finite entries are skipped; without a usable pose nothing changes.
     pub fn fit_camera(&mut self, poses: &[&[f64]]) {
         // Every body but the world: the arm's base counts (a floor or a room in the worldbody
         // does not).
         let moving = |b: usize| b != 0;
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        let mut grow = |p: &[f64; 3], r: f64| {
+        let mut grow = |p: &[f64; 3], h: [f64; 3]| {
             for k in 0..3 {
-                lo[k] = lo[k].min(p[k] - r);
-                hi[k] = hi[k].max(p[k] + r);
+                lo[k] = lo[k].min(p[k] - h[k]);
+                hi[k] = hi[k].max(p[k] + h[k]);
             }
         };
         for q in poses.iter().filter(|q| q.iter().all(|v| v.is_finite())) {
             set_pose(&mut self.data, &self.qpos_adr, q);
             self.data.kinematics();
             for b in (0..self.model.nbody() as usize).filter(|&b| moving(b)) {
-                grow(&self.data.xpos()[b], 0.0);
-                grow(&self.data.xipos()[b], 0.0);
+                grow(&self.data.xpos()[b], [0.0; 3]);
+                grow(&self.data.xipos()[b], [0.0; 3]);
             }
+            // Each geom's own box (centre, half-sizes in its frame) turned into the world: a
+            // long thin link counts by its extent, not by its bounding sphere.
             for (g, &b) in self.model.geom_bodyid().iter().enumerate() {
-                let r = self.model.geom_rbound()[g];
-                if moving(b as usize) && r.is_finite() && r < 1e3 {
-                    grow(&self.data.geom_xpos()[g], r);
+                let bx = self.model.geom_aabb()[g];
+                if !moving(b as usize) || bx.iter().any(|v| !v.is_finite() || v.abs() > 1e3) {
+                    continue;
                 }
+                let (x, m) = (self.data.geom_xpos()[g], self.data.geom_xmat()[g]);
+                let c: [f64; 3] = std::array::from_fn(|k| {
+                    x[k] + (0..3).map(|j| m[3 * k + j] * bx[j]).sum::<f64>()
+                });
+                let h: [f64; 3] =
+                    std::array::from_fn(|k| (0..3).map(|j| m[3 * k + j].abs() * bx[3 + j]).sum());
+                grow(&c, h);
             }
             if let Some(a) = self.data.xanchor().first() {
-                grow(a, 0.0);
+                grow(a, [0.0; 3]);
             }
         }
         if !(0..3).all(|k| hi[k] >= lo[k] && (hi[k] - lo[k]).is_finite()) {
