@@ -733,7 +733,7 @@ fn message_cases(m: &str, mjcf: &str) -> Vec<Case> {
             what: "a URDF plant's render-size hint fits a URDF",
             files: vec![("s.toml", edit(&format!("{m}/two_link.xml"), &format!("{m}/two_link.urdf")))],
             args: args(&["render", "s.toml", "--controller", "PD", "--out", "r", "--width", "5000"]),
-            needle: "a URDF cannot declare a larger buffer".into(),
+            needle: "a URDF plant renders at most 4096x4096".into(),
         },
         Case {
             what: "model --states with --joints",

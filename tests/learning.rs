@@ -89,7 +89,11 @@ fn a_resumed_run_ends_with_the_same_gains_as_an_uninterrupted_one() {
     other.learning.as_mut().unwrap().c1 = vec![1.0, 1.0];
     let mut l = learner_from(&other, &dir);
     let e = l.restore(serde_json::from_str(&text).unwrap()).unwrap_err();
-    assert!(e.to_string().contains("different scenario"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("the scenario's learning.c1 changed since it was written"),
+        "{e}"
+    );
 }
 
 /// The short paper scenario learned by SPSA instead of sinusoidal dithers.
