@@ -843,6 +843,27 @@ fn learn_with_box(min: &str, max: &str) -> String {
     )
 }
 
+/// `[learning.es] min`, `max` of paper_learn.toml set to the arguments.
+fn learn_with_es_box(min: &str, max: &str) -> String {
+    let t = learn_with_box("", "");
+    let t = t.replacen("[learning]\nmin = \nmax = \n", "[learning]\n", 1);
+    t.replacen(
+        "[learning.es]\n",
+        &format!("[learning.es]\nmin = {min}\nmax = {max}\n"),
+        1,
+    )
+}
+
+/// A `learn` case on `l.toml`.
+fn learn_case(what: &'static str, text: String, needle: &str) -> Case {
+    Case {
+        what,
+        files: vec![("l.toml", text)],
+        args: args(&["learn", "l.toml", "--out", "res"]),
+        needle: needle.into(),
+    }
+}
+
 /// Wildcards and lists of bodies and joints, factor bounds of learning and the inertia
 /// floor of a bandwidth rule (real arms without friction).
 fn real_arms_cases() -> Vec<Case> {
@@ -890,7 +911,34 @@ fn real_arms_cases() -> Vec<Case> {
         ),
         scenario_case("an inertia floor fraction of 0", rule("{ fraction = 0.0 }"), "gains.inertia_floor.fraction = 0"),
         scenario_case("an infinite inertia floor", rule("{ inertia = inf }"), "gains.inertia_floor.inertia = inf"),
-        scenario_case("an unknown inertia floor", rule("\"armature\""), "unknown variant `armature`"),
+        scenario_case(
+            "an unknown inertia floor",
+            rule("\"armature\""),
+            "gains: inertia_floor: got \"armature\"; give { fraction = f } or { inertia = x }",
+        ),
+        scenario_case(
+            "an inertia floor that is a bare number",
+            rule("0.05"),
+            "gains: inertia_floor: got 0.05; give { fraction = f } or { inertia = x }",
+        ),
+        scenario_case(
+            "an inertia floor with both forms",
+            rule("{ fraction = 0.05, inertia = 1 }"),
+            "gains: inertia_floor: got a table with 2 keys; give { fraction = f } or { inertia = x }",
+        ),
+        scenario_case(
+            "an inertia floor with a string value",
+            rule("{ inertia = \"big\" }"),
+            "gains: inertia_floor: got inertia = \"big\"; give { fraction = f } or { inertia = x }",
+        ),
+        scenario_case(
+            "a pdrf controller whose gains are a number",
+            edit(
+                &format!("gains = \"{}\"", root("scenarios/paper_gains.toml").display()),
+                "gains = 7",
+            ),
+            "controllers[2].gains: got 7; type = \"pdrf\" wants a gains file path (string) written by learn (a rule { bandwidth, damping_ratio } is for pd, pdr and computed_torque)",
+        ),
         scenario_case(
             "an inertia floor on computed torque",
             edit(
@@ -911,6 +959,46 @@ fn real_arms_cases() -> Vec<Case> {
             args: args(&["learn", "l.toml", "--out", "res"]),
             needle: "learning.max[1] = \"x-1\"".into(),
         },
+        learn_case(
+            "a learning bound that is true",
+            learn_with_box("true", "\"x10\""),
+            "learning.min: got true; give a list of numbers (one per gain), a factor \"xF\" of the start gains (\"x0.1\"), or a list mixing numbers and factors",
+        ),
+        learn_case(
+            "a learning bound list holding true",
+            learn_with_box("\"x0.1\"", "[\"x10\", true, 100.0, 50.0]"),
+            "learning.max: got true in entry 2; give a list of numbers",
+        ),
+        learn_case(
+            "a factor list with one entry per joint",
+            learn_with_box("[\"x0.1\", \"x0.1\"]", "\"x10\""),
+            "learning.min has 2 entries but there are 4 gains (kp and kd of 2 joints)",
+        ),
+        learn_case(
+            "a factor that overflows",
+            learn_with_box("\"x1e308\"", "\"x10\""),
+            "learning.min, gain kp1 = \"x1e308\": the factor times the start gain 10 is not finite",
+        ),
+        learn_case(
+            "a factor with a space",
+            learn_with_box("\"x 0.1\"", "\"x10\""),
+            "learning.min = \"x 0.1\": a bound is a number or a factor of the start gain such as \"x0.1\" (x immediately followed by a finite number > 0, no spaces)",
+        ),
+        learn_case(
+            "a factor box far above the start gains",
+            learn_with_box("\"x20\"", "\"x1e6\""),
+            "learning: the start gain kp1 = 10 lies outside [min, max] = [200, 1e7]",
+        ),
+        learn_case(
+            "a factor box in learning.es that leaves out the start gains",
+            learn_with_es_box("\"x2\"", "[\"x10\", 100.0, \"x10\", \"x10\"]"),
+            "learning.es: the start gain kp1 = 10 lies outside [min, max] = [20, 100]",
+        ),
+        learn_case(
+            "a learning.es bound list holding true",
+            learn_with_es_box("[\"x0.1\", 1.0, \"x0.1\", true]", "\"x10\""),
+            "learning.es.min: got true in entry 4; give a list of numbers",
+        ),
         Case {
             what: "a factor box that leaves out the start gains",
             files: vec![("l.toml", learn_with_box("\"x2\"", "\"x10\""))],
@@ -1013,4 +1101,31 @@ fn real_arms_factor_bounds_are_recorded_as_numbers() {
         .map(|p| p["max"].as_float().unwrap())
         .collect();
     assert_eq!(maxes, [2000.0, 200.0, 500.0, 50.0]);
+}
+
+#[test]
+fn real_arms_factor_bounds_in_learning_es_are_recorded_as_numbers() {
+    // Start gains Kp = (10, 10), Kd = (5, 5); `[learning.es]` takes the same forms as
+    // `[learning]`, and the resolved scenario records the numbers there, and reruns.
+    let dir = tempfile::tempdir().unwrap();
+    let text = learn_with_es_box("\"x0.1\"", "[\"x200\", 200.0, \"x50\", \"x10\"]");
+    std::fs::write(dir.path().join("l.toml"), text).unwrap();
+    let r = run_in(dir.path(), &["learn", "l.toml", "--out", "res"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let resolved = std::fs::read_to_string(dir.path().join("res/scenario.resolved.toml")).unwrap();
+    let v: toml::Value = toml::from_str(&resolved).unwrap();
+    let nums = |k: &str| -> Vec<f64> {
+        v["learning"]["es"][k]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_float().unwrap())
+            .collect()
+    };
+    assert_eq!(nums("min"), [1.0, 0.5, 1.0, 0.5]);
+    assert_eq!(nums("max"), [2000.0, 200.0, 500.0, 50.0]);
+    assert!(v["learning"].get("min").is_none(), "{resolved}");
+    std::fs::write(dir.path().join("again.toml"), &resolved).unwrap();
+    let r = run_in(dir.path(), &["learn", "again.toml", "--out", "res2"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
 }

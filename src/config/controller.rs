@@ -115,13 +115,66 @@ pub struct GainRule {
 }
 
 /// `gains.inertia_floor`: the rule uses `max(H_ii(q0), floor)` for each joint.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase", deny_unknown_fields)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum InertiaFloor {
     /// `{ fraction = f }`: f (0 < f <= 1) times the largest diagonal entry of H(q0).
     Fraction(f64),
     /// `{ inertia = x }`: x kg m^2 (kg on a slide joint), e.g. a motor's reflected inertia.
     Inertia(f64),
+}
+
+/// The forms of `inertia_floor`, for messages.
+const FLOOR_FORMS: &str = "give { fraction = f } or { inertia = x }";
+
+impl InertiaFloor {
+    /// The floor a TOML value gives, or what is wrong with it (`got ...`) for a message
+    /// that then names both forms.
+    fn from_value(v: toml::Value) -> Result<Self, String> {
+        let toml::Value::Table(t) = v else {
+            return Err(format!("got {}", super::locate::quoted(&v)));
+        };
+        if t.len() != 1 {
+            return Err(format!("got a table with {} keys", t.len()));
+        }
+        let Some((k, x)) = t.into_iter().next() else {
+            return Err("got an empty table".into());
+        };
+        let number = match x {
+            toml::Value::Float(f) => f,
+            toml::Value::Integer(i) => i as f64,
+            other => return Err(format!("got {k} = {}", super::locate::quoted(&other))),
+        };
+        match k.as_str() {
+            "fraction" => Ok(InertiaFloor::Fraction(number)),
+            "inertia" => Ok(InertiaFloor::Inertia(number)),
+            _ => Err(format!("got the key `{}`", crate::fsguard::clip(&k, 40))),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for InertiaFloor {
+    /// A table with exactly one of `fraction`, `inertia` (a number); anything else is refused
+    /// naming both forms, not serde's words for an enum.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error as _;
+        InertiaFloor::from_value(toml::Value::deserialize(d)?)
+            .map_err(|what| D::Error::custom(format!("{what}; {FLOOR_FORMS}")))
+    }
+}
+
+/// The `gains` key of a PDRF controller: a gains file's path (a string), refused otherwise
+/// naming that form and where a rule belongs.
+fn gains_path<'de, D: serde::Deserializer<'de>>(d: D) -> Result<PathBuf, D::Error> {
+    use serde::de::Error as _;
+    match toml::Value::deserialize(d)? {
+        toml::Value::String(s) => Ok(PathBuf::from(s)),
+        v => Err(D::Error::custom(format!(
+            "got {}; type = \"pdrf\" wants a gains file path (string) written by learn (a rule \
+             {{ bandwidth, damping_ratio }} is for pd, pdr and computed_torque)",
+            super::locate::quoted(&v)
+        ))),
+    }
 }
 
 impl<'de> Deserialize<'de> for GainRule {
@@ -145,11 +198,19 @@ impl<'de> Deserialize<'de> for GainRule {
                 super::locate::quoted(&v)
             )));
         }
+        let mut v = v;
+        // The floor is read here, so that its message names the key before the forms.
+        let floor = match v.as_table_mut().and_then(|t| t.remove("inertia_floor")) {
+            None => None,
+            Some(f) => Some(InertiaFloor::from_value(f).map_err(|what| {
+                D::Error::custom(format!("inertia_floor: {what}; {FLOOR_FORMS}"))
+            })?),
+        };
         let r: Rule = v.try_into().map_err(D::Error::custom)?;
         Ok(GainRule {
             bandwidth: r.bandwidth,
             damping_ratio: r.damping_ratio,
-            inertia_floor: r.inertia_floor,
+            inertia_floor: floor.or(r.inertia_floor),
         })
     }
 }
@@ -301,6 +362,7 @@ pub enum ControllerConfig {
     Pdrf {
         name: String,
         /// Gains file, relative to the scenario file.
+        #[serde(deserialize_with = "gains_path")]
         gains: PathBuf,
         /// Which gains of the file: the learned estimate (`final`, default) or the cheapest
         /// iteration's (`best`).

@@ -260,6 +260,12 @@ pub fn rule_notes(
     out
 }
 
+/// Numbers as `[a, b]`, each as [`validate::show`] prints it (exponent form beyond 1e6).
+fn show_list(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| validate::show(*x)).collect();
+    format!("[{}]", items.join(", "))
+}
+
 /// `kp`/`kd` given, or a rule, not both and not neither.
 fn pick_gains(
     key: &str,
@@ -283,8 +289,9 @@ fn pick_gains(
             if !(same(kp, &g.kp) && same(kd, &g.kd)) {
                 return Err(Error::Config(format!(
                     "{key}: kp/kd and gains = {{ bandwidth, damping_ratio }} disagree (the rule \
-                     gives kp = {:?}, kd = {:?}); give one of them",
-                    g.kp, g.kd
+                     gives kp = {}, kd = {}); give one of them",
+                    show_list(&g.kp),
+                    show_list(&g.kd)
                 )));
             }
             Ok(None)

@@ -224,7 +224,7 @@ fn check_vec(key: &str, v: &[f64], n: usize, positive: bool) -> Result<()> {
         let need = if positive { " > 0" } else { "" };
         return Err(Error::Config(format!(
             "{key}[{i}] = {}: must be a finite number{need}",
-            v[i]
+            crate::validate::show(v[i])
         )));
     }
     Ok(())
@@ -241,7 +241,10 @@ fn check_common(cfg: &EsConfig, nominal: &[f64], names: &[String]) -> Result<()>
         if !(cfg.min[i] <= nominal[i] && nominal[i] <= cfg.max[i]) {
             return Err(Error::Config(format!(
                 "{K}: the nominal gain {} = {} lies outside [min, max] = [{}, {}]",
-                names[i], nominal[i], cfg.min[i], cfg.max[i]
+                names[i],
+                crate::validate::show(nominal[i]),
+                crate::validate::show(cfg.min[i]),
+                crate::validate::show(cfg.max[i])
             )));
         }
     }
@@ -798,6 +801,8 @@ mod tests {
             cost_signal: CostSignal::Raw,
             min: vec![1e-3; n],
             max: vec![1e3; n],
+            given_min: None,
+            given_max: None,
             divergence_penalty: 10.0,
             max_step: None,
             min_separation: 0.05,
