@@ -145,7 +145,11 @@ impl From<Vec<f64>> for GainBounds {
 
 /// The name of flat gain `i` (kp1, kd1, kp2, ...), as in the learning history.
 fn gain_name(i: usize) -> String {
-    format!("{}{}", if i.is_multiple_of(2) { "kp" } else { "kd" }, i / 2 + 1)
+    format!(
+        "{}{}",
+        if i.is_multiple_of(2) { "kp" } else { "kd" },
+        i / 2 + 1
+    )
 }
 
 /// The factor of `"xF"`: `x` immediately followed by a finite number > 0, nothing around
@@ -557,20 +561,23 @@ impl LearningConfig {
             ("learning.es.min", &mut es.given_min, &mut es.min),
             ("learning.es.max", &mut es.given_max, &mut es.max),
         ] {
-            if let Some(x) = given.as_ref().and_then(|v| v.values(key, nominal).ok()) {
+            if !abs.is_empty() {
+                *given = None;
+            } else if let Some(x) = given.as_ref().and_then(|v| v.values(key, nominal).ok()) {
                 *abs = x;
                 *given = None;
             }
         }
     }
 
-    /// `[learning.es] min`, `max` in absolute numbers: as the file gives them (numbers or
-    /// factors), else as set by the program or a resolved scenario; `None` when neither is.
+    /// `[learning.es] min`, `max` in absolute numbers: as set by the program or a
+    /// resolution, else as the file gives them (numbers or factors); `None` when neither is.
     fn es_box(&self, nominal: &[f64]) -> Result<Option<(Vec<f64>, Vec<f64>)>> {
+        // Numbers the program set (or a resolution wrote) take the place of the file's.
         let side = |key: &str, given: &Option<GainBounds>, abs: &Vec<f64>| match given {
+            _ if !abs.is_empty() => Ok(Some(abs.clone())),
             Some(g) => g.values(key, nominal).map(Some),
-            None if abs.is_empty() => Ok(None),
-            None => Ok(Some(abs.clone())),
+            None => Ok(None),
         };
         let es = &self.es;
         match (
