@@ -325,11 +325,18 @@ impl Renderer {
             )));
         }
         if i64::from(width) > i64::from(offw) || i64::from(height) > i64::from(offh) {
-            return Err(Error::Config(format!(
-                "render size {width}x{height} exceeds the offscreen buffer of {} ({offw}x{offh}); {}",
-                plant.path().display(),
-                buffer_hint(plant.path())
-            )));
+            let hint = buffer_hint(plant.path());
+            return Err(Error::Config(if hint.starts_with("a URDF") {
+                format!(
+                    "render size {width}x{height}: {hint} ({})",
+                    plant.path().display()
+                )
+            } else {
+                format!(
+                    "render size {width}x{height} exceeds the offscreen buffer of {} ({offw}x{offh}); {hint}",
+                    plant.path().display()
+                )
+            }));
         }
         let gl = OsMesa::new(width, height)?;
         // SAFETY: `gl` was just made current on this thread, and `Renderer` (which is !Send

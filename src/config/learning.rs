@@ -614,10 +614,17 @@ impl LearningConfig {
                 (Some(_), Some(_), Some(_)) => return Err(validate::config(
                     "learning.min, max and learning.es.min, max: the box is given twice; keep one",
                 )),
-                (Some(_), None, _) | (None, Some(_), _) => {
+                (Some(a), None, _) | (None, Some(a), _) => {
+                    // A malformed bound is named first: it is the error to fix.
+                    let key = if self.min.is_some() {
+                        "learning.min"
+                    } else {
+                        "learning.max"
+                    };
+                    a.values(key, nominal)?;
                     return Err(validate::config(
                         "learning.min and learning.max: give both or neither",
-                    ))
+                    ));
                 }
             };
         check_box(key, (&lo, &hi), nominal, names)?;
@@ -1156,6 +1163,31 @@ impl Default for EsConfig {
 }
 
 impl EsConfig {
+    /// Moves `min`, `max` given in the file as plain numbers into [`EsConfig::min`] and
+    /// [`EsConfig::max`], where the program reads them (a study scales them, a test sets
+    /// them); only bounds with factors of the start gains wait in `given_min`, `given_max`
+    /// for [`LearningConfig::absolute_bounds`]. Called when a scenario file is read.
+    pub fn settle_bounds(&mut self) {
+        for (given, abs) in [
+            (&mut self.given_min, &mut self.min),
+            (&mut self.given_max, &mut self.max),
+        ] {
+            if let Some(GainBounds::Each(v)) = given.as_ref() {
+                let numbers: Option<Vec<f64>> = v
+                    .iter()
+                    .map(|b| match b {
+                        GainBound::Value(x) => Some(*x),
+                        GainBound::Factor(_) => None,
+                    })
+                    .collect();
+                if let Some(n) = numbers.filter(|n| !n.is_empty()) {
+                    *abs = n;
+                    *given = None;
+                }
+            }
+        }
+    }
+
     /// Whether nothing is set (the table is absent).
     pub fn is_unset(&self) -> bool {
         self.scheme == Scheme::Sinusoid

@@ -212,13 +212,17 @@ impl ScenarioConfig {
 impl ScenarioConfig {
     /// Parses scenario text; `path` names it in messages (no file is read).
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
-        toml::from_str(text).map_err(|e| {
+        let mut c: Self = toml::from_str(text).map_err(|e| {
             if let Some(located) = super::locate::located::<Self>(path, text, &e) {
                 return super::locate::plain(located);
             }
             let key = culprit_key(text, &e);
             super::locate::plain(Error::from_toml_with_key(path, text, &e, key.as_deref()))
-        })
+        })?;
+        if let Some(l) = c.learning.as_mut() {
+            l.es.settle_bounds();
+        }
+        Ok(c)
     }
 }
 

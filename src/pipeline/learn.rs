@@ -74,7 +74,7 @@ pub fn learn_into_on(
     let total = opts.iterations.unwrap_or(learner.config().iterations);
     if total < learner.done() {
         bail!(
-            "--iterations {total}: the checkpoint {} is already at iteration {}; give at least that many, or --force to start over",
+            "--iterations {total}: the checkpoint {} is already at iteration {}; give at least that many, or leave out --resume to start over",
             checkpoint.display(),
             learner.done()
         );

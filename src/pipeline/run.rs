@@ -19,6 +19,21 @@ pub struct RunOutput {
     pub inventory: Inventory,
 }
 
+/// Adds to an inventory the notes of reading the scenario (a gain rule's light joints) and
+/// of loading its plant and nominal model files (meshes left out), each once.
+fn file_notes(inv: &mut Inventory, sc: &Scenario) {
+    let nominal = sc.dir.join(&sc.config.nominal.urdf);
+    let files = [sc.plant.path().to_path_buf(), nominal];
+    let loaded = files
+        .iter()
+        .flat_map(|f| crate::plant::urdf_files::notices_about(f));
+    for n in sc.notes.iter().cloned().chain(loaded) {
+        if !inv.notices.contains(&n) {
+            inv.notices.push(n);
+        }
+    }
+}
+
 /// Loads and builds a scenario file, with the file named in errors.
 pub fn load_scenario(path: &Path) -> Result<Scenario> {
     let sc = Scenario::from_file(path).context("loading the scenario")?;
@@ -35,8 +50,10 @@ pub fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<Run
         errp!("joint pairing:\n{}", sc.pairing.table());
     }
     let mut inv = inventory(&sc.chain, &sc.plant);
-    inv.notices.extend(sc.notes.iter().cloned());
     out!("{inv}");
+    // Printed on stderr already (when the scenario and its model files were read): into the
+    // inventory file and the report only.
+    file_notes(&mut inv, &sc);
     let runs = sc.run_all().context("running the scenario")?;
     write_runs(&sc, &runs, &inv, staging, prefix)?;
     out!("{}", comparison_table(&runs));
@@ -120,8 +137,8 @@ pub fn inventory_of(scenario: &Path, out: Option<&Path>, force: bool) -> Result<
         }
     }
     let mut inv = inventory(&sc.chain, &sc.plant);
-    inv.notices.extend(sc.notes.iter().cloned());
     out!("{inv}");
+    file_notes(&mut inv, &sc);
     if let Some(out) = out {
         let text = serde_json::to_string_pretty(&inv)? + "\n";
         fsguard::write_file_atomic(out, text.as_bytes(), force, &refs(&inputs))?;

@@ -41,6 +41,19 @@ pub(crate) fn notice(text: &str) {
     sink(text);
 }
 
+/// The notices passed on so far (once each) about the file `path`, for the inventory and the
+/// report of a run whose model it is: the sink printed them when the file was loaded.
+pub fn notices_about(path: &Path) -> Vec<String> {
+    let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return Vec::new();
+    };
+    let seen = NOTICED.lock().unwrap_or_else(|e| e.into_inner());
+    seen.iter()
+        .filter(|n| n.split(": ").next().is_some_and(|f| f.ends_with(&name)))
+        .cloned()
+        .collect()
+}
+
 /// Most mesh references one URDF may hold.
 const MAX_MESHES: usize = 10_000;
 
