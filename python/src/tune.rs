@@ -227,6 +227,8 @@ fn es_config(
     obj.insert("max".into(), serde_json::json!(a.upper));
     let mut cfg: cobot_track::config::learning::EsConfig = serde_json::from_value(v)
         .map_err(|e| raise(py, "ConfigError", format!("tune(es=...): {e}")))?;
+    // The box as numbers, where the tuner reads it (as a scenario file's are).
+    cfg.settle_bounds();
     if cfg.scheme == cobot_track::tune::Scheme::Spsa {
         let sp = cfg
             .spsa
