@@ -1,19 +1,31 @@
 //! cobot-track: test robot-arm trajectory-tracking controllers against MuJoCo.
 //!
 //! The controllers ([`control`]) know only a nominal model ([`dynamics`]); the true plant is
-//! MuJoCo running a perturbed model ([`plant`]). Only the plant and the renderer touch
-//! MuJoCo.
+//! MuJoCo running a perturbed model (`sim`, feature `mujoco`). Only `sim` touches MuJoCo.
 //!
-//! The module graph is layered, each layer using only those below it:
+//! The folders are the layers, each using only those below it (`tests/architecture.rs`
+//! reads a file's layer from its path):
 //!
-//! | layer | modules |
-//! |---|---|
-//! | foundation | [`error`], [`validate`], [`seeds`], [`output`], [`fsguard`] |
-//! | configuration | [`config`]: what scenario, gains and sweep files declare |
-//! | core (builds without MuJoCo) | [`dynamics`], [`control`], [`reference`], [`run`], [`metrics`], [`stats`], [`tune`], [`plant`]'s trait |
-//! | domain on MuJoCo (feature `mujoco`) | [`plant`]'s MuJoCo plant and inventory, [`scenario`], [`learn`], [`holdout`], [`sweep`], [`claims`], [`verdicts`], [`baselines`], [`margins`], [`check`] |
-//! | presentation | [`tables`], [`figures`], [`report`], [`render`] |
-//! | pipeline | [`pipeline`]: every command as a library call |
+//! ```text
+//! src/
+//!   lib.rs          the facade: layers below, the printing macros
+//!   util/           foundation: error (typed), validate, seeds, output (atomic, staging), fsguard (never lose a user's file), stats
+//!   config/         configuration: what files declare (serde, deny_unknown_fields)
+//!   dynamics/       core: the nominal model (Dynamics; TwoLink; the body tree: CRBA, RNEA, C; URDF reader)
+//!   reference/      core: Trajectory; step, sine, sum of sines, quintic, waypoints
+//!   control/        core: Controller; Pd, Pdr (PDRF), ComputedTorque, the bound, external processes
+//!   closed_loop/    core: the Plant trait, simulate, Observer and RunLog, sampled data, disturbances, metrics
+//!   tune/           core: extremum seeking, SPSA, CMA-ES, Bayesian optimisation, dither sets
+//!   io/             model files: every file an MJCF or URDF opens, found and bounded (no MuJoCo)
+//!   sim/            MuJoCo: the perturbed plant, inventory, uncertainty, MJCF nominal, the renderer
+//!   scenario/       domain: a checked scenario, the one way a command closes the loop
+//!   learning/       domain: learning iteration by iteration, checkpoints
+//!   sweep/          domain: Monte-Carlo samples, parallel runs, CSV and summaries
+//!   study/          domain: claims, verdicts (paired statistics), held-out plants, baselines, margins, golden
+//!   present/        presentation: tables, figures, report
+//!   pipeline/       every command as a library call
+//!   main.rs         the command line: arguments, dispatch, error display
+//! ```
 //!
 //! With `default-features = false` the core alone builds and tests, with no MuJoCo library
 //! present: the same PDR law and extremum-seeking tuner can then run inside a user's own
@@ -58,48 +70,33 @@ macro_rules! errp {
     }};
 }
 
+// Foundation and configuration.
 pub mod config;
+pub mod util;
+
+// The core: builds without MuJoCo.
+pub mod closed_loop;
 pub mod control;
 pub mod dynamics;
-pub mod error;
-pub mod fsguard;
-pub mod metrics;
-pub mod output;
-pub mod plant;
 pub mod reference;
-pub mod run;
-pub mod seeds;
-pub mod stats;
 pub mod tune;
-pub mod validate;
 
+// On MuJoCo (feature `mujoco`): files, the simulator, the domain, presentation, commands.
 #[cfg(feature = "mujoco")]
-pub mod baselines;
+pub mod io;
 #[cfg(feature = "mujoco")]
-pub mod check;
-#[cfg(feature = "mujoco")]
-pub mod claims;
-#[cfg(feature = "mujoco")]
-pub mod figures;
-#[cfg(feature = "mujoco")]
-pub mod holdout;
-#[cfg(feature = "mujoco")]
-pub mod learn;
-#[cfg(feature = "mujoco")]
-pub mod margins;
+pub mod learning;
 #[cfg(feature = "mujoco")]
 pub mod pipeline;
 #[cfg(feature = "mujoco")]
-pub mod render;
-#[cfg(feature = "mujoco")]
-pub mod report;
+pub mod present;
 #[cfg(feature = "mujoco")]
 pub mod scenario;
 #[cfg(feature = "mujoco")]
+pub mod sim;
+#[cfg(feature = "mujoco")]
+pub mod study;
+#[cfg(feature = "mujoco")]
 pub mod sweep;
-#[cfg(feature = "mujoco")]
-pub mod tables;
-#[cfg(feature = "mujoco")]
-pub mod verdicts;
 
-pub use error::{Error, Result};
+pub use util::error::{Error, Result};

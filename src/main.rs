@@ -12,8 +12,8 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 use cobot_track::config::sweep::Shard;
-use cobot_track::fsguard;
 use cobot_track::pipeline::{self, Outcome};
+use cobot_track::util::fsguard;
 
 #[derive(Parser)]
 #[command(
@@ -829,8 +829,8 @@ fn main() -> ExitCode {
     };
     #[cfg(feature = "mujoco")]
     {
-        cobot_track::plant::urdf_files::set_package_paths(cli.package_path.clone());
-        cobot_track::plant::urdf_files::set_notice_sink(|n| cobot_track::errln!("note: {n}"));
+        cobot_track::io::urdf_files::set_package_paths(cli.package_path.clone());
+        cobot_track::io::urdf_files::set_notice_sink(|n| cobot_track::errln!("note: {n}"));
     }
     let Some(command) = &cli.command else {
         cobot_track::errln!("error: a command is required (see cobot-track --help)");

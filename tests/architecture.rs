@@ -24,7 +24,7 @@ fn rust_files(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// The top-level module a file belongs to (`src/plant/mujoco.rs` -> `plant`).
+/// The top-level module a file belongs to (`src/sim/mujoco.rs` -> `plant`).
 fn module_of(file: &Path) -> String {
     let rel = file.strip_prefix(src()).unwrap();
     let first = rel
@@ -97,7 +97,7 @@ fn module_graph() -> BTreeMap<String, BTreeSet<String>> {
     let modules: BTreeSet<String> = files
         .iter()
         .map(|f| module_of(f))
-        .filter(|m| m != "lib" && m != "main")
+        .filter(|m| m != "lib" && m != "main" && m != "bin")
         .collect();
     let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for f in &files {
@@ -176,11 +176,14 @@ fn grouped_imports_and_early_cfg_test_lines_are_read() {
         named_modules("use crate::{scenario::Scenario, run::{A, B}, plant};"),
         ["scenario", "run", "plant"]
     );
-    assert_eq!(named_modules("let x = crate::seeds::rng(1, 2);"), ["seeds"]);
-    let text = "#[cfg(test)]\nuse x;\nuse crate::scenario::S;\n#[cfg(test)]\nmod tests {\nuse crate::claims;\n";
+    assert_eq!(
+        named_modules("let x = crate::util::seeds::rng(1, 2);"),
+        ["util"]
+    );
+    let text = "#[cfg(test)]\nuse x;\nuse crate::scenario::S;\n#[cfg(test)]\nmod tests {\nuse crate::study::claims;\n";
     let lines = code_lines(text);
     assert!(lines.iter().any(|l| l.contains("crate::scenario")));
-    assert!(!lines.iter().any(|l| l.contains("crate::claims")));
+    assert!(!lines.iter().any(|l| l.contains("crate::study::claims")));
 }
 
 #[test]
@@ -194,55 +197,83 @@ fn a_cycle_is_found_when_there_is_one() {
     assert!(find_cycle(&g).is_none());
 }
 
-#[test]
-fn the_layers_use_only_what_is_below_them() {
-    let g = module_graph();
-    let foundation = ["error", "validate", "seeds", "output", "fsguard"];
-    let core = [
-        "config",
-        "dynamics",
-        "control",
-        "reference",
-        "run",
-        "metrics",
-        "stats",
-        "tune",
-    ];
-    for m in foundation {
-        let deps = &g[m];
-        assert!(
-            deps.iter().all(|d| foundation.contains(&d.as_str())),
-            "{m} (foundation) uses {deps:?}"
-        );
+/// The layers, bottom up: each top-level folder of `src/` belongs to one, and a folder may
+/// use only folders of its own layer or below (within a layer the graph is acyclic, above).
+/// A file's layer is read from its path; a new folder fails here until it is placed.
+const LAYERS: [(&str, &[&str]); 8] = [
+    ("foundation", &["util"]),
+    ("configuration", &["config"]),
+    (
+        "core (builds without MuJoCo)",
+        &["dynamics", "reference", "control", "closed_loop", "tune"],
+    ),
+    ("model files", &["io"]),
+    ("simulator (MuJoCo)", &["sim"]),
+    ("domain", &["scenario", "learning", "sweep", "study"]),
+    ("presentation", &["present"]),
+    ("pipeline", &["pipeline"]),
+];
+
+fn layer_of(module: &str) -> Option<usize> {
+    LAYERS.iter().position(|(_, ms)| ms.contains(&module))
+}
+
+/// The top-level folders of `src/` (the binary's folder aside).
+fn folders() -> Vec<String> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(src()).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        if p.is_dir() && name != "bin" {
+            out.push(name);
+        }
     }
-    let config_deps = &g["config"];
-    assert!(
-        config_deps.iter().all(|d| foundation.contains(&d.as_str())),
-        "config uses {config_deps:?}"
-    );
-    // The core builds without MuJoCo: it uses the foundation, the core and the plant trait.
-    for m in core {
-        for d in &g[m] {
+    out.sort();
+    out
+}
+
+#[test]
+fn the_folders_are_the_layers() {
+    // Only the facade and the binary live at the top; everything else is in a layer's folder.
+    for f in rust_files(&src()) {
+        let rel = f.strip_prefix(src()).unwrap();
+        if rel.components().count() == 1 {
+            let name = rel.display().to_string();
             assert!(
-                foundation.contains(&d.as_str()) || core.contains(&d.as_str()) || d == "plant",
-                "{m} (core) uses {d}"
+                name == "lib.rs" || name == "main.rs",
+                "{name} sits at the top of src/; put it in its layer's folder"
             );
         }
     }
-    // ...and of the plant only what builds without MuJoCo.
+    for m in folders() {
+        assert!(
+            layer_of(&m).is_some(),
+            "src/{m}/ is in no layer: add it to LAYERS"
+        );
+    }
+    let g = module_graph();
+    for (m, deps) in &g {
+        let lm = layer_of(m).unwrap_or_else(|| panic!("{m} is in no layer"));
+        for d in deps {
+            let ld = layer_of(d).unwrap_or_else(|| panic!("{d} is in no layer"));
+            assert!(
+                ld <= lm,
+                "{m} ({}) uses {d} ({}), a layer above it",
+                LAYERS[lm].0,
+                LAYERS[ld].0
+            );
+        }
+    }
+    assert!(g["pipeline"].contains("scenario"));
+    // The core and below use nothing that needs MuJoCo.
     for f in rust_files(&src()) {
         let m = module_of(&f);
-        if !core.contains(&m.as_str()) {
+        if layer_of(&m).is_none_or(|l| l > 2) {
             continue;
         }
         let text = std::fs::read_to_string(&f).unwrap();
         for l in code_lines(&text) {
-            for gated in [
-                "MujocoPlant",
-                "MujocoReference",
-                "plant::inventory",
-                "mujoco_rs",
-            ] {
+            for gated in ["MujocoPlant", "MujocoReference", "mujoco_rs", "crate::sim"] {
                 assert!(
                     !l.contains(gated),
                     "{} (core) uses {gated}: {l}",
@@ -251,14 +282,25 @@ fn the_layers_use_only_what_is_below_them() {
             }
         }
     }
-    assert!(g["pipeline"].contains("scenario"));
-    for m in g.keys().filter(|m| *m != "pipeline") {
-        assert!(!g[m].contains("pipeline"), "{m} uses the pipeline above it");
+}
+
+#[test]
+fn the_lib_doc_shows_every_folder() {
+    let lib = std::fs::read_to_string(src().join("lib.rs")).unwrap();
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    for m in folders() {
+        let entry = format!("{m}/");
+        assert!(lib.contains(&entry), "the lib.rs doc does not show {entry}");
+        assert!(
+            readme.contains(&entry),
+            "the README's map does not show {entry}"
+        );
     }
 }
 
 #[test]
-fn only_the_plant_and_the_renderer_touch_mujoco() {
+fn only_the_simulator_touches_mujoco() {
     let mut touching = Vec::new();
     for f in rust_files(&src()) {
         let text = std::fs::read_to_string(&f).unwrap();
@@ -269,8 +311,8 @@ fn only_the_plant_and_the_renderer_touch_mujoco() {
     assert!(!touching.is_empty());
     for f in &touching {
         assert!(
-            f.starts_with("plant/") || f == "render.rs",
-            "{f} imports mujoco_rs (only the plant and the renderer may)"
+            f.starts_with("sim/"),
+            "{f} imports mujoco_rs (only src/sim/ may)"
         );
     }
 }

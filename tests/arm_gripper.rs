@@ -7,9 +7,9 @@ mod common;
 
 use std::path::Path;
 
-use cobot_track::plant::{MujocoPlant, Plant, State};
-use cobot_track::run::simulate;
+use cobot_track::closed_loop::simulate;
 use cobot_track::scenario::Scenario;
+use cobot_track::sim::{MujocoPlant, Plant, State};
 use common::{assert_clean_failure, root, run, run_in};
 
 const SCENARIO: &str = "tests/scenarios/arm7_gripper_sine.toml";
@@ -82,7 +82,7 @@ fn the_gripper_holds_while_every_controller_tracks() {
             lo: vec![f64::INFINITY; 2],
             hi: vec![f64::NEG_INFINITY; 2],
         };
-        let mut log = cobot_track::run::RunLog::with_capacity(7, 3000);
+        let mut log = cobot_track::closed_loop::RunLog::with_capacity(7, 3000);
         let (_, ctrl) = &mut sc.controllers[k];
         let out = simulate(
             &mut watch,

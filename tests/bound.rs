@@ -173,7 +173,7 @@ fn eq19_holds_with_the_derived_bound_and_fails_with_the_hand_set_one() {
     }
 }
 
-fn sine_with(edit: impl FnOnce(&mut ScenarioConfig)) -> cobot_track::error::Result<Scenario> {
+fn sine_with(edit: impl FnOnce(&mut ScenarioConfig)) -> cobot_track::util::error::Result<Scenario> {
     let (mut cfg, dir) = ScenarioConfig::load(&root("scenarios/paper_sine.toml")).unwrap();
     for c in cfg.controllers.iter_mut() {
         if let ControllerConfig::Pdr { bound, .. } = c {

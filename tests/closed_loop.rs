@@ -6,9 +6,9 @@ mod common;
 
 use cobot_track::config::controller::PerJoint;
 use cobot_track::control::{BoundConfig, ControllerConfig};
-use cobot_track::plant::PerturbationConfig;
-use cobot_track::plant::Plant;
 use cobot_track::scenario::{ControllerRun, Scenario, ScenarioConfig};
+use cobot_track::sim::PerturbationConfig;
+use cobot_track::sim::Plant;
 use common::root;
 use nalgebra::DVector;
 
@@ -340,7 +340,7 @@ fn a_diverged_run_has_no_steady_state_metrics_but_a_time_late_in_the_run() {
         d.time,
         d.reason
     );
-    let doc = cobot_track::tables::metrics_document(&sc, &runs);
+    let doc = cobot_track::present::tables::metrics_document(&sc, &runs);
     let j = &doc["controllers"]["wild"]["joints"][0];
     assert!(
         j["ss_max_abs_deg"].is_null() && j["ss_mean_abs_deg"].is_null(),

@@ -922,7 +922,7 @@ fn sweep_checkpoint(
     put(
         dir,
         &format!("{out}.checkpoint.json"),
-        cobot_track::fsguard::seal(cp).as_bytes(),
+        cobot_track::util::fsguard::seal(cp).as_bytes(),
     )
 }
 
@@ -931,13 +931,13 @@ fn sweep_checkpoint(
 fn edit_sealed(dir: &Path, rel: &str, f: impl Fn(&mut serde_json::Value)) -> Result<(), String> {
     edit_json(dir, rel, |v| {
         if let Some(m) = v.as_object_mut() {
-            m.remove(cobot_track::fsguard::INTEGRITY_KEY);
+            m.remove(cobot_track::util::fsguard::INTEGRITY_KEY);
         }
         f(v)
     })?;
     let v: serde_json::Value =
         serde_json::from_str(&read(dir, rel)?).map_err(|e| format!("{rel}: {e}"))?;
-    put(dir, rel, cobot_track::fsguard::seal(v).as_bytes())
+    put(dir, rel, cobot_track::util::fsguard::seal(v).as_bytes())
 }
 
 /// Replaces the first `from` in the text of `rel` by `to`, as an editor would (no reseal).
@@ -1590,8 +1590,8 @@ fn class4() -> Vec<Case> {
 // ---------------------------------------------------------------------------------------
 
 fn class5() -> Vec<Case> {
-    let scenario_cap = cobot_track::fsguard::MAX_SCENARIO_BYTES;
-    let model_cap = cobot_track::fsguard::MAX_MODEL_BYTES;
+    let scenario_cap = cobot_track::util::fsguard::MAX_SCENARIO_BYTES;
+    let model_cap = cobot_track::util::fsguard::MAX_MODEL_BYTES;
     let with_model = |m: &str| edit("model = \"two_link.xml\"", &format!("model = \"{m}\""));
     let m_zero = with_model("/dev/zero");
     let m_arm = with_model("arm.xml");
@@ -2786,7 +2786,7 @@ fn grouped(n: u64) -> String {
 
 #[test]
 fn docs_safety_states_every_cap() {
-    use cobot_track::fsguard as g;
+    use cobot_track::util::fsguard as g;
     let doc = repo_text("docs/safety.md");
     let mib = |b: u64| format!("{} MiB", b >> 20);
     let mut stated = vec![
@@ -3941,7 +3941,7 @@ fn chain_urdf(n: usize) -> String {
 /// Class 5: the files a model makes MuJoCo open are checked before MuJoCo opens them.
 fn model_file_cases() -> Vec<Case> {
     let quick = 3.0;
-    let total = cobot_track::fsguard::MAX_MODEL_TOTAL_BYTES;
+    let total = cobot_track::util::fsguard::MAX_MODEL_TOTAL_BYTES;
     let arm = |c: Case| {
         c.prep(|d| project(d, ""))
             .args_from(|_| model_on("arm.xml"))
@@ -4124,7 +4124,7 @@ fn model_file_resume_cases() -> Vec<Case> {
 /// constant's value.
 #[test]
 fn docs_safety_lists_the_model_caps() {
-    use cobot_track::fsguard as g;
+    use cobot_track::util::fsguard as g;
     let doc = repo_text("docs/safety.md");
     let row = |label: &str| -> String {
         doc.lines()
@@ -4138,11 +4138,11 @@ fn docs_safety_lists_the_model_caps() {
         ("geoms of an MJCF", grouped(g::MAX_GEOMS)),
         (
             "include nesting",
-            cobot_track::plant::mjcf_files::MAX_INCLUDE_DEPTH.to_string(),
+            cobot_track::io::mjcf_files::MAX_INCLUDE_DEPTH.to_string(),
         ),
         (
             "files one model names",
-            grouped(cobot_track::plant::mjcf_files::MAX_MODEL_FILES as u64),
+            grouped(cobot_track::io::mjcf_files::MAX_MODEL_FILES as u64),
         ),
         (
             "states of one `model --states`",

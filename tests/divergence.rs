@@ -8,8 +8,8 @@ use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::Path;
 
-use cobot_track::claims::{self, Evidence};
 use cobot_track::scenario::Scenario;
+use cobot_track::study::claims::{self, Evidence};
 use common::{root, run_in};
 
 /// ci_sine (3 s of paper_sine) at a 10 ms control period, where PDRF diverges within 0.1 s
@@ -150,7 +150,7 @@ fn the_claims_on_a_diverging_run_do_not_hold_and_give_the_time() {
         "{}",
         found[4].summary
     );
-    let md = cobot_track::tables::claims_markdown(&found);
+    let md = cobot_track::present::tables::claims_markdown(&found);
     for id in 2..=5 {
         let row = md
             .lines()

@@ -5,7 +5,7 @@
 mod common;
 
 use cobot_track::dynamics::{Dynamics, SerialChain, TwoLink, TwoLinkParams};
-use cobot_track::plant::MujocoReference;
+use cobot_track::sim::MujocoReference;
 use common::{rel_diff, root};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;

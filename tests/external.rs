@@ -7,8 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use cobot_track::present::tables::metrics_document;
 use cobot_track::scenario::Scenario;
-use cobot_track::tables::metrics_document;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

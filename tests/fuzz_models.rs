@@ -11,7 +11,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use cobot_track::dynamics::{ChainModel, Dynamics, SerialChain};
-use cobot_track::plant::{MujocoReference, Plant, PlantConfig};
+use cobot_track::sim::{MujocoReference, Plant, PlantConfig};
 use common::{fuzz_cases, root};
 use nalgebra::DVector;
 use proptest::prelude::*;

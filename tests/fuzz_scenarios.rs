@@ -6,7 +6,7 @@ mod common;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use cobot_track::learn::Learner;
+use cobot_track::learning::Learner;
 use cobot_track::scenario::ScenarioConfig;
 use common::{fuzz_cases, root};
 use proptest::prelude::*;

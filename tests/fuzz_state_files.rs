@@ -11,10 +11,10 @@ mod common;
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use cobot_track::check::{check_golden, compare, junit, table, Tolerances};
 use cobot_track::config::learning::GainsFile;
-use cobot_track::learn::{parse_checkpoint, Learner};
+use cobot_track::learning::{parse_checkpoint, Learner};
 use cobot_track::scenario::ScenarioConfig;
+use cobot_track::study::golden::{check_golden, compare, junit, table, Tolerances};
 use cobot_track::sweep::{self, RowsSpec, SampleRow, Shard, SweepConfig};
 use common::{fuzz_cases, root};
 use proptest::prelude::*;

@@ -7,7 +7,7 @@
 mod common;
 
 use cobot_track::config::learning::GainsFile;
-use cobot_track::verdicts::{held_out, held_out_csv, Extras, HeldOutSet, PaperConfigs};
+use cobot_track::study::verdicts::{held_out, held_out_csv, Extras, HeldOutSet, PaperConfigs};
 use common::{assert_clean_failure, root, run};
 
 fn set(name: &str, file: &str) -> HeldOutSet {
@@ -47,7 +47,7 @@ fn the_out_of_distribution_ranges_are_twice_as_wide_and_off_the_learning_plant()
     assert!(!id.has_random_stream() && ood.has_random_stream());
     // The set gives the physics; the scenario keeps its own timing and sampling.
     let cfgs = PaperConfigs::load(&root("scenarios")).unwrap();
-    let hw = cobot_track::margins::hardware_like(&cfgs.step.0);
+    let hw = cobot_track::study::margins::hardware_like(&cfgs.step.0);
     let values = ood.sweep.draw(5);
     let c = ood.on_plant(&hw, 5, &values).unwrap();
     assert_eq!(c.plant.sampling.delay, Some(0.001));
@@ -176,7 +176,8 @@ fn a_baseline_with_the_learned_gains_is_judged_exactly_as_pdrf() {
     let hi: Vec<f64> = (0..2)
         .flat_map(|j| [learned.kp[j], learned.kd[j]])
         .collect();
-    let b = cobot_track::baselines::baselines(&learned, &hi, &[1.0, 0.2], &cfgs.sine.0).unwrap();
+    let b =
+        cobot_track::study::baselines::baselines(&learned, &hi, &[1.0, 0.2], &cfgs.sine.0).unwrap();
     let (dir, quintic) = (root("scenarios"), "paper_quintic.toml");
     let (qc, qd) = cobot_track::config::scenario::ScenarioConfig::load(&dir.join(quintic)).unwrap();
     let extras = Extras {
@@ -184,7 +185,7 @@ fn a_baseline_with_the_learned_gains_is_judged_exactly_as_pdrf() {
         references: vec![("quintic".into(), qc, qd)],
     };
     let records = held_out(&cfgs, &ood, &learned, 2, &extras).unwrap();
-    let metric = |r: &cobot_track::verdicts::PlantRecord, k: &str| {
+    let metric = |r: &cobot_track::study::verdicts::PlantRecord, k: &str| {
         r.metrics
             .iter()
             .find(|(n, _)| n == k)
@@ -209,7 +210,7 @@ fn a_baseline_with_the_learned_gains_is_judged_exactly_as_pdrf() {
             metric(r, "sine_PDRF_j1_ss_max_abs_deg")
         );
     }
-    let csv = held_out_csv(&ood, &records, &cobot_track::baselines::NAMES);
+    let csv = held_out_csv(&ood, &records, &cobot_track::study::baselines::NAMES);
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     assert!(header.contains(&"PDR_corner_claim3_reading1"), "{header:?}");
     assert!(!header.contains(&"PDR_corner_claim1"));

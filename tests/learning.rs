@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 
 use cobot_track::control::FeedbackGains;
-use cobot_track::learn::{read_checkpoint, Learner};
+use cobot_track::learning::{read_checkpoint, Learner};
 use cobot_track::scenario::{Scenario, ScenarioConfig};
 use cobot_track::tune::{Scheme, SpsaConfig};
 use common::{assert_clean_failure, root, run_in};
@@ -313,7 +313,8 @@ fn diverging_iterations_on_the_plant_are_penalised_and_learning_carries_on() {
         l.step().unwrap();
     }
     let rows = l.rows();
-    let diverged: Vec<&cobot_track::learn::LearnRow> = rows.iter().filter(|r| r.diverged).collect();
+    let diverged: Vec<&cobot_track::learning::LearnRow> =
+        rows.iter().filter(|r| r.diverged).collect();
     assert!(
         !diverged.is_empty(),
         "no iteration diverged; the test needs a harsher start"

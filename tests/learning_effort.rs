@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 
 use cobot_track::config::learning::{BoundSide, GainsFile, Stopped};
 use cobot_track::control::FeedbackGains;
-use cobot_track::holdout::evaluate_held_out;
-use cobot_track::learn::Learner;
+use cobot_track::learning::Learner;
 use cobot_track::scenario::{Scenario, ScenarioConfig};
+use cobot_track::study::holdout::evaluate_held_out;
 use common::root;
 
 fn load(rel: &str) -> (ScenarioConfig, PathBuf) {

@@ -7,7 +7,7 @@ mod common;
 
 use cobot_track::config::learning::GainsFile;
 use cobot_track::control::{ControllerConfig, FeedbackGains};
-use cobot_track::learn::Learner;
+use cobot_track::learning::Learner;
 use cobot_track::scenario::{Scenario, ScenarioConfig};
 use common::{root, run_in};
 

@@ -8,9 +8,9 @@ mod common;
 use cobot_track::dynamics::Dynamics;
 use cobot_track::dynamics::JointKind;
 use cobot_track::dynamics::TreeModel;
-use cobot_track::plant::mjcf_nominal;
-use cobot_track::plant::read_nominal;
-use cobot_track::plant::MujocoReference;
+use cobot_track::sim::mjcf_nominal;
+use cobot_track::sim::read_nominal;
+use cobot_track::sim::MujocoReference;
 use common::root;
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
@@ -299,7 +299,7 @@ fn scenario_nominal_from_the_mjcf() {
     let a = from_mjcf.nominal.mass_matrix(&q);
     let b = from_urdf.nominal.mass_matrix(&q);
     assert!(rel(a.as_slice(), b.as_slice()) < 1e-12);
-    let inv = cobot_track::plant::inventory::inventory(&from_mjcf.chain, &from_mjcf.plant);
+    let inv = cobot_track::sim::inventory::inventory(&from_mjcf.chain, &from_mjcf.plant);
     assert!(
         !inv.differences.iter().any(|e| e.item.contains("armature")),
         "{:?}",
@@ -331,7 +331,7 @@ fn scenario_nominal_from_the_mjcf() {
 /// (their bodies' inertials are explicit), and its dynamics equal the nominal's.
 #[test]
 fn missing_meshes_with_explicit_inertials_load_as_the_plant_too() {
-    use cobot_track::plant::PlantConfig;
+    use cobot_track::sim::PlantConfig;
     let dir = tempfile::tempdir().unwrap();
     let with = MESH_ARM.replace(
         "MORE",

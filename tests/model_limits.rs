@@ -6,11 +6,11 @@
 
 mod common;
 
-use cobot_track::plant::{Plant, PlantConfig};
 use cobot_track::scenario::ScenarioConfig;
+use cobot_track::sim::{Plant, PlantConfig};
 use common::root;
 
-fn plant(model: &str) -> cobot_track::plant::MujocoPlant {
+fn plant(model: &str) -> cobot_track::sim::MujocoPlant {
     let cfg: PlantConfig = toml::from_str(&format!("model = \"{model}\"")).unwrap();
     cfg.build(&root("")).unwrap()
 }
@@ -50,7 +50,7 @@ fn a_perturbation_overrides_the_file_limit_and_the_inventory_names_the_source() 
     assert_eq!(p.torque_limits()[0], 150.0);
     let chain =
         cobot_track::dynamics::ChainModel::from_urdf_file(&root("models/ur5e_class.urdf")).unwrap();
-    let inv = cobot_track::plant::inventory::inventory(&chain, &p);
+    let inv = cobot_track::sim::inventory::inventory(&chain, &p);
     let src = |item: &str| {
         inv.differences
             .iter()

@@ -5,9 +5,9 @@
 mod common;
 
 use cobot_track::dynamics::SerialChain;
-use cobot_track::plant::config::*;
-use cobot_track::plant::inventory::inventory;
-use cobot_track::plant::{Integrator, MujocoPlant, Plant, PlantConfig};
+use cobot_track::sim::config::*;
+use cobot_track::sim::inventory::inventory;
+use cobot_track::sim::{Integrator, MujocoPlant, Plant, PlantConfig};
 use common::root;
 
 fn plant_config(model: &str) -> PlantConfig {
@@ -339,7 +339,7 @@ fn the_bench_replay_follows_the_closed_loop_bit_for_bit() {
     // `bench` times bare mj_step replaying a closed-loop run's forces (applied torque minus
     // the disturbance at each physics step): it must retrace the run exactly, or the two
     // timings would compare different physics. Paper scenario: disturbance and substeps.
-    use cobot_track::run::RunLog;
+    use cobot_track::closed_loop::RunLog;
     use cobot_track::scenario::Scenario;
     let mut sc = Scenario::from_file(&root("scenarios/paper_sine.toml")).unwrap();
     assert!(!sc.plant.disturbance().is_empty());

@@ -5,10 +5,10 @@
 use std::collections::HashSet;
 use std::path::PathBuf;
 
-use cobot_track::plant::MujocoPlant;
-use cobot_track::render::{render_run, RenderOptions, Renderer};
-use cobot_track::run::RunLog;
+use cobot_track::closed_loop::RunLog;
 use cobot_track::scenario::Scenario;
+use cobot_track::sim::render::{render_run, RenderOptions, Renderer};
+use cobot_track::sim::MujocoPlant;
 use cobot_track::Error;
 
 const W: u32 = 160;
@@ -142,8 +142,8 @@ fn render_run_writes_png_frames_and_a_gif() {
 }
 
 fn plant_of(model: &str) -> MujocoPlant {
-    use cobot_track::plant::config::PerturbationConfig;
-    use cobot_track::plant::PlantConfig;
+    use cobot_track::sim::config::PerturbationConfig;
+    use cobot_track::sim::PlantConfig;
     let cfg = PlantConfig {
         model: model.into(),
         seed: 1,

@@ -317,7 +317,7 @@ fn study_writes_every_study_beside_the_reproduction() {
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     let claims: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("claims.json")).unwrap()).unwrap();
-    let variants = cobot_track::verdicts::variants().len();
+    let variants = cobot_track::study::verdicts::variants().len();
     for c in claims.as_array().unwrap() {
         check_claim(c, variants);
     }

@@ -6,7 +6,7 @@
 mod common;
 
 use cobot_track::config::scenario::ScenarioConfig;
-use cobot_track::margins::hardware_like;
+use cobot_track::study::margins::hardware_like;
 use common::root;
 
 fn paper(file: &str) -> (ScenarioConfig, std::path::PathBuf) {

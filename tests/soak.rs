@@ -5,7 +5,7 @@
 
 mod common;
 
-use cobot_track::learn::Learner;
+use cobot_track::learning::Learner;
 use cobot_track::scenario::ScenarioConfig;
 use common::root;
 

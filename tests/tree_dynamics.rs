@@ -457,7 +457,7 @@ fn forward_kinematics_places_the_fingers_on_the_hand() {
 #[cfg(feature = "mujoco")]
 #[test]
 fn gripper_tree_equals_mujoco() {
-    use cobot_track::plant::MujocoReference;
+    use cobot_track::sim::MujocoReference;
     let file = root("tests/models/tree_gripper.xml");
     let mj = MujocoReference::load(&file).unwrap();
     let m = gripper();

@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 
 use cobot_track::config::learning::{recommended_scheme, CmaesConfig, LearnScheme};
-use cobot_track::learn::Learner;
+use cobot_track::learning::Learner;
 use cobot_track::scenario::ScenarioConfig;
 use common::{assert_clean_failure, root, run, run_in};
 
@@ -222,7 +222,7 @@ fn a_cmaes_learning_resumes_from_its_checkpoint_and_refuses_another_schemes() {
     l.step().unwrap();
     l.step().unwrap();
     let cp = dir.path().join("half.checkpoint.json");
-    cobot_track::learn::write_checkpoint(&cp, &l.checkpoint()).unwrap();
+    cobot_track::learning::write_checkpoint(&cp, &l.checkpoint()).unwrap();
     let r = run_in(
         dir.path(),
         &["learn", "c.toml", "--out", "half", "--resume"],
@@ -232,7 +232,7 @@ fn a_cmaes_learning_resumes_from_its_checkpoint_and_refuses_another_schemes() {
     assert_eq!(full, resumed);
     // The same checkpoint against the scenario turned to Bayesian optimisation.
     let cp2 = dir.path().join("other.checkpoint.json");
-    cobot_track::learn::write_checkpoint(&cp2, &l.checkpoint()).unwrap();
+    cobot_track::learning::write_checkpoint(&cp2, &l.checkpoint()).unwrap();
     let bo = text.replace("scheme = \"cmaes\"", "scheme = \"bo\"");
     std::fs::write(dir.path().join("c.toml"), bo).unwrap();
     let r = run_in(

@@ -11,16 +11,16 @@ use cobot_track::config::plant::DisturbanceConfig;
 use cobot_track::config::scenario::ScenarioConfig;
 use cobot_track::config::uncertainty::UncertaintyConfig;
 use cobot_track::control::{DerivedInputs, RobustBound};
-use cobot_track::output::Staging;
 use cobot_track::pipeline::uncertainty::uncertainty_study;
 use cobot_track::scenario::Scenario;
+use cobot_track::util::output::Staging;
 use common::{assert_clean_failure, root, run_in};
 
 /// A bundled scenario with every `pdr` controller switched to `bound = "derived"`, edited.
 fn derived(
     file: &str,
     edit: impl FnOnce(&mut ScenarioConfig),
-) -> cobot_track::error::Result<Scenario> {
+) -> cobot_track::util::error::Result<Scenario> {
     let (mut cfg, dir) = ScenarioConfig::load(&root(&format!("scenarios/{file}"))).unwrap();
     for c in cfg.controllers.iter_mut() {
         if let ControllerConfig::Pdr { bound, .. } = c {

@@ -38,7 +38,7 @@ fn loads(py: Python<'_>, text: String, base_dir: Option<PathBuf>) -> PyResult<Py
 /// The version of MuJoCo the module is linked to (e.g. "3.17.0").
 #[pyfunction]
 fn mujoco_version() -> String {
-    cobot_track::plant::mujoco_version()
+    cobot_track::sim::mujoco_version()
 }
 
 #[pymodule]

@@ -1,6 +1,6 @@
 //! The scenario's perturbed MuJoCo plant, for users who write their own loop.
 
-use cobot_track::plant::{Plant as _, State};
+use cobot_track::sim::{Plant as _, State};
 use cobot_track::scenario::Scenario;
 use numpy::PyArray1;
 use pyo3::prelude::*;

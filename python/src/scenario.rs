@@ -4,10 +4,10 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use cobot_track::config::scenario::ScenarioConfig;
-use cobot_track::learn::Learner;
-use cobot_track::output::Staging;
-use cobot_track::plant::inventory::inventory;
-use cobot_track::plant::Plant as _;
+use cobot_track::learning::Learner;
+use cobot_track::util::output::Staging;
+use cobot_track::sim::inventory::inventory;
+use cobot_track::sim::Plant as _;
 use cobot_track::scenario::{ControllerRun, Scenario};
 use cobot_track::Error;
 use numpy::PyArray1;
@@ -181,7 +181,7 @@ impl RunResult {
         } else {
             py.None()
         };
-        let doc = cobot_track::tables::metrics_document(sc, std::slice::from_ref(&run));
+        let doc = cobot_track::present::tables::metrics_document(sc, std::slice::from_ref(&run));
         let metrics = json_to_py(py, &doc["controllers"][&run.name])?;
         let diverged = match &run.diverged {
             Some(d) => {
@@ -499,13 +499,13 @@ impl PyScenario {
     ) -> PyResult<String> {
         same_scenario(py, &self.sc, "check", &results)?;
         let runs: Vec<ControllerRun> = results.iter().map(|r| r.get().run.clone()).collect();
-        let now = cobot_track::tables::metrics_document(&self.sc, &runs);
+        let now = cobot_track::present::tables::metrics_document(&self.sc, &runs);
         let name = self.sc.config.name.clone();
         let golden_path = baseline.join(format!("{name}.json"));
         let golden = cobot_track::pipeline::check::read_golden(&golden_path, &name).py(py)?;
-        let tol = cobot_track::check::Tolerances::load(&baseline).py(py)?;
-        let rows = cobot_track::check::compare(&name, &golden, &now, &tol);
-        let table = cobot_track::check::table(&rows);
+        let tol = cobot_track::study::golden::Tolerances::load(&baseline).py(py)?;
+        let rows = cobot_track::study::golden::compare(&name, &golden, &now, &tol);
+        let table = cobot_track::study::golden::table(&rows);
         if rows.iter().any(|r| !r.passed) {
             return Err(raise(py, "CheckFailed", table));
         }

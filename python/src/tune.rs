@@ -2,7 +2,7 @@
 //! scikit-optimize, ...): the start gains, the learning box, and the cost `learn` computes.
 
 use cobot_track::control::FeedbackGains;
-use cobot_track::learn::{EffortPrice, Learner};
+use cobot_track::learning::{EffortPrice, Learner};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
@@ -340,7 +340,7 @@ fn episode_controller(
             .build(sc.nominal.clone(), "tune(factory)", &sc.dir)
             .py(py);
     }
-    let n = cobot_track::plant::Plant::dof(&sc.plant);
+    let n = cobot_track::sim::Plant::dof(&sc.plant);
     Ok(Box::new(crate::controller::PyController::new(
         obj, n, "tuned", slot,
     )?))
@@ -356,7 +356,7 @@ pub fn tune_controller(
     sc: &mut cobot_track::scenario::Scenario,
     a: TuneArgs,
 ) -> PyResult<PyObject> {
-    use cobot_track::plant::Plant as _;
+    use cobot_track::sim::Plant as _;
     let k = a.x0.len();
     if k == 0 || a.lower.len() != k || a.upper.len() != k {
         return Err(raise(
@@ -408,8 +408,8 @@ pub fn tune_controller(
         let obj = a.factory.call1((array1(py, &x),))?;
         let slot = std::sync::Arc::new(std::sync::Mutex::new(None));
         let mut ctrl = episode_controller(py, sc, &obj, slot.clone())?;
-        let mut obs = cobot_track::learn::CostObserver::new(&c1, &c2, sc.plant.control_period());
-        let out = cobot_track::run::simulate(
+        let mut obs = cobot_track::learning::CostObserver::new(&c1, &c2, sc.plant.control_period());
+        let out = cobot_track::closed_loop::simulate(
             &mut sc.plant,
             ctrl.as_mut(),
             sc.reference.as_ref(),
@@ -441,7 +441,7 @@ pub fn tune_controller(
 /// `tune(iterations=N)` as a count: 1 to the CLI's cap on learning iterations (a negative or
 /// zero count is a `ConfigError`, not Python's `OverflowError`).
 pub fn iteration_count(py: Python<'_>, n: i64) -> PyResult<u64> {
-    let max = cobot_track::fsguard::MAX_ITERATIONS;
+    let max = cobot_track::util::fsguard::MAX_ITERATIONS;
     match u64::try_from(n) {
         Ok(k) if (1..=max).contains(&k) => Ok(k),
         _ => Err(raise(

@@ -148,7 +148,10 @@ impl InertiaFloor {
         match k.as_str() {
             "fraction" => Ok(InertiaFloor::Fraction(number)),
             "inertia" => Ok(InertiaFloor::Inertia(number)),
-            _ => Err(format!("got the key `{}`", crate::fsguard::clip(&k, 40))),
+            _ => Err(format!(
+                "got the key `{}`",
+                crate::util::fsguard::clip(&k, 40)
+            )),
         }
     }
 }

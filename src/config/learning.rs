@@ -6,9 +6,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::controller::FeedbackGains;
-use crate::error::{Error, Result};
-use crate::fsguard::{self, MAX_ITERATIONS, MAX_SMALL_STATE_BYTES};
-use crate::validate::{self, Kind, Sign};
+use crate::util::error::{Error, Result};
+use crate::util::fsguard::{self, MAX_ITERATIONS, MAX_SMALL_STATE_BYTES};
+use crate::util::validate::{self, Kind, Sign};
 
 /// `[learning]` of a scenario.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -163,7 +163,7 @@ fn factor(key: &str, s: &str) -> Result<f64> {
         Some(f) if f.is_finite() && f > 0.0 => Ok(f),
         _ => Err(validate::config(format!(
             "{key} = \"{}\": a bound is a number or a factor of the start gain such as \"x0.1\" (x immediately followed by a finite number > 0, no spaces)",
-            crate::fsguard::clip(s, 40)
+            crate::util::fsguard::clip(s, 40)
         ))),
     }
 }
@@ -178,7 +178,7 @@ fn scaled(key: &str, i: usize, s: &str, k: f64) -> Result<f64> {
     Err(validate::config(format!(
         "{key}, gain {} = \"{}\": the factor times the start gain {} is not finite; give a smaller factor",
         gain_name(i),
-        crate::fsguard::clip(s, 40),
+        crate::util::fsguard::clip(s, 40),
         validate::show(k)
     )))
 }
@@ -803,7 +803,7 @@ const MAX_GAIN_JOINTS: usize = 1000;
 
 impl GainsFile {
     /// Reads a gains file (a regular file of at most
-    /// [`crate::fsguard::MAX_SMALL_STATE_BYTES`]) for an arm with these joints, and checks
+    /// [`crate::util::fsguard::MAX_SMALL_STATE_BYTES`]) for an arm with these joints, and checks
     /// every field ([`Self::check`]).
     pub fn read_checked(path: &Path, joints: &[String]) -> Result<Self> {
         let text = fsguard::read_input_text(path, "gains file", MAX_SMALL_STATE_BYTES)?;

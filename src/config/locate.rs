@@ -11,7 +11,7 @@ use std::path::Path;
 
 use serde::de::DeserializeOwned;
 
-use crate::error::{clip, toml_location, Error, Result};
+use crate::util::error::{clip, toml_location, Error, Result};
 
 /// Keys that choose a variant of an internally tagged table: removing one changes any error,
 /// so they are blamed only when no other key is.
@@ -231,7 +231,7 @@ fn line_of(text: &str, want: &str, key: Option<&str>) -> Option<(usize, String)>
     let mut header = None;
     let sub = key.map(|k| format!("{want}.{k}"));
     for (n, l) in text.lines().enumerate() {
-        if let Some((name, array)) = crate::error::toml_header(l) {
+        if let Some((name, array)) = crate::util::error::toml_header(l) {
             table = if array {
                 let c = counts.entry(name.clone()).or_insert(0);
                 *c += 1;

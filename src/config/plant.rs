@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// MuJoCo integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -280,7 +280,7 @@ pub fn expand_names<T: Clone>(
 }
 
 fn clip(s: &str) -> String {
-    crate::fsguard::clip(s, 40)
+    crate::util::fsguard::clip(s, 40)
 }
 
 /// The names one entry covers: `"*"` every one, a list those (each known, none twice), else

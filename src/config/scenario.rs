@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 use super::controller::ControllerConfig;
 use super::plant::PlantConfig;
 use super::reference::ReferenceConfig;
-use crate::error::{Error, Result};
-use crate::fsguard;
+use crate::util::error::{Error, Result};
+use crate::util::fsguard;
 
 /// Which implementation of the nominal dynamics the controllers use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -185,7 +185,7 @@ impl ScenarioConfig {
     }
 
     /// Reads a scenario file (a regular file of at most
-    /// [`crate::fsguard::MAX_SCENARIO_BYTES`]). Returns the configuration and the folder it
+    /// [`crate::util::fsguard::MAX_SCENARIO_BYTES`]). Returns the configuration and the folder it
     /// lives in.
     pub fn load(path: &Path) -> Result<(Self, PathBuf)> {
         let text = fsguard::read_input_text(path, "scenario", fsguard::MAX_SCENARIO_BYTES)?;
@@ -264,7 +264,7 @@ fn blamed(v: &toml::Value, m: &str) -> bool {
 /// names.
 fn culprit_key(text: &str, e: &toml::de::Error) -> Option<String> {
     let span = e.span()?;
-    let (table, key) = crate::error::toml_location(text, span.start);
+    let (table, key) = crate::util::error::toml_location(text, span.start);
     if key.is_some() {
         return None;
     }

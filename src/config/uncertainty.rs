@@ -10,7 +10,7 @@
 use serde::{Deserialize, Deserializer, Serialize};
 
 use super::plant::{expand_names, Names};
-use crate::error::Result;
+use crate::util::error::Result;
 
 /// Reads an optional `[lo, hi]`: exactly two numbers.
 fn pair<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {

@@ -19,7 +19,7 @@ use super::laws::UncertaintyBound;
 use super::FeedbackGains;
 use crate::config::controller::DerivedRecord;
 use crate::dynamics::{ChainModel, Dynamics, TreeModel};
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// `H(q) a + Gamma(q; qd, v) + G(q)`: the rigid-body torque with the Christoffel
 /// factorization of C. The bias `b(q, w) = Gamma(q; w, w) + G(q)` is quadratic in `w`, so
@@ -320,7 +320,7 @@ pub fn ultimate_bound(
 /// Smallest and largest eigenvalue of `H(q)` over `samples` configurations drawn uniformly
 /// from the boxes `ranges` (one per joint) with a fixed stream, plus the box's centre.
 pub fn inertia_eigen_range(d: &dyn Dynamics, ranges: &[(f64, f64)], samples: usize) -> (f64, f64) {
-    let mut r = crate::seeds::rng(0, crate::seeds::STREAM_INERTIA_SAMPLES);
+    let mut r = crate::util::seeds::rng(0, crate::util::seeds::STREAM_INERTIA_SAMPLES);
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for k in 0..=samples {

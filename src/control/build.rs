@@ -13,8 +13,8 @@ use crate::config::controller::{
 use crate::config::learning::GainsFile;
 use crate::dynamics::ChainModel;
 use crate::dynamics::Dynamics;
-use crate::error::{Error, Result};
-use crate::validate::{self, Kind, Sign};
+use crate::util::error::{Error, Result};
+use crate::util::validate::{self, Kind, Sign};
 
 /// What `bound = "derived"` is derived from: the nominal chain and the ranges of the plant's
 /// uncertain parameters (the scenario takes them from its declared `[uncertainty]` or

@@ -24,7 +24,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::{Controller, FeedbackGains, Sample};
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// The protocol this side speaks.
 pub const PROTOCOL: &str = "cobot-track/1";
@@ -98,7 +98,7 @@ impl External {
 
     /// The command line as a user wrote it, for messages.
     fn shown(&self) -> String {
-        crate::error::clip(&self.spec.command.join(" "), 200)
+        crate::util::error::clip(&self.spec.command.join(" "), 200)
     }
 
     fn fail(&self, message: String) -> Error {
@@ -262,7 +262,7 @@ impl External {
             None => Err(self.abort(format!(
                 "answered the handshake with {:?}; expected one JSON line {{\"ok\": true}} \
                  (docs/protocol.md)",
-                crate::error::clip(&text, 120)
+                crate::util::error::clip(&text, 120)
             ))),
         }
     }
@@ -600,7 +600,7 @@ pub fn spec(
         if !(v.is_finite() && v > 0.0 && v <= 86400.0) {
             return Err(Error::Config(format!(
                 "{key}.{k} = {}: must be a time > 0 s and at most a day",
-                crate::validate::show(v)
+                crate::util::validate::show(v)
             )));
         }
         Ok(Duration::from_secs_f64(v))

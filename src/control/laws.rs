@@ -6,7 +6,7 @@ use super::bound::RobustBound;
 use super::{Controller, FeedbackGains, Sample};
 use crate::dynamics::wide::multiversion;
 use crate::dynamics::{Dynamics, ModelTorqueArgs, Workspace};
-use crate::error::Result;
+use crate::util::error::Result;
 
 /// Traditional PD, the paper's baseline:
 ///

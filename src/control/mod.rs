@@ -21,8 +21,8 @@ pub use laws::{ComputedTorque, Pd, Pdr, UncertaintyBound};
 
 use nalgebra::DVector;
 
-use crate::error::Result;
-use crate::validate::{vector, Kind, Sign};
+use crate::util::error::Result;
+use crate::util::validate::{vector, Kind, Sign};
 
 /// One control instant: the measured state and the reference.
 #[derive(Debug, Clone)]

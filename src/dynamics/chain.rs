@@ -21,7 +21,7 @@ use nalgebra::{
 use super::spatial::{cross_force, cross_force_bar, cross_motion, inertia};
 use super::urdf::{ChainModel, JointKind};
 use super::{Dynamics, GRAVITY};
-use crate::error::Result;
+use crate::util::error::Result;
 use std::path::Path;
 
 /// Serial-chain nominal dynamics built from any URDF.

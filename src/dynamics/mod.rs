@@ -36,8 +36,8 @@ pub use urdf::{ChainModel, JointKind, Mimic};
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::Result;
-use crate::validate::{vector, Kind, Sign};
+use crate::util::error::Result;
+use crate::util::validate::{vector, Kind, Sign};
 
 /// Standard gravity [m/s^2]; gravity acts along -z of the world.
 pub const GRAVITY: f64 = 9.81;

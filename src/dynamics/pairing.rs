@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 
 use super::urdf::Mimic;
 use crate::config::scenario::JointPair;
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// One side's joints: names, the joint above each (`None`: the world), in depth-first order.
 #[derive(Debug, Clone, Copy)]

@@ -12,7 +12,7 @@ use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::tree::TreeBody;
 use super::urdf::JointKind;
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// Pose of body `b`'s frame in its parent's frame with its joint at `q`.
 pub fn joint_pose(b: &TreeBody, q: f64) -> Isometry3<f64> {

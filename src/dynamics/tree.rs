@@ -107,7 +107,7 @@ use super::spatial::{cross_force, cross_force_bar, cross_motion, skew};
 use super::urdf::{check_inertia, ChainModel, JointKind};
 use super::wide::multiversion;
 use super::GRAVITY;
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// Plain description of one moving body of a tree and its joint (parameters only).
 #[derive(Debug, Clone, PartialEq)]

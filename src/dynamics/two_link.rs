@@ -18,7 +18,7 @@ use nalgebra::{DMatrix, DVector, Matrix2, Vector2, Vector3};
 
 use super::urdf::{ChainModel, JointKind};
 use super::{Dynamics, ModelTorqueArgs, Workspace, GRAVITY};
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// Parameters of the planar 2-link arm (paper Table 1 symbols).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// Where a URDF's text really uses xacro: the first `<xacro:...>` element, or the first
 /// `${...}` substitution in an attribute value or a text (comments do not count), with its
@@ -47,7 +47,7 @@ pub fn xacro_use(text: &str) -> Option<(String, usize)> {
         }
         if let Some(k) = raw.find("${") {
             let end = raw[k..].find('}').map_or(raw.len(), |e| k + e + 1);
-            let sub = crate::error::clip(&raw[k..end], 60);
+            let sub = crate::util::error::clip(&raw[k..end], 60);
             return Some((format!("substitution {sub}"), line_at(before + k)));
         }
     }
@@ -223,8 +223,8 @@ fn link_inertial(path: &Path, link: &urdf_rs::Link) -> Result<Inertial> {
     })
 }
 
-/// Refuses a URDF with more links than [`crate::fsguard::MAX_BODIES`] or more joints than
-/// [`crate::fsguard::MAX_JOINTS`] (the `<link>` and `<joint>` children of `<robot>`; those
+/// Refuses a URDF with more links than [`crate::util::fsguard::MAX_BODIES`] or more joints than
+/// [`crate::util::fsguard::MAX_JOINTS`] (the `<link>` and `<joint>` children of `<robot>`; those
 /// of a `<transmission>` only name joints), counted on the text before anything is parsed
 /// into memory: urdf-rs and MuJoCo's importer take gigabytes for 100,000 links. The counting
 /// pass holds no more than one element at a time; malformed XML is left to the parser's own
@@ -254,8 +254,8 @@ pub fn check_urdf_counts(path: &Path, text: &str) -> Result<()> {
         depth += usize::from(open);
     }
     for (n, max, what) in [
-        (links, crate::fsguard::MAX_BODIES, "links"),
-        (joints, crate::fsguard::MAX_JOINTS, "joints"),
+        (links, crate::util::fsguard::MAX_BODIES, "links"),
+        (joints, crate::util::fsguard::MAX_JOINTS, "joints"),
     ] {
         if n > max {
             return Err(urdf_err(path, format!("{n} {what}; at most {max}")));
@@ -324,7 +324,11 @@ impl ChainModel {
     /// Reads and checks a URDF file whose moving joints may form a tree and include mimic
     /// joints; returns the model and its mimic joints.
     pub fn read_tree_file(path: &Path) -> Result<(Self, Vec<Mimic>)> {
-        let text = crate::fsguard::read_input_text(path, "URDF", crate::fsguard::MAX_MODEL_BYTES)?;
+        let text = crate::util::fsguard::read_input_text(
+            path,
+            "URDF",
+            crate::util::fsguard::MAX_MODEL_BYTES,
+        )?;
         if path.extension().is_some_and(|e| e == "xacro") {
             return Err(urdf_err(
                 path,
@@ -689,7 +693,7 @@ mod tests {
             // A transmission only names a joint.
             t + "<transmission><joint name=\"j1\"/></transmission></robot>"
         };
-        let max = crate::fsguard::MAX_JOINTS as usize;
+        let max = crate::util::fsguard::MAX_JOINTS as usize;
         assert!(super::check_urdf_counts(p, &chain(max)).is_ok());
         let e = super::check_urdf_counts(p, &chain(max + 1))
             .unwrap_err()
@@ -700,7 +704,7 @@ mod tests {
         );
         let many_links = format!(
             "<robot name=\"r\">{}</robot>",
-            "<link name=\"x\"/>".repeat(crate::fsguard::MAX_BODIES as usize + 1)
+            "<link name=\"x\"/>".repeat(crate::util::fsguard::MAX_BODIES as usize + 1)
         );
         let e = super::check_urdf_counts(p, &many_links)
             .unwrap_err()

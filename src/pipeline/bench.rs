@@ -6,11 +6,11 @@ use std::path::Path;
 use serde_json::json;
 
 use crate::bail;
-use crate::error::{Context, Error, Result};
-use crate::learn::Learner;
-use crate::plant::Plant;
-use crate::run::RunLog;
+use crate::closed_loop::RunLog;
+use crate::learning::Learner;
 use crate::scenario::Scenario;
+use crate::sim::Plant;
+use crate::util::error::{Context, Error, Result};
 
 /// Options of a bench run.
 #[derive(Debug, Clone)]
@@ -152,7 +152,7 @@ fn model_torque_ns(sc: &Scenario, calls: usize) -> f64 {
     use crate::dynamics::ModelTorqueArgs;
     use rand::Rng;
     let n = sc.nominal.dof();
-    let mut rng = crate::seeds::rng(1, 0);
+    let mut rng = crate::util::seeds::rng(1, 0);
     let states: Vec<[Vec<f64>; 4]> = (0..64)
         .map(|_| std::array::from_fn(|_| (0..n).map(|_| rng.gen_range(-1.5..1.5)).collect()))
         .collect();

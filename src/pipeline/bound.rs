@@ -15,12 +15,12 @@ use crate::config::scenario::ScenarioConfig;
 use crate::control::bound::{inertia_eigen_range, ultimate_bound, violation_fractions};
 use crate::control::{DerivedInputs, FeedbackGains, RobustBound};
 use crate::dynamics::JointKind;
-use crate::error::{Context, Error, Result};
-use crate::figures::{self, Figure};
-use crate::output::Staging;
-use crate::plant::uncertainty::missing_uncertainty;
-use crate::plant::Plant;
+use crate::present::figures::{self, Figure};
 use crate::scenario::{ControllerRun, Scenario};
+use crate::sim::uncertainty::missing_uncertainty;
+use crate::sim::Plant;
+use crate::util::error::{Context, Error, Result};
+use crate::util::output::Staging;
 
 /// The kappa values of the sweep when none are given.
 pub const DEFAULT_KAPPAS: [f64; 5] = [0.5, 2.0, 8.0, 32.0, 128.0];

@@ -6,11 +6,13 @@ use std::path::{Path, PathBuf};
 
 use super::{refs, Outcome};
 use crate::bail;
-use crate::check::{check_golden, compare, junit, table, Comparison, Tolerances, JUNIT_HEAD};
-use crate::error::{Context, Error, Result};
-use crate::fsguard::{self, MAX_SMALL_STATE_BYTES};
+use crate::present::tables::metrics_document;
 use crate::scenario::Scenario;
-use crate::tables::metrics_document;
+use crate::study::golden::{
+    check_golden, compare, junit, table, Comparison, Tolerances, JUNIT_HEAD,
+};
+use crate::util::error::{Context, Error, Result};
+use crate::util::fsguard::{self, MAX_SMALL_STATE_BYTES};
 
 /// Options of a check.
 #[derive(Debug, Clone, Default)]

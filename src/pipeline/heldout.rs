@@ -8,8 +8,8 @@ use std::path::Path;
 
 use super::Outcome;
 use crate::config::scenario::ScenarioConfig;
-use crate::error::{Context, Error, Result};
-use crate::verdicts::HeldOutSet;
+use crate::study::verdicts::HeldOutSet;
+use crate::util::error::{Context, Error, Result};
 
 /// Plant `index` of the held-out set in `set_file`, in the scenario `on`, written to `out`
 /// (never over an existing file).
@@ -31,12 +31,12 @@ pub fn write_held_out_plant(
             out.display()
         )));
     }
-    if index >= crate::verdicts::HELD_OUT_PLANTS {
+    if index >= crate::study::verdicts::HELD_OUT_PLANTS {
         errln!(
             "note: plant {index} is beyond the {} plants `cobot-track study` judges (its CSVs \
              number them 0 to {}): it is the set's sweep sample {index}, in no CSV row",
-            crate::verdicts::HELD_OUT_PLANTS,
-            crate::verdicts::HELD_OUT_PLANTS - 1
+            crate::study::verdicts::HELD_OUT_PLANTS,
+            crate::study::verdicts::HELD_OUT_PLANTS - 1
         );
     }
     let set = HeldOutSet::load("held-out", set_file)?;
@@ -58,7 +58,7 @@ pub fn write_held_out_plant(
     );
     let text = header + &sc.resolved_toml()?;
     let inputs = [set_file, on];
-    crate::fsguard::write_file_atomic(out, text.as_bytes(), false, &inputs)?;
+    crate::util::fsguard::write_file_atomic(out, text.as_bytes(), false, &inputs)?;
     outln!("wrote {}", out.display());
     Ok(Outcome::Done)
 }
@@ -137,14 +137,14 @@ pub struct PairedRow {
     /// Its 95 % percentile-bootstrap interval.
     pub ci95: [f64; 2],
     /// The two-sided Wilcoxon signed-rank test of `a - b` (`None`: every difference zero).
-    pub wilcoxon: Option<crate::stats::Wilcoxon>,
+    pub wilcoxon: Option<crate::util::stats::Wilcoxon>,
 }
 
 /// Paired statistics of every pair and metric over a set's plants (docs/metrics.md); a
 /// pair and metric that no plant records (a controller or reference the set does not run)
 /// gives no row.
-pub fn paired_rows(set: &str, records: &[crate::verdicts::PlantRecord]) -> Vec<PairedRow> {
-    let get = |r: &crate::verdicts::PlantRecord, key: &str| {
+pub fn paired_rows(set: &str, records: &[crate::study::verdicts::PlantRecord]) -> Vec<PairedRow> {
+    let get = |r: &crate::study::verdicts::PlantRecord, key: &str| {
         r.metrics.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
     };
     let mut out = Vec::new();
@@ -168,9 +168,9 @@ pub fn paired_rows(set: &str, records: &[crate::verdicts::PlantRecord]) -> Vec<P
                 b: b.into(),
                 metric: what.into(),
                 n: d.len(),
-                median_difference: crate::stats::median(&d),
-                ci95: crate::stats::bootstrap_median_ci(&d, RESAMPLES, BOOTSTRAP_SEED),
-                wilcoxon: crate::stats::wilcoxon(&d),
+                median_difference: crate::util::stats::median(&d),
+                ci95: crate::util::stats::bootstrap_median_ci(&d, RESAMPLES, BOOTSTRAP_SEED),
+                wilcoxon: crate::util::stats::wilcoxon(&d),
             });
         }
     }
@@ -179,7 +179,7 @@ pub fn paired_rows(set: &str, records: &[crate::verdicts::PlantRecord]) -> Vec<P
 
 /// The paired statistics as a Markdown table.
 pub fn paired_markdown(rows: &[PairedRow]) -> String {
-    use crate::claims::sig3;
+    use crate::study::claims::sig3;
     let mut s = String::from(
         "Paired over each set's plants (the same plant for both controllers): the median of \
          a - b with its 95 % percentile-bootstrap interval, and the two-sided Wilcoxon \

@@ -20,11 +20,11 @@ use std::path::Path;
 
 use serde_json::json;
 
-use crate::error::{Context, Error, Result};
-use crate::learn::Learner;
-use crate::plant::Plant;
-use crate::run::RunLog;
+use crate::closed_loop::RunLog;
+use crate::learning::Learner;
 use crate::scenario::Scenario;
+use crate::sim::Plant;
+use crate::util::error::{Context, Error, Result};
 
 /// What `instructions` runs.
 #[derive(Debug, Clone, Default)]
@@ -66,7 +66,7 @@ fn count_learning_iteration(learner: &mut Learner) -> Result<()> {
 /// Seeded random states (q, qd, v, a) for the model torque, in [-1.5, 1.5].
 fn random_states(n: usize) -> Vec<[Vec<f64>; 4]> {
     use rand::Rng;
-    let mut rng = crate::seeds::rng(1, 0);
+    let mut rng = crate::util::seeds::rng(1, 0);
     (0..64)
         .map(|_| std::array::from_fn(|_| (0..n).map(|_| rng.gen_range(-1.5..1.5)).collect()))
         .collect()
@@ -95,7 +95,7 @@ fn closed_and_replay(sc: &mut Scenario, name: &str) -> Result<serde_json::Value>
 
 /// Runs the parts `opts` names on the scenario at `path`; returns their counts as JSON.
 pub fn instructions(path: &Path, opts: &InstructionOptions) -> Result<serde_json::Value> {
-    crate::fsguard::cap_count(
+    crate::util::fsguard::cap_count(
         "model torque calls",
         opts.model_torque_calls as u64,
         10_000_000,

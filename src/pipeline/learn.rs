@@ -6,12 +6,12 @@ use super::{
     install_interrupt_handler, interrupted, progress_bar, refs, write_figures, Graceful, Outcome,
 };
 use crate::bail;
-use crate::error::{Context, Result};
-use crate::figures::{self, Figure};
-use crate::fsguard::{self, MAX_ITERATIONS};
-use crate::learn::{checkpoint_path, read_checkpoint, write_checkpoint, LearnRow, Learner};
-use crate::output::Staging;
+use crate::learning::{checkpoint_path, read_checkpoint, write_checkpoint, LearnRow, Learner};
+use crate::present::figures::{self, Figure};
 use crate::scenario::Scenario;
+use crate::util::error::{Context, Result};
+use crate::util::fsguard::{self, MAX_ITERATIONS};
+use crate::util::output::Staging;
 
 /// Options of a learning run.
 #[derive(Debug, Clone, Default)]

@@ -8,10 +8,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::{refs, Outcome};
-use crate::error::Result;
-use crate::figures::{self, colour, Figure, Panel, Series};
-use crate::margins::{margins, ControllerMargins, Grid};
-use crate::output::Staging;
+use crate::present::figures::{self, colour, Figure, Panel, Series};
+use crate::study::margins::{margins, ControllerMargins, Grid};
+use crate::util::error::Result;
+use crate::util::output::Staging;
 
 /// Options of `study margins`.
 #[derive(Debug, Clone)]
@@ -26,7 +26,7 @@ pub struct MarginsOptions {
 /// `cobot-track study margins`: runs the sweep and writes `out/margins/`.
 pub fn study_margins(out: &Path, opts: &MarginsOptions) -> Result<Outcome> {
     if let Some(t) = opts.threads {
-        crate::fsguard::cap_count("--threads", t as u64, crate::fsguard::MAX_THREADS)?;
+        crate::util::fsguard::cap_count("--threads", t as u64, crate::util::fsguard::MAX_THREADS)?;
     }
     let inputs = vec![opts.scenarios.clone()];
     let staging = Staging::create(out, opts.force, "study margins", &refs(&inputs))?;

@@ -41,12 +41,12 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::config::scenario::ScenarioConfig;
-use crate::error::Result;
-use crate::figures::{self, Figure};
-use crate::fsguard;
-use crate::output::Staging;
-use crate::report::Block;
+use crate::present::figures::{self, Figure};
+use crate::present::report::Block;
 use crate::scenario::ControllerRun;
+use crate::util::error::Result;
+use crate::util::fsguard;
+use crate::util::output::Staging;
 
 /// How a command ended, for the exit code.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -134,7 +134,7 @@ pub fn scenario_inputs(path: &Path, cfg: &ScenarioConfig, dir: &Path) -> Vec<Pat
     let mut v = vec![path.to_path_buf()];
     let files = cfg.input_files(dir);
     for model in files.iter().take(2) {
-        v.extend(crate::plant::mjcf_files::model_files(model).unwrap_or_default());
+        v.extend(crate::io::mjcf_files::model_files(model).unwrap_or_default());
     }
     v.extend(files);
     v

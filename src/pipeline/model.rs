@@ -10,11 +10,11 @@ use crate::config::scenario::ArmConfig;
 use crate::dynamics::pairing::Pairing;
 use crate::dynamics::reduce::reduce;
 use crate::dynamics::{check_state, tree, ChainModel, Dynamics, TreeBody, TreeModel};
-use crate::error::{Context, Error, Result};
-use crate::fsguard;
-use crate::plant::MujocoReference;
 use crate::scenario::pair_tables;
-use crate::validate::{vector, Kind, Sign};
+use crate::sim::MujocoReference;
+use crate::util::error::{Context, Error, Result};
+use crate::util::fsguard;
+use crate::util::validate::{vector, Kind, Sign};
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     (0..m.nrows())
@@ -125,7 +125,7 @@ impl<'de> serde::Deserialize<'de> for States {
 /// extension) with `armature` (replacing the file's, when given) and the file's gravity.
 fn nominal(path: &Path, armature: &[f64]) -> Result<(TreeModel, Vec<String>)> {
     let file =
-        crate::plant::read_nominal(path, "nominal model").context("loading the nominal model")?;
+        crate::sim::read_nominal(path, "nominal model").context("loading the nominal model")?;
     if !armature.is_empty() {
         vector(
             "--armature",
@@ -151,12 +151,12 @@ fn paired_nominal(
     fsguard::check_input(urdf, "nominal model", fsguard::MAX_MODEL_BYTES)
         .context("loading the nominal model")?;
     let is_mjcf = matches!(
-        crate::plant::NominalFormat::of(urdf).context("loading the nominal model")?,
-        crate::plant::NominalFormat::Mjcf
+        crate::sim::NominalFormat::of(urdf).context("loading the nominal model")?,
+        crate::sim::NominalFormat::Mjcf
     );
     let (full, mimics, gravity, notices) = if is_mjcf {
-        let f = crate::plant::read_nominal(urdf, "nominal model")
-            .context("loading the nominal model")?;
+        let f =
+            crate::sim::read_nominal(urdf, "nominal model").context("loading the nominal model")?;
         (f.chain, Vec::new(), f.gravity, f.notices)
     } else {
         let (full, mimics) =
@@ -365,7 +365,7 @@ pub fn model(
     let diff = max_abs_diff(mm.iter().chain(mj.bias.iter()), h.iter().chain(bias.iter()));
     out["mujoco"] = json!({ "file": file.display().to_string(), "M": rows(&mm), "bias": mj.bias });
     out["max_abs_diff"] = json!(diff);
-    match crate::plant::mjcf_nominal(file) {
+    match crate::sim::mjcf_nominal(file) {
         // The per-body comparison needs whole trees: only when no joint was fixed.
         Ok(plant) if whole && plant.bodies.len() == n => {
             let (sources, breakdown) = breakdown(&m, &plant, true, s, &mm, &mj.bias, &bias)?;
@@ -461,14 +461,14 @@ fn body_differences(m: &TreeModel, plant: &[TreeBody], q: &[f64]) -> Vec<serde_j
 /// The plant's bodies of the controlled joints `joints`, in their order (`None` when one is
 /// not found).
 fn controlled_bodies(
-    plant: &crate::plant::MjcfNominal,
+    plant: &crate::sim::MjcfNominal,
     joints: &[String],
-) -> Option<crate::plant::MjcfNominal> {
+) -> Option<crate::sim::MjcfNominal> {
     let bodies = joints
         .iter()
         .map(|j| plant.bodies.iter().find(|b| &b.joint == j).cloned())
         .collect::<Option<Vec<_>>>()?;
-    Some(crate::plant::MjcfNominal {
+    Some(crate::sim::MjcfNominal {
         bodies,
         ..plant.clone()
     })
@@ -479,7 +479,7 @@ fn controlled_bodies(
 /// plant's armature (masses, inertias, kinematics), with the bodies that differ.
 fn breakdown(
     m: &TreeModel,
-    plant: &crate::plant::MjcfNominal,
+    plant: &crate::sim::MjcfNominal,
     whole: bool,
     s: &State,
     mm: &DMatrix<f64>,

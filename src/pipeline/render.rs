@@ -4,13 +4,13 @@ use std::path::{Path, PathBuf};
 
 use super::refs;
 use crate::bail;
-use crate::error::{Context, Result};
-use crate::fsguard::{self, MAX_FPS, MAX_FRAMES, MAX_IMAGE_SIDE};
-use crate::output::Staging;
-use crate::plant::Plant;
-use crate::render::{render_run, RenderOptions, RenderSummary};
-use crate::run::RunLog;
-use crate::validate::show;
+use crate::closed_loop::RunLog;
+use crate::sim::render::{render_run, RenderOptions, RenderSummary};
+use crate::sim::Plant;
+use crate::util::error::{Context, Result};
+use crate::util::fsguard::{self, MAX_FPS, MAX_FRAMES, MAX_IMAGE_SIDE};
+use crate::util::output::Staging;
+use crate::util::validate::show;
 
 /// Checks the frame rate and size of a render against their caps.
 pub fn render_options(fps: f64, width: u32, height: u32) -> Result<RenderOptions> {

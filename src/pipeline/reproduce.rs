@@ -7,18 +7,18 @@ use std::path::{Path, PathBuf};
 use super::learn::{learn_into, print_learning, LearnOptions};
 use super::run::{run_into, RunOutput};
 use super::{refs, write_figures, Outcome};
-use crate::claims::{self, Claim, Evidence};
 use crate::config::controller::ControllerConfig;
 use crate::config::scenario::ScenarioConfig;
-use crate::error::{Context, Result};
-use crate::figures::{self, Figure};
-use crate::learn::{checkpoint_path, Learner};
-use crate::output::Staging;
-use crate::plant::Plant;
-use crate::render::{render_run, RenderOptions};
-use crate::report::{self, Block, Report};
+use crate::learning::{checkpoint_path, Learner};
+use crate::present::figures::{self, Figure};
+use crate::present::report::{self, Block, Report};
 use crate::scenario::Scenario;
-use crate::verdicts::{self, VariantOutcome};
+use crate::sim::render::{render_run, RenderOptions};
+use crate::sim::Plant;
+use crate::study::claims::{self, Claim, Evidence};
+use crate::study::verdicts::{self, VariantOutcome};
+use crate::util::error::{Context, Result};
+use crate::util::output::Staging;
 
 /// Options of the reproduction.
 #[derive(Debug, Clone)]
@@ -81,7 +81,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         inputs.extend(super::studies::Beyond::inputs(&opts.scenarios));
     }
     let checkpoint = checkpoint_path(out);
-    crate::fsguard::check_output_vs_inputs(&checkpoint, &refs(&inputs))?;
+    crate::util::fsguard::check_output_vs_inputs(&checkpoint, &refs(&inputs))?;
     let what = if opts.studies { "study" } else { "reproduce" };
     let staging = Staging::create(out, opts.force, what, &refs(&inputs))?;
     let beyond = match opts.studies {
@@ -93,7 +93,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         return Ok(Outcome::Interrupted);
     };
     let gains = std::path::absolute(staging.path().join("learn/gains.toml"))
-        .map_err(|e| crate::error::Error::io(staging.path(), e))?;
+        .map_err(|e| crate::util::error::Error::io(staging.path(), e))?;
     let mut all = Vec::new();
     for (name, path, cfg, dir) in comparisons {
         outln!("== {name} comparison ({})", path.display());
@@ -116,7 +116,10 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         )?;
     }
     staging.write("claims.json", serde_json::to_string_pretty(&claims)? + "\n")?;
-    staging.write("claims.md", crate::tables::claims_markdown(&claims))?;
+    staging.write(
+        "claims.md",
+        crate::present::tables::claims_markdown(&claims),
+    )?;
     let figs = write_figures(&staging, "", paper_figures(&learner, step, sine))?;
     if opts.video {
         render_pdrf(sine, &staging)?;
@@ -229,8 +232,8 @@ fn print_claims(claims: &[Claim]) {
         outln!(
             "  {} {verdict:<13} | {} | {} | {}",
             c.id,
-            crate::tables::held_out_cell(c.held_out.as_ref()),
-            crate::tables::held_out_cell(c.held_out_ood.as_ref()),
+            crate::present::tables::held_out_cell(c.held_out.as_ref()),
+            crate::present::tables::held_out_cell(c.held_out_ood.as_ref()),
             if c.sensitivity.is_empty() {
                 "not studied".to_string()
             } else if changed.is_empty() {

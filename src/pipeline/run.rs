@@ -3,14 +3,14 @@
 use std::path::{Path, PathBuf};
 
 use super::{image_blocks, refs, write_figures, Outcome};
-use crate::error::{Context, Result};
-use crate::figures;
-use crate::fsguard;
-use crate::output::Staging;
-use crate::plant::inventory::{inventory, Inventory};
-use crate::report::{self, Block, Report};
+use crate::present::figures;
+use crate::present::report::{self, Block, Report};
+use crate::present::tables::{comparison_table, metrics_document};
 use crate::scenario::{ControllerRun, Scenario};
-use crate::tables::{comparison_table, metrics_document};
+use crate::sim::inventory::{inventory, Inventory};
+use crate::util::error::{Context, Result};
+use crate::util::fsguard;
+use crate::util::output::Staging;
 
 /// What one scenario run left behind, for reports and renders.
 pub struct RunOutput {
@@ -26,7 +26,7 @@ fn file_notes(inv: &mut Inventory, sc: &Scenario) {
     let files = [sc.plant.path().to_path_buf(), nominal];
     let loaded = files
         .iter()
-        .flat_map(|f| crate::plant::urdf_files::notices_about(f));
+        .flat_map(|f| crate::io::urdf_files::notices_about(f));
     for n in sc.notes.iter().cloned().chain(loaded) {
         if !inv.notices.contains(&n) {
             inv.notices.push(n);

@@ -6,17 +6,17 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::baselines::{self, BaselineVerdict, Baselines};
-use crate::claims::{self, Claim, VariantVerdict};
 use crate::config::controller::FeedbackGains;
 use crate::config::scenario::ScenarioConfig;
-use crate::error::{Context, Result};
-use crate::learn::Learner;
-use crate::output::Staging;
-use crate::plant::Plant;
-use crate::report::Block;
+use crate::learning::Learner;
+use crate::present::report::Block;
 use crate::scenario::ControllerRun;
-use crate::verdicts::{self, Extras, PaperConfigs, VariantOutcome};
+use crate::sim::Plant;
+use crate::study::baselines::{self, BaselineVerdict, Baselines};
+use crate::study::claims::{self, Claim, VariantVerdict};
+use crate::study::verdicts::{self, Extras, PaperConfigs, VariantOutcome};
+use crate::util::error::{Context, Result};
+use crate::util::output::Staging;
 
 /// The held-out sets: (name, scenario file in the scenarios folder, what they are).
 const HELD_OUT_SETS: [(&str, &str, &str); 2] = [
@@ -356,7 +356,7 @@ fn write_baselines(
     )?;
     staging.write(
         "baselines/baselines.md",
-        crate::tables::baselines_markdown(base, &rows),
+        crate::present::tables::baselines_markdown(base, &rows),
     )
 }
 
@@ -379,7 +379,7 @@ fn write_references(refs: &[(String, Vec<ControllerRun>)], staging: &Staging) ->
     )?;
     staging.write(
         "references/references.md",
-        crate::tables::references_markdown(refs),
+        crate::present::tables::references_markdown(refs),
     )
 }
 
@@ -401,13 +401,13 @@ pub fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
 /// every study's files.
 pub fn sampled_and_uncertainty(scenarios: &Path, staging: &Staging) -> Result<Vec<Block>> {
     outln!("== sampled-data margins (docs/sampled_data.md)");
-    let grid = crate::margins::Grid::new(false);
+    let grid = crate::study::margins::Grid::new(false);
     super::margins::write_margins(staging, scenarios, &grid, None)?;
     outln!("== the derived bound on plants inside and outside the declared uncertainty");
     let sine = scenarios.join("paper_sine.toml");
     super::uncertainty::uncertainty_study(staging, "uncertainty/", &sine, UNCERTAINTY_PLANTS)?;
     let png = std::fs::read(staging.path().join("margins/margins.png"))
-        .map_err(|e| crate::error::Error::io(staging.path(), e))?;
+        .map_err(|e| crate::util::error::Error::io(staging.path(), e))?;
     let link = |title: &str, file: &str, what: &str| {
         [
             Block::Heading(2, title.into()),

@@ -27,10 +27,10 @@ use crate::config::learning::{
 };
 use crate::config::scenario::ScenarioConfig;
 use crate::control::FeedbackGains;
-use crate::error::{Context, Error, Result};
-use crate::figures::{colour, Figure, Panel, Series};
-use crate::learn::Learner;
-use crate::output::Staging;
+use crate::learning::Learner;
+use crate::present::figures::{colour, Figure, Panel, Series};
+use crate::util::error::{Context, Error, Result};
+use crate::util::output::Staging;
 use plotters::style::RGBColor;
 
 /// One benchmark problem: an arm and the scenario it learns on.
@@ -466,7 +466,7 @@ fn summarise(arm: &Arm, runs: &[&RunResult], opts: &StudyOptions) -> Result<Row>
 
 /// The mean cost of `gains` over the held-out plants, and how many diverged.
 fn held_out(arm: &Arm, gains: &[f64], opts: &StudyOptions) -> Result<(f64, u64)> {
-    let plants = crate::holdout::evaluate_held_out(
+    let plants = crate::study::holdout::evaluate_held_out(
         &arm.sweep_cfg,
         &arm.dir,
         &FeedbackGains::from_flat(gains),
@@ -479,11 +479,15 @@ fn held_out(arm: &Arm, gains: &[f64], opts: &StudyOptions) -> Result<(f64, u64)>
 }
 
 fn check_options(opts: &StudyOptions) -> Result<()> {
-    crate::fsguard::cap_count("--seeds", opts.seeds, 1000)?;
-    crate::fsguard::cap_count("--budget", opts.budget, crate::fsguard::MAX_ITERATIONS)?;
-    crate::fsguard::cap_count("--held-out", opts.held_out, 10_000)?;
+    crate::util::fsguard::cap_count("--seeds", opts.seeds, 1000)?;
+    crate::util::fsguard::cap_count(
+        "--budget",
+        opts.budget,
+        crate::util::fsguard::MAX_ITERATIONS,
+    )?;
+    crate::util::fsguard::cap_count("--held-out", opts.held_out, 10_000)?;
     if let Some(t) = opts.threads {
-        crate::fsguard::cap_count("--threads", t as u64, crate::fsguard::MAX_THREADS)?;
+        crate::util::fsguard::cap_count("--threads", t as u64, crate::util::fsguard::MAX_THREADS)?;
         if t == 0 {
             bail!("--threads 0: at least one worker thread");
         }
@@ -501,14 +505,14 @@ fn check_options(opts: &StudyOptions) -> Result<()> {
     if let Some(i) = (1..opts.arms.len()).find(|&i| opts.arms[..i].contains(&opts.arms[i])) {
         bail!(
             "--arms: {} is named twice",
-            crate::fsguard::clip(&opts.arms[i], 40)
+            crate::util::fsguard::clip(&opts.arms[i], 40)
         );
     }
     for a in &opts.arms {
         if !PROBLEMS.iter().any(|p| p.arm == a) {
             bail!(
                 "--arms: unknown arm '{}': must be one of {}",
-                crate::fsguard::clip(a, 40),
+                crate::util::fsguard::clip(a, 40),
                 PROBLEMS.map(|p| p.arm).join(", ")
             );
         }
@@ -633,13 +637,16 @@ fn write_results(staging: &Staging, rows: &[Row]) -> Result<()> {
 
 /// Reads a `tuners.json` (a list of rows).
 pub fn read_rows(path: &Path) -> Result<Vec<Row>> {
-    let text =
-        crate::fsguard::read_input_text(path, "tuners.json", crate::fsguard::MAX_STATE_BYTES)?;
+    let text = crate::util::fsguard::read_input_text(
+        path,
+        "tuners.json",
+        crate::util::fsguard::MAX_STATE_BYTES,
+    )?;
     let rows: Vec<Row> = serde_json::from_str(&text).map_err(|e| {
         Error::Config(format!(
             "{}: not a list of tuner rows: {}",
             path.display(),
-            crate::fsguard::clip(&e.to_string(), 200)
+            crate::util::fsguard::clip(&e.to_string(), 200)
         ))
     })?;
     for (i, r) in rows.iter().enumerate() {
@@ -648,8 +655,8 @@ pub fn read_rows(path: &Path) -> Result<Vec<Row>> {
                 "{}: row {} ({} {}): {e}",
                 path.display(),
                 i + 1,
-                crate::fsguard::clip(&r.arm, 64),
-                crate::fsguard::clip(&r.scheme, 64)
+                crate::util::fsguard::clip(&r.arm, 64),
+                crate::util::fsguard::clip(&r.scheme, 64)
             ))
         })?;
     }

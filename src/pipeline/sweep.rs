@@ -18,14 +18,16 @@ use super::{
 use crate::bail;
 use crate::config::scenario::ScenarioConfig;
 use crate::config::sweep::{Shard, SweepConfig};
-use crate::error::{Context, Error, Result};
-use crate::figures;
-use crate::fsguard::{self, MAX_SAMPLES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES, MAX_THREADS};
-use crate::output::{write_atomic, Staging};
-use crate::plant::Plant;
+use crate::present::figures;
+use crate::present::tables;
 use crate::scenario::{combined_print, describe_change, input_prints, InputPrint};
+use crate::sim::Plant;
 use crate::sweep::{self as mc, RowsSpec, SampleRow, MAX_SAMPLES_PER_RUN};
-use crate::tables;
+use crate::util::error::{Context, Error, Result};
+use crate::util::fsguard::{
+    self, MAX_SAMPLES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES, MAX_THREADS,
+};
+use crate::util::output::{write_atomic, Staging};
 
 /// What a sweep shard records beside its samples, for merging and resuming.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -169,7 +171,7 @@ fn keep_current(out: &Path, p: &Plan, opts: &mut SweepOptions) -> Result<Existin
         opts.resume = false;
         return Ok(Existing::Run);
     }
-    let checkpoint = crate::learn::checkpoint_path(out);
+    let checkpoint = crate::learning::checkpoint_path(out);
     if checkpoint.is_file() {
         let text = fsguard::read_input_text(&checkpoint, "sweep checkpoint", MAX_STATE_BYTES)?;
         let meta = fsguard::unseal(&checkpoint, &text, "sweep checkpoint")

@@ -22,10 +22,10 @@ use crate::config::scenario::ScenarioConfig;
 use crate::config::uncertainty::UncertaintyConfig;
 use crate::control::bound::{inertia_eigen_range, ultimate_bound, violation_fractions};
 use crate::control::{DerivedInputs, FeedbackGains};
-use crate::error::{Context, Error, Result};
-use crate::output::Staging;
-use crate::plant::Plant;
 use crate::scenario::Scenario;
+use crate::sim::Plant;
+use crate::util::error::{Context, Error, Result};
+use crate::util::output::Staging;
 
 /// The out-of-range plants come from the declared box widened about its centre by this
 /// factor (each half-width times 2; physical limits kept: scales > 0, the rest >= 0), with the
@@ -96,9 +96,9 @@ fn dims(u: &UncertaintyConfig, sc: &Scenario) -> Vec<Dim> {
 /// box until some value lies outside the declared one. A range of zero width stays a point.
 fn draw(box_: &[Dim], inside: bool, k: usize) -> Result<Vec<f64>> {
     let set = if inside { 0 } else { 1 };
-    let mut r = crate::seeds::rng(
-        crate::seeds::sample_seed(set, k),
-        crate::seeds::STREAM_UNCERTAINTY_STUDY,
+    let mut r = crate::util::seeds::rng(
+        crate::util::seeds::sample_seed(set, k),
+        crate::util::seeds::STREAM_UNCERTAINTY_STUDY,
     );
     let varied = box_.iter().any(|d| d.hi > d.lo);
     if !inside && !varied {
@@ -292,7 +292,7 @@ fn setup(scenario: &Path) -> Result<(Setup, Scenario)> {
         }),
     ) = (sc.config.uncertainty.clone(), sc.config.controllers.first())
     else {
-        return Err(crate::plant::uncertainty::missing_uncertainty(&format!(
+        return Err(crate::sim::uncertainty::missing_uncertainty(&format!(
             "{name}: the uncertainty study (PDR with bound = \"derived\")"
         )));
     };
@@ -344,7 +344,7 @@ fn check_drawn(s: &Setup, sc: &Scenario, values: &[f64]) -> Result<()> {
         let Some(i) = sc.chain.bodies.iter().position(|b| b.name == parts[1]) else {
             continue;
         };
-        let Some((mass, inertia)) = crate::plant::uncertainty::body_scale(&sc.plant, &sc.chain, i)
+        let Some((mass, inertia)) = crate::sim::uncertainty::body_scale(&sc.plant, &sc.chain, i)
         else {
             continue;
         };
@@ -411,7 +411,7 @@ fn summarise(rows: &[PlantRow]) -> SetSummary {
     let norms: Vec<f64> = rows.iter().map(|r| r.measured_final_norm).collect();
     SetSummary {
         plants: rows.len(),
-        median_violation_fraction: crate::stats::median(&v),
+        median_violation_fraction: crate::util::stats::median(&v),
         max_violation_fraction: v.iter().copied().fold(0.0, f64::max),
         plants_with_violation: v.iter().filter(|x| **x > 0.0).count() as f64
             / rows.len().max(1) as f64,
@@ -419,7 +419,7 @@ fn summarise(rows: &[PlantRow]) -> SetSummary {
         plants_prediction_in_force: in_force.len(),
         within_prediction_where_in_force: (!in_force.is_empty())
             .then(|| within as f64 / in_force.len() as f64),
-        median_measured_final_norm: crate::stats::median(&norms),
+        median_measured_final_norm: crate::util::stats::median(&norms),
     }
 }
 
@@ -538,7 +538,7 @@ pub fn study_uncertainty(
 ) -> Result<Outcome> {
     check_plants(plants)?;
     if let Some(t) = threads {
-        crate::fsguard::cap_count("--threads", t as u64, crate::fsguard::MAX_THREADS)?;
+        crate::util::fsguard::cap_count("--threads", t as u64, crate::util::fsguard::MAX_THREADS)?;
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))

@@ -21,14 +21,14 @@
 //! - The first points are the start (when given) and a Latin hypercube of the rest of the
 //!   initial design.
 //!
-//! Draws: the design from [`crate::seeds::rng`]`(seed, STREAM_BO)`, the candidates of step
+//! Draws: the design from [`crate::util::seeds::rng`]`(seed, STREAM_BO)`, the candidates of step
 //! t from `rng(sample_seed(seed, t), STREAM_BO)`.
 
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// Points between two fits of the whole hyperparameter grid.
 pub const REFIT_EVERY: usize = 10;
@@ -74,7 +74,7 @@ pub struct Bo {
 
 /// The standard normal cdf.
 fn phi_cdf(z: f64) -> f64 {
-    crate::stats::normal_cdf(z)
+    crate::util::stats::normal_cdf(z)
 }
 
 fn phi_pdf(z: f64) -> f64 {
@@ -202,7 +202,7 @@ impl Bo {
                 "{key}.initial = {initial}: must be in 1..={MAX_POINTS}"
             )));
         }
-        let mut r = crate::seeds::rng(seed, crate::seeds::STREAM_BO);
+        let mut r = crate::util::seeds::rng(seed, crate::util::seeds::STREAM_BO);
         let mut design = Vec::with_capacity(initial);
         if let Some(s) = start {
             design.push(
@@ -368,9 +368,9 @@ impl Bo {
         let fit = self.fit(&points);
         let n = self.lo.len();
         let step = points.len();
-        let mut r = crate::seeds::rng(
-            crate::seeds::sample_seed(self.seed, step),
-            crate::seeds::STREAM_BO,
+        let mut r = crate::util::seeds::rng(
+            crate::util::seeds::sample_seed(self.seed, step),
+            crate::util::seeds::STREAM_BO,
         );
         let Some(Fit {
             gp,

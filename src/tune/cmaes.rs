@@ -16,15 +16,15 @@
 //!   + c_mu sum w°_i y_i y_i^T`, with `w°_i = w_i` for `w_i >= 0` and
 //!   `w_i n / |C^(-1/2) y_i|^2` otherwise.
 //!
-//! The random draws of generation g come from [`crate::seeds::rng`]`(`
-//! [`crate::seeds::sample_seed`]`(seed, g), STREAM_CMAES)`, so a restored state continues bit
+//! The random draws of generation g come from [`crate::util::seeds::rng`]`(`
+//! [`crate::util::seeds::sample_seed`]`(seed, g), STREAM_CMAES)`, so a restored state continues bit
 //! for bit.
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// Draws of one candidate before it is clipped into the box.
 pub const MAX_RESAMPLES: usize = 100;
@@ -289,9 +289,9 @@ impl Cmaes {
     fn sample_generation(&mut self) {
         let n = self.p.n;
         let (b, d) = decompose(&self.cov());
-        let mut r = crate::seeds::rng(
-            crate::seeds::sample_seed(self.seed, self.state.generation as usize),
-            crate::seeds::STREAM_CMAES,
+        let mut r = crate::util::seeds::rng(
+            crate::util::seeds::sample_seed(self.seed, self.state.generation as usize),
+            crate::util::seeds::STREAM_CMAES,
         );
         let m = DVector::from_column_slice(&self.state.mean);
         let sigma = self.state.sigma;

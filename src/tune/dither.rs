@@ -10,7 +10,7 @@ use std::f64::consts::{PI, TAU};
 
 use rand::Rng;
 
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// Folds a frequency [rad/iteration] into [0, pi], where a sampled sinusoid lives.
 pub fn fold(w: f64) -> f64 {
@@ -283,7 +283,7 @@ pub fn auto_frequencies(n: usize) -> (Vec<f64>, f64) {
         .map(|k| PI - k as f64 * PI / (3.0 * nf + 1.0))
         .collect();
     let mut best = polish(odd);
-    let mut r = crate::seeds::rng(0, crate::seeds::STREAM_DITHER_SEARCH);
+    let mut r = crate::util::seeds::rng(0, crate::util::seeds::STREAM_DITHER_SEARCH);
     let random = RANDOM_STARTS;
     let starts = std::iter::once(top)
         .chain((0..random).map(|_| (0..n).map(|_| r.gen_range(0.05..PI - 0.05)).collect()));

@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::bo::Bo;
 use super::cmaes::Cmaes;
 use crate::config::learning::LearnScheme;
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// A test function.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -27,7 +27,7 @@ impl TestFunction {
             "rosenbrock" => Ok(TestFunction::Rosenbrock),
             other => Err(Error::Config(format!(
                 "unknown function '{}': must be sphere or rosenbrock",
-                crate::fsguard::clip(other, 40)
+                crate::util::fsguard::clip(other, 40)
             ))),
         }
     }

@@ -44,7 +44,7 @@ mod search;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 pub use crate::config::learning::{BoConfig, CmaesConfig, LearnScheme};
 pub use crate::config::learning::{
@@ -143,7 +143,7 @@ impl Spsa {
     }
 
     fn signs(&self, k: u64, n: usize) -> Vec<f64> {
-        crate::seeds::rademacher(self.seed, k, n)
+        crate::util::seeds::rademacher(self.seed, k, n)
     }
 }
 
@@ -224,7 +224,7 @@ fn check_vec(key: &str, v: &[f64], n: usize, positive: bool) -> Result<()> {
         let need = if positive { " > 0" } else { "" };
         return Err(Error::Config(format!(
             "{key}[{i}] = {}: must be a finite number{need}",
-            crate::validate::show(v[i])
+            crate::util::validate::show(v[i])
         )));
     }
     Ok(())
@@ -242,9 +242,9 @@ fn check_common(cfg: &EsConfig, nominal: &[f64], names: &[String]) -> Result<()>
             return Err(Error::Config(format!(
                 "{K}: the nominal gain {} = {} lies outside [min, max] = [{}, {}]",
                 names[i],
-                crate::validate::show(nominal[i]),
-                crate::validate::show(cfg.min[i]),
-                crate::validate::show(cfg.max[i])
+                crate::util::validate::show(nominal[i]),
+                crate::util::validate::show(cfg.min[i]),
+                crate::util::validate::show(cfg.max[i])
             )));
         }
     }
@@ -258,7 +258,7 @@ fn check_common(cfg: &EsConfig, nominal: &[f64], names: &[String]) -> Result<()>
     if !(sep.is_finite() && sep > 0.0 && sep <= std::f64::consts::FRAC_PI_4) {
         return Err(Error::Config(format!(
             "{K}.min_separation = {}: must be in (0, pi/4]",
-            crate::validate::show(sep)
+            crate::util::validate::show(sep)
         )));
     }
     Ok(())

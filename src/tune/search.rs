@@ -14,7 +14,7 @@ use super::bo::{Bo, BoState};
 use super::cmaes::{Cmaes, CmaesState};
 use super::{EsState, EsStep, Tuner, TunerReport};
 use crate::config::learning::{BoConfig, CmaesConfig, CostSignal, LearnScheme, Parametrization};
-use crate::error::{Error, Result};
+use crate::util::error::{Error, Result};
 
 /// The scheme-specific part of a checkpoint of CMA-ES or Bayesian optimisation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
