@@ -104,9 +104,30 @@ fn blend(p: (f64, f64, f64), a: &[f64], b: &[f64], q: &mut [f64], qd: &mut [f64]
     }
 }
 
-struct Step {
+/// A step of `amplitude` from `start` at `time`, sharp or blended by a rest-to-rest quintic
+/// over `smoothing` seconds.
+pub struct Step {
     info: StepInfo,
     smoothing: f64,
+}
+
+impl Step {
+    /// Checks the lengths (one entry per joint), that every value is finite and that the
+    /// times are >= 0.
+    pub fn new(start: Vec<f64>, amplitude: &[f64], time_s: f64, smoothing: f64) -> Result<Self> {
+        let n = start.len();
+        let start = vec_n("step start", &start, n)?;
+        let a = vec_n("step amplitude", amplitude, n)?;
+        let target = start.iter().zip(&a).map(|(s, a)| s + a).collect();
+        Ok(Step {
+            info: StepInfo {
+                time: time("step time", time_s)?,
+                start,
+                target,
+            },
+            smoothing: time("step smoothing", smoothing)?,
+        })
+    }
 }
 
 impl Trajectory for Step {
@@ -138,7 +159,9 @@ impl Trajectory for Step {
     }
 }
 
-struct Sines {
+/// `q_ref_j(t) = offset_j + sum_k a_kj sin(w_kj t + p_kj)`: one sine or a sum of sines per
+/// joint.
+pub struct Sines {
     offset: Vec<f64>,
     /// Every component of every joint, joint by joint (`per_joint` components each).
     terms: Vec<SineTerm>,
@@ -157,6 +180,37 @@ struct SineTerm {
 }
 
 impl Sines {
+    /// One sine per joint: amplitude [rad], frequency [rad/s], phase [rad] per joint.
+    pub fn sine(
+        offset: Vec<f64>,
+        amplitude: &[f64],
+        frequency: &[f64],
+        phase: &[f64],
+    ) -> Result<Self> {
+        Self::sum(
+            offset,
+            &[(amplitude.to_vec(), frequency.to_vec(), phase.to_vec())],
+        )
+    }
+
+    /// A sum of sines: each component's (amplitude, frequency, phase), one entry per joint.
+    pub fn sum(offset: Vec<f64>, components: &[(Vec<f64>, Vec<f64>, Vec<f64>)]) -> Result<Self> {
+        let n = offset.len();
+        if components.is_empty() {
+            return Err(err("a sum of sines needs at least one component".into()));
+        }
+        let offset = vec_n("sine offset", &offset, n)?;
+        let mut comps = Vec::with_capacity(components.len());
+        for (a, w, p) in components {
+            comps.push((
+                vec_n("sine amplitude", a, n)?,
+                vec_n("sine frequency", w, n)?,
+                vec_n("sine phase", p, n)?,
+            ));
+        }
+        Ok(Self::new(offset, &comps))
+    }
+
     /// From the offset and each component's (amplitude, frequency, phase) per joint.
     fn new(offset: Vec<f64>, comps: &[(Vec<f64>, Vec<f64>, Vec<f64>)]) -> Self {
         let mut terms = Vec::with_capacity(offset.len() * comps.len());
@@ -208,12 +262,41 @@ impl Trajectory for Sines {
     }
 }
 
-struct Path {
+/// Waypoints `(time, q)` joined by rest-to-rest quintics, held before the first and after the
+/// last; two waypoints are a quintic point-to-point move.
+pub struct Waypoints {
     /// (time, q) in increasing time.
     points: Vec<(f64, Vec<f64>)>,
 }
 
-impl Trajectory for Path {
+impl Waypoints {
+    /// Checks that there is at least one point, the times are finite, >= 0 and increasing,
+    /// and every `q` has the first one's length with finite entries.
+    pub fn new(points: Vec<(f64, Vec<f64>)>) -> Result<Self> {
+        let Some(n) = points.first().map(|(_, q)| q.len()) else {
+            return Err(err("waypoints: give at least one point".into()));
+        };
+        let mut prev: Option<f64> = None;
+        for (i, (t, q)) in points.iter().enumerate() {
+            let t = time(&format!("waypoints[{i}].time"), *t)?;
+            if prev.is_some_and(|p| t <= p) {
+                return Err(err(format!(
+                    "waypoints[{i}].time = {t}: waypoint times must increase"
+                )));
+            }
+            prev = Some(t);
+            vec_n(&format!("waypoints[{i}].q"), q, n)?;
+        }
+        Ok(Waypoints { points })
+    }
+
+    /// A rest-to-rest quintic from `from` at `t0` to `to` at `t1 > t0`.
+    pub fn quintic(from: Vec<f64>, to: Vec<f64>, t0: f64, t1: f64) -> Result<Self> {
+        Self::new(vec![(t0, from), (t1, to)])
+    }
+}
+
+impl Trajectory for Waypoints {
     fn keys_to_check(&self) -> &'static str {
         "its poses and times (from, to, t0, t1; or the waypoints' q and time)"
     }
@@ -301,7 +384,7 @@ impl ReferenceConfig {
                 if t1 <= t0 {
                     return Err(err(format!("{k}.t1 = {t1} must be later than t0 = {t0}")));
                 }
-                Box::new(Path {
+                Box::new(Waypoints {
                     points: vec![
                         (t0, vec_n(&format!("{k}.from"), from, n)?),
                         (t1, vec_n(&format!("{k}.to"), to, n)?),
@@ -325,7 +408,7 @@ impl ReferenceConfig {
                     }
                     out.push((t, vec_n(&format!("{pk}.q"), &p.q, n)?));
                 }
-                Box::new(Path { points: out })
+                Box::new(Waypoints { points: out })
             }
         })
     }
@@ -354,6 +437,62 @@ mod tests {
                 "acceleration at {t}"
             );
         }
+    }
+
+    /// The public constructors give the same trajectory, bit for bit, as the declaration.
+    #[test]
+    fn the_constructors_equal_the_declarations() {
+        let same = |a: &dyn Trajectory, b: &dyn Trajectory| {
+            for t in [0.0, 0.37, 1.0, 2.5, 9.0] {
+                let (x, y) = (eval(a, t), eval(b, t));
+                assert_eq!(
+                    (x.0.to_bits(), x.1.to_bits(), x.2.to_bits()),
+                    (y.0.to_bits(), y.1.to_bits(), y.2.to_bits()),
+                    "at t = {t}"
+                );
+            }
+        };
+        let decl = ReferenceConfig::Sine {
+            amplitude: vec![0.5],
+            frequency: vec![1.5],
+            phase: Some(vec![0.2]),
+            offset: Some(Pose::Values(vec![0.1])),
+        };
+        let ours = Sines::sine(vec![0.1], &[0.5], &[1.5], &[0.2]).unwrap();
+        same(&*decl.build(1).unwrap(), &ours);
+        let decl = ReferenceConfig::Step {
+            amplitude: vec![0.4],
+            start: Some(Pose::Values(vec![-0.2])),
+            time: 0.5,
+            smoothing: 0.3,
+        };
+        let ours = Step::new(vec![-0.2], &[0.4], 0.5, 0.3).unwrap();
+        same(&*decl.build(1).unwrap(), &ours);
+        let decl = ReferenceConfig::Quintic {
+            from: vec![0.0],
+            to: vec![1.0],
+            t0: 0.5,
+            t1: 2.0,
+        };
+        let ours = Waypoints::quintic(vec![0.0], vec![1.0], 0.5, 2.0).unwrap();
+        same(&*decl.build(1).unwrap(), &ours);
+    }
+
+    #[test]
+    fn the_constructors_check_lengths_values_and_times() {
+        let e = |r: Result<()>| r.unwrap_err().to_string();
+        let msg = e(Sines::sine(vec![0.0, 0.0], &[0.5], &[1.0, 1.0], &[0.0, 0.0]).map(|_| ()));
+        assert!(msg.contains("sine amplitude"), "{msg}");
+        let msg = e(Step::new(vec![0.0], &[f64::NAN], 0.0, 0.0).map(|_| ()));
+        assert!(msg.contains("step amplitude"), "{msg}");
+        let msg = e(Step::new(vec![0.0], &[1.0], -1.0, 0.0).map(|_| ()));
+        assert!(msg.contains("step time"), "{msg}");
+        let msg = e(Waypoints::quintic(vec![0.0], vec![1.0], 2.0, 1.0).map(|_| ()));
+        assert!(msg.contains("must increase"), "{msg}");
+        let msg = e(Waypoints::new(vec![(0.0, vec![0.0]), (1.0, vec![0.0, 1.0])]).map(|_| ()));
+        assert!(msg.contains("waypoints[1].q"), "{msg}");
+        assert!(Waypoints::new(vec![]).is_err());
+        assert!(Sines::sum(vec![0.0], &[]).is_err());
     }
 
     #[test]
