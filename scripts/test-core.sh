@@ -17,4 +17,12 @@ for bin in target/core/release/deps/cobot_track-* target/core/release/deps/archi
     fi
 done
 [ "$found" = 1 ] || { echo "no core test binary found" >&2; exit 1; }
+# The embedding example: PDR and the tuner in a user's own loop, built without MuJoCo. The
+# tuner must lower the iteration cost from the first episode to the last.
+cargo run --release --no-default-features --quiet --example hardware_loop | tee target/core/hardware_loop.txt
+if ldd target/core/release/examples/hardware_loop | grep -Ei 'mujoco|osmesa'; then
+    echo "the hardware_loop example links MuJoCo or OSMesa" >&2
+    exit 1
+fi
+awk '/^episode/ { c[++n] = $4 } END { if (n < 2 || !(c[n] < c[1])) { print "hardware_loop: the cost did not fall (" c[1] " -> " c[n] ")" > "/dev/stderr"; exit 1 } }' target/core/hardware_loop.txt
 echo "core tests passed without MuJoCo (no libmujoco, no OSMesa linked)"

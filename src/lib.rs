@@ -100,3 +100,21 @@ pub mod study;
 pub mod sweep;
 
 pub use util::error::{Error, Result};
+
+/// What running PDR and a tuner in one's own control loop needs, in one import (the core:
+/// no MuJoCo). `examples/hardware_loop.rs` uses nothing else.
+pub mod prelude {
+    pub use crate::closed_loop::IterationCost;
+    pub use crate::config::controller::FeedbackGains;
+    pub use crate::config::learning::{EsConfig, Scheme};
+    pub use crate::control::{
+        ComputedTorque, Controller, Pd, Pdr, RobustBound, Sample, UncertaintyBound,
+    };
+    pub use crate::dynamics::{ChainModel as UrdfModel, Dynamics, TreeData, TreeModel, TwoLink};
+    pub use crate::reference::{Sines, Step, Trajectory, Waypoints};
+    /// The nominal model of a compiled MJCF file (MuJoCo reads it).
+    #[cfg(feature = "mujoco")]
+    pub use crate::sim::read_nominal;
+    pub use crate::tune::{ExtremumSeeking, Tuner};
+    pub use crate::util::error::{Error, Result};
+}

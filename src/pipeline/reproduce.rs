@@ -49,8 +49,18 @@ fn with_learned_gains(
             *g = gains.to_path_buf();
         }
     }
-    cfg.build(dir)
-        .with_context(|| format!("loading scenario {}", path.display()))
+    let mut sc = cfg
+        .build(dir)
+        .with_context(|| format!("loading scenario {}", path.display()))?;
+    // What the output records (scenario.resolved.toml, the report): where the gains are once
+    // the output is in place, beside the comparison's folder, not the staging folder the run
+    // read them from.
+    for c in sc.config.controllers.iter_mut() {
+        if let ControllerConfig::Pdrf { gains: g, .. } = c {
+            *g = PathBuf::from("../learn/gains.toml");
+        }
+    }
+    Ok(sc)
 }
 
 /// The comparisons of the reproduction: (name, path, configuration, folder).
