@@ -18,8 +18,7 @@ pub use sweep::sweep_ss_error;
 
 #[cfg(test)]
 mod tests {
-    use super::plot::decimate;
-    use super::plot::series;
+    use super::plot::{decimate, series};
     use super::*;
 
     #[test]

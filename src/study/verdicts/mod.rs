@@ -40,16 +40,15 @@ pub const TORQUE_LIMITS: [f64; 2] = [50.0, 15.0];
 
 #[cfg(test)]
 mod tests {
+    use std::collections::BTreeSet;
+    use std::path::Path;
+
     use super::learn::run;
-    use super::sensitivity::continued_learning;
-    use super::sensitivity::finish_learning;
-    use super::sensitivity::seeds_unused;
+    use super::sensitivity::{continued_learning, finish_learning, seeds_unused};
     use super::*;
     use crate::config::scenario::ScenarioConfig;
     use crate::learning::Learner;
     use crate::scenario::ControllerRun;
-    use std::collections::BTreeSet;
-    use std::path::Path;
 
     fn paper() -> PaperConfigs {
         PaperConfigs::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")).unwrap()
