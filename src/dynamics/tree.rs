@@ -102,10 +102,10 @@ use nalgebra::{
 };
 
 use self::local::{cross_mm, join, BodyInertia, Xform};
-use self::packed::{PInertia, PXform, S6, V4};
+use self::packed::{PInertia, PXform, R6, S6, V4};
 use super::spatial::{cross_force, cross_force_bar, cross_motion, skew};
 use super::urdf::{check_inertia, ChainModel, JointKind};
-use super::wide::multiversion;
+use super::wide::{multiversion, Lanes};
 use super::GRAVITY;
 use crate::error::{Error, Result};
 
@@ -163,31 +163,38 @@ struct Link {
 }
 
 impl Link {
+    /// The joint axis times `x`.
+    #[inline(always)]
+    fn axis_times<L: Lanes>(&self, x: f64) -> L {
+        L::ld(&self.axis4).mul(L::splat(x))
+    }
+
     /// `S x` in the packed layout: the axis times `x` in the joint's half, zero in the other.
     #[inline(always)]
-    fn joint4(&self, x: f64) -> S6 {
-        let d = packed::scale(self.axis4, x);
+    fn joint4<L: Lanes>(&self, x: f64) -> R6<L> {
+        let d = self.axis_times(x);
         match self.kind {
-            JointKind::Revolute => (d, packed::ZERO),
-            JointKind::Prismatic => (packed::ZERO, d),
+            JointKind::Revolute => (d, L::zero()),
+            JointKind::Prismatic => (L::zero(), d),
         }
     }
 
     /// `m + S x`, adding only the half of `S x` that is not zero (`d = axis x`).
     #[inline(always)]
-    fn plus_joint4(&self, m: S6, d: V4) -> S6 {
+    fn plus_joint4<L: Lanes>(&self, m: R6<L>, d: L) -> R6<L> {
         match self.kind {
-            JointKind::Revolute => (packed::add(m.0, d), m.1),
-            JointKind::Prismatic => (m.0, packed::add(m.1, d)),
+            JointKind::Revolute => (m.0.add(d), m.1),
+            JointKind::Prismatic => (m.0, m.1.add(d)),
         }
     }
 
     /// `S^T f`: the axis against the half of `f` that the joint transmits.
     #[inline(always)]
-    fn transmitted4(&self, f: S6) -> f64 {
+    fn transmitted4<L: Lanes>(&self, f: R6<L>) -> f64 {
+        let axis = L::ld(&self.axis4);
         match self.kind {
-            JointKind::Revolute => packed::dot(self.axis4, f.0),
-            JointKind::Prismatic => packed::dot(self.axis4, f.1),
+            JointKind::Revolute => axis.dot(f.0),
+            JointKind::Prismatic => axis.dot(f.1),
         }
     }
 }
@@ -478,20 +485,25 @@ fn check_matrix(model: &TreeModel, what: &str, m: &DMatrix<f64>) {
 
 /// Parent-to-body transform of `link` at joint position `qi`, packed.
 #[inline(always)]
-fn joint_xform(link: &Link, qi: f64) -> PXform {
-    use packed::{add, scale, sub};
+fn joint_xform<L: Lanes>(link: &Link, qi: f64) -> PXform {
+    let pos0 = L::ld(&link.pos04);
     match link.kind {
         JointKind::Revolute => {
             // E = (R0 Rot(axis, q))^T = Rot(axis, q)^T R0^T, Rodrigues' formula transposed:
             // R0^T - sin(q) K R0^T + (1 - cos(q)) K^2 R0^T, column by column.
             let (s, c) = qi.sin_cos();
+            let (s, c1) = (L::splat(s), L::splat(1.0 - c));
             let [r0, k1, k2] = &link.rot4;
-            let col = |j: usize| add(sub(r0[j], scale(k1[j], s)), scale(k2[j], 1.0 - c));
-            PXform::from_columns([col(0), col(1), col(2)], link.pos04)
+            let col = |j: usize| {
+                L::ld(&r0[j])
+                    .sub(L::ld(&k1[j]).mul(s))
+                    .add(L::ld(&k2[j]).mul(c1))
+            };
+            PXform::from_columns([col(0), col(1), col(2)], pos0)
         }
         JointKind::Prismatic => PXform::from_columns(
-            link.rot4[0],
-            add(link.pos04, scale(link.axis_in_parent4, qi)),
+            packed::ld3(&link.rot4[0]),
+            pos0.add(L::ld(&link.axis_in_parent4).mul(L::splat(qi))),
         ),
     }
 }
@@ -510,25 +522,35 @@ fn update_xforms(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
 
 /// The packed transforms at `q` alone (the per-step recursions use no others).
 fn update_packed_xforms(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
+    if stale_xforms(model, data, q) {
+        joint_xforms(model, data, q);
+    }
+}
+
+/// Whether the workspace's packed transforms are not this model's at `q` (compared bit for
+/// bit); if so, records `q` and the model as theirs: the caller computes them next.
+#[inline(always)]
+fn stale_xforms(model: &TreeModel, data: &mut TreeData, q: &[f64]) -> bool {
     let same_q = data
         .xup_q
         .iter()
         .zip(q)
         .all(|(a, b)| a.to_bits() == b.to_bits());
     if data.xup_model == model.id && same_q {
-        return;
+        return false;
     }
-    joint_xforms(model, data, q);
     data.xup_q.copy_from_slice(q);
     data.xup_model = model.id;
     data.xup_unpacked = false;
+    true
 }
 
 multiversion! {
     /// Every parent-to-body transform at `q`.
     fn joint_xforms / joint_xforms_baseline(model: &TreeModel, data: &mut TreeData, q: &[f64]) {
-        for (i, link) in model.links.iter().enumerate() {
-            data.pxup[i] = joint_xform(link, q[i]);
+        let pxup = &mut data.pxup[..model.links.len()];
+        for ((x, link), &qi) in pxup.iter_mut().zip(&model.links).zip(q) {
+            *x = joint_xform::<L>(link, qi);
         }
     }
 }
@@ -578,31 +600,38 @@ multiversion! {
         qdd: Option<&[f64]>,
         tau: &mut [f64],
     ) {
-        use packed::{add6, cross_mf, cross_mm, ZERO};
-        let a0 = packed::v4(&-model.gravity);
+        use packed::{add6, cross_mf, cross_mm, ld6, st6, ZERO};
+        let n = model.links.len();
+        let (pxup, pw, pa, pf) = (
+            &data.pxup[..n],
+            &mut data.pw[..n],
+            &mut data.pa[..n],
+            &mut data.pf[..n],
+        );
+        let root_a: S6 = (ZERO, packed::v4(&-model.gravity));
         for (i, link) in model.links.iter().enumerate() {
-            let x = &data.pxup[i];
+            let x = &pxup[i];
             let qdi = qd.map_or(0.0, |v| v[i]);
             let qddi = qdd.map_or(0.0, |v| v[i]);
-            let (vp, ap) = match link.parent {
-                Some(p) => (x.motion(data.pw[p]), x.motion(data.pa[p])),
-                None => ((ZERO, ZERO), x.motion((ZERO, a0))),
+            let (vp, ap): (R6<L>, R6<L>) = match link.parent {
+                Some(p) => (x.motion(&pw[p]), x.motion(&pa[p])),
+                None => ((L::zero(), L::zero()), x.motion(&root_a)),
             };
             let vj = link.joint4(qdi);
             let v = add6(vp, vj);
             let a = add6(add6(ap, link.joint4(qddi)), cross_mm(v, vj));
             let iner = &link.inertia4;
-            data.pf[i] = add6(iner.apply(a), cross_mf(v, iner.apply(v)));
-            data.pw[i] = v;
-            data.pa[i] = a;
+            pf[i] = st6(add6(iner.apply(a), cross_mf(v, iner.apply(v))));
+            pw[i] = st6(v);
+            pa[i] = st6(a);
         }
-        for i in (0..model.dof()).rev() {
+        for i in (0..n).rev() {
             let link = &model.links[i];
             let qddi = qdd.map_or(0.0, |v| v[i]);
-            let f = data.pf[i];
-            tau[i] = link.transmitted4(f) + model.armature[i] * qddi;
+            let f = pf[i];
+            tau[i] = link.transmitted4(ld6::<L>(&f)) + model.armature[i] * qddi;
             if let Some(p) = link.parent {
-                data.pf[p] = add6(data.pf[p], data.pxup[i].force_in_parent(f));
+                pf[p] = st6(add6(ld6::<L>(&pf[p]), pxup[i].force_in_parent(&f)));
             }
         }
     }
@@ -767,81 +796,12 @@ pub fn passivity_rnea(
     a: &[f64],
     tau: &mut [f64],
 ) {
-    check_sizes(
-        model,
-        data,
-        &[
-            ("q", q.len()),
-            ("qd", qd.len()),
-            ("v", v.len()),
-            ("a", a.len()),
-            ("tau", tau.len()),
-        ],
-    );
-    update_packed_xforms(model, data, q);
-    passivity_pass(model, data, qd, v, a, tau);
-}
-
-multiversion! {
-    /// The two recursions of [`passivity_rnea`] on the transforms already at `q`.
-    fn passivity_pass / passivity_pass_baseline(
-        model: &TreeModel,
-        data: &mut TreeData,
-        qd: &[f64],
-        v: &[f64],
-        a: &[f64],
-        tau: &mut [f64],
-    ) {
-        use packed::{add, add6, cross, cross_mf, cross_mm, scale, scale6, ZERO};
-        let a0 = packed::v4(&-model.gravity);
-        for (i, link) in model.links.iter().enumerate() {
-            let x = &data.pxup[i];
-            let (wp, up, ap) = match link.parent {
-                Some(p) => (
-                    x.motion(data.pw[p]),
-                    x.motion(data.pu[p]),
-                    x.motion(data.pa[p]),
-                ),
-                None => ((ZERO, ZERO), (ZERO, ZERO), x.motion((ZERO, a0))),
-            };
-            let (dw, du, da) = (
-                scale(link.axis4, qd[i]),
-                scale(link.axis4, v[i]),
-                scale(link.axis4, a[i]),
-            );
-            let (w, u) = (link.plus_joint4(wp, dw), link.plus_joint4(up, du));
-            // (ap + S a) + w x (S v), with S x zero in one half.
-            let alpha = match link.kind {
-                JointKind::Revolute => (
-                    add(add(ap.0, da), cross(w.0, du)),
-                    add(ap.1, cross(w.1, du)),
-                ),
-                JointKind::Prismatic => (ap.0, add(add(ap.1, da), cross(w.0, du))),
-            };
-            let iner = &link.inertia4;
-            let (iw, iu) = (iner.apply(w), iner.apply(u));
-            // I alpha + 1/2 (w x* I u - I (w x u) + u x* I w), with the two I products merged.
-            let coupling = add6(cross_mf(w, iu), cross_mf(u, iw));
-            let half_wu = scale6(cross_mm(w, u), 0.5);
-            let arg = (packed::sub(alpha.0, half_wu.0), packed::sub(alpha.1, half_wu.1));
-            data.pf[i] = add6(iner.apply(arg), scale6(coupling, 0.5));
-            data.pw[i] = w;
-            data.pu[i] = u;
-            data.pa[i] = alpha;
-        }
-        for i in (0..model.dof()).rev() {
-            let link = &model.links[i];
-            let f = data.pf[i];
-            tau[i] = link.transmitted4(f) + model.armature[i] * a[i];
-            if let Some(p) = link.parent {
-                data.pf[p] = add6(data.pf[p], data.pxup[i].force_in_parent(f));
-            }
-        }
-    }
+    passivity_checked(model, data, q, qd, v, a, tau, false);
 }
 
 /// The model torque of the robust and computed-torque laws:
-/// `H(q) a + C(q, qd) v + G(q) + D qd` (one [`passivity_rnea`] pass plus the damping).
+/// `H(q) a + C(q, qd) v + G(q) + D qd` ([`passivity_rnea`] with the damping added in the same
+/// pass).
 #[allow(clippy::too_many_arguments)]
 pub fn model_torque(
     model: &TreeModel,
@@ -852,9 +812,127 @@ pub fn model_torque(
     a: &[f64],
     tau: &mut [f64],
 ) {
-    passivity_rnea(model, data, q, qd, v, a, tau);
-    for i in 0..model.dof() {
-        tau[i] += model.damping[i] * qd[i];
+    passivity_checked(model, data, q, qd, v, a, tau, true);
+}
+
+/// [`passivity_pass`] after the size checks, computing the transforms in the same pass
+/// unless the workspace holds them at `q`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn passivity_checked(
+    model: &TreeModel,
+    data: &mut TreeData,
+    q: &[f64],
+    qd: &[f64],
+    v: &[f64],
+    a: &[f64],
+    tau: &mut [f64],
+    damping: bool,
+) {
+    let n = model.dof();
+    if data.dof() != n || q.len() != n || qd.len() != n || v.len() != n || a.len() != n {
+        size_mismatch(model, data, &[q, qd, v, a]);
+    }
+    if tau.len() != n {
+        size_mismatch(model, data, &[tau]);
+    }
+    let fresh = stale_xforms(model, data, q);
+    passivity_pass(model, data, fresh.then_some(q), qd, v, a, tau, damping);
+}
+
+/// The panic of [`check_sizes`] for the vectors of a fused check that failed.
+#[cold]
+#[inline(never)]
+fn size_mismatch(model: &TreeModel, data: &TreeData, vectors: &[&[f64]]) -> ! {
+    const NAMES: [&str; 4] = ["q", "qd", "v", "a"];
+    let named: Vec<(&str, usize)> = if vectors.len() == 1 {
+        vec![("tau", vectors[0].len())]
+    } else {
+        NAMES
+            .iter()
+            .zip(vectors)
+            .map(|(k, v)| (*k, v.len()))
+            .collect()
+    };
+    check_sizes(model, data, &named);
+    unreachable!("a size check failed without naming the vector")
+}
+
+multiversion! {
+    /// The two recursions of [`passivity_rnea`] (and, with `damping`, of [`model_torque`]),
+    /// on the transforms already at `q` or, given `q`, on transforms computed first.
+    #[allow(clippy::too_many_arguments)]
+    fn passivity_pass / passivity_pass_baseline(
+        model: &TreeModel,
+        data: &mut TreeData,
+        q: Option<&[f64]>,
+        qd: &[f64],
+        v: &[f64],
+        a: &[f64],
+        tau: &mut [f64],
+        damping: bool,
+    ) {
+        use packed::{add6, cross, cross_mf, cross_mm, ld6, scale6, st6, sub6, ZERO};
+        let n = model.links.len();
+        let (qd, v, a, tau) = (&qd[..n], &v[..n], &a[..n], &mut tau[..n]);
+        let (armature, damp) = (&model.armature[..n], &model.damping[..n]);
+        if let Some(q) = q {
+            for ((x, link), &qi) in data.pxup[..n].iter_mut().zip(&model.links).zip(q) {
+                *x = joint_xform::<L>(link, qi);
+            }
+        }
+        let (pxup, pw, pu, pa, pf) = (
+            &data.pxup[..n],
+            &mut data.pw[..n],
+            &mut data.pu[..n],
+            &mut data.pa[..n],
+            &mut data.pf[..n],
+        );
+        let root_a: S6 = (ZERO, packed::v4(&-model.gravity));
+        let half = L::splat(0.5);
+        for (i, link) in model.links.iter().enumerate() {
+            let x = &pxup[i];
+            let (wp, up, ap): (R6<L>, R6<L>, R6<L>) = match link.parent {
+                Some(p) => (x.motion(&pw[p]), x.motion(&pu[p]), x.motion(&pa[p])),
+                None => (
+                    (L::zero(), L::zero()),
+                    (L::zero(), L::zero()),
+                    x.motion(&root_a),
+                ),
+            };
+            let (dw, du, da): (L, L, L) = (
+                link.axis_times(qd[i]),
+                link.axis_times(v[i]),
+                link.axis_times(a[i]),
+            );
+            let (w, u) = (link.plus_joint4(wp, dw), link.plus_joint4(up, du));
+            // (ap + S a) + w x (S v), with S x zero in one half.
+            let alpha = match link.kind {
+                JointKind::Revolute => (
+                    ap.0.add(da).add(cross(w.0, du)),
+                    ap.1.add(cross(w.1, du)),
+                ),
+                JointKind::Prismatic => (ap.0, ap.1.add(da).add(cross(w.0, du))),
+            };
+            let iner = &link.inertia4;
+            let (iw, iu) = (iner.apply(w), iner.apply(u));
+            // I alpha + 1/2 (w x* I u - I (w x u) + u x* I w), with the two I products merged.
+            let coupling = add6(cross_mf(w, iu), cross_mf(u, iw));
+            let arg = sub6(alpha, scale6(cross_mm(w, u), half));
+            pf[i] = st6(add6(iner.apply(arg), scale6(coupling, half)));
+            pw[i] = st6(w);
+            pu[i] = st6(u);
+            pa[i] = st6(alpha);
+        }
+        for i in (0..n).rev() {
+            let link = &model.links[i];
+            let f = pf[i];
+            let t = link.transmitted4(ld6::<L>(&f)) + armature[i] * a[i];
+            tau[i] = if damping { t + damp[i] * qd[i] } else { t };
+            if let Some(p) = link.parent {
+                pf[p] = st6(add6(ld6::<L>(&pf[p]), pxup[i].force_in_parent(&f)));
+            }
+        }
     }
 }
 
@@ -869,17 +947,19 @@ pub fn kinetic_form(model: &TreeModel, data: &mut TreeData, q: &[f64], s: &[f64]
 multiversion! {
     /// The recursion of [`kinetic_form`] on the transforms already at `q`.
     fn kinetic_pass / kinetic_pass_baseline(model: &TreeModel, data: &mut TreeData, s: &[f64]) -> f64 {
-        use packed::{dot, scale, ZERO};
+        use packed::st6;
+        let n = model.links.len();
+        let (s, pxup, pu) = (&s[..n], &data.pxup[..n], &mut data.pu[..n]);
         let mut sum = 0.0;
         for (i, link) in model.links.iter().enumerate() {
-            let up = match link.parent {
-                Some(p) => data.pxup[i].motion(data.pu[p]),
-                None => (ZERO, ZERO),
+            let up: R6<L> = match link.parent {
+                Some(p) => pxup[i].motion(&pu[p]),
+                None => (L::zero(), L::zero()),
             };
-            let u = link.plus_joint4(up, scale(link.axis4, s[i]));
+            let u = link.plus_joint4(up, link.axis_times(s[i]));
             let iu = link.inertia4.apply(u);
-            sum += dot(u.0, iu.0) + dot(u.1, iu.1) + model.armature[i] * s[i] * s[i];
-            data.pu[i] = u;
+            sum += u.0.dot(iu.0) + u.1.dot(iu.1) + model.armature[i] * s[i] * s[i];
+            pu[i] = st6(u);
         }
         sum
     }

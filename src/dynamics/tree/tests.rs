@@ -393,7 +393,7 @@ fn rotation_of_the_transform_is_orthonormal_at_large_angles() {
     };
     let model = TreeModel::new(vec![b]).unwrap();
     for q in [-100.0, -3.0, 0.0, 1e-9, 2.5, 1e3] {
-        let x = joint_xform(&model.links[0], q).unpacked();
+        let x = joint_xform::<crate::dynamics::wide::Scalar>(&model.links[0], q).unpacked();
         assert!((x.e * x.e.transpose() - Matrix3::identity()).amax() < 1e-13);
         assert!((x.e.determinant() - 1.0).abs() < 1e-13);
     }
@@ -445,10 +445,16 @@ fn the_avx2_and_baseline_copies_give_the_same_bits() {
         joint_xforms_baseline(&model, &mut d2, &q);
         assert_eq!(d1.pxup, d2.pxup);
         let (mut t1, mut t2) = (vec![0.0; n], vec![0.0; n]);
-        passivity_pass(&model, &mut d1, &qd, &v, &a, &mut t1);
-        passivity_pass_baseline(&model, &mut d2, &qd, &v, &a, &mut t2);
+        passivity_pass(&model, &mut d1, None, &qd, &v, &a, &mut t1, false);
+        passivity_pass_baseline(&model, &mut d2, None, &qd, &v, &a, &mut t2, false);
         let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&t1), bits(&t2), "trial {trial}");
+        // The fused form: transforms computed in the pass, damping added.
+        let q2 = rand_state(&mut rng, n, 3.0);
+        passivity_pass(&model, &mut d1, Some(&q2), &qd, &v, &a, &mut t1, true);
+        passivity_pass_baseline(&model, &mut d2, Some(&q2), &qd, &v, &a, &mut t2, true);
+        assert_eq!(d1.pxup, d2.pxup);
+        assert_eq!(bits(&t1), bits(&t2), "fused, trial {trial}");
         let (k1, k2) = (
             kinetic_pass(&model, &mut d1, &s),
             kinetic_pass_baseline(&model, &mut d2, &s),
