@@ -171,7 +171,7 @@ pub fn scenario_blocks(sc: &Scenario) -> Vec<Block> {
         vec!["duration".into(), format!("{} s", c.duration)],
         vec![
             "nominal model (controllers)".into(),
-            sc.config.nominal.urdf.display().to_string(),
+            sc.config.nominal.model.display().to_string(),
         ],
         vec![
             "plant model (MuJoCo)".into(),

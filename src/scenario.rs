@@ -10,7 +10,7 @@ use crate::control::Controller;
 use crate::control::DerivedInputs;
 use crate::dynamics::pairing::{pair_joints, Joints, Pairing};
 use crate::dynamics::reduce::reduce;
-use crate::dynamics::{ChainModel, Dynamics, JointKind, Mimic, TreeModel, TwoLink};
+use crate::dynamics::{Dynamics, JointKind, Mimic, TreeModel, TwoLink, UrdfModel};
 use crate::error::{Error, Result};
 use crate::metrics::{joint_metrics, JointMetrics};
 use crate::plant::{MujocoPlant, Plant};
@@ -53,10 +53,10 @@ pub struct InputPrint {
 pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>> {
     let mut c = cfg.clone();
     c.provenance = None;
-    c.nominal.urdf = PathBuf::new();
+    c.nominal.model = PathBuf::new();
     c.plant.model = PathBuf::new();
     let mut files = vec![
-        ("nominal.urdf".to_string(), dir.join(&cfg.nominal.urdf)),
+        ("nominal.model".to_string(), dir.join(&cfg.nominal.model)),
         ("plant.model".to_string(), cfg.plant.model_path(dir)),
     ];
     for (i, ctrl) in c.controllers.iter_mut().enumerate() {
@@ -209,7 +209,7 @@ pub struct Scenario {
     pub dir: PathBuf,
     pub plant: MujocoPlant,
     /// The nominal model reduced to the controlled joints.
-    pub chain: ChainModel,
+    pub chain: UrdfModel,
     /// How the nominal joints were paired with the plant's.
     pub pairing: Pairing,
     pub nominal: Arc<dyn Dynamics>,
@@ -344,13 +344,13 @@ impl ScenarioConfig {
     /// plant's initial positions), and the joint pairing.
     fn controlled_nominal(
         &self,
-        full: &ChainModel,
+        full: &UrdfModel,
         mimics: &[Mimic],
         plant: &MujocoPlant,
-    ) -> Result<(ChainModel, Pairing)> {
+    ) -> Result<(UrdfModel, Pairing)> {
         let pairing = pair_with_plant(full, mimics, plant, &self.arm.joint_map)?;
         let bodies = reduce(full.tree_bodies(), &pairing.kept, &pairing.fixed)?;
-        Ok((ChainModel::from_tree_bodies(&full.name, bodies), pairing))
+        Ok((UrdfModel::from_tree_bodies(&full.name, bodies), pairing))
     }
 
     /// The controllers' model of the arm.
@@ -358,21 +358,21 @@ impl ScenarioConfig {
         &self,
         dir: &Path,
         plant: &MujocoPlant,
-    ) -> Result<(ChainModel, Arc<dyn Dynamics>, Pairing)> {
-        let urdf = dir.join(&self.nominal.urdf);
+    ) -> Result<(UrdfModel, Arc<dyn Dynamics>, Pairing)> {
+        let urdf = dir.join(&self.nominal.model);
         // A device, FIFO or folder is refused as such before its name is looked at.
         crate::fsguard::check_input(&urdf, "nominal model", crate::fsguard::MAX_MODEL_BYTES)?;
         let is_mjcf = matches!(
             crate::plant::NominalFormat::of(&urdf).map_err(|e| prefix_error("nominal.model", e))?,
             crate::plant::NominalFormat::Mjcf
         );
-        let (full, mimics, gravity): (ChainModel, Vec<Mimic>, _) = if is_mjcf {
+        let (full, mimics, gravity): (UrdfModel, Vec<Mimic>, _) = if is_mjcf {
             // Every joint of the MJCF as a tree; the controlled ones are kept below.
             let file = crate::plant::read_nominal(&urdf, "nominal model")
                 .map_err(|e| prefix_error("nominal.model", e))?;
             (file.chain, Vec::new(), file.gravity)
         } else {
-            let (full, mimics) = ChainModel::read_tree_file(&urdf)?;
+            let (full, mimics) = UrdfModel::read_tree_file(&urdf)?;
             let g = nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY);
             (full, mimics, g)
         };
@@ -396,8 +396,8 @@ impl ScenarioConfig {
             }
         }
         let nominal: Arc<dyn Dynamics> = match self.nominal.dynamics {
-            NominalKind::Chain => {
-                Arc::new(TreeModel::from_chain_model(&chain, &[])?.with_gravity(gravity))
+            NominalKind::Tree => {
+                Arc::new(TreeModel::from_urdf_model(&chain, &[])?.with_gravity(gravity))
             }
             NominalKind::ClosedForm => {
                 if gravity != nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY) {
@@ -423,7 +423,7 @@ impl ScenarioConfig {
         if nominal.dof() != n {
             return Err(cfg(format!(
                 "nominal.model {} has {} joints but plant.model {} has {n}",
-                dir.join(&self.nominal.urdf).display(),
+                dir.join(&self.nominal.model).display(),
                 nominal.dof(),
                 plant.path().display()
             )));
@@ -546,7 +546,7 @@ impl ScenarioConfig {
         &self,
         dir: &Path,
         plant: &MujocoPlant,
-        chain: &ChainModel,
+        chain: &UrdfModel,
     ) -> Result<Option<(UncertaintyConfig, DerivedRecord)>> {
         use crate::config::controller::BoundSpec;
         let derived_at = self.controllers.iter().position(|c| {
@@ -594,7 +594,7 @@ impl ScenarioConfig {
         nominal: &Arc<dyn Dynamics>,
         dir: &Path,
         q0: &[f64],
-        chain: &ChainModel,
+        chain: &UrdfModel,
         record: Option<&DerivedRecord>,
     ) -> Result<(Vec<(String, Box<dyn Controller>)>, Vec<ControllerConfig>)> {
         if self.controllers.is_empty() {
@@ -648,7 +648,7 @@ impl ScenarioConfig {
     ) -> ScenarioConfig {
         let abs = |p: &Path| std::path::absolute(dir.join(p)).unwrap_or_else(|_| dir.join(p));
         let mut resolved = self.clone();
-        resolved.nominal.urdf = abs(&self.nominal.urdf);
+        resolved.nominal.model = abs(&self.nominal.model);
         resolved.plant.model = abs(&self.plant.model);
         for c in resolved.controllers.iter_mut() {
             if let ControllerConfig::Pdrf { gains, .. } = c {
@@ -687,7 +687,7 @@ impl ScenarioConfig {
 /// names, position), shared by `run` and `model`: the plant's controlled joints, its joint
 /// tree and the positions its joints are held at.
 pub fn pair_with_plant(
-    full: &ChainModel,
+    full: &UrdfModel,
     mimics: &[Mimic],
     plant: &MujocoPlant,
     map: &std::collections::BTreeMap<String, String>,
@@ -704,7 +704,7 @@ pub fn pair_with_plant(
 /// [`pair_with_plant`] on a plant's joint table: (name, joint above, held position) per
 /// joint, and the controlled ones among them.
 pub fn pair_tables(
-    full: &ChainModel,
+    full: &UrdfModel,
     mimics: &[Mimic],
     all: &[(String, Option<usize>, f64)],
     controlled: &[usize],

@@ -326,7 +326,7 @@ pub fn sweep_uncertainty(
     cfg: &ScenarioConfig,
     sweep: &SweepConfig,
     dir: &std::path::Path,
-    chain: &crate::dynamics::ChainModel,
+    chain: &crate::dynamics::UrdfModel,
 ) -> Result<crate::config::uncertainty::UncertaintyConfig> {
     use crate::plant::uncertainty::{plant_point, table_from_points};
     sweep.check(&cfg.plant)?;

@@ -15,13 +15,13 @@ use cobot_track::config::controller::{
 use cobot_track::config::scenario::ScenarioConfig;
 use cobot_track::control::bound::christoffel_torque;
 use cobot_track::control::DerivedBound;
-use cobot_track::dynamics::{ChainModel, Dynamics, TreeModel, TwoLink};
+use cobot_track::dynamics::{Dynamics, TreeModel, TwoLink, UrdfModel};
 use cobot_track::pipeline::bound::{analyse, check_kappas};
 use cobot_track::scenario::Scenario;
 use common::{root, run_in};
 
 /// A record with every kind of uncertainty the bound covers, for an arm of `chain`'s bodies.
-fn record(chain: &ChainModel) -> DerivedRecord {
+fn record(chain: &UrdfModel) -> DerivedRecord {
     DerivedRecord {
         bodies: chain
             .bodies
@@ -50,7 +50,7 @@ fn record(chain: &ChainModel) -> DerivedRecord {
 
 /// A plant inside the record's box: each parameter at a corner (`corner`) or anywhere.
 fn draw_plant(
-    chain: &ChainModel,
+    chain: &UrdfModel,
     rec: &DerivedRecord,
     r: &mut ChaCha8Rng,
     corner: bool,
@@ -73,11 +73,11 @@ fn draw_plant(
         body.damping = pick(j.damping);
         body.armature = pick(j.armature);
     }
-    TreeModel::from_chain_model(&c, &[]).unwrap()
+    TreeModel::from_urdf_model(&c, &[]).unwrap()
 }
 
 /// `|Xi_i| <= d_i` at random states for plants drawn from the box, `Xi = tau^ - tau_true - Xi_ext`.
-fn check_covers(chain: &ChainModel, nominal: Arc<dyn Dynamics>, states: usize) {
+fn check_covers(chain: &UrdfModel, nominal: Arc<dyn Dynamics>, states: usize) {
     let rec = record(chain);
     let bound = DerivedBound::new(chain, nominal.clone(), &rec).unwrap();
     let n = chain.bodies.len();
@@ -119,13 +119,13 @@ fn check_covers(chain: &ChainModel, nominal: Arc<dyn Dynamics>, states: usize) {
 #[test]
 fn the_derived_bound_covers_xi_for_every_plant_in_the_declared_box() {
     let urdf = root("models/two_link.urdf");
-    let chain = ChainModel::from_urdf_file(&urdf).unwrap();
+    let chain = UrdfModel::from_urdf_file(&urdf).unwrap();
     let closed: Arc<dyn Dynamics> = Arc::new(TwoLink::from_chain(&chain, &urdf).unwrap());
     check_covers(&chain, closed, 2000);
-    let tree: Arc<dyn Dynamics> = Arc::new(TreeModel::from_chain_model(&chain, &[]).unwrap());
+    let tree: Arc<dyn Dynamics> = Arc::new(TreeModel::from_urdf_model(&chain, &[]).unwrap());
     check_covers(&chain, tree, 1000);
-    let arm7 = ChainModel::from_urdf_file(&root("tests/models/arm7.urdf")).unwrap();
-    let tree7: Arc<dyn Dynamics> = Arc::new(TreeModel::from_chain_model(&arm7, &[]).unwrap());
+    let arm7 = UrdfModel::from_urdf_file(&root("tests/models/arm7.urdf")).unwrap();
+    let tree7: Arc<dyn Dynamics> = Arc::new(TreeModel::from_urdf_model(&arm7, &[]).unwrap());
     check_covers(&arm7, tree7, 1000);
 }
 

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use cobot_track::control::{
     ComputedTorque, Controller, FeedbackGains, Pd, Pdr, Sample, UncertaintyBound,
 };
-use cobot_track::dynamics::{ChainModel, Dynamics, TreeModel};
+use cobot_track::dynamics::{Dynamics, TreeModel, UrdfModel};
 use common::root;
 use nalgebra::DVector;
 
@@ -45,10 +45,10 @@ fn allocations(f: impl FnOnce()) -> usize {
 }
 
 fn controllers(urdf: &str) -> (usize, Vec<Box<dyn Controller>>) {
-    let chain = ChainModel::from_urdf_file(&root(urdf)).unwrap();
+    let chain = UrdfModel::from_urdf_file(&root(urdf)).unwrap();
     let n = chain.dof();
     let nominal: Arc<dyn Dynamics> =
-        Arc::new(TreeModel::from_chain_model(&chain, &vec![0.05; n]).unwrap());
+        Arc::new(TreeModel::from_urdf_model(&chain, &vec![0.05; n]).unwrap());
     let g = FeedbackGains {
         kp: vec![100.0; n],
         kd: vec![20.0; n],

@@ -10,7 +10,7 @@ mod common;
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use cobot_track::dynamics::{ChainModel, Dynamics, SerialChain};
+use cobot_track::dynamics::{Dynamics, SerialChain, UrdfModel};
 use cobot_track::plant::{MujocoReference, Plant, PlantConfig};
 use common::{fuzz_cases, root};
 use nalgebra::DVector;
@@ -179,7 +179,7 @@ fn exercise(dir: &Path, name: &str, text: &str) -> bool {
     std::fs::write(&path, text).unwrap();
     let mut loaded = false;
     if name.ends_with(".urdf") {
-        if let Ok(chain) = ChainModel::from_urdf_str(text, &path) {
+        if let Ok(chain) = UrdfModel::from_urdf_str(text, &path) {
             loaded = true;
             let sc = SerialChain::new(chain);
             let q = DVector::zeros(sc.dof());

@@ -138,14 +138,14 @@ fn a_misplaced_joint_would_be_caught() {
 fn ur5e_class_mjcf_and_urdf_nominals_agree() {
     let mjcf = read_nominal(&root("models/ur5e_class.xml"), "nominal model").unwrap();
     let urdf = read_nominal(&root("models/ur5e_class.urdf"), "nominal model").unwrap();
-    let from_mjcf = TreeModel::from_chain_model(&mjcf.chain, &[])
+    let from_mjcf = TreeModel::from_urdf_model(&mjcf.chain, &[])
         .unwrap()
         .with_gravity(mjcf.gravity);
     let arm = from_mjcf.armature().to_vec();
     assert_eq!(arm, [0.15, 0.15, 0.15, 0.03, 0.03, 0.03]);
-    let bare = TreeModel::from_chain_model(&urdf.chain, &[]).unwrap();
+    let bare = TreeModel::from_urdf_model(&urdf.chain, &[]).unwrap();
     assert!(bare.armature().iter().all(|a| *a == 0.0));
-    let from_urdf = TreeModel::from_chain_model(&urdf.chain, &arm).unwrap();
+    let from_urdf = TreeModel::from_urdf_model(&urdf.chain, &arm).unwrap();
     assert_eq!(from_mjcf.joint_names(), from_urdf.joint_names());
     assert_eq!(from_mjcf.damping(), from_urdf.damping());
     assert_eq!(from_mjcf.gravity_vector(), from_urdf.gravity_vector());

@@ -49,7 +49,7 @@ fn a_perturbation_overrides_the_file_limit_and_the_inventory_names_the_source() 
     assert_eq!(p.torque_limits()[3], 10.0);
     assert_eq!(p.torque_limits()[0], 150.0);
     let chain =
-        cobot_track::dynamics::ChainModel::from_urdf_file(&root("models/ur5e_class.urdf")).unwrap();
+        cobot_track::dynamics::UrdfModel::from_urdf_file(&root("models/ur5e_class.urdf")).unwrap();
     let inv = cobot_track::plant::inventory::inventory(&chain, &p);
     let src = |item: &str| {
         inv.differences
@@ -102,11 +102,11 @@ fn a_xacro_or_an_mjcf_as_the_nominal_gets_one_line_saying_what_to_do() {
         "<robot name=\"r\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\"><xacro:include filename=\"a.xacro\"/></robot>",
     )
     .unwrap();
-    let e = cobot_track::dynamics::ChainModel::from_urdf_file(&x)
+    let e = cobot_track::dynamics::UrdfModel::from_urdf_file(&x)
         .unwrap_err()
         .to_string();
     assert!(e.contains("xacro") && e.contains("expand it"), "{e}");
-    let e = cobot_track::dynamics::ChainModel::from_urdf_file(&root("models/ur5e_class.xml"))
+    let e = cobot_track::dynamics::UrdfModel::from_urdf_file(&root("models/ur5e_class.xml"))
         .unwrap_err()
         .to_string();
     assert!(e.contains("is an MJCF"), "{e}");

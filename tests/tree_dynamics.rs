@@ -15,9 +15,8 @@ use cobot_track::dynamics::tree::{
     bias, coriolis_matrix, crba, damping_torque, forward_kinematics, gravity, kinetic_form,
     model_torque, passivity_rnea, rnea,
 };
-use cobot_track::dynamics::urdf::Body;
 use cobot_track::dynamics::{
-    ChainModel, Dynamics, JointKind, SerialChain, TreeBody, TreeData, TreeModel,
+    Body, Dynamics, JointKind, SerialChain, TreeData, TreeModel, UrdfModel,
 };
 use common::root;
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
@@ -97,10 +96,10 @@ const GRIPPER: [G; 10] = [
     G { name: "tip_l", joint: "tip_l", kind: JointKind::Revolute, parent: Some(7), pos: [0.0, 0.01, 0.05], axisangle: [0.3, 0.0, 1.0, 0.4], axis: [1.0, 0.2, 0.0], mass: 0.05, com: [0.005, 0.004, 0.012], inertia: [8e-06, 9e-06, 4e-06, 5e-07, -3e-07, 4e-07], damping: 0.05, armature: 0.001 },
 ];
 
-fn descriptor(g: &G) -> TreeBody {
+fn descriptor(g: &G) -> Body {
     let [x, y, z, angle] = g.axisangle;
     let [ixx, iyy, izz, ixy, ixz, iyz] = g.inertia;
-    TreeBody {
+    Body {
         name: g.name.into(),
         joint: g.joint.into(),
         kind: g.kind,
@@ -147,7 +146,7 @@ fn without_armature(m: &TreeModel) -> TreeModel {
 /// The world-frame SerialChain of the same bodies (its algorithms walk parent indices, so
 /// they hold for a tree; no armature).
 fn chain_of(m: &TreeModel) -> SerialChain {
-    SerialChain::new(ChainModel {
+    SerialChain::new(UrdfModel {
         name: "tree".into(),
         bodies: m
             .bodies()
@@ -259,7 +258,7 @@ impl Worst {
 
 fn equals_serial_chain(file: &str, seed: u64) {
     let chain = SerialChain::from_urdf(&root(file)).unwrap();
-    let tree = TreeModel::from_chain_model(chain.model(), &[]).unwrap();
+    let tree = TreeModel::from_urdf_model(chain.model(), &[]).unwrap();
     let n = tree.dof();
     assert_eq!(n, chain.dof());
     assert_eq!(tree.joint_names(), chain.joint_names().as_slice());
@@ -308,9 +307,9 @@ fn equals_serial_chain(file: &str, seed: u64) {
     }
     w.check(file, 1e-10);
 
-    // Armature through from_chain_model lands on H's diagonal only.
+    // Armature through from_urdf_model lands on H's diagonal only.
     let arm: Vec<f64> = (0..n).map(|i| 0.05 * (i + 1) as f64).collect();
-    let with = TreeModel::from_chain_model(chain.model(), &arm).unwrap();
+    let with = TreeModel::from_urdf_model(chain.model(), &arm).unwrap();
     let q = rand_q(&mut rng, &tree);
     let mut h = DMatrix::zeros(n, n);
     crba(&with, &mut d, &q, &mut h);

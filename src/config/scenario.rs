@@ -17,9 +17,11 @@ use crate::fsguard;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum NominalKind {
-    /// Any kinematic tree of revolute and prismatic joints (O(n) recursive algorithms).
+    /// A [`TreeModel`](crate::dynamics::TreeModel): any kinematic tree of revolute and
+    /// prismatic joints (O(n) recursive algorithms). Its key stays `chain`.
     #[default]
-    Chain,
+    #[serde(rename = "chain")]
+    Tree,
     /// The closed-form planar 2-link model (the URDF must be such an arm).
     ClosedForm,
 }
@@ -31,7 +33,7 @@ pub struct NominalConfig {
     /// The model file, relative to the scenario file: `.xml` is read as MJCF (compiled by
     /// MuJoCo, unperturbed), `.urdf` as URDF. The key `urdf` is accepted too.
     #[serde(rename = "model", alias = "urdf")]
-    pub urdf: PathBuf,
+    pub model: PathBuf,
     #[serde(default)]
     pub dynamics: NominalKind,
     /// Rotor inertia of each joint [kg m^2 or kg], on H's diagonal; default the file's (an
@@ -175,7 +177,7 @@ impl ScenarioConfig {
     /// The files the scenario reads besides itself, resolved against its folder `dir`: the
     /// nominal URDF, the plant model and the gains files of PDRF controllers.
     pub fn input_files(&self, dir: &Path) -> Vec<PathBuf> {
-        let mut v = vec![dir.join(&self.nominal.urdf), self.plant.model_path(dir)];
+        let mut v = vec![dir.join(&self.nominal.model), self.plant.model_path(dir)];
         for c in &self.controllers {
             if let ControllerConfig::Pdrf { gains, .. } = c {
                 v.push(dir.join(gains));

@@ -18,7 +18,7 @@ use rand::Rng;
 use super::laws::UncertaintyBound;
 use super::FeedbackGains;
 use crate::config::controller::DerivedRecord;
-use crate::dynamics::{ChainModel, Dynamics, TreeModel};
+use crate::dynamics::{Dynamics, TreeModel, UrdfModel};
 use crate::error::{Error, Result};
 
 /// `H(q) a + Gamma(q; qd, v) + G(q)`: the rigid-body torque with the Christoffel
@@ -81,7 +81,7 @@ fn check_range(what: &str, r: [f64; 2]) -> Result<()> {
 
 /// The chain with every inertial, damping and armature value zeroed but one body's mass
 /// (`mass = true`) or rotational inertia.
-fn part_model(chain: &ChainModel, body: usize, mass: bool) -> Result<TreeModel> {
+fn part_model(chain: &UrdfModel, body: usize, mass: bool) -> Result<TreeModel> {
     let mut c = chain.clone();
     for (i, b) in c.bodies.iter_mut().enumerate() {
         if i != body || !mass {
@@ -94,7 +94,7 @@ fn part_model(chain: &ChainModel, body: usize, mass: bool) -> Result<TreeModel> 
         b.armature = 0.0;
         b.friction = 0.0;
     }
-    TreeModel::from_chain_model(&c, &[])
+    TreeModel::from_urdf_model(&c, &[])
 }
 
 fn push_range(
@@ -119,7 +119,7 @@ impl DerivedBound {
     /// Builds the bound for the nominal chain (`nominal` is the controller's model of the
     /// same arm) and the derived ranges.
     pub fn new(
-        chain: &ChainModel,
+        chain: &UrdfModel,
         nominal: Arc<dyn Dynamics>,
         record: &DerivedRecord,
     ) -> Result<Self> {

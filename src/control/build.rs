@@ -11,8 +11,8 @@ use crate::config::controller::{
     BoundSpec, ControllerConfig, DerivedRecord, GainRule, InertiaFloor, PerJoint, WhichGains,
 };
 use crate::config::learning::GainsFile;
-use crate::dynamics::ChainModel;
 use crate::dynamics::Dynamics;
+use crate::dynamics::UrdfModel;
 use crate::error::{Error, Result};
 use crate::validate::{self, Kind, Sign};
 
@@ -21,7 +21,7 @@ use crate::validate::{self, Kind, Sign};
 /// `[sweep]`).
 #[derive(Clone, Copy)]
 pub struct DerivedInputs<'a> {
-    pub chain: &'a ChainModel,
+    pub chain: &'a UrdfModel,
     pub record: &'a DerivedRecord,
 }
 

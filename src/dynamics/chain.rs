@@ -19,7 +19,7 @@ use nalgebra::{
 };
 
 use super::spatial::{cross_force, cross_force_bar, cross_motion, inertia};
-use super::urdf::{ChainModel, JointKind};
+use super::urdf::{JointKind, UrdfModel};
 use super::{Dynamics, GRAVITY};
 use crate::error::Result;
 use std::path::Path;
@@ -27,7 +27,7 @@ use std::path::Path;
 /// Serial-chain nominal dynamics built from any URDF.
 #[derive(Debug, Clone)]
 pub struct SerialChain {
-    model: ChainModel,
+    model: UrdfModel,
     gravity: Vector3<f64>,
 }
 
@@ -40,7 +40,7 @@ struct Kin {
 
 impl SerialChain {
     /// Builds the chain; gravity is `GRAVITY` along -z.
-    pub fn new(model: ChainModel) -> Self {
+    pub fn new(model: UrdfModel) -> Self {
         SerialChain {
             model,
             gravity: Vector3::new(0.0, 0.0, -GRAVITY),
@@ -49,11 +49,11 @@ impl SerialChain {
 
     /// Reads a URDF file.
     pub fn from_urdf(path: &Path) -> Result<Self> {
-        Ok(Self::new(ChainModel::from_urdf_file(path)?))
+        Ok(Self::new(UrdfModel::from_urdf_file(path)?))
     }
 
     /// The parameters.
-    pub fn model(&self) -> &ChainModel {
+    pub fn model(&self) -> &UrdfModel {
         &self.model
     }
 

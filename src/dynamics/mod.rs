@@ -5,10 +5,12 @@
 //! Three implementations: [`TwoLink`], the closed form of the paper's 2-link arm (errata
 //! corrected); [`TreeModel`], any kinematic tree of revolute and prismatic joints in O(n)
 //! body-local recursions (CRBA, RNEA, the passivity-based model torque), the default nominal
-//! model; and [`SerialChain`], a world-frame serial chain kept as an independent reference
-//! for tests. The controllers call the allocation-free `*_into` methods with a
+//! model; and `SerialChain`, a world-frame serial chain kept as an independent reference
+//! for tests (built for the crate's own tests, or with the `test-reference` feature; not part
+//! of the API). The controllers call the allocation-free `*_into` methods with a
 //! [`Workspace`] of their own.
 
+#[cfg(any(test, feature = "test-reference"))]
 mod chain;
 pub mod pairing;
 pub mod reduce;
@@ -29,10 +31,12 @@ pub fn simd_copy() -> &'static str {
     "baseline"
 }
 
+#[cfg(any(test, feature = "test-reference"))]
+#[doc(hidden)]
 pub use chain::SerialChain;
-pub use tree::{TreeBody, TreeData, TreeModel};
+pub use tree::{Body, TreeData, TreeModel};
 pub use two_link::{TwoLink, TwoLinkParams};
-pub use urdf::{ChainModel, JointKind, Mimic};
+pub use urdf::{JointKind, Mimic, UrdfModel};
 
 use nalgebra::{DMatrix, DVector};
 

@@ -6,16 +6,16 @@
 //! kept joint are welded to the world and drop out), and a kept body under it gets the
 //! composed origin. At that value and with zero velocity and acceleration of the fixed
 //! joints the reduced tree's H and bias are exactly the full tree's rows and columns of the
-//! kept joints. Format-independent: it works on [`TreeBody`] lists from any reader.
+//! kept joints. Format-independent: it works on [`Body`] lists from any reader.
 
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
-use super::tree::TreeBody;
+use super::tree::Body;
 use super::urdf::JointKind;
 use crate::error::{Error, Result};
 
 /// Pose of body `b`'s frame in its parent's frame with its joint at `q`.
-pub fn joint_pose(b: &TreeBody, q: f64) -> Isometry3<f64> {
+pub fn joint_pose(b: &Body, q: f64) -> Isometry3<f64> {
     let motion = match b.kind {
         JointKind::Revolute => {
             let axis = Unit::new_normalize(b.axis);
@@ -61,7 +61,7 @@ pub fn add_inertia(
 /// the original order), every other joint fixed at its entry of `fixed` (one value per body
 /// of `bodies`; the kept entries are ignored). Fails on an index out of range, a repeated
 /// index, a non-finite fixed value or an empty selection.
-pub fn reduce(bodies: Vec<TreeBody>, kept: &[usize], fixed: &[f64]) -> Result<Vec<TreeBody>> {
+pub fn reduce(bodies: Vec<Body>, kept: &[usize], fixed: &[f64]) -> Result<Vec<Body>> {
     let n = bodies.len();
     if fixed.len() != n {
         return Err(Error::Model(format!(
@@ -99,7 +99,7 @@ pub fn reduce(bodies: Vec<TreeBody>, kept: &[usize], fixed: &[f64]) -> Result<Ve
     // in that ancestor's frame (or in the world).
     let mut new_index = vec![None; n];
     let mut anchor: Vec<(Option<usize>, Isometry3<f64>)> = Vec::with_capacity(n);
-    let mut out: Vec<TreeBody> = Vec::with_capacity(kept.len());
+    let mut out: Vec<Body> = Vec::with_capacity(kept.len());
     for (i, b) in bodies.iter().enumerate() {
         let (up, up_pose) = match b.parent {
             Some(p) => anchor[p],
@@ -132,7 +132,7 @@ pub fn reduce(bodies: Vec<TreeBody>, kept: &[usize], fixed: &[f64]) -> Result<Ve
 
 /// Every path from the root to a leaf of the tree, as body indices (a serial chain is one
 /// path). Bodies whose parent is the world each start a path.
-pub fn chains(bodies: &[TreeBody]) -> Vec<Vec<usize>> {
+pub fn chains(bodies: &[Body]) -> Vec<Vec<usize>> {
     let parents: Vec<Option<usize>> = bodies.iter().map(|b| b.parent).collect();
     chains_of(&parents)
 }
@@ -224,7 +224,7 @@ mod tests {
         UnitQuaternion::from_axis_angle(&a, r.gen_range(-3.0..3.0))
     }
 
-    fn tree(r: &mut ChaCha8Rng, n: usize) -> Vec<TreeBody> {
+    fn tree(r: &mut ChaCha8Rng, n: usize) -> Vec<Body> {
         (0..n)
             .map(|i| {
                 let d = Vector3::new(
@@ -234,7 +234,7 @@ mod tests {
                 );
                 let p = Vector3::new(d.y + d.z, d.x + d.z, d.x + d.y);
                 let rr = rot(r).to_rotation_matrix().into_inner();
-                TreeBody {
+                Body {
                     name: format!("b{i}"),
                     joint: format!("j{i}"),
                     kind: if r.gen_bool(0.3) {

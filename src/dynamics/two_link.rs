@@ -16,7 +16,7 @@ use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Matrix2, Vector2, Vector3};
 
-use super::urdf::{ChainModel, JointKind};
+use super::urdf::{JointKind, UrdfModel};
 use super::{Dynamics, ModelTorqueArgs, Workspace, GRAVITY};
 use crate::error::{Error, Result};
 
@@ -88,12 +88,12 @@ impl TwoLink {
     /// parallel horizontal axes, angles measured from the horizontal, positive angles lifting
     /// the links, and centres of mass on the link lines.
     pub fn from_urdf(path: &Path) -> Result<Self> {
-        let chain = ChainModel::from_urdf_file(path)?;
+        let chain = UrdfModel::from_urdf_file(path)?;
         Self::from_chain(&chain, path)
     }
 
     /// Extracts the closed-form parameters from a parsed chain; `path` names it in messages.
-    pub fn from_chain(chain: &ChainModel, path: &Path) -> Result<Self> {
+    pub fn from_chain(chain: &UrdfModel, path: &Path) -> Result<Self> {
         let b = &chain.bodies;
         if b.len() != 2 {
             return Err(not_planar(

@@ -3,8 +3,8 @@
 //! Fixed joints are merged away: a link attached by a fixed joint adds its mass and inertia
 //! to the nearest moving ancestor (MuJoCo does the same when it compiles a URDF). The moving
 //! joints may form a tree (an arm with a gripper's fingers) and may include mimic joints
-//! ([`ChainModel::read_tree_file`]); which of them the controllers drive is chosen later and
-//! the rest are fixed ([`crate::dynamics::reduce`]). [`ChainModel::from_urdf_file`] wants a
+//! ([`UrdfModel::read_tree_file`]); which of them the controllers drive is chosen later and
+//! the rest are fixed ([`crate::dynamics::reduce`]). [`UrdfModel::from_urdf_file`] wants a
 //! serial chain without mimic joints. Revolute, continuous and prismatic joints are
 //! accepted, floating, planar and spherical joints are refused with a message.
 
@@ -71,34 +71,10 @@ pub enum JointKind {
     Prismatic,
 }
 
-/// One moving body of the chain, with its joint (parameters only, no state).
-#[derive(Debug, Clone)]
-pub struct Body {
-    /// Link name in the URDF.
-    pub name: String,
-    /// Name of the joint that moves this body.
-    pub joint: String,
-    pub kind: JointKind,
-    /// Index of the moving parent body, `None` when the parent is fixed to the world.
-    pub parent: Option<usize>,
-    /// Pose of the joint frame in the parent body frame (or in the world), before motion.
-    pub origin: Isometry3<f64>,
-    /// Unit joint axis in the joint (= body) frame.
-    pub axis: Vector3<f64>,
-    /// Mass [kg] of the body with every fixed child merged in.
-    pub mass: f64,
-    /// Centre of mass in the body frame [m].
-    pub com: Vector3<f64>,
-    /// Rotational inertia about the centre of mass, body axes [kg m^2].
-    pub inertia: Matrix3<f64>,
-    /// Viscous joint damping [N m s/rad or N s/m].
-    pub damping: f64,
-    /// Rotor inertia of the joint's motor [kg m^2 or kg] (a URDF has no field for it: 0 unless
-    /// the scenario's `[nominal] armature` sets it).
-    pub armature: f64,
-    /// Coulomb friction of the joint (URDF `friction`; MuJoCo's frictionloss).
-    pub friction: f64,
-}
+/// One moving body with its joint: the tree's [`Body`](crate::dynamics::Body), which a URDF
+/// fills (fixed children merged in; `armature` 0 unless the scenario's `[nominal] armature`
+/// sets it, a URDF having no field for it).
+pub use crate::dynamics::tree::Body;
 
 /// A URDF mimic joint: `q[joint] = multiplier * q[of] + offset`.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,9 +87,10 @@ pub struct Mimic {
     pub offset: f64,
 }
 
-/// A URDF's moving joints (a serial chain, or any tree in body order).
+/// A URDF's moving bodies and their joints (a serial chain, or any tree in body order); the
+/// MJCF reader gives a nominal model in the same form.
 #[derive(Debug, Clone)]
-pub struct ChainModel {
+pub struct UrdfModel {
     pub name: String,
     pub bodies: Vec<Body>,
 }
@@ -264,7 +241,7 @@ pub fn check_urdf_counts(path: &Path, text: &str) -> Result<()> {
     Ok(())
 }
 
-impl ChainModel {
+impl UrdfModel {
     /// Reads and checks a URDF file whose moving joints form one serial chain without mimic
     /// joints; a tree is refused with the chains it has.
     pub fn from_urdf_file(path: &Path) -> Result<Self> {
@@ -309,15 +286,15 @@ impl ChainModel {
     }
 
     /// The bodies as plain tree descriptors.
-    pub fn tree_bodies(&self) -> Vec<crate::dynamics::TreeBody> {
-        self.bodies.iter().map(body_to_tree).collect()
+    pub fn tree_bodies(&self) -> Vec<Body> {
+        self.bodies.clone()
     }
 
-    /// A chain model of plain tree descriptors (the inverse of [`ChainModel::tree_bodies`]).
-    pub fn from_tree_bodies(name: &str, bodies: Vec<crate::dynamics::TreeBody>) -> Self {
-        ChainModel {
+    /// A chain model of plain tree descriptors (the inverse of [`UrdfModel::tree_bodies`]).
+    pub fn from_tree_bodies(name: &str, bodies: Vec<Body>) -> Self {
+        UrdfModel {
             name: name.to_string(),
-            bodies: bodies.iter().map(tree_to_body).collect(),
+            bodies,
         }
     }
 
@@ -390,7 +367,7 @@ impl ChainModel {
         }
         let mimics = mimics(robot, &bodies, path)?;
         Ok((
-            ChainModel {
+            UrdfModel {
                 name: robot.name.clone(),
                 bodies,
             },
@@ -634,42 +611,6 @@ fn mimics(robot: &urdf_rs::Robot, bodies: &[Body], path: &Path) -> Result<Vec<Mi
         }
     }
     Ok(out)
-}
-
-/// A [`Body`] as a tree descriptor: the same parameters, field for field.
-pub fn body_to_tree(b: &Body) -> crate::dynamics::TreeBody {
-    crate::dynamics::TreeBody {
-        name: b.name.clone(),
-        joint: b.joint.clone(),
-        kind: b.kind,
-        parent: b.parent,
-        origin: b.origin,
-        axis: b.axis,
-        mass: b.mass,
-        com: b.com,
-        inertia: b.inertia,
-        damping: b.damping,
-        armature: b.armature,
-        friction: b.friction,
-    }
-}
-
-/// A tree descriptor as a [`Body`] (the inverse of [`body_to_tree`]).
-pub fn tree_to_body(b: &crate::dynamics::TreeBody) -> Body {
-    Body {
-        name: b.name.clone(),
-        joint: b.joint.clone(),
-        kind: b.kind,
-        parent: b.parent,
-        origin: b.origin,
-        axis: b.axis,
-        mass: b.mass,
-        com: b.com,
-        inertia: b.inertia,
-        damping: b.damping,
-        armature: b.armature,
-        friction: b.friction,
-    }
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use crate::bail;
 use crate::config::scenario::ArmConfig;
 use crate::dynamics::pairing::Pairing;
 use crate::dynamics::reduce::reduce;
-use crate::dynamics::{check_state, tree, ChainModel, Dynamics, TreeBody, TreeModel};
+use crate::dynamics::{check_state, tree, Body, Dynamics, TreeModel, UrdfModel};
 use crate::error::{Context, Error, Result};
 use crate::fsguard;
 use crate::plant::MujocoReference;
@@ -135,7 +135,7 @@ fn nominal(path: &Path, armature: &[f64]) -> Result<(TreeModel, Vec<String>)> {
             Kind::Config,
         )?;
     }
-    let m = TreeModel::from_chain_model(&file.chain, armature)?.with_gravity(file.gravity);
+    let m = TreeModel::from_urdf_model(&file.chain, armature)?.with_gravity(file.gravity);
     Ok((m, file.notices))
 }
 
@@ -160,7 +160,7 @@ fn paired_nominal(
         (f.chain, Vec::new(), f.gravity, f.notices)
     } else {
         let (full, mimics) =
-            ChainModel::read_tree_file(urdf).context("loading the nominal model")?;
+            UrdfModel::read_tree_file(urdf).context("loading the nominal model")?;
         let g = nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY);
         (full, mimics, g, Vec::new())
     };
@@ -185,7 +185,7 @@ fn paired_nominal(
     let pairing =
         pair_tables(&full, &mimics, &all, &controlled, &arm.joint_map).map_err(flag_words)?;
     let bodies = reduce(full.tree_bodies(), &pairing.kept, &pairing.fixed)?;
-    let chain = ChainModel::from_tree_bodies(&full.name, bodies);
+    let chain = UrdfModel::from_tree_bodies(&full.name, bodies);
     if !armature.is_empty() {
         vector(
             "--armature",
@@ -196,7 +196,7 @@ fn paired_nominal(
         )?;
     }
     Ok((
-        TreeModel::from_chain_model(&chain, armature)?.with_gravity(gravity),
+        TreeModel::from_urdf_model(&chain, armature)?.with_gravity(gravity),
         pairing,
         reference,
         notices,
@@ -409,7 +409,7 @@ const GEOM_TOL: f64 = 1e-6;
 /// judged in the world frame at the state's `q`. A URDF puts a link's frame at its joint, an
 /// MJCF anywhere on the body; comparing body-frame numbers would report every body of two
 /// files that describe the same arm in different conventions.
-fn body_differences(m: &TreeModel, plant: &[TreeBody], q: &[f64]) -> Vec<serde_json::Value> {
+fn body_differences(m: &TreeModel, plant: &[Body], q: &[f64]) -> Vec<serde_json::Value> {
     let Ok(p) = TreeModel::new(plant.to_vec()) else {
         return Vec::new();
     };

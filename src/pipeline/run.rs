@@ -22,7 +22,7 @@ pub struct RunOutput {
 /// Adds to an inventory the notes of reading the scenario (a gain rule's light joints) and
 /// of loading its plant and nominal model files (meshes left out), each once.
 fn file_notes(inv: &mut Inventory, sc: &Scenario) {
-    let nominal = sc.dir.join(&sc.config.nominal.urdf);
+    let nominal = sc.dir.join(&sc.config.nominal.model);
     let files = [sc.plant.path().to_path_buf(), nominal];
     let loaded = files
         .iter()

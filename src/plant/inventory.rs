@@ -13,7 +13,7 @@ use serde::Serialize;
 use super::mujoco::{FileValues, MujocoPlant};
 use super::Plant;
 use crate::dynamics::reduce::add_inertia;
-use crate::dynamics::{ChainModel, GRAVITY};
+use crate::dynamics::{UrdfModel, GRAVITY};
 use mujoco_rs::prelude::MjModel;
 
 /// One difference.
@@ -80,7 +80,7 @@ impl Collector {
 }
 
 /// Builds the inventory of `plant` against the nominal `chain`.
-pub fn inventory(chain: &ChainModel, plant: &MujocoPlant) -> Inventory {
+pub fn inventory(chain: &UrdfModel, plant: &MujocoPlant) -> Inventory {
     let m = plant.model();
     let file = plant.file_values();
     let mut c = Collector(Vec::new());
@@ -172,7 +172,7 @@ fn plant_lumps(plant: &MujocoPlant, vals: &FileValues) -> Vec<Lump> {
 }
 
 /// The nominal bodies' lumps in their joint frames at q = 0.
-fn nominal_lumps(chain: &ChainModel) -> Vec<Lump> {
+fn nominal_lumps(chain: &UrdfModel) -> Vec<Lump> {
     let mut poses: Vec<Isometry3<f64>> = Vec::new();
     chain
         .bodies
@@ -197,7 +197,7 @@ fn nominal_lumps(chain: &ChainModel) -> Vec<Lump> {
 /// Per body: mass, centre of mass and inertia, matched through the joints (the body the k-th
 /// controlled joint moves on either side) and compared in joint frames, bodies merged on one
 /// side merged on the other too.
-fn bodies(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant) {
+fn bodies(c: &mut Collector, chain: &UrdfModel, plant: &MujocoPlant) {
     let nominal = nominal_lumps(chain);
     let now = plant_lumps(plant, &plant.compiled_values());
     let file = plant_lumps(plant, plant.file_values());
@@ -235,7 +235,7 @@ fn bodies(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant) {
 
 /// Kinematics at q = 0: joint axes in the world and joint anchors relative to the first
 /// joint's (where the arm stands in the world does not change its dynamics).
-fn kinematics(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant) {
+fn kinematics(c: &mut Collector, chain: &UrdfModel, plant: &MujocoPlant) {
     let m = plant.model();
     {
         let mut d = mujoco_rs::prelude::MjData::new(m);
@@ -289,7 +289,7 @@ fn kinematics(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant) {
 }
 
 /// Per joint: damping, friction, armature, torque limit, disturbance and sensor noise.
-fn joints(c: &mut Collector, chain: &ChainModel, plant: &MujocoPlant, file: &FileValues) {
+fn joints(c: &mut Collector, chain: &UrdfModel, plant: &MujocoPlant, file: &FileValues) {
     let m = plant.model();
     let limits = plant.torque_limits();
     let xi = plant.disturbance().bound(plant.dof());

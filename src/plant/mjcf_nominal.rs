@@ -32,9 +32,9 @@ use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 use super::mujoco::{body_inertia_matrix, load_model, name_of};
-use crate::dynamics::ChainModel;
+use crate::dynamics::Body;
 use crate::dynamics::JointKind;
-use crate::dynamics::TreeBody;
+use crate::dynamics::UrdfModel;
 use crate::dynamics::GRAVITY;
 use crate::error::{Error, Result};
 
@@ -73,7 +73,7 @@ impl NominalFormat {
 pub struct NominalFile {
     pub format: NominalFormat,
     /// The moving bodies (fixed and jointless bodies merged in).
-    pub chain: ChainModel,
+    pub chain: UrdfModel,
     /// Gravity acceleration in the world frame (a URDF's: `-GRAVITY` along z).
     pub gravity: Vector3<f64>,
     /// What was done to load the file (e.g. missing visual meshes removed).
@@ -87,7 +87,7 @@ pub fn read_nominal(path: &Path, what: &str) -> Result<NominalFile> {
     match NominalFormat::of(path)? {
         NominalFormat::Urdf => Ok(NominalFile {
             format: NominalFormat::Urdf,
-            chain: ChainModel::from_urdf_file(path)?,
+            chain: UrdfModel::from_urdf_file(path)?,
             gravity: Vector3::new(0.0, 0.0, -GRAVITY),
             notices: Vec::new(),
         }),
@@ -106,7 +106,7 @@ pub fn read_nominal(path: &Path, what: &str) -> Result<NominalFile> {
 /// The tree of an MJCF file, as MuJoCo compiles it.
 #[derive(Debug, Clone)]
 pub struct MjcfNominal {
-    pub bodies: Vec<TreeBody>,
+    pub bodies: Vec<Body>,
     pub gravity: Vector3<f64>,
     pub notices: Vec<String>,
 }
@@ -129,16 +129,13 @@ pub fn mjcf_nominal(path: &Path) -> Result<MjcfNominal> {
 }
 
 /// The same bodies as the chain the scenario keeps (for the inventory and the units).
-fn chain_of(path: &Path, bodies: &[TreeBody]) -> ChainModel {
-    ChainModel {
+fn chain_of(path: &Path, bodies: &[Body]) -> UrdfModel {
+    UrdfModel {
         name: path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
-        bodies: bodies
-            .iter()
-            .map(crate::dynamics::urdf::tree_to_body)
-            .collect(),
+        bodies: bodies.to_vec(),
     }
 }
 
@@ -258,7 +255,7 @@ fn tree_body(
     j: usize,
     parent: Option<usize>,
     in_parent: &Isometry3<f64>,
-) -> TreeBody {
+) -> Body {
     let jpos = v3(&m.jnt_pos()[j]);
     let axis = v3(&m.jnt_axis()[j]);
     let reference = m.qpos0()[m.jnt_qposadr()[j] as usize];
@@ -279,7 +276,7 @@ fn tree_body(
         ),
     };
     let dof = m.jnt_dofadr()[j] as usize;
-    TreeBody {
+    Body {
         name: body_name(m, b),
         joint: joint_name(m, j),
         kind,
@@ -296,13 +293,13 @@ fn tree_body(
 }
 
 /// Every hinge and slide joint of a compiled model as a tree, jointless bodies merged.
-pub(crate) fn tree_bodies(m: &MjModel, path: &Path) -> Result<Vec<TreeBody>> {
+pub(crate) fn tree_bodies(m: &MjModel, path: &Path) -> Result<Vec<Body>> {
     let nbody = m.nbody() as usize;
     let mut at = vec![Attachment {
         anchor: None,
         pose: Isometry3::identity(),
     }];
-    let mut out: Vec<TreeBody> = Vec::new();
+    let mut out: Vec<Body> = Vec::new();
     let mut sums: Vec<MassSum> = Vec::new();
     for b in 1..nbody {
         let p = m.body_parentid()[b] as usize;

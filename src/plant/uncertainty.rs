@@ -10,7 +10,7 @@ use super::Plant;
 use crate::config::controller::{DerivedBody, DerivedJoint, DerivedRecord};
 use crate::config::plant::Names;
 use crate::config::uncertainty::{BodyUncertainty, JointUncertainty, UncertaintyConfig};
-use crate::dynamics::{ChainModel, GRAVITY};
+use crate::dynamics::{UrdfModel, GRAVITY};
 use crate::error::{Error, Result};
 
 /// The doc section that describes the `[uncertainty]` table.
@@ -92,7 +92,7 @@ fn body_scales(
 
 /// Mass and rotational-inertia (trace) scale of nominal body `index` in the plant, without
 /// the checks of [`plant_point`] (`None` when the body is not in the plant or is massless).
-pub fn body_scale(plant: &MujocoPlant, chain: &ChainModel, index: usize) -> Option<(f64, f64)> {
+pub fn body_scale(plant: &MujocoPlant, chain: &UrdfModel, index: usize) -> Option<(f64, f64)> {
     let b = chain.bodies.get(index)?;
     let id = plant.body_index(&b.name)?;
     if b.mass <= 0.0 || b.inertia.trace() <= 0.0 {
@@ -109,7 +109,7 @@ pub fn body_scale(plant: &MujocoPlant, chain: &ChainModel, index: usize) -> Opti
 /// inertia that is not a multiple of the nominal's. Used for the ends of a `[sweep]`'s
 /// ranges and to report the plants of the uncertainty study, never for the bound of the
 /// plant a scenario runs.
-pub fn plant_point(plant: &MujocoPlant, chain: &ChainModel) -> Result<PlantPoint> {
+pub fn plant_point(plant: &MujocoPlant, chain: &UrdfModel) -> Result<PlantPoint> {
     if plant.config().perturbation.payload.is_some() {
         return Err(refuse("plant.perturbation.payload is declared".into()));
     }
@@ -159,7 +159,7 @@ fn hull(points: &[PlantPoint], f: impl Fn(&PlantPoint) -> f64) -> [f64; 2] {
 /// left out.
 pub fn table_from_points(
     points: &[PlantPoint],
-    chain: &ChainModel,
+    chain: &UrdfModel,
     plant: &MujocoPlant,
 ) -> UncertaintyConfig {
     let mut u = UncertaintyConfig::default();
@@ -223,7 +223,7 @@ pub fn check_pair(key: &str, r: [f64; 2], positive: bool) -> Result<[f64; 2]> {
 }
 
 /// The index of the joint named `name` (plant or nominal name) among the controlled joints.
-fn joint_index(name: &str, plant: &MujocoPlant, chain: &ChainModel) -> Option<usize> {
+fn joint_index(name: &str, plant: &MujocoPlant, chain: &UrdfModel) -> Option<usize> {
     plant
         .joint_names()
         .iter()
@@ -236,7 +236,7 @@ fn joint_index(name: &str, plant: &MujocoPlant, chain: &ChainModel) -> Option<us
 pub fn expand_table(
     u: &UncertaintyConfig,
     plant: &MujocoPlant,
-    chain: &ChainModel,
+    chain: &UrdfModel,
 ) -> Result<UncertaintyConfig> {
     let bodies: Vec<String> = chain.bodies.iter().map(|b| b.name.clone()).collect();
     let joints = plant.joint_names().to_vec();
@@ -263,7 +263,7 @@ pub fn expand_table(
 pub fn record_from_table(
     u: &UncertaintyConfig,
     plant: &MujocoPlant,
-    chain: &ChainModel,
+    chain: &UrdfModel,
 ) -> Result<DerivedRecord> {
     let mut rec = DerivedRecord::default();
     for (i, b) in u.bodies.iter().enumerate() {

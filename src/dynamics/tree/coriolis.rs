@@ -6,7 +6,7 @@
 //! `C = sum_k J_k^T (I_k J_dot_k + B_k J_k)`,
 //! `B_k = 1/2 (v_k x* I_k - I_k v_k x + (I_k v_k) xbar)`,
 //!
-//! where `(f xbar) m = m x* f`. This is the factorization of [`crate::dynamics::SerialChain`]
+//! where `(f xbar) m = m x* f`. This is the factorization of the test reference `SerialChain`
 //! and Pinocchio's `computeCoriolisMatrix`; its entries are the Christoffel symbols of the
 //! first kind of `H`, `C_ij = sum_k 1/2 (dH_ij/dq_k + dH_ik/dq_j - dH_jk/dq_i) qd_k`, so
 //! `H_dot - 2 C` is skew-symmetric and `C qd + G` is the bias. Armature is constant and

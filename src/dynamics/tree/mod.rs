@@ -18,7 +18,7 @@
 //! Body `i` has parent `lambda(i)` (`None` for the world); its frame is its joint frame moved
 //! by the joint: `T_i(q_i) = origin_i * Rot(axis_i, q_i)` for a revolute joint and
 //! `origin_i * Trans(axis_i q_i)` for a prismatic one, where `origin_i` is the joint frame's
-//! pose in the parent body frame (the convention of [`ChainModel`] and of MuJoCo's bodies
+//! pose in the parent body frame (the convention of [`UrdfModel`] and of MuJoCo's bodies
 //! with the joint at the body origin). In body coordinates the motion subspace `S_i` is the
 //! constant `(axis_i, 0)` (revolute) or `(0, axis_i)` (prismatic). Spatial vectors are
 //! Plücker coordinates with the angular part first, as in [`crate::dynamics::spatial`].
@@ -33,10 +33,10 @@
 //!
 //! ```
 //! use cobot_track::dynamics::tree::{crba, passivity_rnea};
-//! use cobot_track::dynamics::{JointKind, TreeBody, TreeModel};
+//! use cobot_track::dynamics::{JointKind, Body, TreeModel};
 //! use nalgebra::{DMatrix, Isometry3, Matrix3, Vector3};
 //!
-//! let link = |parent, kind| TreeBody {
+//! let link = |parent, kind| Body {
 //!     name: "link".into(),
 //!     joint: "joint".into(),
 //!     kind,
@@ -81,7 +81,7 @@ use nalgebra::{
 use self::local::{join, BodyInertia, Xform};
 use self::packed::{PInertia, PXform, R6, S6, V4};
 use super::spatial::skew;
-use super::urdf::{check_inertia, ChainModel, JointKind};
+use super::urdf::{check_inertia, JointKind, UrdfModel};
 use super::wide::Lanes;
 use super::GRAVITY;
 use crate::error::{Error, Result};
@@ -94,9 +94,10 @@ pub use self::rnea::{bias, damping_torque, gravity, rnea};
 #[cfg(test)]
 use self::{kinematics::*, passivity::*, rnea::*};
 
-/// Plain description of one moving body of a tree and its joint (parameters only).
+/// One moving body of a tree and its joint (parameters only, no state): what the URDF and
+/// MJCF readers produce and [`TreeModel::new`] takes.
 #[derive(Debug, Clone, PartialEq)]
-pub struct TreeBody {
+pub struct Body {
     /// Body name.
     pub name: String,
     /// Name of the joint that moves the body.
@@ -187,7 +188,7 @@ impl Link {
 /// Parameters of a kinematic tree: immutable, shareable across threads.
 #[derive(Debug, Clone)]
 pub struct TreeModel {
-    bodies: Vec<TreeBody>,
+    bodies: Vec<Body>,
     links: Vec<Link>,
     joint_names: Vec<String>,
     damping: Vec<f64>,
@@ -246,7 +247,7 @@ impl TreeModel {
     /// world. Fails (naming the body) on a parent index that is not smaller than the body's
     /// own, a zero or non-finite axis, a negative or non-finite mass, damping or armature, a
     /// non-finite origin or centre of mass, or a non-physical inertia.
-    pub fn new(mut bodies: Vec<TreeBody>) -> Result<Self> {
+    pub fn new(mut bodies: Vec<Body>) -> Result<Self> {
         if bodies.is_empty() {
             return Err(model_err("the tree has no bodies".into()));
         }
@@ -321,10 +322,10 @@ impl TreeModel {
         })
     }
 
-    /// Builds the tree of a [`ChainModel`] (any parent structure, not only a serial chain),
+    /// Builds the tree of a [`UrdfModel`] (any parent structure, not only a serial chain),
     /// with per-joint `armature` (one entry per body, or empty for none). Gravity is
     /// [`GRAVITY`] along -z.
-    pub fn from_chain_model(chain: &ChainModel, armature: &[f64]) -> Result<Self> {
+    pub fn from_urdf_model(chain: &UrdfModel, armature: &[f64]) -> Result<Self> {
         let n = chain.bodies.len();
         if !armature.is_empty() && armature.len() != n {
             return Err(model_err(format!(
@@ -337,9 +338,9 @@ impl TreeModel {
                 .bodies
                 .iter()
                 .enumerate()
-                .map(|(i, b)| TreeBody {
+                .map(|(i, b)| Body {
                     armature: armature.get(i).copied().unwrap_or(b.armature),
-                    ..super::urdf::body_to_tree(b)
+                    ..b.clone()
                 })
                 .collect(),
         )
@@ -363,7 +364,7 @@ impl TreeModel {
     }
 
     /// The body descriptors (axes normalised).
-    pub fn bodies(&self) -> &[TreeBody] {
+    pub fn bodies(&self) -> &[Body] {
         &self.bodies
     }
 

@@ -34,7 +34,7 @@ fn rand_inertia(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
 
 /// A random tree of `n` bodies (parents drawn among earlier bodies or the world), mixed
 /// joint kinds, rotated origins, off-centre masses.
-fn rand_tree(rng: &mut ChaCha8Rng, n: usize, armature: bool) -> Vec<TreeBody> {
+fn rand_tree(rng: &mut ChaCha8Rng, n: usize, armature: bool) -> Vec<Body> {
     (0..n)
         .map(|i| {
             let parent = if i == 0 || rng.gen_bool(0.1) {
@@ -42,7 +42,7 @@ fn rand_tree(rng: &mut ChaCha8Rng, n: usize, armature: bool) -> Vec<TreeBody> {
             } else {
                 Some(rng.gen_range(0..i))
             };
-            TreeBody {
+            Body {
                 name: format!("b{i}"),
                 joint: format!("j{i}"),
                 kind: if rng.gen_bool(0.25) {
@@ -71,8 +71,8 @@ fn rand_tree(rng: &mut ChaCha8Rng, n: usize, armature: bool) -> Vec<TreeBody> {
         .collect()
 }
 
-fn chain_of(bodies: &[TreeBody]) -> SerialChain {
-    SerialChain::new(ChainModel {
+fn chain_of(bodies: &[Body]) -> SerialChain {
+    SerialChain::new(UrdfModel {
         name: "tree".into(),
         bodies: bodies
             .iter()
@@ -236,7 +236,7 @@ fn passivity_rnea_equals_the_matrix_form_and_reduces_to_rnea() {
 fn armature_only_adds_to_the_diagonal() {
     let mut rng = ChaCha8Rng::seed_from_u64(14);
     let bodies = rand_tree(&mut rng, 6, true);
-    let bare: Vec<TreeBody> = bodies
+    let bare: Vec<Body> = bodies
         .iter()
         .cloned()
         .map(|mut b| {
@@ -343,7 +343,7 @@ fn damping_is_separate() {
 fn bad_descriptors_are_refused_with_the_body_named() {
     let mut rng = ChaCha8Rng::seed_from_u64(18);
     let good = rand_tree(&mut rng, 3, false);
-    type Edit = Box<dyn Fn(&mut Vec<TreeBody>)>;
+    type Edit = Box<dyn Fn(&mut Vec<Body>)>;
     let cases: Vec<(Edit, &str)> = vec![
         (Box::new(|b| b[1].parent = Some(1)), "topological order"),
         (Box::new(|b| b[2].parent = Some(5)), "topological order"),
@@ -365,16 +365,16 @@ fn bad_descriptors_are_refused_with_the_body_named() {
         assert!(e.contains("body "), "{e}");
     }
     assert!(TreeModel::new(Vec::new()).is_err());
-    let chain = ChainModel {
+    let chain = UrdfModel {
         name: "x".into(),
         bodies: Vec::new(),
     };
-    assert!(TreeModel::from_chain_model(&chain, &[1.0]).is_err());
+    assert!(TreeModel::from_urdf_model(&chain, &[1.0]).is_err());
 }
 
 #[test]
 fn rotation_of_the_transform_is_orthonormal_at_large_angles() {
-    let b = TreeBody {
+    let b = Body {
         name: "b".into(),
         joint: "j".into(),
         kind: JointKind::Revolute,
