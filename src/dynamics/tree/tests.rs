@@ -34,7 +34,7 @@ fn rand_inertia(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
 
 /// A random tree of `n` bodies (parents drawn among earlier bodies or the world), mixed
 /// joint kinds, rotated origins, off-centre masses.
-fn rand_tree(rng: &mut ChaCha8Rng, n: usize, armature: bool) -> Vec<TreeBody> {
+fn rand_tree(rng: &mut ChaCha8Rng, n: usize, armature: bool) -> Vec<Body> {
     (0..n)
         .map(|i| {
             let parent = if i == 0 || rng.gen_bool(0.1) {
@@ -42,7 +42,7 @@ fn rand_tree(rng: &mut ChaCha8Rng, n: usize, armature: bool) -> Vec<TreeBody> {
             } else {
                 Some(rng.gen_range(0..i))
             };
-            TreeBody {
+            Body {
                 name: format!("b{i}"),
                 joint: format!("j{i}"),
                 kind: if rng.gen_bool(0.25) {
@@ -71,8 +71,8 @@ fn rand_tree(rng: &mut ChaCha8Rng, n: usize, armature: bool) -> Vec<TreeBody> {
         .collect()
 }
 
-fn chain_of(bodies: &[TreeBody]) -> SerialChain {
-    SerialChain::new(ChainModel {
+fn chain_of(bodies: &[Body]) -> SerialChain {
+    SerialChain::new(UrdfModel {
         name: "tree".into(),
         bodies: bodies
             .iter()
@@ -236,7 +236,7 @@ fn passivity_rnea_equals_the_matrix_form_and_reduces_to_rnea() {
 fn armature_only_adds_to_the_diagonal() {
     let mut rng = ChaCha8Rng::seed_from_u64(14);
     let bodies = rand_tree(&mut rng, 6, true);
-    let bare: Vec<TreeBody> = bodies
+    let bare: Vec<Body> = bodies
         .iter()
         .cloned()
         .map(|mut b| {
@@ -343,7 +343,7 @@ fn damping_is_separate() {
 fn bad_descriptors_are_refused_with_the_body_named() {
     let mut rng = ChaCha8Rng::seed_from_u64(18);
     let good = rand_tree(&mut rng, 3, false);
-    type Edit = Box<dyn Fn(&mut Vec<TreeBody>)>;
+    type Edit = Box<dyn Fn(&mut Vec<Body>)>;
     let cases: Vec<(Edit, &str)> = vec![
         (Box::new(|b| b[1].parent = Some(1)), "topological order"),
         (Box::new(|b| b[2].parent = Some(5)), "topological order"),
@@ -365,16 +365,16 @@ fn bad_descriptors_are_refused_with_the_body_named() {
         assert!(e.contains("body "), "{e}");
     }
     assert!(TreeModel::new(Vec::new()).is_err());
-    let chain = ChainModel {
+    let chain = UrdfModel {
         name: "x".into(),
         bodies: Vec::new(),
     };
-    assert!(TreeModel::from_chain_model(&chain, &[1.0]).is_err());
+    assert!(TreeModel::from_urdf_model(&chain, &[1.0]).is_err());
 }
 
 #[test]
 fn rotation_of_the_transform_is_orthonormal_at_large_angles() {
-    let b = TreeBody {
+    let b = Body {
         name: "b".into(),
         joint: "j".into(),
         kind: JointKind::Revolute,
@@ -393,7 +393,7 @@ fn rotation_of_the_transform_is_orthonormal_at_large_angles() {
     };
     let model = TreeModel::new(vec![b]).unwrap();
     for q in [-100.0, -3.0, 0.0, 1e-9, 2.5, 1e3] {
-        let x = joint_xform(&model.links[0], q).unpacked();
+        let x = joint_xform::<crate::dynamics::wide::Scalar>(&model.links[0], q).unpacked();
         assert!((x.e * x.e.transpose() - Matrix3::identity()).amax() < 1e-13);
         assert!((x.e.determinant() - 1.0).abs() < 1e-13);
     }
@@ -445,10 +445,16 @@ fn the_avx2_and_baseline_copies_give_the_same_bits() {
         joint_xforms_baseline(&model, &mut d2, &q);
         assert_eq!(d1.pxup, d2.pxup);
         let (mut t1, mut t2) = (vec![0.0; n], vec![0.0; n]);
-        passivity_pass(&model, &mut d1, &qd, &v, &a, &mut t1);
-        passivity_pass_baseline(&model, &mut d2, &qd, &v, &a, &mut t2);
+        passivity_pass(&model, &mut d1, None, &qd, &v, &a, &mut t1, false);
+        passivity_pass_baseline(&model, &mut d2, None, &qd, &v, &a, &mut t2, false);
         let bits = |t: &[f64]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&t1), bits(&t2), "trial {trial}");
+        // The fused form: transforms computed in the pass, damping added.
+        let q2 = rand_state(&mut rng, n, 3.0);
+        passivity_pass(&model, &mut d1, Some(&q2), &qd, &v, &a, &mut t1, true);
+        passivity_pass_baseline(&model, &mut d2, Some(&q2), &qd, &v, &a, &mut t2, true);
+        assert_eq!(d1.pxup, d2.pxup);
+        assert_eq!(bits(&t1), bits(&t2), "fused, trial {trial}");
         let (k1, k2) = (
             kinetic_pass(&model, &mut d1, &s),
             kinetic_pass_baseline(&model, &mut d2, &s),
