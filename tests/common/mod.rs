@@ -1,6 +1,10 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod counting;
+pub mod mutate;
+pub mod tree;
+
 use std::path::PathBuf;
 
 /// Path of a file relative to the crate root.
