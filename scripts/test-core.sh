@@ -8,7 +8,8 @@ export CARGO_TARGET_DIR=target/core
 export MUJOCO_DYNAMIC_LINK_DIR=/nonexistent-mujoco
 cargo test --release --no-default-features
 found=0
-for bin in target/core/release/deps/cobot_track-* target/core/release/deps/architecture-*; do
+# The library's unit tests, the core and allocation test binaries and the architecture test.
+for bin in target/core/release/deps/{cobot_track,core,allocation,architecture}-*; do
     [ -x "$bin" ] && [ -f "$bin" ] || continue
     found=1
     if ldd "$bin" | grep -Ei 'mujoco|osmesa'; then
