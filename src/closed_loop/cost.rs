@@ -2,6 +2,7 @@
 //! `Q = integral of sum_j (c1_j e_j^2 + c2_j e_dot_j^2) dt`, with the control effort
 //! `integral of sum_j tau_j^2 dt` beside it. MuJoCo-free: a user's own loop feeds it.
 
+use super::{Observer, StepRecord};
 use crate::control::Sample;
 
 /// Accumulates the iteration cost and the effort; keeps nothing per step.
@@ -50,6 +51,17 @@ impl IterationCost {
         self.q += acc * self.dt;
         let t2: f64 = tau.iter().map(|t| t * t).sum();
         self.effort += t2 * self.dt;
+    }
+}
+
+/// The cost of a simulated run: the closed loop feeds it every step.
+impl Observer for IterationCost {
+    fn record(&mut self, r: &StepRecord) {
+        self.add_step(r.q, r.q_ref, r.qd, r.qd_ref, r.tau);
+    }
+
+    fn wants_lyapunov(&self) -> bool {
+        false
     }
 }
 

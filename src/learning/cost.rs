@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use crate::closed_loop::{simulate, Observer, StepRecord};
+use crate::closed_loop::simulate;
 use crate::control::FeedbackGains;
 use crate::scenario::Scenario;
 use crate::sim::Plant;
@@ -11,45 +11,8 @@ use crate::util::error::Result;
 
 use super::LearningConfig;
 
-/// Accumulates the iteration cost; keeps nothing per step.
-pub struct CostObserver {
-    c1: Vec<f64>,
-    c2: Vec<f64>,
-    dt: f64,
-    pub q: f64,
-    /// Integral of the applied torque squared, summed over the joints [N^2 m^2 s].
-    pub effort: f64,
-}
-
-impl CostObserver {
-    pub fn new(c1: &[f64], c2: &[f64], dt: f64) -> Self {
-        CostObserver {
-            c1: c1.to_vec(),
-            c2: c2.to_vec(),
-            dt,
-            q: 0.0,
-            effort: 0.0,
-        }
-    }
-}
-
-impl Observer for CostObserver {
-    fn record(&mut self, r: &StepRecord) {
-        let mut acc = 0.0;
-        for j in 0..r.q.len() {
-            let e = r.q[j] - r.q_ref[j];
-            let ed = r.qd[j] - r.qd_ref[j];
-            acc += self.c1[j] * e * e + self.c2[j] * ed * ed;
-        }
-        self.q += acc * self.dt;
-        let t2: f64 = r.tau.iter().map(|t| t * t).sum();
-        self.effort += t2 * self.dt;
-    }
-
-    fn wants_lyapunov(&self) -> bool {
-        false
-    }
-}
+/// The iteration cost as the learner's observer of a run (one type with the core's).
+pub use crate::closed_loop::IterationCost as CostObserver;
 
 /// One plant's tracking cost Q and effort E of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
