@@ -24,7 +24,7 @@
 //!   study/          domain: claims, verdicts (paired statistics), held-out plants, baselines, margins, golden
 //!   present/        presentation: tables, figures, report
 //!   pipeline/       every command as a library call
-//!   main.rs         the command line: arguments, dispatch, error display
+//!   bin/cobot-track/ the command line (`main, args, dispatch, errors`)
 //! ```
 //!
 //! With `default-features = false` the core alone builds and tests, with no MuJoCo library

@@ -102,7 +102,7 @@ fn module_graph() -> BTreeMap<String, BTreeSet<String>> {
     let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for f in &files {
         let m = module_of(f);
-        if m == "lib" || m == "main" {
+        if m == "lib" || m == "main" || m == "bin" {
             continue;
         }
         let text = std::fs::read_to_string(f).unwrap();

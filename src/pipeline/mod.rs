@@ -1,7 +1,8 @@
 //! The pipeline: what each command of `cobot-track` does, as library calls. Each function
 //! takes paths and options, writes its outputs through a staging folder (nothing
 //! half-written is ever left behind), prints progress on stdout, and returns what happened.
-//! The command line in `main.rs` only parses arguments and maps the outcome to an exit code.
+//! The command line in `bin/cobot-track/` only parses arguments and maps the outcome to an
+//! exit code.
 //!
 //! | function | writes |
 //! |---|---|
