@@ -4,6 +4,7 @@
 
 pub mod controller;
 pub mod learning;
+pub mod load;
 pub mod locate;
 pub mod plant;
 pub mod reference;

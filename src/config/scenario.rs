@@ -155,6 +155,9 @@ pub struct ScenarioConfig {
     /// Filled in by `resolved()`; ignored on input.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
+    /// How its model files are loaded (given by the caller, never read from the file).
+    #[serde(skip)]
+    pub load: super::load::LoadOptions,
 }
 
 impl ScenarioConfig {

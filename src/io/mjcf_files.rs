@@ -421,13 +421,13 @@ pub fn scan_mjcf(path: &Path) -> Result<ModelFiles> {
 /// The files a model (MJCF or URDF, by its extension) makes MuJoCo open besides itself: an
 /// MJCF's includes and assets, a URDF's resolved meshes. For the resume fingerprint and the
 /// inputs an output may not overwrite.
-pub fn model_files(path: &Path) -> Result<Vec<PathBuf>> {
+pub fn model_files(path: &Path, load: &super::urdf_files::LoadOptions) -> Result<Vec<PathBuf>> {
     let is_urdf = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("urdf") || e.eq_ignore_ascii_case("xacro"));
     if is_urdf {
         let text = fsguard::read_input_text(path, "model", MAX_MODEL_BYTES)?;
-        Ok(super::urdf_files::prepare_urdf(path, &text)?.files)
+        Ok(super::urdf_files::prepare_urdf(path, &text, load)?.files)
     } else {
         Ok(scan_mjcf(path)?.files)
     }

@@ -5,54 +5,18 @@
 //! the links' `<inertial>`s. The rewritten text is loaded from memory: the user's file is
 //! never written.
 //!
-//! Package folders: those given by [`set_package_paths`] (the CLI's `--package-path`), then
+//! Package folders: those of the [`LoadOptions`] (the CLI's `--package-path`), then
 //! the entries of `ROS_PACKAGE_PATH`. A package `PKG` is found in a search folder `R` as
 //! `R/PKG`, as `R` itself when its name is `PKG`, or as `R/*/PKG` (a workspace's `src`).
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use quick_xml::events::Event;
 use quick_xml::Reader;
 
 use crate::util::error::{Error, Result};
 
-static PACKAGE_PATHS: OnceLock<Vec<PathBuf>> = OnceLock::new();
-static NOTICE_SINK: OnceLock<fn(&str)> = OnceLock::new();
-static NOTICED: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
-
-/// Where notices about loaded files go (the CLI prints them on stderr); without a sink they
-/// are dropped. Each distinct notice is passed on once per process (a sweep loads the same
-/// file once per sample).
-pub fn set_notice_sink(sink: fn(&str)) {
-    let _ = NOTICE_SINK.set(sink);
-}
-
-pub(crate) fn notice(text: &str) {
-    let Some(sink) = NOTICE_SINK.get() else {
-        return;
-    };
-    let mut seen = NOTICED.lock().unwrap_or_else(|e| e.into_inner());
-    if seen.iter().any(|s| s == text) || seen.len() > 1000 {
-        return;
-    }
-    seen.push(text.to_string());
-    drop(seen);
-    sink(text);
-}
-
-/// The notices passed on so far (once each) about the file `path`, for the inventory and the
-/// report of a run whose model it is: the sink printed them when the file was loaded.
-pub fn notices_about(path: &Path) -> Vec<String> {
-    let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else {
-        return Vec::new();
-    };
-    let seen = NOTICED.lock().unwrap_or_else(|e| e.into_inner());
-    seen.iter()
-        .filter(|n| n.split(": ").next().is_some_and(|f| f.ends_with(&name)))
-        .cloned()
-        .collect()
-}
+pub use crate::config::load::{LoadOptions, NoticeSink};
 
 /// Most mesh references one URDF may hold.
 const MAX_MESHES: usize = 10_000;
@@ -60,15 +24,9 @@ const MAX_MESHES: usize = 10_000;
 /// Mesh formats MuJoCo reads.
 const MESH_FORMATS: [&str; 3] = ["stl", "obj", "msh"];
 
-/// Sets the package search folders used before `ROS_PACKAGE_PATH` (once per process; later
-/// calls are ignored).
-pub fn set_package_paths(paths: Vec<PathBuf>) {
-    let _ = PACKAGE_PATHS.set(paths);
-}
-
-/// The package search folders: [`set_package_paths`]'s, then `ROS_PACKAGE_PATH`'s.
-pub fn package_paths() -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = PACKAGE_PATHS.get().cloned().unwrap_or_default();
+/// The package search folders: the options' own, then `ROS_PACKAGE_PATH`'s.
+pub fn package_paths(load: &LoadOptions) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = load.package_paths.clone();
     if let Some(env) = std::env::var_os("ROS_PACKAGE_PATH") {
         v.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
     }
@@ -288,12 +246,12 @@ fn apply_edits(text: &str, mut edits: Vec<Edit>) -> String {
 }
 
 /// Rewrites the URDF at `path` (its text `text`) for loading from memory.
-pub fn prepare_urdf(path: &Path, text: &str) -> Result<PreparedUrdf> {
+pub fn prepare_urdf(path: &Path, text: &str, load: &LoadOptions) -> Result<PreparedUrdf> {
     crate::dynamics::urdf::check_urdf_counts(path, text)?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut files = Vec::new();
     let mut bytes = text.len() as u64;
-    let roots = package_paths();
+    let roots = package_paths(load);
     let mut reader = Reader::from_str(text);
     let mut edits: Vec<Edit> = Vec::new();
     let mut dropped: Vec<(Dropped, String)> = Vec::new();
@@ -438,7 +396,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("r.urdf");
         // Without search folders both package meshes drop their elements.
-        let p = prepare_urdf(&path, URDF).unwrap();
+        let p = prepare_urdf(&path, URDF, &LoadOptions::default()).unwrap();
         assert!(!p.text.contains("package://"), "{}", p.text);
         assert!(p.text.contains("<box size"));
         assert!(p.text.contains("strippath=\"false\""));
@@ -450,7 +408,7 @@ mod tests {
         // A missing plain file is a kind of its own: a line of its own.
         let p2 = {
             let text = URDF.replace("package://missing_pkg/l1.stl", "gone.stl");
-            prepare_urdf(&path, &text).unwrap()
+            prepare_urdf(&path, &text, &LoadOptions::default()).unwrap()
         };
         assert_eq!(p2.notices.len(), 2, "{:?}", p2.notices);
         assert!(
@@ -492,7 +450,7 @@ mod tests {
         assert_eq!(resolve_mesh("b.dae", dir, &[]), Err(Dropped::Format));
         assert!(resolve_mesh("http://x/a.stl", dir, &[]).is_err());
         let text = URDF.replace("package://arm_description/meshes/l1.stl", "a.stl");
-        let p = prepare_urdf(&path, &text).unwrap();
+        let p = prepare_urdf(&path, &text, &LoadOptions::default()).unwrap();
         let abs = std::path::absolute(tmp.path().join("a.stl")).unwrap();
         assert!(
             p.text.contains(&format!("filename=\"{}\"", abs.display())),
@@ -501,8 +459,8 @@ mod tests {
         );
         assert!(p.text.contains("scale=\"1 1 1\""));
         // Broken XML and a file without <robot> are errors.
-        assert!(prepare_urdf(&path, "<robot><link></robot>").is_err());
-        assert!(prepare_urdf(&path, "<mujoco/>")
+        assert!(prepare_urdf(&path, "<robot><link></robot>", &LoadOptions::default()).is_err());
+        assert!(prepare_urdf(&path, "<mujoco/>", &LoadOptions::default())
             .unwrap_err()
             .to_string()
             .contains("not a URDF"));

@@ -1,6 +1,7 @@
 //! `bench`: measured speed. Bare `mj_step` against the closed loop, learning throughput and
 //! the wall time of the whole reproduction. Numbers are reported, never asserted.
 
+use super::LoadOptions;
 use std::path::Path;
 
 use serde_json::json;
@@ -93,8 +94,8 @@ fn closed_loop(sc: &mut Scenario, repeat: usize, out: &mut serde_json::Value) ->
 }
 
 /// Simulated steps per second of extremum-seeking learning.
-fn learning_rate(scenarios: &Path) -> Result<f64> {
-    let sc = super::run::load_scenario(&scenarios.join("paper_learn.toml"))?;
+fn learning_rate(scenarios: &Path, load: &LoadOptions) -> Result<f64> {
+    let sc = super::run::load_scenario(&scenarios.join("paper_learn.toml"), load)?;
     let per_iter = physics_steps(&sc);
     let mut learner = Learner::new(sc)?;
     let iters = 25;
@@ -130,8 +131,12 @@ fn reproduction_wall(scenarios: &Path, repeat: usize) -> Result<f64> {
 }
 
 /// `cobot-track bench` on the paper scenarios in `scenarios`: returns the figures as JSON.
-pub fn bench(scenarios: &Path, opts: &BenchOptions) -> Result<serde_json::Value> {
-    let mut sc = super::run::load_scenario(&scenarios.join("paper_sine.toml"))?;
+pub fn bench(
+    scenarios: &Path,
+    opts: &BenchOptions,
+    load: &LoadOptions,
+) -> Result<serde_json::Value> {
+    let mut sc = super::run::load_scenario(&scenarios.join("paper_sine.toml"), load)?;
     let mut out = json!({
         "plant": sc.plant.path().display().to_string(),
         "integrator": sc.config.plant.integrator.map_or("?", |i| i.name()),
@@ -139,7 +144,7 @@ pub fn bench(scenarios: &Path, opts: &BenchOptions) -> Result<serde_json::Value>
         "steps_per_run": physics_steps(&sc),
     });
     closed_loop(&mut sc, opts.repeat, &mut out)?;
-    out["learning_msteps_per_s"] = json!(learning_rate(scenarios)? / 1e6);
+    out["learning_msteps_per_s"] = json!(learning_rate(scenarios, load)? / 1e6);
     if opts.reproduce {
         out["reproduce_wall_s"] = json!(reproduction_wall(scenarios, opts.repeat)?);
     }
@@ -175,8 +180,8 @@ fn model_torque_ns(sc: &Scenario, calls: usize) -> f64 {
 /// with the full log against bare `mj_step` replaying that run's generalized forces open loop
 /// (the same trajectory, so the same physics work), timed in alternation; and the nominal
 /// model torque per call.
-pub fn bench_scenario(path: &Path, repeat: usize) -> Result<serde_json::Value> {
-    let mut sc = super::run::load_scenario(path)?;
+pub fn bench_scenario(path: &Path, repeat: usize, load: &LoadOptions) -> Result<serde_json::Value> {
+    let mut sc = super::run::load_scenario(path, load)?;
     let steps = physics_steps(&sc);
     let mut controllers = serde_json::Map::new();
     let mut bare_all = f64::INFINITY;

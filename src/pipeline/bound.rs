@@ -4,6 +4,7 @@
 //! (paper Eq. 19); then a kappa sweep of PDR with the derived bound, comparing the predicted
 //! ultimate bound (paper Eqs. 42-47) with the measured final `‖phi‖`.
 
+use super::LoadOptions;
 use std::path::{Path, PathBuf};
 
 use nalgebra::DVector;
@@ -407,9 +408,10 @@ pub fn bound(
     out: &Path,
     force: bool,
     kappas: &[f64],
+    load: &LoadOptions,
 ) -> Result<(PathBuf, Outcome)> {
     check_kappas(kappas)?;
-    let mut sc = super::run::load_scenario(scenario)?;
+    let mut sc = super::run::load_scenario(scenario, load)?;
     let inputs = super::run::inputs_of(scenario, &sc);
     let staging = Staging::create(out, force, "bound", &refs(&inputs))?;
     let runs = sc.run_all().context("running the scenario")?;

@@ -1,6 +1,7 @@
 //! `check`: the regression gate. Runs scenarios and compares their metrics with golden
 //! files, within tolerances.
 
+use super::LoadOptions;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -80,12 +81,12 @@ fn check_replace(path: &Path, force: bool, what: &str, ours: impl Fn(&str) -> bo
 }
 
 /// The scenarios of a check, loaded and named; the inputs they read.
-fn load_all(scenarios: &[PathBuf]) -> Result<(Vec<Scenario>, Vec<PathBuf>)> {
+fn load_all(scenarios: &[PathBuf], load: &LoadOptions) -> Result<(Vec<Scenario>, Vec<PathBuf>)> {
     let mut names = BTreeSet::new();
     let mut out = Vec::new();
     let mut inputs = Vec::new();
     for path in scenarios {
-        let sc = super::run::load_scenario(path)?;
+        let sc = super::run::load_scenario(path, load)?;
         check_name(path, &sc.config.name, &mut names)?;
         inputs.extend(super::run::inputs_of(path, &sc));
         out.push(sc);
@@ -130,9 +131,14 @@ fn check_outputs(
 }
 
 /// `cobot-track check`: runs each scenario and compares it with `baseline/<name>.json`.
-pub fn check(scenarios: &[PathBuf], baseline: &Path, opts: &CheckOptions) -> Result<Outcome> {
+pub fn check(
+    scenarios: &[PathBuf],
+    baseline: &Path,
+    opts: &CheckOptions,
+    load: &LoadOptions,
+) -> Result<Outcome> {
     let tol = Tolerances::load(baseline)?;
-    let (scs, mut inputs) = load_all(scenarios)?;
+    let (scs, mut inputs) = load_all(scenarios, load)?;
     inputs.push(baseline.to_path_buf());
     inputs.push(baseline.join("tolerances.toml"));
     let goldens: Vec<PathBuf> = scs

@@ -4,10 +4,10 @@
 //! (the paper's step, sine or learning scenario) and written with every default filled in
 //! and absolute paths, so `cobot-track run FILE` reruns it from anywhere.
 
+use super::LoadOptions;
 use std::path::Path;
 
 use super::Outcome;
-use crate::config::scenario::ScenarioConfig;
 use crate::study::verdicts::HeldOutSet;
 use crate::util::error::{Context, Error, Result};
 
@@ -18,6 +18,7 @@ pub fn write_held_out_plant(
     index: usize,
     on: &Path,
     out: &Path,
+    load: &LoadOptions,
 ) -> Result<Outcome> {
     if index >= crate::sweep::MAX_SAMPLES_PER_RUN {
         return Err(Error::Usage(format!(
@@ -41,7 +42,7 @@ pub fn write_held_out_plant(
     }
     let set = HeldOutSet::load("held-out", set_file)?;
     let (cfg, dir) =
-        ScenarioConfig::load(on).with_context(|| format!("loading {}", on.display()))?;
+        super::run::load_config(on, load).with_context(|| format!("loading {}", on.display()))?;
     let values = set.sweep.draw(index);
     let c = set.on_plant(&cfg, index, &values)?;
     let sc = c

@@ -16,6 +16,7 @@
 //! (checked bit for bit), so their ratio is the controller's cost over the physics floor. The
 //! command prints the step and call counts as JSON, for the script to divide by.
 
+use super::LoadOptions;
 use std::path::Path;
 
 use serde_json::json;
@@ -94,13 +95,17 @@ fn closed_and_replay(sc: &mut Scenario, name: &str) -> Result<serde_json::Value>
 }
 
 /// Runs the parts `opts` names on the scenario at `path`; returns their counts as JSON.
-pub fn instructions(path: &Path, opts: &InstructionOptions) -> Result<serde_json::Value> {
+pub fn instructions(
+    path: &Path,
+    opts: &InstructionOptions,
+    load: &LoadOptions,
+) -> Result<serde_json::Value> {
     crate::util::fsguard::cap_count(
         "model torque calls",
         opts.model_torque_calls as u64,
         10_000_000,
     )?;
-    let mut sc = super::run::load_scenario(path)?;
+    let mut sc = super::run::load_scenario(path, load)?;
     let mut out = json!({"scenario": sc.config.name, "joints": sc.plant.dof(),
                          "simd_copy": crate::dynamics::simd_copy()});
     if let Some(name) = &opts.controller {
@@ -112,7 +117,7 @@ pub fn instructions(path: &Path, opts: &InstructionOptions) -> Result<serde_json
         out["model_torque_calls"] = json!(opts.model_torque_calls);
     }
     if let Some(file) = &opts.learning {
-        let lsc = super::run::load_scenario(file)?;
+        let lsc = super::run::load_scenario(file, load)?;
         let steps = lsc.steps() * lsc.plant.substeps();
         let mut learner = Learner::new(lsc).context("setting up the learning")?;
         count_learning_iteration(&mut learner)?;

@@ -1,5 +1,6 @@
 //! `learn`: extremum seeking of a PDR controller's gains, resumable from a checkpoint.
 
+use super::LoadOptions;
 use std::path::{Path, PathBuf};
 
 use super::{
@@ -210,8 +211,14 @@ pub fn resumable_output(
 }
 
 /// `cobot-track learn`: learns into the folder `out` (checkpoint beside it).
-pub fn learn(scenario: &Path, out: &Path, force: bool, opts: &LearnOptions) -> Result<Outcome> {
-    learn_on(scenario, out, force, opts, None)
+pub fn learn(
+    scenario: &Path,
+    out: &Path,
+    force: bool,
+    opts: &LearnOptions,
+    load: &LoadOptions,
+) -> Result<Outcome> {
+    learn_on(scenario, out, force, opts, None, load)
 }
 
 /// [`learn`] with the plants scored on `threads` worker threads.
@@ -221,9 +228,10 @@ pub fn learn_on(
     force: bool,
     opts: &LearnOptions,
     threads: Option<usize>,
+    load: &LoadOptions,
 ) -> Result<Outcome> {
     check_iterations(opts)?;
-    let sc = super::run::load_scenario(scenario)?;
+    let sc = super::run::load_scenario(scenario, load)?;
     let inputs = super::run::inputs_of(scenario, &sc);
     let (checkpoint, staging) = resumable_output(out, opts.resume, force, "learn", &inputs)?;
     match learn_into_on(sc, &staging, "", &checkpoint, opts, threads)? {
@@ -323,8 +331,9 @@ fn pareto_point(
     rho: f64,
     total: Option<u64>,
     threads: Option<usize>,
+    load: &LoadOptions,
 ) -> Result<Option<(ParetoPoint, Learner)>> {
-    let (mut cfg, dir) = crate::scenario::ScenarioConfig::load(scenario)?;
+    let (mut cfg, dir) = super::run::load_config(scenario, load)?;
     if let Some(l) = cfg.learning.as_mut() {
         l.effort_weight = rho;
     }
@@ -371,20 +380,21 @@ pub fn pareto(
     opts: &LearnOptions,
     rhos: &[f64],
     threads: Option<usize>,
+    load: &LoadOptions,
 ) -> Result<Outcome> {
     check_iterations(opts)?;
     check_rhos(rhos)?;
     if opts.resume {
         bail!("--resume: a Pareto study is not resumable; run it again (with --force)");
     }
-    let sc = super::run::load_scenario(scenario)?;
+    let sc = super::run::load_scenario(scenario, load)?;
     let inputs = super::run::inputs_of(scenario, &sc);
     drop(sc);
     let staging = Staging::create(out, force, "learn", &refs(&inputs))?;
     let mut points = Vec::new();
     for (i, rho) in rhos.iter().enumerate() {
         outln!("== rho = {rho} ({} of {})", i + 1, rhos.len());
-        let Some((p, l)) = pareto_point(scenario, *rho, opts.iterations, threads)? else {
+        let Some((p, l)) = pareto_point(scenario, *rho, opts.iterations, threads, load)? else {
             return Ok(Outcome::Interrupted);
         };
         print_learning(&l);

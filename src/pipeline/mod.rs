@@ -20,6 +20,8 @@
 //! | [`uncertainty::study_uncertainty`], [`uncertainty::uncertainty_study`] | uncertainty/uncertainty.json, uncertainty/uncertainty.md |
 //! | [`model::model`] | nothing (prints the dynamics as JSON) |
 
+pub use crate::io::urdf_files::LoadOptions;
+
 pub mod bench;
 pub mod bound;
 pub mod check;
@@ -135,7 +137,7 @@ pub fn scenario_inputs(path: &Path, cfg: &ScenarioConfig, dir: &Path) -> Vec<Pat
     let mut v = vec![path.to_path_buf()];
     let files = cfg.input_files(dir);
     for model in files.iter().take(2) {
-        v.extend(crate::io::mjcf_files::model_files(model).unwrap_or_default());
+        v.extend(crate::io::mjcf_files::model_files(model, &cfg.load).unwrap_or_default());
     }
     v.extend(files);
     v

@@ -1,5 +1,6 @@
 //! `model`: the nominal dynamics at a state, optionally beside MuJoCo's on a model file.
 
+use super::LoadOptions;
 use std::path::Path;
 
 use nalgebra::{DMatrix, DVector};
@@ -123,9 +124,9 @@ impl<'de> serde::Deserialize<'de> for States {
 
 /// The nominal model the controllers would use: the file's tree (MJCF or URDF, by its
 /// extension) with `armature` (replacing the file's, when given) and the file's gravity.
-fn nominal(path: &Path, armature: &[f64]) -> Result<(TreeModel, Vec<String>)> {
-    let file =
-        crate::sim::read_nominal(path, "nominal model").context("loading the nominal model")?;
+fn nominal(path: &Path, armature: &[f64], load: &LoadOptions) -> Result<(TreeModel, Vec<String>)> {
+    let file = crate::sim::read_nominal_with(path, "nominal model", load)
+        .context("loading the nominal model")?;
     if !armature.is_empty() {
         vector(
             "--armature",
@@ -147,6 +148,7 @@ fn paired_nominal(
     armature: &[f64],
     file: &Path,
     arm: &ArmConfig,
+    load: &LoadOptions,
 ) -> Result<(TreeModel, Pairing, MujocoReference, Vec<String>)> {
     fsguard::check_input(urdf, "nominal model", fsguard::MAX_MODEL_BYTES)
         .context("loading the nominal model")?;
@@ -155,8 +157,8 @@ fn paired_nominal(
         crate::sim::NominalFormat::Mjcf
     );
     let (full, mimics, gravity, notices) = if is_mjcf {
-        let f =
-            crate::sim::read_nominal(urdf, "nominal model").context("loading the nominal model")?;
+        let f = crate::sim::read_nominal_with(urdf, "nominal model", load)
+            .context("loading the nominal model")?;
         (f.chain, Vec::new(), f.gravity, f.notices)
     } else {
         let (full, mimics) =
@@ -164,7 +166,7 @@ fn paired_nominal(
         let g = nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY);
         (full, mimics, g, Vec::new())
     };
-    let reference = MujocoReference::load_arm(file, &arm.joints)
+    let reference = MujocoReference::load_arm_with(file, &arm.joints, load)
         .map_err(flag_words)
         .context("loading the MuJoCo model")?;
     let all = reference.all_joints();
@@ -280,11 +282,12 @@ pub fn model_states(
     armature: &[f64],
     file: &Path,
     arm: &ArmConfig,
+    load: &LoadOptions,
 ) -> Result<serde_json::Value> {
     if !arm.is_empty() {
         bail!("--joints and --joint-map need the MuJoCo side (--plant FILE or --mujoco), which --states does not take");
     }
-    let (m, _) = nominal(nominal_file, armature)?;
+    let (m, _) = nominal(nominal_file, armature, load)?;
     let text = fsguard::read_input_text(file, "states file", fsguard::MAX_STATE_BYTES)?;
     // Counted while parsing: the array is refused at its state past the cap.
     let States(states) = serde_json::from_str(&text)
@@ -321,19 +324,20 @@ pub fn model(
     s: &State,
     mujoco: Option<&Path>,
     arm: &ArmConfig,
+    load: &LoadOptions,
 ) -> Result<serde_json::Value> {
     let Some(file) = mujoco else {
         if !arm.is_empty() {
             bail!("--joints and --joint-map need the MuJoCo side (--plant FILE or --mujoco)");
         }
-        let (m, notices) = nominal(nominal_file, armature)?;
+        let (m, notices) = nominal(nominal_file, armature, load)?;
         let mut out = evaluate(&m, s)?;
         if !notices.is_empty() {
             out["notices"] = json!(notices);
         }
         return Ok(out);
     };
-    let (m, pairing, reference, notices) = paired_nominal(nominal_file, armature, file, arm)?;
+    let (m, pairing, reference, notices) = paired_nominal(nominal_file, armature, file, arm, load)?;
     if pairing.renamed() || pairing.rows.iter().any(|r| !r.controlled) {
         errp!("{}", pairing.table());
     }
@@ -365,7 +369,7 @@ pub fn model(
     let diff = max_abs_diff(mm.iter().chain(mj.bias.iter()), h.iter().chain(bias.iter()));
     out["mujoco"] = json!({ "file": file.display().to_string(), "M": rows(&mm), "bias": mj.bias });
     out["max_abs_diff"] = json!(diff);
-    match crate::sim::mjcf_nominal(file) {
+    match crate::sim::mjcf_nominal_with(file, load) {
         // The per-body comparison needs whole trees: only when no joint was fixed.
         Ok(plant) if whole && plant.bodies.len() == n => {
             let (sources, breakdown) = breakdown(&m, &plant, true, s, &mm, &mj.bias, &bias)?;

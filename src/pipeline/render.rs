@@ -1,5 +1,6 @@
 //! `render`: one controller's run, rendered offscreen.
 
+use super::LoadOptions;
 use std::path::{Path, PathBuf};
 
 use super::refs;
@@ -31,8 +32,9 @@ pub fn render(
     out: &Path,
     force: bool,
     opts: &RenderOptions,
+    load: &LoadOptions,
 ) -> Result<(PathBuf, RenderSummary)> {
-    let mut sc = super::run::load_scenario(scenario)?;
+    let mut sc = super::run::load_scenario(scenario, load)?;
     let Some(k) = sc.controller_index(controller) else {
         let names: Vec<&str> = sc.controllers.iter().map(|(n, _)| n.as_str()).collect();
         bail!(

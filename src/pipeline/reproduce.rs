@@ -2,6 +2,7 @@
 //! comparisons of PD, PDR, PDRF and computed torque, check the paper's claims, and write
 //! the paper's figures, a report and a render.
 
+use super::LoadOptions;
 use std::path::{Path, PathBuf};
 
 use super::learn::{learn_into, print_learning, LearnOptions};
@@ -58,15 +59,18 @@ type Comparisons = Vec<(&'static str, PathBuf, ScenarioConfig, PathBuf)>;
 
 /// Loads the three paper scenarios; returns the learning scenario, the comparisons and every
 /// input (the scenarios folder, the scenarios and the files they read).
-fn load_paper(scenarios: &Path) -> Result<(Scenario, Comparisons, Vec<PathBuf>)> {
+fn load_paper(
+    scenarios: &Path,
+    load: &LoadOptions,
+) -> Result<(Scenario, Comparisons, Vec<PathBuf>)> {
     let learn_path = scenarios.join("paper_learn.toml");
-    let learn_sc = super::run::load_scenario(&learn_path)?;
+    let learn_sc = super::run::load_scenario(&learn_path, load)?;
     let mut inputs = vec![scenarios.to_path_buf()];
     inputs.extend(super::run::inputs_of(&learn_path, &learn_sc));
     let mut comparisons = Vec::new();
     for (name, file) in [("step", "paper_step.toml"), ("sine", "paper_sine.toml")] {
         let path = scenarios.join(file);
-        let (cfg, dir) = ScenarioConfig::load(&path).context("loading the scenario")?;
+        let (cfg, dir) = super::run::load_config(&path, load).context("loading the scenario")?;
         inputs.extend(super::scenario_inputs(&path, &cfg, &dir));
         comparisons.push((name, path, cfg, dir));
     }
@@ -74,9 +78,9 @@ fn load_paper(scenarios: &Path) -> Result<(Scenario, Comparisons, Vec<PathBuf>)>
 }
 
 /// `cobot-track reproduce` (and, with `studies`, `cobot-track study`) into the folder `out`.
-pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
+pub fn reproduce(out: &Path, opts: &ReproduceOptions, load: &LoadOptions) -> Result<Outcome> {
     let started = std::time::Instant::now();
-    let (learn_sc, comparisons, mut inputs) = load_paper(&opts.scenarios)?;
+    let (learn_sc, comparisons, mut inputs) = load_paper(&opts.scenarios, load)?;
     if opts.studies {
         inputs.extend(super::studies::Beyond::inputs(&opts.scenarios));
     }
@@ -85,7 +89,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     let what = if opts.studies { "study" } else { "reproduce" };
     let staging = Staging::create(out, opts.force, what, &refs(&inputs))?;
     let beyond = match opts.studies {
-        true => Some(super::studies::Beyond::plan(&opts.scenarios)?),
+        true => Some(super::studies::Beyond::plan(&opts.scenarios, load)?),
         false => None,
     };
     let phase = learn_phase(learn_sc, beyond.as_ref(), &staging, &checkpoint, opts)?;
@@ -100,7 +104,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
         let sc = with_learned_gains(cfg, &dir, &path, &gains)?;
         all.push(run_into(sc, &staging, &format!("{name}/"))?);
     }
-    let limited = limited_sine(&opts.scenarios, &gains, &staging)?;
+    let limited = limited_sine(&opts.scenarios, &gains, &staging, load)?;
     let (step, sine) = (&all[0], &all[1]);
     let mut claims = claims::evaluate(&Evidence {
         learning: learner.rows(),
@@ -126,7 +130,7 @@ pub fn reproduce(out: &Path, opts: &ReproduceOptions) -> Result<Outcome> {
     }
     bound_analysis(step, sine, &staging)?;
     let studies = match opts.studies {
-        true => super::studies::sampled_and_uncertainty(&opts.scenarios, &staging)?,
+        true => super::studies::sampled_and_uncertainty(&opts.scenarios, &staging, load)?,
         false => Vec::new(),
     };
     let rep = reproduction_report(&claims, &figs, &learner, step, sine, &studies);
@@ -199,9 +203,14 @@ fn bound_analysis(step: &RunOutput, sine: &RunOutput, staging: &Staging) -> Resu
 
 /// The sine comparison with the learned gains on the same plant with torque limits (claim 4
 /// reports it), written to sine_limited/.
-fn limited_sine(scenarios: &Path, gains: &Path, staging: &Staging) -> Result<RunOutput> {
+fn limited_sine(
+    scenarios: &Path,
+    gains: &Path,
+    staging: &Staging,
+    load: &LoadOptions,
+) -> Result<RunOutput> {
     let path = scenarios.join("paper_sine.toml");
-    let (mut cfg, dir) = ScenarioConfig::load(&path).context("loading the scenario")?;
+    let (mut cfg, dir) = super::run::load_config(&path, load).context("loading the scenario")?;
     let names: Vec<String> = verdicts::PAPER_JOINTS
         .iter()
         .map(|s| s.to_string())

@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
+use super::LoadOptions;
 use super::{image_blocks, refs, write_figures, Outcome};
 use crate::present::figures;
 use crate::present::report::{self, Block, Report};
@@ -24,9 +25,7 @@ pub struct RunOutput {
 fn file_notes(inv: &mut Inventory, sc: &Scenario) {
     let nominal = sc.dir.join(&sc.config.nominal.urdf);
     let files = [sc.plant.path().to_path_buf(), nominal];
-    let loaded = files
-        .iter()
-        .flat_map(|f| crate::io::urdf_files::notices_about(f));
+    let loaded = files.iter().flat_map(|f| sc.config.load.notices_about(f));
     for n in sc.notes.iter().cloned().chain(loaded) {
         if !inv.notices.contains(&n) {
             inv.notices.push(n);
@@ -34,9 +33,19 @@ fn file_notes(inv: &mut Inventory, sc: &Scenario) {
     }
 }
 
+/// Reads a scenario file, its model files to be loaded with `load`.
+pub(crate) fn load_config(
+    path: &Path,
+    load: &LoadOptions,
+) -> Result<(crate::scenario::ScenarioConfig, PathBuf)> {
+    let (mut cfg, dir) = crate::scenario::ScenarioConfig::load(path)?;
+    cfg.load = load.clone();
+    Ok((cfg, dir))
+}
+
 /// Loads and builds a scenario file, with the file named in errors.
-pub fn load_scenario(path: &Path) -> Result<Scenario> {
-    let sc = Scenario::from_file(path).context("loading the scenario")?;
+pub fn load_scenario(path: &Path, load: &LoadOptions) -> Result<Scenario> {
+    let sc = Scenario::from_file_with(path, load).context("loading the scenario")?;
     for n in &sc.notes {
         errln!("warning: {n}");
     }
@@ -111,8 +120,13 @@ pub fn inputs_of(path: &Path, sc: &Scenario) -> Vec<PathBuf> {
 
 /// `cobot-track run`: runs every controller of the scenario file into the folder `out`.
 /// Returns the folder written and whether any controller diverged.
-pub fn run(scenario: &Path, out: &Path, force: bool) -> Result<(PathBuf, Outcome)> {
-    let sc = load_scenario(scenario)?;
+pub fn run(
+    scenario: &Path,
+    out: &Path,
+    force: bool,
+    load: &LoadOptions,
+) -> Result<(PathBuf, Outcome)> {
+    let sc = load_scenario(scenario, load)?;
     let inputs = inputs_of(scenario, &sc);
     let staging = Staging::create(out, force, "run", &refs(&inputs))?;
     let runs = run_into(sc, &staging, "")?.runs;
@@ -123,8 +137,13 @@ pub fn run(scenario: &Path, out: &Path, force: bool) -> Result<(PathBuf, Outcome
 
 /// `cobot-track inventory`: prints every nominal-vs-plant difference, optionally writes it
 /// as JSON to `out` (atomically; an existing file only with `force`, never an input).
-pub fn inventory_of(scenario: &Path, out: Option<&Path>, force: bool) -> Result<()> {
-    let sc = load_scenario(scenario)?;
+pub fn inventory_of(
+    scenario: &Path,
+    out: Option<&Path>,
+    force: bool,
+    load: &LoadOptions,
+) -> Result<()> {
+    let sc = load_scenario(scenario, load)?;
     let inputs = inputs_of(scenario, &sc);
     if let Some(out) = out {
         // Refuse before printing anything.

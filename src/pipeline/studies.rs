@@ -4,6 +4,7 @@
 //! and the bound from declared uncertainty (written by their own modules into the same
 //! folder).
 
+use super::LoadOptions;
 use std::path::{Path, PathBuf};
 
 use crate::config::controller::FeedbackGains;
@@ -56,8 +57,11 @@ type Judged = Vec<verdicts::PlantRecord>;
 impl Beyond {
     /// Loads what it needs and checks, before any work, that no held-out plant that draws
     /// from its seed shares that seed with a learning run.
-    pub fn plan(scenarios: &Path) -> Result<Self> {
-        let cfgs = PaperConfigs::load(scenarios)?;
+    pub fn plan(scenarios: &Path, load: &LoadOptions) -> Result<Self> {
+        let mut cfgs = PaperConfigs::load(scenarios)?;
+        for c in [&mut cfgs.learn, &mut cfgs.step, &mut cfgs.sine] {
+            c.0.load = load.clone();
+        }
         let sets = HELD_OUT_SETS
             .iter()
             .map(|(name, file, _)| verdicts::HeldOutSet::load(name, &scenarios.join(file)))
@@ -78,7 +82,7 @@ impl Beyond {
             .iter()
             .map(|(name, file)| {
                 let path = scenarios.join(file);
-                let (cfg, dir) = ScenarioConfig::load(&path)
+                let (cfg, dir) = super::run::load_config(&path, load)
                     .with_context(|| format!("loading {}", path.display()))?;
                 // Built once now, so a bad reference fails before the learning starts.
                 cfg.build(&dir)
@@ -399,13 +403,23 @@ pub fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
 /// The studies that need no learned gains, into the same folder: the sampled-data margins
 /// (the full grid) and the bound from declared uncertainty; the report's blocks that link
 /// every study's files.
-pub fn sampled_and_uncertainty(scenarios: &Path, staging: &Staging) -> Result<Vec<Block>> {
+pub fn sampled_and_uncertainty(
+    scenarios: &Path,
+    staging: &Staging,
+    load: &LoadOptions,
+) -> Result<Vec<Block>> {
     outln!("== sampled-data margins (docs/sampled_data.md)");
     let grid = crate::study::margins::Grid::new(false);
     super::margins::write_margins(staging, scenarios, &grid, None)?;
     outln!("== the derived bound on plants inside and outside the declared uncertainty");
     let sine = scenarios.join("paper_sine.toml");
-    super::uncertainty::uncertainty_study(staging, "uncertainty/", &sine, UNCERTAINTY_PLANTS)?;
+    super::uncertainty::uncertainty_study(
+        staging,
+        "uncertainty/",
+        &sine,
+        UNCERTAINTY_PLANTS,
+        load,
+    )?;
     let png = std::fs::read(staging.path().join("margins/margins.png"))
         .map_err(|e| crate::util::error::Error::io(staging.path(), e))?;
     let link = |title: &str, file: &str, what: &str| {

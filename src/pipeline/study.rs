@@ -14,6 +14,7 @@
 //! of later files replace rows of the same arm and scheme), e.g. the committed
 //! `bench/results/tuners.json` merged with the PyPI peers' rows.
 
+use super::LoadOptions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -210,10 +211,10 @@ struct Arm {
     sweep_cfg: ScenarioConfig,
 }
 
-fn load_arm(p: Problem, scenarios: &Path) -> Result<Arm> {
+fn load_arm(p: Problem, scenarios: &Path, load: &LoadOptions) -> Result<Arm> {
     let path = scenarios.join(p.scenario);
-    let (cfg, dir) =
-        ScenarioConfig::load(&path).with_context(|| format!("loading {}", path.display()))?;
+    let (cfg, dir) = super::run::load_config(&path, load)
+        .with_context(|| format!("loading {}", path.display()))?;
     let sc = cfg
         .build(&dir)
         .with_context(|| format!("building {}", path.display()))?;
@@ -234,8 +235,8 @@ fn load_arm(p: Problem, scenarios: &Path) -> Result<Arm> {
     let mut sweep_cfg = cfg.clone();
     if let Some(f) = p.held_out_sweep {
         let sp = scenarios.join(f);
-        let (other, _) =
-            ScenarioConfig::load(&sp).with_context(|| format!("loading {}", sp.display()))?;
+        let (other, _) = super::run::load_config(&sp, load)
+            .with_context(|| format!("loading {}", sp.display()))?;
         sweep_cfg.sweep = other.sweep;
     }
     if sweep_cfg.sweep.is_none() {
@@ -557,7 +558,7 @@ fn run_all(arms: &[Arm], opts: &StudyOptions) -> Result<Vec<RunResult>> {
 
 /// `cobot-track study tuners`: runs the benchmark into `out` (tuners.json, tuners.md,
 /// runs.csv, figures/tuners.png).
-pub fn study_tuners(out: &Path, opts: &StudyOptions) -> Result<Outcome> {
+pub fn study_tuners(out: &Path, opts: &StudyOptions, load: &LoadOptions) -> Result<Outcome> {
     check_options(opts)?;
     let problems: Vec<Problem> = PROBLEMS
         .into_iter()
@@ -567,7 +568,7 @@ pub fn study_tuners(out: &Path, opts: &StudyOptions) -> Result<Outcome> {
     let staging = Staging::create(out, opts.force, "study tuners", &refs(&inputs))?;
     let arms: Vec<Arm> = problems
         .iter()
-        .map(|p| load_arm(*p, &opts.scenarios))
+        .map(|p| load_arm(*p, &opts.scenarios, load))
         .collect::<Result<_>>()?;
     for a in &arms {
         outln!(

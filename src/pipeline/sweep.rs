@@ -6,6 +6,7 @@
 //! timing.json (throughput; not deterministic) and a figure. Merging the shards of one
 //! sweep gives byte-identical samples.csv and summary.json to the unsharded sweep.
 
+use super::LoadOptions;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -228,7 +229,7 @@ struct Plan {
     inputs: Vec<PathBuf>,
 }
 
-fn plan(scenario: &Path, opts: &SweepOptions) -> Result<Plan> {
+fn plan(scenario: &Path, opts: &SweepOptions, load: &LoadOptions) -> Result<Plan> {
     if let Some(t) = opts.threads {
         fsguard::cap_count("--threads", t as u64, MAX_THREADS)?;
     }
@@ -236,7 +237,7 @@ fn plan(scenario: &Path, opts: &SweepOptions) -> Result<Plan> {
         bail!("--samples 0: at least one sample is needed");
     }
     fsguard::cap_count("--samples", opts.samples as u64, MAX_SAMPLES)?;
-    let (cfg, dir) = ScenarioConfig::load(scenario).context("loading the scenario")?;
+    let (cfg, dir) = super::run::load_config(scenario, load).context("loading the scenario")?;
     let sw = cfg
         .sweep
         .clone()
@@ -312,8 +313,13 @@ fn resume_rows(checkpoint: &Path, p: &Plan) -> Result<Vec<SampleRow>> {
 }
 
 /// `cobot-track sweep`: every controller on sampled plants, in parallel, into `out`.
-pub fn sweep(scenario: &Path, out: &Path, opts: &SweepOptions) -> Result<Outcome> {
-    let p = plan(scenario, opts)?;
+pub fn sweep(
+    scenario: &Path,
+    out: &Path,
+    opts: &SweepOptions,
+    load: &LoadOptions,
+) -> Result<Outcome> {
+    let p = plan(scenario, opts, load)?;
     let mut opts = opts.clone();
     if let Existing::Current = keep_current(out, &p, &mut opts)? {
         return Ok(Outcome::Done);

@@ -7,6 +7,7 @@
 //! `cobot-track bound` computes it), and the measured final `‖phi‖` against the predicted
 //! ultimate bound (paper Eqs. 42-47), which is in force only where Eq. 19 held on every step.
 
+use super::LoadOptions;
 use std::path::{Path, PathBuf};
 
 use rand::Rng;
@@ -259,8 +260,8 @@ pub struct UncertaintySummary {
     pub out_of_range: SetSummary,
 }
 
-fn setup(scenario: &Path) -> Result<(Setup, Scenario)> {
-    let (mut cfg, dir) = ScenarioConfig::load(scenario).context("loading the scenario")?;
+fn setup(scenario: &Path, load: &LoadOptions) -> Result<(Setup, Scenario)> {
+    let (mut cfg, dir) = super::run::load_config(scenario, load).context("loading the scenario")?;
     let name = cfg.name.clone();
     let Some(mut pdr) = cfg
         .controllers
@@ -470,9 +471,10 @@ pub fn uncertainty_study(
     prefix: &str,
     scenario: &Path,
     plants: usize,
+    load: &LoadOptions,
 ) -> Result<UncertaintySummary> {
     check_plants(plants)?;
-    let (s, sc) = setup(scenario)?;
+    let (s, sc) = setup(scenario, load)?;
     let controller = s.pdr.name().to_string();
     outln!(
         "  {}: {controller} with the derived bound on {plants} in-range and {plants} out-of-range plants",
@@ -535,6 +537,7 @@ pub fn study_uncertainty(
     plants: usize,
     threads: Option<usize>,
     force: bool,
+    load: &LoadOptions,
 ) -> Result<Outcome> {
     check_plants(plants)?;
     if let Some(t) = threads {
@@ -544,10 +547,11 @@ pub fn study_uncertainty(
         .num_threads(threads.unwrap_or(0))
         .build()
         .map_err(|e| Error::msg(format!("starting the worker threads: {e}")))?;
-    let (cfg, dir) = ScenarioConfig::load(scenario).context("loading the scenario")?;
+    let (cfg, dir) = super::run::load_config(scenario, load).context("loading the scenario")?;
     let inputs = super::scenario_inputs(scenario, &cfg, &dir);
     let staging = Staging::create(out, force, "study uncertainty", &refs(&inputs))?;
-    let summary = pool.install(|| uncertainty_study(&staging, "uncertainty/", scenario, plants))?;
+    let summary =
+        pool.install(|| uncertainty_study(&staging, "uncertainty/", scenario, plants, load))?;
     let dir = staging.commit()?;
     out!("{}", table(&summary));
     outln!("wrote {}", dir.join("uncertainty").display());

@@ -91,7 +91,7 @@ pub fn input_prints(cfg: &ScenarioConfig, dir: &Path) -> Result<Vec<InputPrint>>
         });
         // The two models (not the gains files) with what they open.
         if i < 2 {
-            out.extend(dependent_prints(&what, &path)?);
+            out.extend(dependent_prints(&what, &path, &cfg.load)?);
         }
     }
     Ok(out)
@@ -128,10 +128,14 @@ fn setting_prints(key: &str, value: &toml::Value, depth: usize, out: &mut Vec<In
 
 /// Prints of the files the model at `path` opens, each named `WHAT: FILE` with FILE relative
 /// to the model's folder when inside it (else its name), so that a moved project keeps them.
-fn dependent_prints(what: &str, path: &Path) -> Result<Vec<InputPrint>> {
+fn dependent_prints(
+    what: &str,
+    path: &Path,
+    load: &crate::io::urdf_files::LoadOptions,
+) -> Result<Vec<InputPrint>> {
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut out = Vec::new();
-    for f in crate::io::mjcf_files::model_files(path)? {
+    for f in crate::io::mjcf_files::model_files(path, load)? {
         let rel = f
             .strip_prefix(dir)
             .ok()
@@ -333,7 +337,9 @@ impl ScenarioConfig {
     /// The plant with the controlled joints of `[arm] joints`, holding the others at the
     /// `[initial] keyframe` when one is given.
     fn arm_plant(&self, dir: &Path) -> Result<MujocoPlant> {
-        let mut plant = self.plant.build_arm(dir, &self.arm.joints)?;
+        let mut plant = self
+            .plant
+            .build_arm_with(dir, &self.arm.joints, &self.load)?;
         if let Some(k) = self.initial.as_ref().and_then(|i| i.keyframe.as_ref()) {
             plant.hold_keyframe("initial.keyframe", k)?;
         }
@@ -372,7 +378,7 @@ impl ScenarioConfig {
         );
         let (full, mimics, gravity): (ChainModel, Vec<Mimic>, _) = if is_mjcf {
             // Every joint of the MJCF as a tree; the controlled ones are kept below.
-            let file = crate::sim::read_nominal(&urdf, "nominal model")
+            let file = crate::sim::read_nominal_with(&urdf, "nominal model", &self.load)
                 .map_err(|e| prefix_error("nominal.model", e))?;
             (file.chain, Vec::new(), file.gravity)
         } else {
@@ -795,7 +801,13 @@ fn check_ranges(reference: &dyn Trajectory, plant: &MujocoPlant, duration: f64) 
 impl Scenario {
     /// Loads and builds a scenario file.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let (c, dir) = ScenarioConfig::load(path)?;
+        Self::from_file_with(path, &crate::io::urdf_files::LoadOptions::default())
+    }
+
+    /// [`Scenario::from_file`], its model files loaded with `load`.
+    pub fn from_file_with(path: &Path, load: &crate::io::urdf_files::LoadOptions) -> Result<Self> {
+        let (mut c, dir) = ScenarioConfig::load(path)?;
+        c.load = load.clone();
         c.build(&dir).map_err(|e| match e {
             Error::Config(m) => Error::Config(format!("{}: {m}", path.display())),
             other => other,

@@ -36,6 +36,7 @@ use crate::dynamics::ChainModel;
 use crate::dynamics::JointKind;
 use crate::dynamics::TreeBody;
 use crate::dynamics::GRAVITY;
+use crate::io::urdf_files::LoadOptions;
 use crate::util::error::{Error, Result};
 
 /// The file format of a nominal model, from its extension.
@@ -83,6 +84,11 @@ pub struct NominalFile {
 /// Reads a nominal model: `.xml` as MJCF, `.urdf` as URDF. `what` names the file in
 /// messages (e.g. "nominal model").
 pub fn read_nominal(path: &Path, what: &str) -> Result<NominalFile> {
+    read_nominal_with(path, what, &LoadOptions::default())
+}
+
+/// [`read_nominal`] with `load`'s package folders and notice sink.
+pub fn read_nominal_with(path: &Path, what: &str, load: &LoadOptions) -> Result<NominalFile> {
     crate::util::fsguard::check_input(path, what, crate::util::fsguard::MAX_MODEL_BYTES)?;
     match NominalFormat::of(path)? {
         NominalFormat::Urdf => Ok(NominalFile {
@@ -92,7 +98,7 @@ pub fn read_nominal(path: &Path, what: &str) -> Result<NominalFile> {
             notices: Vec::new(),
         }),
         NominalFormat::Mjcf => {
-            let m = mjcf_nominal(path)?;
+            let m = mjcf_nominal_with(path, load)?;
             Ok(NominalFile {
                 format: NominalFormat::Mjcf,
                 chain: chain_of(path, &m.bodies),
@@ -113,7 +119,12 @@ pub struct MjcfNominal {
 
 /// Compiles `path` with MuJoCo (unperturbed) and extracts the nominal tree.
 pub fn mjcf_nominal(path: &Path) -> Result<MjcfNominal> {
-    let (m, notices) = load_for_nominal(path)?;
+    mjcf_nominal_with(path, &LoadOptions::default())
+}
+
+/// [`mjcf_nominal`] with `load`'s package folders and notice sink.
+pub fn mjcf_nominal_with(path: &Path, load: &LoadOptions) -> Result<MjcfNominal> {
+    let (m, notices) = load_for_nominal(path, load)?;
     let bodies = tree_bodies(&m, path)?;
     let g = m.opt().gravity;
     let gravity = if m.opt().disableflags & mjtDisableBit::mjDSBL_GRAVITY as i32 != 0 {
@@ -345,8 +356,8 @@ pub(crate) fn tree_bodies(m: &MjModel, path: &Path) -> Result<Vec<TreeBody>> {
 
 /// Compiles the file; when that fails and mesh files are missing, compiles it again without
 /// them if no body takes its inertia from them.
-pub(crate) fn load_for_nominal(path: &Path) -> Result<(MjModel, Vec<String>)> {
-    match load_model(path) {
+pub(crate) fn load_for_nominal(path: &Path, load: &LoadOptions) -> Result<(MjModel, Vec<String>)> {
+    match load_model(path, load) {
         Ok(m) => Ok((m, Vec::new())),
         // Only a file MuJoCo itself could not compile is retried without its missing meshes;
         // a FIFO, a device or an oversized file was refused before anything opened it.

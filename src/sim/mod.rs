@@ -12,7 +12,10 @@ pub mod uncertainty;
 pub use crate::closed_loop::{Plant, State};
 pub use crate::config::plant as config;
 pub use crate::config::plant::{Integrator, PerturbationConfig, PlantConfig};
-pub use mjcf_nominal::{mjcf_nominal, read_nominal, MjcfNominal, NominalFile, NominalFormat};
+pub use mjcf_nominal::{
+    mjcf_nominal, mjcf_nominal_with, read_nominal, read_nominal_with, MjcfNominal, NominalFile,
+    NominalFormat,
+};
 pub use mujoco::{
     integrator_name, mujoco_dynamics, mujoco_version, FileValues, MujocoDynamics, MujocoPlant,
     MujocoReference,

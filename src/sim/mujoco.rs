@@ -19,6 +19,7 @@ use crate::config::plant::{
     PerturbationConfig, PlantConfig, SensorNoiseConfig,
 };
 use crate::dynamics::urdf::check_inertia;
+use crate::io::urdf_files::LoadOptions;
 use crate::util::error::{Error, Result};
 use crate::util::seeds::STREAM_SENSOR;
 use crate::util::validate::{at_least as check_num, config as cfg_err, show, Kind, Sign};
@@ -102,8 +103,8 @@ fn full_load_error(path: &Path, vfs: Option<&mujoco_rs::wrappers::MjVfs>, short:
 /// [`crate::io::mjcf_files::scan_mjcf`], [`crate::io::urdf_files::prepare_urdf`]); MuJoCo's message
 /// in full on one line. The compiled model's bodies, joints and geoms are checked against
 /// the caps once more.
-pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
-    let m = load_unchecked(path)?;
+pub(crate) fn load_model(path: &Path, load: &LoadOptions) -> Result<MjModel> {
+    let m = load_unchecked(path, load)?;
     crate::io::mjcf_files::Counts {
         // The world body is not counted.
         bodies: (m.nbody() as u64).saturating_sub(1),
@@ -114,7 +115,7 @@ pub(crate) fn load_model(path: &Path) -> Result<MjModel> {
     Ok(m)
 }
 
-fn load_unchecked(path: &Path) -> Result<MjModel> {
+fn load_unchecked(path: &Path, load: &LoadOptions) -> Result<MjModel> {
     quiet_mujoco_log();
     crate::util::fsguard::check_input(path, "model", crate::util::fsguard::MAX_MODEL_BYTES)?;
     if path.as_os_str().as_encoded_bytes().contains(&0) {
@@ -143,9 +144,9 @@ fn load_unchecked(path: &Path) -> Result<MjModel> {
         if let Some(why) = crate::dynamics::urdf::xacro_refusal(&text) {
             return Err(Error::Config(format!("{}: {why}", path.display())));
         }
-        let prepared = crate::io::urdf_files::prepare_urdf(path, &text)?;
+        let prepared = crate::io::urdf_files::prepare_urdf(path, &text, load)?;
         for n in &prepared.notices {
-            crate::io::urdf_files::notice(n);
+            load.notice(n);
         }
         // The rewritten text, under a fixed name, in a virtual file system; its meshes have
         // absolute paths, which MuJoCo reads from disk.
@@ -191,10 +192,10 @@ fn load_unchecked(path: &Path) -> Result<MjModel> {
 /// [`load_model`], or for an MJCF whose mesh files are missing, the model without those
 /// meshes' geoms when no body takes its inertia from them; the notices say what was left out
 /// (and go to the notice sink once).
-fn dynamics_model(path: &Path) -> Result<(MjModel, Vec<String>)> {
-    let (m, notices) = super::mjcf_nominal::load_for_nominal(path)?;
+fn dynamics_model(path: &Path, load: &LoadOptions) -> Result<(MjModel, Vec<String>)> {
+    let (m, notices) = super::mjcf_nominal::load_for_nominal(path, load)?;
     for n in &notices {
-        crate::io::urdf_files::notice(n);
+        load.notice(n);
     }
     Ok((m, notices))
 }
@@ -322,13 +323,23 @@ impl PlantConfig {
     /// Builds the plant; `base` is the folder the model path is relative to. The controlled
     /// joints are all moving joints, which must form one chain.
     pub fn build(&self, base: &Path) -> Result<MujocoPlant> {
-        MujocoPlant::new(self.clone(), base, &[])
+        MujocoPlant::new(self.clone(), base, &[], &LoadOptions::default())
     }
 
     /// Builds the plant controlling the joints `joints` (named as in the model file; empty:
     /// all moving joints, which must then form one chain).
     pub fn build_arm(&self, base: &Path, joints: &[String]) -> Result<MujocoPlant> {
-        MujocoPlant::new(self.clone(), base, joints)
+        MujocoPlant::new(self.clone(), base, joints, &LoadOptions::default())
+    }
+
+    /// [`PlantConfig::build_arm`], its model file loaded with `load`.
+    pub fn build_arm_with(
+        &self,
+        base: &Path,
+        joints: &[String],
+        load: &LoadOptions,
+    ) -> Result<MujocoPlant> {
+        MujocoPlant::new(self.clone(), base, joints, load)
     }
 }
 
@@ -697,6 +708,7 @@ fn add_payload(
     pl: &PayloadConfig,
     last_joint: usize,
     notices: &mut Vec<String>,
+    load: &LoadOptions,
 ) -> Result<()> {
     let key = "plant.perturbation.payload";
     let named = match &pl.body {
@@ -740,7 +752,7 @@ fn add_payload(
             name_of(m, MjtObjBase::mjOBJ_BODY, b),
             show(&c1)
         );
-        crate::io::urdf_files::notice(&text);
+        load.notice(&text);
         notices.push(text);
     }
     let m0 = m.body_mass()[b];
@@ -860,11 +872,16 @@ fn sensor_noise(s: Option<&SensorNoiseConfig>, n: usize) -> Result<(Vec<f64>, Ve
 }
 
 impl MujocoPlant {
-    fn new(mut config: PlantConfig, base: &Path, wanted: &[String]) -> Result<Self> {
+    fn new(
+        mut config: PlantConfig,
+        base: &Path,
+        wanted: &[String],
+        load: &LoadOptions,
+    ) -> Result<Self> {
         let path = config.model_path(base);
         // Mesh files that are missing leave their geoms out (with a notice) when no body
         // needs them for its inertia: the dynamics are the file's own.
-        let (mut m, mut notices) = dynamics_model(&path)?;
+        let (mut m, mut notices) = dynamics_model(&path, load)?;
         let (table, arm) = arm_joints(&m, &path, wanted)?;
         check_couplings(&m, &table, &arm.ids)?;
         switch_off_actuators(&mut m, &arm.ids, &mut notices);
@@ -884,7 +901,13 @@ impl MujocoPlant {
             from_model.clone(),
         )?;
         if let Some(pl) = &p.payload {
-            add_payload(&mut m, pl, *arm.ids.last().unwrap_or(&0), &mut notices)?;
+            add_payload(
+                &mut m,
+                pl,
+                *arm.ids.last().unwrap_or(&0),
+                &mut notices,
+                load,
+            )?;
         }
         check_moving_bodies(&m)?;
         skip_stages_that_do_nothing(&mut m);
@@ -1327,7 +1350,12 @@ impl MujocoReference {
     /// Compiles `path` (MJCF or URDF); all its joints (hinges and slides, any tree) form the
     /// arm.
     pub fn load(path: &Path) -> Result<Self> {
-        let (model, _) = dynamics_model(path)?;
+        Self::load_with(path, &LoadOptions::default())
+    }
+
+    /// [`MujocoReference::load`] with `load`'s package folders and notice sink.
+    pub fn load_with(path: &Path, load: &LoadOptions) -> Result<Self> {
+        let (model, _) = dynamics_model(path, load)?;
         let table = JointTable::read(&model);
         let ids = table.select_all(path)?;
         let arm = ArmJoints {
@@ -1347,7 +1375,12 @@ impl MujocoReference {
     /// Compiles `path` with the arm joints `joints` (empty: all, as one chain); the others
     /// stay at the model's `qpos0`.
     pub fn load_arm(path: &Path, joints: &[String]) -> Result<Self> {
-        let (model, _) = dynamics_model(path)?;
+        Self::load_arm_with(path, joints, &LoadOptions::default())
+    }
+
+    /// [`MujocoReference::load_arm`] with `load`'s package folders and notice sink.
+    pub fn load_arm_with(path: &Path, joints: &[String], load: &LoadOptions) -> Result<Self> {
+        let (model, _) = dynamics_model(path, load)?;
         let (table, arm) = arm_joints(&model, path, joints)?;
         Ok(MujocoReference {
             path: path.to_path_buf(),

@@ -3,16 +3,16 @@
 use anyhow::{Context, Result};
 
 use cobot_track::config::sweep::Shard;
-use cobot_track::pipeline::{self, Outcome};
+use cobot_track::pipeline::{self, LoadOptions, Outcome};
 use cobot_track::util::fsguard;
 
 use crate::args::*;
 
-fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
+fn cmd_model(a: &ModelArgs, load: &LoadOptions) -> Result<Outcome> {
     use pipeline::model::{model, model_states, State};
     if let Some(file) = &a.states {
         let arm = pipeline::model::arm_flags(&a.joints, &a.joint_map)?;
-        let out = model_states(&a.nominal, &a.armature, file, &arm)?;
+        let out = model_states(&a.nominal, &a.armature, file, &arm, load)?;
         cobot_track::outln!("{}", serde_json::to_string(&out)?);
         return Ok(Outcome::Done);
     }
@@ -27,7 +27,7 @@ fn cmd_model(a: &ModelArgs) -> Result<Outcome> {
         a: (!a.a.is_empty()).then(|| a.a.clone()),
     };
     let arm = pipeline::model::arm_flags(&a.joints, &a.joint_map)?;
-    let out = model(&a.nominal, &a.armature, &state, mujoco, &arm)?;
+    let out = model(&a.nominal, &a.armature, &state, mujoco, &arm, load)?;
     cobot_track::outln!("{}", serde_json::to_string_pretty(&out)?);
     Ok(Outcome::Done)
 }
@@ -46,11 +46,11 @@ fn reproduce_options(
     }
 }
 
-fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
+fn cmd_study(a: &StudyArgs, load: &LoadOptions) -> Result<Outcome> {
     use cobot_track::config::learning::LearnScheme;
     let Some(what) = &a.what else {
         let opts = reproduce_options(&a.all.paper, false, true);
-        return Ok(pipeline::reproduce::reproduce(&a.all.out, &opts)?);
+        return Ok(pipeline::reproduce::reproduce(&a.all.out, &opts, load)?);
     };
     match what {
         StudyCommand::Tuners(t) => {
@@ -72,10 +72,10 @@ fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
             o.arms = t.arms.clone();
             o.threads = t.threads;
             o.force = t.force;
-            Ok(pipeline::study::study_tuners(&t.out, &o)?)
+            Ok(pipeline::study::study_tuners(&t.out, &o, load)?)
         }
         StudyCommand::HeldoutPlant(h) => Ok(pipeline::heldout::write_held_out_plant(
-            &h.set, h.index, &h.on, &h.out,
+            &h.set, h.index, &h.on, &h.out, load,
         )?),
         StudyCommand::Margins(m) => Ok(pipeline::margins::study_margins(
             &m.out,
@@ -92,6 +92,7 @@ fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
             u.plants,
             u.threads,
             u.force,
+            load,
         )?),
         StudyCommand::Functions(f) => {
             use cobot_track::tune::functions::{run_function, FunctionRun, TestFunction};
@@ -117,10 +118,10 @@ fn cmd_study(a: &StudyArgs) -> Result<Outcome> {
     }
 }
 
-fn cmd_bench(a: &BenchArgs) -> Result<Outcome> {
+fn cmd_bench(a: &BenchArgs, load: &LoadOptions) -> Result<Outcome> {
     fsguard::cap_count("--repeat", a.repeat as u64, fsguard::MAX_REPEAT)?;
     if let Some(file) = &a.scenario {
-        let b = pipeline::bench::bench_scenario(file, a.repeat)?;
+        let b = pipeline::bench::bench_scenario(file, a.repeat, load)?;
         if a.json {
             cobot_track::outln!("{}", serde_json::to_string_pretty(&b)?);
         } else {
@@ -132,7 +133,7 @@ fn cmd_bench(a: &BenchArgs) -> Result<Outcome> {
         repeat: a.repeat,
         reproduce: !a.no_reproduce,
     };
-    let b = pipeline::bench::bench(&a.scenarios, &opts)?;
+    let b = pipeline::bench::bench(&a.scenarios, &opts, load)?;
     if a.json {
         cobot_track::outln!("{}", serde_json::to_string_pretty(&b)?);
     } else {
@@ -141,10 +142,10 @@ fn cmd_bench(a: &BenchArgs) -> Result<Outcome> {
     Ok(Outcome::Done)
 }
 
-fn cmd_render(a: &RenderArgs) -> Result<Outcome> {
+fn cmd_render(a: &RenderArgs, load: &LoadOptions) -> Result<Outcome> {
     let opts = pipeline::render::render_options(a.fps, a.width, a.height)?;
     let (dir, summary) =
-        pipeline::render::render(&a.scenario, &a.controller, &a.out, a.force, &opts)?;
+        pipeline::render::render(&a.scenario, &a.controller, &a.out, a.force, &opts, load)?;
     cobot_track::outln!(
         "rendered {} frames of {} ({}x{} at {} fps) into {}{}",
         summary.frames,
@@ -162,7 +163,7 @@ fn cmd_render(a: &RenderArgs) -> Result<Outcome> {
     Ok(Outcome::Done)
 }
 
-fn cmd_sweep(a: &SweepArgs) -> Result<Outcome> {
+fn cmd_sweep(a: &SweepArgs, load: &LoadOptions) -> Result<Outcome> {
     let shard = match &a.shard {
         Some(s) => Shard::parse(s)?,
         None => Shard { index: 0, count: 1 },
@@ -175,20 +176,20 @@ fn cmd_sweep(a: &SweepArgs) -> Result<Outcome> {
         resume: a.resume,
         keep_current: a.keep_current,
     };
-    Ok(pipeline::sweep::sweep(&a.scenario, &a.out, &opts)?)
+    Ok(pipeline::sweep::sweep(&a.scenario, &a.out, &opts, load)?)
 }
 
-pub(crate) fn dispatch(command: &Command) -> Result<Outcome> {
+pub(crate) fn dispatch(command: &Command, load: &LoadOptions) -> Result<Outcome> {
     Ok(match command {
-        Command::Model(a) => cmd_model(a)?,
-        Command::Run(a) => pipeline::run::run(&a.scenario, &a.out, a.force)?.1,
+        Command::Model(a) => cmd_model(a, load)?,
+        Command::Run(a) => pipeline::run::run(&a.scenario, &a.out, a.force, load)?.1,
         Command::Bound(a) => {
             let kappas = if a.kappa.is_empty() {
                 pipeline::bound::DEFAULT_KAPPAS.to_vec()
             } else {
                 a.kappa.clone()
             };
-            pipeline::bound::bound(&a.scenario, &a.out, a.force, &kappas)?.1
+            pipeline::bound::bound(&a.scenario, &a.out, a.force, &kappas, load)?.1
         }
         Command::Learn(a) => {
             let opts = pipeline::learn::LearnOptions {
@@ -196,10 +197,18 @@ pub(crate) fn dispatch(command: &Command) -> Result<Outcome> {
                 iterations: a.iterations,
             };
             match &a.pareto {
-                Some(rhos) => {
-                    pipeline::learn::pareto(&a.scenario, &a.out, a.force, &opts, rhos, a.threads)?
+                Some(rhos) => pipeline::learn::pareto(
+                    &a.scenario,
+                    &a.out,
+                    a.force,
+                    &opts,
+                    rhos,
+                    a.threads,
+                    load,
+                )?,
+                None => {
+                    pipeline::learn::learn_on(&a.scenario, &a.out, a.force, &opts, a.threads, load)?
                 }
-                None => pipeline::learn::learn_on(&a.scenario, &a.out, a.force, &opts, a.threads)?,
             }
         }
         Command::Reproduce(a) => {
@@ -210,17 +219,17 @@ pub(crate) fn dispatch(command: &Command) -> Result<Outcome> {
                 );
             }
             let opts = reproduce_options(&a.paper, !a.no_video, false);
-            pipeline::reproduce::reproduce(&a.out, &opts)?
+            pipeline::reproduce::reproduce(&a.out, &opts, load)?
         }
-        Command::Bench(a) => cmd_bench(a)?,
-        Command::Study(a) => cmd_study(a)?,
+        Command::Bench(a) => cmd_bench(a, load)?,
+        Command::Study(a) => cmd_study(a, load)?,
         Command::Instructions(a) => {
             let opts = pipeline::instructions::InstructionOptions {
                 controller: a.controller.clone(),
                 model_torque_calls: a.model_torque_calls,
                 learning: a.learning.clone(),
             };
-            let out = pipeline::instructions::instructions(&a.scenario, &opts)?;
+            let out = pipeline::instructions::instructions(&a.scenario, &opts, load)?;
             cobot_track::outln!("{}", serde_json::to_string(&out)?);
             Outcome::Done
         }
@@ -230,16 +239,16 @@ pub(crate) fn dispatch(command: &Command) -> Result<Outcome> {
                 junit: a.junit.clone(),
                 force: a.force,
             };
-            pipeline::check::check(&a.scenarios, &a.baseline, &opts)?
+            pipeline::check::check(&a.scenarios, &a.baseline, &opts, load)?
         }
-        Command::Render(a) => cmd_render(a)?,
-        Command::Sweep(a) => cmd_sweep(a)?,
+        Command::Render(a) => cmd_render(a, load)?,
+        Command::Sweep(a) => cmd_sweep(a, load)?,
         Command::SweepMerge(a) => {
             pipeline::sweep::merge(&a.shards, &a.out, a.force)?;
             Outcome::Done
         }
         Command::Inventory(a) => {
-            pipeline::run::inventory_of(&a.scenario, a.out.as_deref(), a.force)
+            pipeline::run::inventory_of(&a.scenario, a.out.as_deref(), a.force, load)
                 .context("writing the inventory")?;
             Outcome::Done
         }

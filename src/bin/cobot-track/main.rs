@@ -29,16 +29,18 @@ fn main() -> ExitCode {
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version
         Err(e) => return usage_error(&e),
     };
-    #[cfg(feature = "mujoco")]
-    {
-        cobot_track::io::urdf_files::set_package_paths(cli.package_path.clone());
-        cobot_track::io::urdf_files::set_notice_sink(|n| cobot_track::errln!("note: {n}"));
-    }
+    // Where `package://` meshes are searched, and the notices about loaded files printed.
+    let load = pipeline::LoadOptions {
+        package_paths: cli.package_path.clone(),
+        notices: Some(cobot_track::io::urdf_files::NoticeSink::new(|n| {
+            cobot_track::errln!("note: {n}")
+        })),
+    };
     let Some(command) = &cli.command else {
         cobot_track::errln!("error: a command is required (see cobot-track --help)");
         return ExitCode::from(2);
     };
-    match dispatch(command) {
+    match dispatch(command, &load) {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::Interrupted) => ExitCode::from(130),
         Ok(Outcome::Diverged(names)) => {
