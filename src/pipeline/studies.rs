@@ -413,7 +413,7 @@ pub fn sampled_and_uncertainty(
     super::margins::write_margins(staging, scenarios, &grid, None)?;
     outln!("== the derived bound on plants inside and outside the declared uncertainty");
     let sine = scenarios.join("paper_sine.toml");
-    super::uncertainty::uncertainty_study(
+    super::uncertainty::uncertainty_study_with(
         staging,
         "uncertainty/",
         &sine,

@@ -471,6 +471,16 @@ pub fn uncertainty_study(
     prefix: &str,
     scenario: &Path,
     plants: usize,
+) -> Result<UncertaintySummary> {
+    uncertainty_study_with(staging, prefix, scenario, plants, &LoadOptions::default())
+}
+
+/// [`uncertainty_study`], the scenario's model files loaded with `load`.
+pub fn uncertainty_study_with(
+    staging: &Staging,
+    prefix: &str,
+    scenario: &Path,
+    plants: usize,
     load: &LoadOptions,
 ) -> Result<UncertaintySummary> {
     check_plants(plants)?;
@@ -551,7 +561,7 @@ pub fn study_uncertainty(
     let inputs = super::scenario_inputs(scenario, &cfg, &dir);
     let staging = Staging::create(out, force, "study uncertainty", &refs(&inputs))?;
     let summary =
-        pool.install(|| uncertainty_study(&staging, "uncertainty/", scenario, plants, load))?;
+        pool.install(|| uncertainty_study_with(&staging, "uncertainty/", scenario, plants, load))?;
     let dir = staging.commit()?;
     out!("{}", table(&summary));
     outln!("wrote {}", dir.join("uncertainty").display());
