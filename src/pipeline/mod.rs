@@ -1,7 +1,8 @@
 //! The pipeline: what each command of `cobot-track` does, as library calls. Each function
 //! takes paths and options, writes its outputs through a staging folder (nothing
 //! half-written is ever left behind), prints progress on stdout, and returns what happened.
-//! The command line in `main.rs` only parses arguments and maps the outcome to an exit code.
+//! The command line in `bin/cobot-track/` only parses arguments and maps the outcome to an
+//! exit code.
 //!
 //! | function | writes |
 //! |---|---|
@@ -18,6 +19,8 @@
 //! | [`margins::study_margins`] | margins/margins.json, margins/margins.md, margins/margins.png |
 //! | [`uncertainty::study_uncertainty`], [`uncertainty::uncertainty_study`] | uncertainty/uncertainty.json, uncertainty/uncertainty.md |
 //! | [`model::model`] | nothing (prints the dynamics as JSON) |
+
+pub use crate::io::urdf_files::LoadOptions;
 
 pub mod bench;
 pub mod bound;
@@ -134,7 +137,7 @@ pub fn scenario_inputs(path: &Path, cfg: &ScenarioConfig, dir: &Path) -> Vec<Pat
     let mut v = vec![path.to_path_buf()];
     let files = cfg.input_files(dir);
     for model in files.iter().take(2) {
-        v.extend(crate::io::mjcf_files::model_files(model).unwrap_or_default());
+        v.extend(crate::io::mjcf_files::model_files(model, &cfg.load).unwrap_or_default());
     }
     v.extend(files);
     v
