@@ -7,7 +7,7 @@ fn main() {
         if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
             println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
         }
-        // The offscreen renderer (src/render.rs) draws on a software OpenGL context (OSMesa).
+        // The offscreen renderer (src/sim/render/) draws on a software OpenGL context (OSMesa).
         println!("cargo:rustc-link-lib=OSMesa");
     }
     println!("cargo:rerun-if-changed=.git/HEAD");

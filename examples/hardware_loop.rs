@@ -23,7 +23,7 @@ fn main() -> Result<(), cobot_track::Error> {
         .nth(1)
         .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/models/two_link.urdf").into());
     let file = UrdfModel::from_urdf_file(Path::new(&urdf))?;
-    let nominal: Arc<dyn Dynamics> = Arc::new(TreeModel::from_chain_model(&file, &[])?);
+    let nominal: Arc<dyn Dynamics> = Arc::new(TreeModel::from_urdf_model(&file, &[])?);
     let n = nominal.dof();
 
     // The reference: a sine on every joint; the cost weights of the iteration cost.

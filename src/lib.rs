@@ -110,7 +110,7 @@ pub mod prelude {
     pub use crate::control::{
         ComputedTorque, Controller, Pd, Pdr, RobustBound, Sample, UncertaintyBound,
     };
-    pub use crate::dynamics::{UrdfModel, Dynamics, TreeData, TreeModel, TwoLink};
+    pub use crate::dynamics::{Dynamics, TreeData, TreeModel, TwoLink, UrdfModel};
     pub use crate::reference::{Sines, Step, Trajectory, Waypoints};
     /// The nominal model of a compiled MJCF file (MuJoCo reads it).
     #[cfg(feature = "mujoco")]

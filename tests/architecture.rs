@@ -365,3 +365,55 @@ fn no_function_is_longer_than_120_lines() {
     // The measure itself works: some functions are longer than 40 lines.
     assert!(!long_functions(40).is_empty());
 }
+
+/// Source lines of a file, the inline test module (`#[cfg(test)] mod tests`) left out.
+fn lines_without_tests(text: &str) -> usize {
+    let lines: Vec<&str> = text.lines().collect();
+    for (i, line) in lines.iter().enumerate() {
+        let next = lines.get(i + 1).map(|l| l.trim_start()).unwrap_or("");
+        if line.trim_start() == "#[cfg(test)]" && next.starts_with("mod tests") {
+            return i;
+        }
+    }
+    lines.len()
+}
+
+/// The files still over 500 lines, each with the length it may not exceed: the list only
+/// shrinks (split a file, then drop its row); no other file may grow past 500.
+const STILL_LONG: [(&str, usize); 10] = [
+    ("sim/mujoco.rs", 1557),
+    ("scenario/mod.rs", 918),
+    ("pipeline/study.rs", 851),
+    ("pipeline/model.rs", 624),
+    ("dynamics/urdf.rs", 619),
+    ("control/external.rs", 616),
+    ("pipeline/uncertainty.rs", 569),
+    ("control/build.rs", 517),
+    ("pipeline/sweep.rs", 516),
+    ("sim/mjcf_nominal.rs", 504),
+];
+
+#[test]
+fn no_source_file_is_longer_than_500_lines() {
+    let mut long = Vec::new();
+    for f in rust_files(&src()) {
+        let name = f.strip_prefix(src()).unwrap().display().to_string();
+        let n = lines_without_tests(&std::fs::read_to_string(&f).unwrap());
+        let allowed = STILL_LONG
+            .iter()
+            .find(|(p, _)| *p == name)
+            .map_or(500, |(_, n)| *n);
+        if n > allowed {
+            long.push(format!("{name}: {n} lines (at most {allowed})"));
+        }
+    }
+    assert!(long.is_empty(), "split by concern: {long:?}");
+    // Every listed file exists and is still long (a split file leaves the list).
+    for (p, _) in STILL_LONG {
+        let text = std::fs::read_to_string(src().join(p)).unwrap_or_default();
+        assert!(
+            lines_without_tests(&text) > 500,
+            "{p} is 500 lines or fewer now (or gone): drop it from STILL_LONG"
+        );
+    }
+}

@@ -5,7 +5,7 @@
 //! `a * b + c` into a fused multiply-add on its own, and the wider registers only change
 //! which instructions carry the operations (three-operand forms, no register copies). Both
 //! copies therefore give the same bits, which the tree's unit tests check function by
-//! function and `tests/simd_copies.rs` checks on whole runs; other architectures build the
+//! function and `tests/allocation/simd_copies.rs` checks on whole runs; other architectures build the
 //! baseline copy alone. `COBOT_TRACK_NO_AVX2` set to anything but empty or `0` (read once)
 //! makes an x86-64 CPU with AVX2 run the baseline copies too.
 //!

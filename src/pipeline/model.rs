@@ -11,10 +11,10 @@ use crate::config::scenario::ArmConfig;
 use crate::dynamics::pairing::Pairing;
 use crate::dynamics::reduce::reduce;
 use crate::dynamics::{check_state, tree, Body, Dynamics, TreeModel, UrdfModel};
+use crate::scenario::pair_tables;
+use crate::sim::MujocoReference;
 use crate::util::error::{Context, Error, Result};
 use crate::util::fsguard;
-use crate::sim::MujocoReference;
-use crate::scenario::pair_tables;
 use crate::util::validate::{vector, Kind, Sign};
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {

@@ -4,6 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::closed_loop::metrics::{joint_metrics, JointMetrics};
+use crate::closed_loop::{simulate, Divergence, JointUnit, Observer, Outcome, RunLog, RunOptions};
 use crate::config::controller::{ControllerConfig, DerivedRecord};
 use crate::config::uncertainty::UncertaintyConfig;
 use crate::control::Controller;
@@ -11,11 +13,9 @@ use crate::control::DerivedInputs;
 use crate::dynamics::pairing::{pair_joints, Joints, Pairing};
 use crate::dynamics::reduce::reduce;
 use crate::dynamics::{Dynamics, JointKind, Mimic, TreeModel, TwoLink, UrdfModel};
-use crate::util::error::{Error, Result};
-use crate::closed_loop::metrics::{joint_metrics, JointMetrics};
-use crate::sim::{MujocoPlant, Plant};
 use crate::reference::Trajectory;
-use crate::closed_loop::{simulate, Divergence, JointUnit, Observer, Outcome, RunLog, RunOptions};
+use crate::sim::{MujocoPlant, Plant};
+use crate::util::error::{Error, Result};
 use crate::util::validate::{self, show, Sign};
 
 use serde::{Deserialize, Serialize};
@@ -367,7 +367,11 @@ impl ScenarioConfig {
     ) -> Result<(UrdfModel, Arc<dyn Dynamics>, Pairing)> {
         let urdf = dir.join(&self.nominal.model);
         // A device, FIFO or folder is refused as such before its name is looked at.
-        crate::util::fsguard::check_input(&urdf, "nominal model", crate::util::fsguard::MAX_MODEL_BYTES)?;
+        crate::util::fsguard::check_input(
+            &urdf,
+            "nominal model",
+            crate::util::fsguard::MAX_MODEL_BYTES,
+        )?;
         let is_mjcf = matches!(
             crate::sim::NominalFormat::of(&urdf).map_err(|e| prefix_error("nominal.model", e))?,
             crate::sim::NominalFormat::Mjcf

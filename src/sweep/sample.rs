@@ -292,7 +292,9 @@ pub fn sweep_uncertainty(
             Error::Config(m) => err(format!("[sweep] at the {which} end of its ranges: {m}")),
             other => other,
         };
-        let built = plant.build_arm_with(dir, &cfg.arm.joints, &cfg.load).map_err(prefix)?;
+        let built = plant
+            .build_arm_with(dir, &cfg.arm.joints, &cfg.load)
+            .map_err(prefix)?;
         points.push(plant_point(&built, chain).map_err(prefix)?);
         first.get_or_insert(built);
     }

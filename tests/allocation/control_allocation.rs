@@ -9,7 +9,7 @@ use crate::common::root;
 use cobot_track::control::{
     ComputedTorque, Controller, FeedbackGains, Pd, Pdr, Sample, UncertaintyBound,
 };
-use cobot_track::dynamics::{UrdfModel, Dynamics, TreeModel};
+use cobot_track::dynamics::{Dynamics, TreeModel, UrdfModel};
 use nalgebra::DVector;
 
 fn controllers(urdf: &str) -> (usize, Vec<Box<dyn Controller>>) {

@@ -173,7 +173,8 @@ fn a_baseline_with_the_learned_gains_is_judged_exactly_as_pdrf() {
     let hi: Vec<f64> = (0..2)
         .flat_map(|j| [learned.kp[j], learned.kd[j]])
         .collect();
-    let b = cobot_track::study::baselines::baselines(&learned, &hi, &[1.0, 0.2], &cfgs.sine.0).unwrap();
+    let b =
+        cobot_track::study::baselines::baselines(&learned, &hi, &[1.0, 0.2], &cfgs.sine.0).unwrap();
     let (dir, quintic) = (root("scenarios"), "paper_quintic.toml");
     let (qc, qd) = cobot_track::config::scenario::ScenarioConfig::load(&dir.join(quintic)).unwrap();
     let extras = Extras {

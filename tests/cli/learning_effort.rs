@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use crate::common::root;
 use cobot_track::config::learning::{BoundSide, GainsFile, Stopped};
 use cobot_track::control::FeedbackGains;
-use cobot_track::study::holdout::evaluate_held_out;
 use cobot_track::learning::Learner;
 use cobot_track::scenario::{Scenario, ScenarioConfig};
+use cobot_track::study::holdout::evaluate_held_out;
 
 fn load(rel: &str) -> (ScenarioConfig, PathBuf) {
     ScenarioConfig::load(&root(rel)).unwrap()

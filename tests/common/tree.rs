@@ -3,7 +3,7 @@
 //! worst relative differences.
 
 use cobot_track::dynamics::tree::{bias, coriolis_matrix, crba, gravity};
-use cobot_track::dynamics::{UrdfModel, JointKind, SerialChain, Body, TreeData, TreeModel};
+use cobot_track::dynamics::{Body, JointKind, SerialChain, TreeData, TreeModel, UrdfModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;

@@ -1,5 +1,5 @@
 <!--
-  A small tree for the MJCF-as-nominal tests (tests/mjcf_nominal.rs): joints away from their
+  A small tree for the MJCF-as-nominal tests (tests/plant/mjcf_nominal.rs): joints away from their
   body origins (non-zero jnt_pos), reference angles (ref), a jointless bracket between two
   moving bodies and jointless leaf bodies (merged into their moving parent), a rotated
   inertial frame (iquat), bodies whose mass and inertia come from their geoms (no

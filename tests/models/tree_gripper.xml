@@ -2,7 +2,7 @@
   A 7-DOF arm with a two-finger gripper whose joints form a TREE: the left and right finger
   slides both hang from the hand, and the left finger carries a hinged tip. Rotated body
   frames, tilted joint axes, off-diagonal inertias, armature and damping on every joint.
-  Used only by tests/tree_dynamics.rs, which builds the same tree from plain descriptors
+  Used only by tests/plant/tree_dynamics.rs, which builds the same tree from plain descriptors
   (same numbers, in a different but still topological body order) and compares H and
   qfrc_bias with MuJoCo's. Bodies carry explicit inertials and no geoms.
 -->

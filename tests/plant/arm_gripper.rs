@@ -5,9 +5,9 @@
 use std::path::Path;
 
 use crate::common::{assert_clean_failure, root, run, run_in};
-use cobot_track::sim::{MujocoPlant, Plant, State};
 use cobot_track::closed_loop::simulate;
 use cobot_track::scenario::Scenario;
+use cobot_track::sim::{MujocoPlant, Plant, State};
 
 const SCENARIO: &str = "tests/scenarios/arm7_gripper_sine.toml";
 

@@ -4,9 +4,9 @@
 use crate::common::root;
 use cobot_track::config::controller::PerJoint;
 use cobot_track::control::{BoundConfig, ControllerConfig};
+use cobot_track::scenario::{ControllerRun, Scenario, ScenarioConfig};
 use cobot_track::sim::PerturbationConfig;
 use cobot_track::sim::Plant;
-use cobot_track::scenario::{ControllerRun, Scenario, ScenarioConfig};
 use nalgebra::DVector;
 
 fn paper_sine() -> (ScenarioConfig, std::path::PathBuf) {

@@ -9,9 +9,9 @@ use cobot_track::config::plant::DisturbanceConfig;
 use cobot_track::config::scenario::ScenarioConfig;
 use cobot_track::config::uncertainty::UncertaintyConfig;
 use cobot_track::control::{DerivedInputs, RobustBound};
-use cobot_track::util::output::Staging;
 use cobot_track::pipeline::uncertainty::uncertainty_study;
 use cobot_track::scenario::Scenario;
+use cobot_track::util::output::Staging;
 
 /// A bundled scenario with every `pdr` controller switched to `bound = "derived"`, edited.
 fn derived(

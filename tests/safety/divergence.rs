@@ -6,8 +6,8 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::common::{root, run_in};
-use cobot_track::study::claims::{self, Evidence};
 use cobot_track::scenario::Scenario;
+use cobot_track::study::claims::{self, Evidence};
 
 /// ci_sine (3 s of paper_sine) at a 10 ms control period, where PDRF diverges within 0.1 s
 /// and PD, PDR and CT do not; written as `dir/dv.toml`, with the inputs it reads named by

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::common::mutate::{attribute_numbers, Mutator};
 use crate::common::{fuzz_cases, root};
-use cobot_track::dynamics::{UrdfModel, Dynamics, SerialChain};
+use cobot_track::dynamics::{Dynamics, SerialChain, UrdfModel};
 use cobot_track::sim::{MujocoReference, Plant, PlantConfig};
 use nalgebra::DVector;
 

@@ -10,10 +10,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::common::mutate::{value_numbers, Mutator};
 use crate::common::{fuzz_cases, root};
-use cobot_track::study::golden::{check_golden, compare, junit, table, Tolerances};
 use cobot_track::config::learning::GainsFile;
 use cobot_track::learning::{parse_checkpoint, Learner};
 use cobot_track::scenario::ScenarioConfig;
+use cobot_track::study::golden::{check_golden, compare, junit, table, Tolerances};
 use cobot_track::sweep::{self, RowsSpec, SampleRow, Shard, SweepConfig};
 
 static CASES: AtomicUsize = AtomicUsize::new(0);

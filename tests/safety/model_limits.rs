@@ -4,8 +4,8 @@
 //! leaves a joint's range is refused, naming the joint and the time.
 
 use crate::common::root;
-use cobot_track::sim::{Plant, PlantConfig};
 use cobot_track::scenario::ScenarioConfig;
+use cobot_track::sim::{Plant, PlantConfig};
 
 fn plant(model: &str) -> cobot_track::sim::MujocoPlant {
     let cfg: PlantConfig = toml::from_str(&format!("model = \"{model}\"")).unwrap();
