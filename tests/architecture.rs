@@ -380,8 +380,7 @@ fn lines_without_tests(text: &str) -> usize {
 
 /// The files still over 500 lines, each with the length it may not exceed: the list only
 /// shrinks (split a file, then drop its row); no other file may grow past 500.
-const STILL_LONG: [(&str, usize); 10] = [
-    ("sim/mujoco.rs", 1557),
+const STILL_LONG: [(&str, usize); 9] = [
     ("scenario/mod.rs", 918),
     ("pipeline/study.rs", 851),
     ("pipeline/model.rs", 624),

@@ -9,7 +9,7 @@ use mujoco_rs::mujoco_c::{mjtBias, mjtEq, mjtJoint, mjtTrn, mjtWrap};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
-use super::mujoco::name_of;
+use super::plant::name_of;
 use crate::dynamics::reduce::{chains_of, describe_chains, is_chain};
 use crate::util::error::{Error, Result};
 

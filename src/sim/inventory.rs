@@ -10,7 +10,7 @@ use std::fmt;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use super::mujoco::{FileValues, MujocoPlant};
+use super::plant::{FileValues, MujocoPlant};
 use super::Plant;
 use crate::dynamics::reduce::add_inertia;
 use crate::dynamics::{UrdfModel, GRAVITY};

@@ -31,7 +31,7 @@ use mujoco_rs::wrappers::mj_editing::MjtInertiaFromGeom;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
-use super::mujoco::{body_inertia_matrix, load_model, name_of};
+use super::plant::{body_inertia_matrix, load_model, name_of};
 use crate::dynamics::Body;
 use crate::dynamics::JointKind;
 use crate::dynamics::UrdfModel;

@@ -5,7 +5,7 @@
 mod arm;
 pub mod inventory;
 pub mod mjcf_nominal;
-mod mujoco;
+mod plant;
 pub mod render;
 pub mod uncertainty;
 
@@ -16,7 +16,7 @@ pub use mjcf_nominal::{
     mjcf_nominal, mjcf_nominal_with, read_nominal, read_nominal_with, MjcfNominal, NominalFile,
     NominalFormat,
 };
-pub use mujoco::{
+pub use plant::{
     integrator_name, mujoco_dynamics, mujoco_version, FileValues, MujocoDynamics, MujocoPlant,
     MujocoReference,
 };

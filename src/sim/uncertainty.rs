@@ -5,7 +5,7 @@
 
 use mujoco_rs::prelude::*;
 
-use super::mujoco::{body_inertia_matrix, MujocoPlant};
+use super::plant::{body_inertia_matrix, MujocoPlant};
 use super::Plant;
 use crate::config::controller::{DerivedBody, DerivedJoint, DerivedRecord};
 use crate::config::plant::Names;
