@@ -24,7 +24,7 @@ fn rust_files(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// The top-level module a file belongs to (`src/sim/mujoco.rs` -> `plant`).
+/// The top-level module a file belongs to (`src/sim/plant/step.rs` -> `sim`).
 fn module_of(file: &Path) -> String {
     let rel = file.strip_prefix(src()).unwrap();
     let first = rel

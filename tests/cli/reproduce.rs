@@ -139,6 +139,34 @@ fn reproduce_writes_claims_figures_report_and_render() {
         assert!(!out.join(absent).exists(), "{absent} in the main job");
     }
     assert!(!dir.path().join("paper.checkpoint.json").exists());
+    // Nothing written names the staging folder the run was built in (gone once the output
+    // is in place): the comparisons' resolved scenarios find the learned gains beside them,
+    // and one of them re-runs to the same metrics.
+    for sub in ["report.md", "sine/report.md", "sine/scenario.resolved.toml"] {
+        let text = std::fs::read_to_string(out.join(sub)).unwrap();
+        assert!(
+            !text.contains(".partial-"),
+            "{sub} names the staging folder"
+        );
+    }
+    let resolved = std::fs::read_to_string(out.join("sine/scenario.resolved.toml")).unwrap();
+    assert!(
+        resolved.contains("gains = \"../learn/gains.toml\""),
+        "{resolved}"
+    );
+    let again = dir.path().join("again");
+    let r = run(&[
+        "run",
+        out.join("sine/scenario.resolved.toml").to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_eq!(
+        std::fs::read(again.join("metrics.json")).unwrap(),
+        std::fs::read(out.join("sine/metrics.json")).unwrap(),
+        "the resolved scenario re-runs to other metrics"
+    );
     check_layout_in_chromium(&out.join("report.html"));
 }
 
