@@ -5,7 +5,10 @@
 //! `cargo run --release --no-default-features --example hardware_loop [URDF]` (default:
 //! models/two_link.urdf). On a real arm `read_state` reads the encoders and `write_torque`
 //! commands the drives; here both talk to a stand-in arm: the nominal model with every
-//! inertia and bias 25 % larger (an unmodelled payload), integrated at 1 kHz.
+//! inertia and bias 25 % larger (an unmodelled payload), integrated at 1 kHz by explicit
+//! Euler, which suits the bundled two-link arm at these gains: for a 6- or 7-DOF arm with
+//! light wrist joints, scale the start gains to each joint's inertia or the stand-in
+//! diverges (the episode says so and scores as a failure).
 
 use std::cell::RefCell;
 use std::path::Path;
@@ -18,7 +21,14 @@ const PERIOD: f64 = 0.001;
 const EPISODE_STEPS: usize = 3000;
 const EPISODES: usize = 12;
 
-fn main() -> Result<(), cobot_track::Error> {
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<(), cobot_track::Error> {
     let urdf = std::env::args()
         .nth(1)
         .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/models/two_link.urdf").into());
@@ -62,8 +72,12 @@ fn main() -> Result<(), cobot_track::Error> {
             |x| arm.borrow().read_state(x),
             |tau| arm.borrow_mut().write_torque(tau),
         );
-        let step = tuner.update(Some(cost.q).filter(|q| q.is_finite()));
-        println!("episode {episode:2}: cost {:.6}", step.cost);
+        let finite = Some(cost.q).filter(|q| q.is_finite());
+        let step = tuner.update(finite);
+        match finite {
+            Some(_) => println!("episode {episode:2}: cost {:.6}", step.cost),
+            None => println!("episode {episode:2}: diverged (scored as a failure)"),
+        }
     }
     let best = FeedbackGains::from_flat(&tuner.estimate());
     println!("tuned kp {:.2?}", best.kp);
