@@ -273,20 +273,8 @@ impl Waypoints {
     /// Checks that there is at least one point, the times are finite, >= 0 and increasing,
     /// and every `q` has the first one's length with finite entries.
     pub fn new(points: Vec<(f64, Vec<f64>)>) -> Result<Self> {
-        let Some(n) = points.first().map(|(_, q)| q.len()) else {
-            return Err(err("waypoints: give at least one point".into()));
-        };
-        let mut prev: Option<f64> = None;
-        for (i, (t, q)) in points.iter().enumerate() {
-            let t = time(&format!("waypoints[{i}].time"), *t)?;
-            if prev.is_some_and(|p| t <= p) {
-                return Err(err(format!(
-                    "waypoints[{i}].time = {t}: waypoint times must increase"
-                )));
-            }
-            prev = Some(t);
-            vec_n(&format!("waypoints[{i}].q"), q, n)?;
-        }
+        let n = points.first().map_or(0, |(_, q)| q.len());
+        let points = checked_points("waypoints", points.iter().map(|(t, q)| (*t, q)), n)?;
         Ok(Waypoints { points })
     }
 
@@ -294,6 +282,32 @@ impl Waypoints {
     pub fn quintic(from: Vec<f64>, to: Vec<f64>, t0: f64, t1: f64) -> Result<Self> {
         Self::new(vec![(t0, from), (t1, to)])
     }
+}
+
+/// Checks waypoints `(time, q)` named `key[i]`: at least one, times finite, >= 0 and
+/// increasing, each `q` of `n` finite entries.
+fn checked_points<'a>(
+    key: &str,
+    points: impl ExactSizeIterator<Item = (f64, &'a Vec<f64>)>,
+    n: usize,
+) -> Result<Vec<(f64, Vec<f64>)>> {
+    if points.len() == 0 {
+        return Err(err(format!("{key} is empty")));
+    }
+    let mut out: Vec<(f64, Vec<f64>)> = Vec::with_capacity(points.len());
+    for (i, (t, q)) in points.enumerate() {
+        let pk = format!("{key}[{i}]");
+        let t = time(&format!("{pk}.time"), t)?;
+        if let Some((prev, _)) = out.last() {
+            if t <= *prev {
+                return Err(err(format!(
+                    "{pk}.time = {t}: waypoint times must increase"
+                )));
+            }
+        }
+        out.push((t, vec_n(&format!("{pk}.q"), q, n)?));
+    }
+    Ok(out)
 }
 
 impl Trajectory for Waypoints {
@@ -391,25 +405,13 @@ impl ReferenceConfig {
                     ],
                 })
             }
-            ReferenceConfig::Waypoints { points } => {
-                if points.is_empty() {
-                    return Err(err(format!("{k}.points is empty")));
-                }
-                let mut out: Vec<(f64, Vec<f64>)> = Vec::new();
-                for (i, p) in points.iter().enumerate() {
-                    let pk = format!("{k}.points[{i}]");
-                    let t = time(&format!("{pk}.time"), p.time)?;
-                    if let Some((prev, _)) = out.last() {
-                        if t <= *prev {
-                            return Err(err(format!(
-                                "{pk}.time = {t}: waypoint times must increase"
-                            )));
-                        }
-                    }
-                    out.push((t, vec_n(&format!("{pk}.q"), &p.q, n)?));
-                }
-                Box::new(Waypoints { points: out })
-            }
+            ReferenceConfig::Waypoints { points } => Box::new(Waypoints {
+                points: checked_points(
+                    &format!("{k}.points"),
+                    points.iter().map(|p| (p.time, &p.q)),
+                    n,
+                )?,
+            }),
         })
     }
 }
