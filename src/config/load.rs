@@ -57,7 +57,7 @@ impl LoadOptions {
 
     /// The notices passed on so far (once each) about the file `path`, for the inventory and
     /// the report of a run whose model it is: the sink printed them when the file was loaded.
-    pub fn notices_about(&self, path: &Path) -> Vec<String> {
+    pub(crate) fn notices_about(&self, path: &Path) -> Vec<String> {
         let Some(sink) = &self.notices else {
             return Vec::new();
         };

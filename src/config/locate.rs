@@ -34,7 +34,11 @@ type Step = (String, Option<usize>);
 
 /// The error `e` with its entry, key and line found, when the parser pointed at a table's
 /// header without a key (`None`: the parser's location stands, or nothing better was found).
-pub fn located<T: DeserializeOwned>(path: &Path, text: &str, e: &toml::de::Error) -> Option<Error> {
+pub(crate) fn located<T: DeserializeOwned>(
+    path: &Path,
+    text: &str,
+    e: &toml::de::Error,
+) -> Option<Error> {
     let span = e.span()?;
     let (table, key) = toml_location(text, span.start);
     let mut parents = split_path(&table?)?;

@@ -5,7 +5,7 @@
 pub mod controller;
 pub mod learning;
 pub mod load;
-pub mod locate;
+pub(crate) mod locate;
 pub mod plant;
 pub mod reference;
 pub mod scenario;

@@ -27,7 +27,7 @@ impl<'de> Deserialize<'de> for Pose {
 
 impl ReferenceConfig {
     /// Replaces keyframe names by their joint values (`lookup` reads the plant's keyframes).
-    pub fn resolve_keyframes<E>(
+    pub(crate) fn resolve_keyframes<E>(
         &mut self,
         mut lookup: impl FnMut(&str, &str) -> Result<Vec<f64>, E>,
     ) -> Result<(), E> {

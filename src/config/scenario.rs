@@ -179,7 +179,7 @@ impl ScenarioConfig {
 
     /// The files the scenario reads besides itself, resolved against its folder `dir`: the
     /// nominal URDF, the plant model and the gains files of PDRF controllers.
-    pub fn input_files(&self, dir: &Path) -> Vec<PathBuf> {
+    pub(crate) fn input_files(&self, dir: &Path) -> Vec<PathBuf> {
         let mut v = vec![dir.join(&self.nominal.model), self.plant.model_path(dir)];
         for c in &self.controllers {
             if let ControllerConfig::Pdrf { gains, .. } = c {

@@ -64,7 +64,7 @@ impl Counts {
 
 /// What a scan found.
 #[derive(Debug, Clone, Default)]
-pub struct ModelFiles {
+pub(crate) struct ModelFiles {
     /// The existing files the model names besides itself, each once, in the order met. A
     /// named file that does not exist is left out: MuJoCo's own error names it (and a
     /// nominal model may leave out missing meshes).
@@ -409,7 +409,7 @@ fn scan_at(path: &Path, depth: usize) -> Result<ModelFiles> {
 /// Scans the MJCF at `path`: every file it makes MuJoCo open is a regular file, together at
 /// most [`fsguard::MAX_MODEL_TOTAL_BYTES`]; includes nest at most [`MAX_INCLUDE_DEPTH`]
 /// deep, each file once (a cycle is refused); the counts are within the caps.
-pub fn scan_mjcf(path: &Path) -> Result<ModelFiles> {
+pub(crate) fn scan_mjcf(path: &Path) -> Result<ModelFiles> {
     let m = scan_at(path, 0)?;
     if !m.malformed {
         m.counts

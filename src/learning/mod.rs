@@ -10,14 +10,14 @@ mod stop;
 
 pub use crate::config::learning::GainsFile;
 pub use crate::config::learning::LearningConfig;
-pub use checkpoint::{
-    checkpoint_path, parse_checkpoint, read_checkpoint, write_checkpoint, Checkpoint, CostSettings,
-    LearnRow,
-};
-pub use cost::{CostObserver, EffortPrice, Evaluation, PlantScore};
-pub use learner::{build_tuner, LearnPlant, Learner};
-pub use report::LearningReport;
-pub use stop::stop_rule_holds;
+pub(crate) use checkpoint::{checkpoint_path, Checkpoint, CostSettings};
+pub use checkpoint::{parse_checkpoint, read_checkpoint, write_checkpoint, LearnRow};
+pub use cost::{CostObserver, EffortPrice};
+pub(crate) use cost::{Evaluation, PlantScore};
+pub(crate) use learner::LearnPlant;
+pub use learner::{build_tuner, Learner};
+
+pub(crate) use stop::stop_rule_holds;
 
 #[cfg(test)]
 mod tests {

@@ -18,7 +18,7 @@ fn median(v: &[f64]) -> f64 {
 /// iteration `t`, the relative change `|s_t - s_(t-1)| / |s_(t-1)|` has stayed below
 /// `rel_tol` for the last `W` iterations (so at least `2 W` costs are needed). A
 /// non-finite cost in the windows never counts as converged.
-pub fn stop_rule_holds(costs: &[f64], rule: &StopRule) -> bool {
+pub(crate) fn stop_rule_holds(costs: &[f64], rule: &StopRule) -> bool {
     let w = rule.window as usize;
     if w == 0 || costs.len() < 2 * w {
         return false;

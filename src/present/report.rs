@@ -26,7 +26,7 @@ pub enum Block {
 
 /// A report.
 #[derive(Debug, Clone, Default)]
-pub struct Report {
+pub(crate) struct Report {
     pub title: String,
     pub blocks: Vec<Block>,
 }
@@ -57,7 +57,7 @@ impl Report {
         self.blocks.extend(b);
     }
 
-    pub fn to_markdown(&self) -> String {
+    pub(crate) fn to_markdown(&self) -> String {
         let mut s = format!("# {}\n\n", self.title);
         for b in &self.blocks {
             match b {
@@ -86,7 +86,7 @@ impl Report {
         s
     }
 
-    pub fn to_html(&self) -> String {
+    pub(crate) fn to_html(&self) -> String {
         let mut s = format!(
             "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{t}</title>\n<style>\
              body{{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}}\
@@ -163,7 +163,7 @@ fn inline(v: &toml::Value) -> String {
     }
 }
 
-pub fn scenario_blocks(sc: &Scenario) -> Vec<Block> {
+pub(crate) fn scenario_blocks(sc: &Scenario) -> Vec<Block> {
     use crate::sim::Plant;
     let c = &sc.config;
     let mut rows = vec![
@@ -215,7 +215,7 @@ pub fn scenario_blocks(sc: &Scenario) -> Vec<Block> {
 }
 
 /// The nominal-vs-plant inventory.
-pub fn inventory_blocks(inv: &Inventory) -> Vec<Block> {
+pub(crate) fn inventory_blocks(inv: &Inventory) -> Vec<Block> {
     let mut out = vec![Block::Heading(2, "Nominal model vs plant".into())];
     for n in &inv.notices {
         out.push(Block::Para(format!("note: {n}")));
@@ -250,7 +250,7 @@ pub fn inventory_blocks(inv: &Inventory) -> Vec<Block> {
 }
 
 /// Metrics tables, one row per controller and joint.
-pub fn metrics_blocks(runs: &[ControllerRun]) -> Vec<Block> {
+pub(crate) fn metrics_blocks(runs: &[ControllerRun]) -> Vec<Block> {
     let opt = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into());
     let mut rows = Vec::new();
     for r in runs {
@@ -301,7 +301,7 @@ pub fn metrics_blocks(runs: &[ControllerRun]) -> Vec<Block> {
 }
 
 /// The claims table, the sensitivity table (when the study ran) and how to read them.
-pub fn claims_blocks(claims: &[Claim]) -> Vec<Block> {
+pub(crate) fn claims_blocks(claims: &[Claim]) -> Vec<Block> {
     let (header, rows) = crate::present::tables::claims_table(claims);
     let mut out = vec![
         Block::Heading(1, "The paper's claims on the MuJoCo plant".into()),

@@ -80,7 +80,7 @@ fn with_units(m: &JointMetrics, unit: JointUnit) -> serde_json::Value {
 }
 
 /// A compact comparison table, one row per controller and joint.
-pub fn comparison_table(runs: &[ControllerRun]) -> String {
+pub(crate) fn comparison_table(runs: &[ControllerRun]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -129,7 +129,7 @@ pub fn comparison_table(runs: &[ControllerRun]) -> String {
 
 /// The summary table of a sweep: per controller and joint, samples, divergence and the
 /// steady-state max |e| over the samples that did not diverge.
-pub fn sweep_summary(rows: &[SampleRow]) -> String {
+pub(crate) fn sweep_summary(rows: &[SampleRow]) -> String {
     let s = crate::sweep::summary(rows);
     let mut out = String::new();
     let _ = writeln!(
@@ -168,7 +168,7 @@ pub fn sweep_summary(rows: &[SampleRow]) -> String {
 }
 
 /// A held-out cell: "73.5 % (CI 67.1-79.0 %, n = 200)" (95 % Wilson interval), or "-".
-pub fn held_out_cell(h: Option<&HeldOut>) -> String {
+pub(crate) fn held_out_cell(h: Option<&HeldOut>) -> String {
     match h {
         Some(h) => format!(
             "{} % (CI {}-{} %, n = {})",
@@ -187,7 +187,7 @@ fn yes_no(b: bool) -> String {
 
 /// The claims table: #, the paper's statement, the criterion, what was measured, the
 /// verdict on the nominal plant and the fraction of held-out plants on which it holds.
-pub fn claims_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
+pub(crate) fn claims_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
     let header = [
         "#",
         "the paper says",
@@ -225,7 +225,7 @@ pub fn claims_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
 
 /// The readings table: one row per reading of each claim, with its verdict on the nominal
 /// plant and on both held-out sets (and the held-out test where it differs, in the row).
-pub fn readings_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
+pub(crate) fn readings_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
     let header = [
         "claim",
         "reading",
@@ -256,7 +256,7 @@ pub fn readings_table(claims: &[Claim]) -> (Vec<String>, Vec<Vec<String>>) {
 
 /// The sensitivity table: one row per variant (the baseline first), one column per claim,
 /// and the claims whose verdict differs from the baseline. `None` when no variant ran.
-pub fn sensitivity_table(claims: &[Claim]) -> Option<(Vec<String>, Vec<Vec<String>>)> {
+pub(crate) fn sensitivity_table(claims: &[Claim]) -> Option<(Vec<String>, Vec<Vec<String>>)> {
     let variants: Vec<&str> = claims
         .first()?
         .sensitivity
@@ -295,7 +295,7 @@ pub fn sensitivity_table(claims: &[Claim]) -> Option<(Vec<String>, Vec<Vec<Strin
 
 /// What the claims table's columns are: with held-out evidence (a study), where it comes
 /// from; without (the main job), where to get it.
-pub fn held_out_explained(claims: &[Claim]) -> &'static str {
+pub(crate) fn held_out_explained(claims: &[Claim]) -> &'static str {
     if claims.iter().any(|c| c.held_out.is_some()) {
         "\"holds (nominal plant)\" is the in-sample verdict, on the plant the gains were learned \
          on; \"held-out plants\" is the out-of-sample one: the learned gains on plants drawn \
@@ -354,7 +354,7 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
 
 /// `baselines/baselines.md`: the baselines' gains, then each baseline's verdicts in PDRF's
 /// place (nominal plant, held-out in distribution, out of distribution).
-pub fn baselines_markdown(
+pub(crate) fn baselines_markdown(
     base: &crate::study::baselines::Baselines,
     rows: &[crate::study::baselines::BaselineVerdict],
 ) -> String {
@@ -423,7 +423,7 @@ fn list(v: &[f64]) -> String {
 
 /// `references/references.md`: per held-out reference, controller and joint, the RMSE and
 /// the steady-state max |e| on the nominal plant [deg].
-pub fn references_markdown(refs: &[(String, Vec<ControllerRun>)]) -> String {
+pub(crate) fn references_markdown(refs: &[(String, Vec<ControllerRun>)]) -> String {
     let mut s = String::from(
         "# Held-out references on the learning plant\n\nReferences the learning never saw, on \
          the plant the gains were learned on (paper_sine.toml's perturbed plant, the claims' \

@@ -3,7 +3,10 @@
 use crate::util::error::{Error, Result};
 use crate::util::validate::{self, Sign};
 
-pub use crate::config::reference::{Pose, ReferenceConfig, SineComponent, Waypoint};
+pub(crate) use crate::config::reference::Pose;
+pub use crate::config::reference::ReferenceConfig;
+#[cfg(test)]
+use crate::config::reference::{SineComponent, Waypoint};
 
 /// A joint-space reference `q_ref(t)` with its first two derivatives.
 pub trait Trajectory: Send + Sync {

@@ -19,7 +19,7 @@ const OFF_GROUP: i32 = 30;
 
 /// Every joint of a compiled model, in MuJoCo's (depth-first) order.
 #[derive(Debug, Clone)]
-pub struct JointTable {
+pub(crate) struct JointTable {
     pub names: Vec<String>,
     /// The joint just above each joint: the previous joint of its body, else the last joint
     /// of the nearest ancestor body that has joints (`None`: under the world).
@@ -91,7 +91,7 @@ impl JointTable {
     }
 
     /// Every joint, in any tree, when all are hinges or slides.
-    pub fn select_all(&self, path: &Path) -> Result<Vec<usize>> {
+    pub(crate) fn select_all(&self, path: &Path) -> Result<Vec<usize>> {
         if let Some(j) = self.simple.iter().position(|s| !s) {
             return Err(Error::Model(format!(
                 "{}: joint '{}' is a {} joint; only hinge and slide joints are supported",
@@ -202,7 +202,7 @@ fn tendon_joints(m: &MjModel, t: usize) -> Vec<usize> {
 
 /// Refuses tendons and joint or tendon equalities that involve a controlled joint (the
 /// nominal model knows nothing of them); those on uncontrolled joints are accepted.
-pub fn check_couplings(m: &MjModel, table: &JointTable, controlled: &[usize]) -> Result<()> {
+pub(crate) fn check_couplings(m: &MjModel, table: &JointTable, controlled: &[usize]) -> Result<()> {
     let ctrl = |j: usize| controlled.contains(&j);
     for t in 0..m.ntendon() as usize {
         if let Some(&j) = tendon_joints(m, t).iter().find(|&&j| ctrl(j)) {
@@ -237,7 +237,11 @@ pub fn check_couplings(m: &MjModel, table: &JointTable, controlled: &[usize]) ->
 /// The plant drives the controlled joints by torque: their actuators (on the joint, or on a
 /// tendon through it) are switched off, with a notice naming the servos among them. Every
 /// other actuator keeps working (a gripper's servo holds its `ctrl`).
-pub fn switch_off_actuators(m: &mut MjModel, controlled: &[usize], notices: &mut Vec<String>) {
+pub(crate) fn switch_off_actuators(
+    m: &mut MjModel,
+    controlled: &[usize],
+    notices: &mut Vec<String>,
+) {
     let mut servos = Vec::new();
     let mut off = Vec::new();
     for a in 0..m.nactuator() as usize {

@@ -14,11 +14,11 @@ use crate::dynamics::{UrdfModel, GRAVITY};
 use crate::util::error::{Error, Result};
 
 /// The doc section that describes the `[uncertainty]` table.
-pub const UNCERTAINTY_DOC: &str = "docs/control.md#derived-bound";
+pub(crate) const UNCERTAINTY_DOC: &str = "docs/control.md#derived-bound";
 
 /// The refusal when `bound = "derived"` has nothing declared to derive from; `who` names the
 /// key or the use (`controllers[1].bound = "derived"`).
-pub fn missing_uncertainty(who: &str) -> Error {
+pub(crate) fn missing_uncertainty(who: &str) -> Error {
     Error::Config(format!(
         "{who}: the scenario declares no uncertainty; add an [uncertainty] table \
          ([[uncertainty.bodies]] body, mass_scale = [lo, hi], inertia_scale = [lo, hi]; \
@@ -36,7 +36,7 @@ fn refuse(what: String) -> Error {
 
 /// One plant's parameters relative to the nominal chain: a point of the uncertainty box.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlantPoint {
+pub(crate) struct PlantPoint {
     /// Per nominal body: true mass / nominal mass.
     pub mass_scale: Vec<f64>,
     /// Per nominal body: true rotational inertia / nominal.
@@ -92,7 +92,11 @@ fn body_scales(
 
 /// Mass and rotational-inertia (trace) scale of nominal body `index` in the plant, without
 /// the checks of [`plant_point`] (`None` when the body is not in the plant or is massless).
-pub fn body_scale(plant: &MujocoPlant, chain: &UrdfModel, index: usize) -> Option<(f64, f64)> {
+pub(crate) fn body_scale(
+    plant: &MujocoPlant,
+    chain: &UrdfModel,
+    index: usize,
+) -> Option<(f64, f64)> {
     let b = chain.bodies.get(index)?;
     let id = plant.body_index(&b.name)?;
     if b.mass <= 0.0 || b.inertia.trace() <= 0.0 {
@@ -109,7 +113,7 @@ pub fn body_scale(plant: &MujocoPlant, chain: &UrdfModel, index: usize) -> Optio
 /// inertia that is not a multiple of the nominal's. Used for the ends of a `[sweep]`'s
 /// ranges and to report the plants of the uncertainty study, never for the bound of the
 /// plant a scenario runs.
-pub fn plant_point(plant: &MujocoPlant, chain: &UrdfModel) -> Result<PlantPoint> {
+pub(crate) fn plant_point(plant: &MujocoPlant, chain: &UrdfModel) -> Result<PlantPoint> {
     if plant.config().perturbation.payload.is_some() {
         return Err(refuse("plant.perturbation.payload is declared".into()));
     }
@@ -157,7 +161,7 @@ fn hull(points: &[PlantPoint], f: impl Fn(&PlantPoint) -> f64) -> [f64; 2] {
 /// The `[uncertainty]` table of the smallest box holding `points` (the ends of a `[sweep]`'s
 /// ranges), with the plant's joint names. A body whose scales are exactly 1 everywhere is
 /// left out.
-pub fn table_from_points(
+pub(crate) fn table_from_points(
     points: &[PlantPoint],
     chain: &UrdfModel,
     plant: &MujocoPlant,
@@ -189,10 +193,10 @@ pub fn table_from_points(
 }
 
 /// Largest magnitude of a declared range's end (a scale of a billion is no arm).
-pub const MAX_RANGE_VALUE: f64 = 1e9;
+pub(crate) const MAX_RANGE_VALUE: f64 = 1e9;
 
 /// Checks one declared range: finite, `lo <= hi`, and `lo > 0` (`positive`) or `lo >= 0`.
-pub fn check_pair(key: &str, r: [f64; 2], positive: bool) -> Result<[f64; 2]> {
+pub(crate) fn check_pair(key: &str, r: [f64; 2], positive: bool) -> Result<[f64; 2]> {
     let [lo, hi] = r;
     let show = crate::util::validate::show;
     let bad = |why: &str| {
@@ -233,7 +237,7 @@ fn joint_index(name: &str, plant: &MujocoPlant, chain: &UrdfModel) -> Option<usi
 
 /// The table with `"*"` and lists expanded: `body = "*"` is every body of the nominal chain,
 /// `joint = "*"` every controlled joint; joints may be listed by plant or nominal name.
-pub fn expand_table(
+pub(crate) fn expand_table(
     u: &UncertaintyConfig,
     plant: &MujocoPlant,
     chain: &UrdfModel,
@@ -260,7 +264,7 @@ pub fn expand_table(
 /// name the key), bodies and joints found in the nominal chain; what is not listed is exact
 /// (the nominal value, no friction, no disturbance). Reads nothing of the plant but its joint
 /// names.
-pub fn record_from_table(
+pub(crate) fn record_from_table(
     u: &UncertaintyConfig,
     plant: &MujocoPlant,
     chain: &UrdfModel,
@@ -349,7 +353,10 @@ pub fn record_from_table(
 }
 
 /// Writes the ranges used into every `bound = "derived"` of a resolved scenario.
-pub fn record_derived(cfg: &mut crate::config::scenario::ScenarioConfig, record: &DerivedRecord) {
+pub(crate) fn record_derived(
+    cfg: &mut crate::config::scenario::ScenarioConfig,
+    record: &DerivedRecord,
+) {
     use crate::config::controller::{BoundSpec, ControllerConfig};
     for c in cfg.controllers.iter_mut() {
         if let ControllerConfig::Pdr { bound, .. } | ControllerConfig::Pdrf { bound, .. } = c {

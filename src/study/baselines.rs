@@ -133,7 +133,7 @@ pub fn baselines(
 
 /// One baseline's verdict on one claim under one reading.
 #[derive(Debug, Clone, serde::Serialize)]
-pub struct BaselineVerdict {
+pub(crate) struct BaselineVerdict {
     pub baseline: String,
     pub claim: u8,
     pub reading: String,
@@ -155,7 +155,7 @@ fn swap_names(runs: &mut [ControllerRun], a: &str, b: &str) {
 
 /// `judge` with the run named `baseline` in PDRF's place (and PDRF's own run renamed), in
 /// both run sets; the names are restored before returning.
-pub fn as_pdrf<T>(
+pub(crate) fn as_pdrf<T>(
     step: &mut [ControllerRun],
     sine: &mut [ControllerRun],
     baseline: &str,

@@ -14,7 +14,7 @@ use crate::sim::Plant;
 use crate::util::error::{Error, Result};
 
 /// Most held-out plants one call evaluates.
-pub const MAX_HOLDOUT_PLANTS: u64 = 100_000;
+pub(crate) const MAX_HOLDOUT_PLANTS: u64 = 100_000;
 
 /// One held-out plant's result for the given gains.
 #[derive(Debug, Clone, PartialEq, Serialize)]

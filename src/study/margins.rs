@@ -23,10 +23,10 @@ use crate::scenario::Scenario;
 use crate::util::error::{Error, Result};
 
 /// The paper's steady-state bound [deg] (section 4.2.2, Figs. 9-10).
-pub const PAPER_SPEC_DEG: f64 = 0.05;
+pub(crate) const PAPER_SPEC_DEG: f64 = 0.05;
 
 /// The bundled paper scenarios the study runs: (reference name, file).
-pub const PAPER_SCENARIOS: [(&str, &str); 2] =
+pub(crate) const PAPER_SCENARIOS: [(&str, &str); 2] =
     [("step", "paper_step.toml"), ("sine", "paper_sine.toml")];
 
 /// The "hardware-like" variant of a scenario: 1 kHz control (the physics timestep must
@@ -51,7 +51,7 @@ pub fn hardware_like(cfg: &ScenarioConfig) -> ScenarioConfig {
 }
 
 /// Cut-off of [`hardware_like`]'s velocity filter [Hz].
-pub const HARDWARE_CUTOFF_HZ: f64 = 100.0;
+pub(crate) const HARDWARE_CUTOFF_HZ: f64 = 100.0;
 
 /// The grid of the study.
 #[derive(Debug, Clone, Serialize, Deserialize)]

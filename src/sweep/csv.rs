@@ -175,7 +175,7 @@ fn check_row_values(r: &SampleRow, sweep: &SweepConfig) -> Result<()> {
 }
 
 /// Parses a `samples.csv` written by [`to_csv`].
-pub fn from_csv(text: &str, params: usize, joints: usize) -> Result<Vec<SampleRow>> {
+pub(crate) fn from_csv(text: &str, params: usize, joints: usize) -> Result<Vec<SampleRow>> {
     let mut out = Vec::new();
     for (n, line) in text.lines().enumerate().skip(1) {
         let f: Vec<&str> = line.split(',').collect();

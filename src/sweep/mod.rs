@@ -13,9 +13,13 @@ mod summary;
 use serde::{Deserialize, Serialize};
 
 pub use crate::config::sweep::{Distribution, Shard, SweepConfig, SweepParameter};
-pub use csv::{check_rows, from_csv, from_csv_checked, to_csv, RowsSpec};
-pub use sample::{apply_sample, run_samples, sample_config, sweep_uncertainty};
-pub use summary::{summary, Stats};
+pub use csv::{check_rows, from_csv_checked, to_csv, RowsSpec};
+
+#[cfg(test)]
+use csv::from_csv;
+pub use sample::sample_config;
+pub(crate) use sample::{apply_sample, run_samples, sweep_uncertainty};
+pub use summary::summary;
 
 /// Most samples one `sweep` run (one shard) does; larger sweeps are split into shards.
 pub const MAX_SAMPLES_PER_RUN: usize = 10_000_000;

@@ -78,7 +78,7 @@ impl SweepConfig {
     /// a sample's scenario is. A normal without `min` on a quantity that must not be
     /// negative (a scale, a mass, damping, friction, armature, a torque limit, a noise std)
     /// is refused: it can draw any value below its mean.
-    pub fn check_ends(&self, cfg: &ScenarioConfig, dir: &std::path::Path) -> Result<()> {
+    pub(crate) fn check_ends(&self, cfg: &ScenarioConfig, dir: &std::path::Path) -> Result<()> {
         for (i, p) in self.parameters.iter().enumerate() {
             let key = format!("sweep.parameters[{i}] (target '{}')", p.target);
             let ends = match p.distribution {
@@ -140,7 +140,7 @@ impl SweepConfig {
 
 /// Sets the values of one sample (as [`SweepConfig::draw`] gives them) on a plant
 /// configuration, with the sample's own plant seed.
-pub fn apply_sample(
+pub(crate) fn apply_sample(
     sweep: &SweepConfig,
     plant: &mut PlantConfig,
     i: usize,
@@ -265,7 +265,7 @@ fn range_ends(key: &str, p: &SweepParameter) -> Result<(f64, f64)> {
 /// the box holds every plant the sweep draws. What the sweep does not draw is held at the
 /// scenario's declared value, as in every sample. Refused for what the bound does not cover
 /// (a payload, a shifted centre of mass).
-pub fn sweep_uncertainty(
+pub(crate) fn sweep_uncertainty(
     cfg: &ScenarioConfig,
     sweep: &SweepConfig,
     dir: &std::path::Path,
@@ -320,7 +320,7 @@ pub fn sample_config(
 
 /// Runs samples (in parallel on the current rayon pool); `None` for a sample means it was
 /// skipped because `stop` was raised.
-pub fn run_samples(
+pub(crate) fn run_samples(
     cfg: &ScenarioConfig,
     dir: &std::path::Path,
     sweep: &SweepConfig,

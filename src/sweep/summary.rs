@@ -9,7 +9,7 @@ use super::SampleRow;
 
 /// Summary statistics of one metric.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Stats {
+pub(crate) struct Stats {
     pub mean: f64,
     pub median: f64,
     pub p95: f64,

@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use crate::util::error::{Error, Result};
 
 /// Points between two fits of the whole hyperparameter grid.
-pub const REFIT_EVERY: usize = 10;
+pub(crate) const REFIT_EVERY: usize = 10;
 /// Length scales of the grid (unit-cube units).
 const LENGTHS: [f64; 9] = [0.05, 0.08, 0.13, 0.2, 0.32, 0.5, 0.8, 1.3, 2.0];
 /// Nuggets of the grid (relative to the standardised targets' unit variance).
@@ -46,7 +46,7 @@ const RANDOM_CANDIDATES: usize = 500;
 const LOCAL_CANDIDATES: usize = 40;
 const CLIMB_STEPS: usize = 40;
 /// Most points one run may hold (the GP's cost grows as the cube of it).
-pub const MAX_POINTS: usize = 2000;
+pub(crate) const MAX_POINTS: usize = 2000;
 
 /// What a checkpoint holds of a Bayesian-optimisation run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -136,7 +136,7 @@ pub(super) fn dither_set(cfg: &EsConfig, n: usize, names: &[String]) -> Result<(
 /// (0.42 for h = 0.3), a fifth at half of it.
 /// (The paper scenario's listed set has its lowest frequency at 1.5 times the corner of its
 /// washout 0.3, where the factor is 0.65.)
-pub fn auto_threshold(cfg: &EsConfig) -> f64 {
+pub(crate) fn auto_threshold(cfg: &EsConfig) -> f64 {
     let w = cfg.washout.map_or(0.0, washout_corner);
     cfg.min_separation.max(w)
 }

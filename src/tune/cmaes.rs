@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use crate::util::error::{Error, Result};
 
 /// Draws of one candidate before it is clipped into the box.
-pub const MAX_RESAMPLES: usize = 100;
+pub(crate) const MAX_RESAMPLES: usize = 100;
 
 /// What a checkpoint holds of a CMA-ES run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -63,7 +63,7 @@ struct Params {
 }
 
 /// The default population `4 + floor(3 ln n)`.
-pub fn default_population(n: usize) -> usize {
+pub(crate) fn default_population(n: usize) -> usize {
     4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
 }
 

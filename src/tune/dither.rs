@@ -254,7 +254,7 @@ fn polish(mut w: Vec<f64>) -> (Vec<f64>, f64) {
 /// frequencies and the ends 0 and pi are `n + 2` points of [0, pi] at least `s` apart, so
 /// `(n + 1) s <= pi`. A required separation above it is refused before any search (which
 /// takes tens of seconds for many gains).
-pub fn separation_bound(n: usize) -> f64 {
+pub(crate) fn separation_bound(n: usize) -> f64 {
     PI / (n as f64 + 1.0)
 }
 

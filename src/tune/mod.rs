@@ -50,15 +50,16 @@ use serde::{Deserialize, Serialize};
 use crate::util::error::Result;
 
 pub use crate::config::learning::{BoConfig, CmaesConfig, LearnScheme};
-pub use crate::config::learning::{
-    CostSignal, DitherFrequencies, EsConfig, Parametrization, Scheme, SpsaConfig,
-};
-pub use bo::{Bo, BoState};
-pub use checks::auto_threshold;
-pub use cmaes::{default_population, Cmaes, CmaesState};
+pub(crate) use crate::config::learning::{CostSignal, DitherFrequencies, Parametrization};
+pub use crate::config::learning::{EsConfig, Scheme, SpsaConfig};
+pub use bo::Bo;
+
+pub use cmaes::Cmaes;
+
 pub use dither::{auto_frequencies, check_dither_set, fold, separation, washout_corner};
 pub use es::ExtremumSeeking;
-pub use search::{BoxSearch, SearchReport, SearchState};
+pub(crate) use search::SearchReport;
+pub use search::{BoxSearch, SearchState};
 
 /// One tuner over a flat vector of gains inside a box, ask/tell: [`Tuner::probe`] gives the
 /// gains of the coming episode, [`Tuner::update`] takes its cost (`None`: it diverged). The

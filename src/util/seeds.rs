@@ -23,9 +23,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 /// Stream id of the plant's disturbance terms.
-pub const STREAM_DISTURBANCE: u64 = 1;
+pub(crate) const STREAM_DISTURBANCE: u64 = 1;
 /// Stream id of the plant's sensor noise.
-pub const STREAM_SENSOR: u64 = 2;
+pub(crate) const STREAM_SENSOR: u64 = 2;
 /// Stream id of SPSA's perturbation signs.
 pub const STREAM_SPSA: u64 = 3;
 /// Stream id of the random starts of the automatic dither-set search.
@@ -36,24 +36,24 @@ pub const STREAM_DITHER_SEARCH: u64 = 4;
 pub const STREAM_INERTIA_SAMPLES: u64 = 5;
 /// Stream id of CMA-ES's candidates: generation g draws from
 /// [`rng`]`(`[`sample_seed`]`(seed, g), STREAM_CMAES)`.
-pub const STREAM_CMAES: u64 = 6;
+pub(crate) const STREAM_CMAES: u64 = 6;
 /// Stream id of Bayesian optimisation's random points: the initial design from
 /// [`rng`]`(seed, STREAM_BO)`, the candidates of step t from
 /// [`rng`]`(`[`sample_seed`]`(seed, t), STREAM_BO)`.
-pub const STREAM_BO: u64 = 7;
+pub(crate) const STREAM_BO: u64 = 7;
 
 /// Stream id of the bootstrap resamples of the paired statistics (`stats`).
-pub const STREAM_BOOTSTRAP: u64 = 8;
+pub(crate) const STREAM_BOOTSTRAP: u64 = 8;
 /// Stream id of the plants of the uncertainty study: plant k of set s (0 in range, 1 out of
 /// range) draws from [`rng`]`(`[`sample_seed`]`(s, k), STREAM_UNCERTAINTY_STUDY)`.
-pub const STREAM_UNCERTAINTY_STUDY: u64 = 9;
+pub(crate) const STREAM_UNCERTAINTY_STUDY: u64 = 9;
 
 /// Width of each plant range: learning and held-out plants are numbered below it.
-pub const PLANT_RANGE: u64 = 1 << 40;
+pub(crate) const PLANT_RANGE: u64 = 1 << 40;
 /// First sweep index of the learning plants (above `sweep`'s own samples, at most 1e9).
-pub const LEARN_PLANTS: u64 = 1 << 40;
+pub(crate) const LEARN_PLANTS: u64 = 1 << 40;
 /// First sweep index of the held-out plants.
-pub const HOLDOUT_PLANTS: u64 = 2 << 40;
+pub(crate) const HOLDOUT_PLANTS: u64 = 2 << 40;
 
 /// Sweep index of learning plant `k` (`k < PLANT_RANGE`).
 pub fn learn_plant(k: u64) -> usize {

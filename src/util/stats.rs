@@ -18,7 +18,7 @@ use rand::Rng;
 
 /// The standard normal cdf, through erfc (W. J. Cody's rational form as in Numerical
 /// Recipes' `erfcc`, relative error below 1.2e-7).
-pub fn normal_cdf(z: f64) -> f64 {
+pub(crate) fn normal_cdf(z: f64) -> f64 {
     let x = -z / std::f64::consts::SQRT_2;
     let t = 1.0 / (1.0 + 0.5 * x.abs());
     let y = t

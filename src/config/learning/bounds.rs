@@ -163,7 +163,7 @@ impl LearningConfig {
     /// `[learning] min` and `max` (and `[learning.es] min`, `max`) with every factor of the
     /// start gains `nominal` replaced by its absolute value, for the resolved scenario;
     /// unchanged when the bounds are wrong (the box's checks report them).
-    pub fn absolute_bounds(&mut self, nominal: &[f64]) {
+    pub(crate) fn absolute_bounds(&mut self, nominal: &[f64]) {
         for (key, b) in [
             ("learning.min", &mut self.min),
             ("learning.max", &mut self.max),

@@ -253,7 +253,7 @@ impl EsConfig {
     }
 
     /// Whether nothing is set (the table is absent).
-    pub fn is_unset(&self) -> bool {
+    pub(crate) fn is_unset(&self) -> bool {
         self.scheme == Scheme::Sinusoid
             && self.parametrization == Parametrization::Log
             && self.amplitudes.is_empty()
@@ -274,7 +274,7 @@ impl EsConfig {
 
     /// Settings only the extremum-seeking and SPSA schemes read (the first one set), so
     /// that another scheme can refuse them instead of ignoring them.
-    pub fn scheme_setting(&self) -> Option<&'static str> {
+    pub(crate) fn scheme_setting(&self) -> Option<&'static str> {
         [
             (self.scheme != Scheme::Sinusoid, "scheme"),
             (!self.amplitudes.is_empty(), "amplitudes"),

@@ -99,7 +99,7 @@ pub struct GainPosition {
 }
 
 /// A gain within this fraction of its box (in log space) from a bound is at that bound.
-pub const AT_BOUND: f64 = 0.01;
+pub(crate) const AT_BOUND: f64 = 0.01;
 
 impl GainPosition {
     /// The position of `value` in `[min, max]`.

@@ -8,12 +8,12 @@ mod tuners;
 
 use serde::{Deserialize, Serialize};
 
-pub use bounds::{GainBound, GainBounds};
-pub use es::{
-    AutoWord, CostSignal, DitherFrequencies, EsConfig, Parametrization, Scheme, SpsaConfig,
-};
-pub use gains_file::{BoundSide, GainPosition, GainsFile, Stopped, AT_BOUND};
-pub use tuners::{recommended_scheme, BoConfig, CmaesConfig, LearnScheme, BO_DEFAULT_MAX_GAINS};
+pub(crate) use bounds::{GainBound, GainBounds};
+pub(crate) use es::{AutoWord, CostSignal, DitherFrequencies, Parametrization};
+pub use es::{EsConfig, Scheme, SpsaConfig};
+pub(crate) use gains_file::GainPosition;
+pub use gains_file::{BoundSide, GainsFile, Stopped};
+pub use tuners::{recommended_scheme, BoConfig, CmaesConfig, LearnScheme};
 
 use crate::config::locate;
 use crate::util::error::Result;
@@ -98,7 +98,7 @@ fn is_one(v: &u64) -> bool {
 }
 
 /// Most plants a learning iteration may score its gains on.
-pub const MAX_LEARN_PLANTS: u64 = 256;
+pub(crate) const MAX_LEARN_PLANTS: u64 = 256;
 
 /// `[learning] stop = { window = W, rel_tol = x }`: stop when the relative change of the
 /// moving median of the cost over `W` iterations stays below `rel_tol` for `W` iterations.
@@ -196,7 +196,7 @@ impl Risk {
 
 impl LearningConfig {
     /// Checks the keys of effort, stopping and robust learning.
-    pub fn check_extensions(&self) -> Result<()> {
+    pub(crate) fn check_extensions(&self) -> Result<()> {
         let rho = self.effort_weight;
         if !(rho.is_finite() && rho >= 0.0) {
             return Err(validate::config(format!(

@@ -24,7 +24,7 @@ pub enum LearnScheme {
 }
 
 impl LearnScheme {
-    pub const ALL: [LearnScheme; 4] = [
+    pub(crate) const ALL: [LearnScheme; 4] = [
         LearnScheme::Es,
         LearnScheme::Spsa,
         LearnScheme::Cmaes,
@@ -57,7 +57,7 @@ impl LearnScheme {
 
 /// Most gains for which Bayesian optimisation is the default: the largest problem of the
 /// benchmark (the 7-DOF arm's 14 gains).
-pub const BO_DEFAULT_MAX_GAINS: usize = 14;
+pub(crate) const BO_DEFAULT_MAX_GAINS: usize = 14;
 
 /// The scheme `[learning]` uses when none is named, by the number of tuned gains: what the
 /// tuner benchmark (`cobot-track study tuners`, docs/tuners.md) recommends. Bayesian
@@ -135,7 +135,7 @@ impl Default for BoConfig {
 impl LearningConfig {
     /// The scheme this learning uses for `gains` tuned gains, after checking that the
     /// settings it is given belong to it.
-    pub fn resolved_scheme(&self, gains: usize) -> Result<LearnScheme> {
+    pub(crate) fn resolved_scheme(&self, gains: usize) -> Result<LearnScheme> {
         use LearnScheme::*;
         let es_says = match self.es.scheme {
             Scheme::Spsa => Some(Spsa),

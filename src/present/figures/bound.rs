@@ -29,7 +29,7 @@ fn sweep_colour(k: usize) -> RGBColor {
 
 /// `‖phi(t)‖` of PDR with the derived bound for each kappa, with the predicted ultimate
 /// bound as a dashed line of the same colour (log y).
-pub fn phi_norm_with_bound(scenario: &str, curves: &[PhiCurve]) -> Figure {
+pub(crate) fn phi_norm_with_bound(scenario: &str, curves: &[PhiCurve]) -> Figure {
     let mut series = Vec::new();
     for (k, c) in curves.iter().enumerate() {
         let colour = sweep_colour(k);

@@ -8,7 +8,7 @@ use crate::learning::LearnRow;
 use super::plot::{colour, series, Figure, Panel, Series};
 
 /// Learning cost vs iteration (paper Fig. 1).
-pub fn learning_cost(rows: &[LearnRow], log_y: bool) -> Figure {
+pub(crate) fn learning_cost(rows: &[LearnRow], log_y: bool) -> Figure {
     Figure {
         title: "Learning cost".into(),
         panels: vec![Panel {

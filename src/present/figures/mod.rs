@@ -10,10 +10,14 @@ mod plot;
 mod run;
 mod sweep;
 
-pub use bound::{kappa_sweep, phi_norm_with_bound, PhiCurve};
-pub use learning::{gains, learning_cost, pareto};
-pub use plot::{colour, render, Figure, Panel, Series};
-pub use run::{lyapunov, run_figures, step_response, tracking_error_input, tracking_with_zoom};
+pub use bound::kappa_sweep;
+pub(crate) use bound::{phi_norm_with_bound, PhiCurve};
+pub(crate) use learning::learning_cost;
+pub use learning::{gains, pareto};
+pub use plot::{colour, render};
+pub(crate) use plot::{Figure, Panel, Series};
+pub use run::lyapunov;
+pub(crate) use run::{run_figures, step_response, tracking_error_input, tracking_with_zoom};
 pub use sweep::sweep_ss_error;
 
 #[cfg(test)]

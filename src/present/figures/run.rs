@@ -70,7 +70,7 @@ fn tracking_panel(
 }
 
 /// Step response of joint `j`, every controller with the reference (paper Figs. 2-3).
-pub fn step_response(runs: &[ControllerRun], j: usize) -> Figure {
+pub(crate) fn step_response(runs: &[ControllerRun], j: usize) -> Figure {
     Figure {
         title: format!("Step response, joint {}", j + 1),
         panels: vec![tracking_panel(
@@ -84,7 +84,7 @@ pub fn step_response(runs: &[ControllerRun], j: usize) -> Figure {
 
 /// Tracking of joint `j` with an enlarged steady-state window (paper Figs. 4-5): the whole
 /// run, and the tracking error over the last `window` seconds.
-pub fn tracking_with_zoom(runs: &[ControllerRun], j: usize, window: f64) -> Figure {
+pub(crate) fn tracking_with_zoom(runs: &[ControllerRun], j: usize, window: f64) -> Figure {
     let t_end = runs
         .iter()
         .filter_map(|r| r.log.t.last())
@@ -121,7 +121,7 @@ pub fn tracking_with_zoom(runs: &[ControllerRun], j: usize, window: f64) -> Figu
 }
 
 /// Tracking, error and control input of joint `j` in stacked panels (paper Figs. 9-10).
-pub fn tracking_error_input(runs: &[ControllerRun], j: usize) -> Figure {
+pub(crate) fn tracking_error_input(runs: &[ControllerRun], j: usize) -> Figure {
     let err = Panel {
         title: "tracking error".into(),
         x_label: "time [s]".into(),
@@ -178,7 +178,11 @@ pub fn lyapunov(runs: &[ControllerRun]) -> Option<Figure> {
 }
 
 /// The figures of one scenario run: `(file name, figure)`.
-pub fn run_figures(runs: &[ControllerRun], is_step: bool, window: f64) -> Vec<(String, Figure)> {
+pub(crate) fn run_figures(
+    runs: &[ControllerRun],
+    is_step: bool,
+    window: f64,
+) -> Vec<(String, Figure)> {
     let n = runs.first().map(|r| r.log.n).unwrap_or(0);
     let mut out = Vec::new();
     for j in 0..n {

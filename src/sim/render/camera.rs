@@ -20,7 +20,7 @@ impl Renderer {
     /// stays folded). The volume is the box around the bodies' frames, centres of mass and
     /// geoms (their own boxes turned into the world); the camera keeps its viewing direction.
     /// Poses with non-finite entries are skipped; without a usable pose nothing changes.
-    pub fn fit_camera(&mut self, poses: &[&[f64]]) {
+    pub(crate) fn fit_camera(&mut self, poses: &[&[f64]]) {
         // Every body but the world: the arm's base counts (a floor or a room in the worldbody
         // does not).
         let moving = |b: usize| b != 0;

@@ -277,7 +277,7 @@ fn divergences(
 
 /// A controller's divergence time in a metrics document: `Some` when it diverged (a time
 /// that is not a number reads as NaN, still a divergence).
-pub fn diverged_at(controller: &Value) -> Option<f64> {
+pub(crate) fn diverged_at(controller: &Value) -> Option<f64> {
     let d = &controller["diverged"];
     (!d.is_null()).then(|| num(&d["time"]).unwrap_or(f64::NAN))
 }

@@ -15,9 +15,11 @@ mod report;
 mod tolerances;
 
 pub use check::check_golden;
-pub use compare::{compare, diverged_at, Comparison};
-pub use report::{junit, table, JUNIT_HEAD};
-pub use tolerances::{is_metric, Tolerance, Tolerances, METRICS};
+pub use compare::compare;
+pub(crate) use compare::Comparison;
+pub(crate) use report::JUNIT_HEAD;
+pub use report::{junit, table};
+pub use tolerances::Tolerances;
 
 #[cfg(test)]
 mod tests {

@@ -53,7 +53,7 @@ fn xml_escape(s: &str) -> String {
 
 /// How every JUnit report of [`junit`] begins: an existing file that begins so was written
 /// by `check` and may be replaced by the next one.
-pub const JUNIT_HEAD: &str = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"cobot-track check\" ";
+pub(crate) const JUNIT_HEAD: &str = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"cobot-track check\" ";
 
 /// JUnit XML: one test case per compared value.
 pub fn junit(rows: &[Comparison]) -> String {

@@ -64,7 +64,7 @@ impl Default for Tolerances {
 
 /// The metrics of one joint in a metrics document, with the names of a revolute joint;
 /// a prismatic joint's `*_deg` and `*_rad` are named `*_mm` and `*_m`.
-pub const METRICS: [&str; 16] = [
+pub(crate) const METRICS: [&str; 16] = [
     "rmse_deg",
     "rmse_rad",
     "max_abs_deg",
@@ -84,7 +84,7 @@ pub const METRICS: [&str; 16] = [
 ];
 
 /// Whether `name` is a metric of a metrics document (either unit of a joint).
-pub fn is_metric(name: &str) -> bool {
+pub(crate) fn is_metric(name: &str) -> bool {
     let base = if let Some(b) = name.strip_suffix("_mm") {
         format!("{b}_deg")
     } else if let Some(b) = name.strip_suffix("_m") {

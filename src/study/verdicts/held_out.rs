@@ -93,7 +93,7 @@ impl HeldOutSet {
 
 /// The plant seed of held-out plant `i`: the sweep's sample seed cut to 63 bits, so that
 /// every held-out plant can be written as a scenario (TOML integers are signed 64-bit).
-pub fn held_out_seed(sweep: &SweepConfig, i: usize) -> u64 {
+pub(crate) fn held_out_seed(sweep: &SweepConfig, i: usize) -> u64 {
     crate::util::seeds::sample_seed(sweep.seed, i) & (i64::MAX as u64)
 }
 
@@ -127,10 +127,10 @@ pub struct Extras {
 /// The (claim, entry) pairs of a held-out plant's verdicts that are not judged there (entry 0
 /// is the verdict, entry k reading k): claim 1's "converged" needs a learning run on the
 /// plant. They have no CSV column and no held-out fraction.
-pub const NOT_JUDGED: [(usize, usize); 1] = [(0, 2)];
+pub(crate) const NOT_JUDGED: [(usize, usize); 1] = [(0, 2)];
 
 /// The controllers the held-out step and sine runs keep: the claims' and the baselines'.
-pub const JUDGED: [&str; 6] = [
+pub(crate) const JUDGED: [&str; 6] = [
     "PD",
     "PDR",
     "PDRF",
@@ -140,11 +140,11 @@ pub const JUDGED: [&str; 6] = [
 ];
 
 /// The controllers a held-out reference runs.
-pub const REFERENCE_CONTROLLERS: [&str; 4] = ["PDR", "PDRF", "PDR_corner", "CT_matched"];
+pub(crate) const REFERENCE_CONTROLLERS: [&str; 4] = ["PDR", "PDRF", "PDR_corner", "CT_matched"];
 
 /// `cfg` with the learned `gains` in PDRF, only the controllers in `keep`, and the
 /// `extra` controllers among `keep` (or all of them when `keep` is empty) appended.
-pub fn with_extras(
+pub(crate) fn with_extras(
     cfg: &ScenarioConfig,
     gains: &FeedbackGains,
     keep: &[&str],
@@ -184,7 +184,7 @@ fn run_metrics(what: &str, runs: &[ControllerRun], out: &mut Vec<(String, f64)>)
 
 /// The claims' verdicts under every reading on step and sine runs, without a learning
 /// (claim 1's entries are then its test on no iterations: callers replace or drop them).
-pub fn judge_runs(step: &[ControllerRun], sine: &[ControllerRun]) -> Vec<Vec<bool>> {
+pub(crate) fn judge_runs(step: &[ControllerRun], sine: &[ControllerRun]) -> Vec<Vec<bool>> {
     claims::reading_verdicts(&Evidence {
         learning: &[],
         step,
@@ -291,7 +291,7 @@ pub fn fractions(records: &[PlantRecord]) -> Vec<Vec<Option<HeldOut>>> {
 }
 
 /// [`fractions`] of baseline `b` (claim 1 included; it does not apply to a baseline).
-pub fn baseline_fractions(records: &[PlantRecord], b: usize) -> Vec<Vec<Option<HeldOut>>> {
+pub(crate) fn baseline_fractions(records: &[PlantRecord], b: usize) -> Vec<Vec<Option<HeldOut>>> {
     fractions_of(records, |r| &r.baseline_verdicts[b])
 }
 

@@ -45,7 +45,11 @@ impl PaperConfigs {
 
 /// `cfg` with every PDRF controller replaced by the same robust law with `gains` written in
 /// (no gains file read), and only the controllers in `keep` (all when empty).
-pub fn with_gains(cfg: &ScenarioConfig, gains: &FeedbackGains, keep: &[&str]) -> ScenarioConfig {
+pub(crate) fn with_gains(
+    cfg: &ScenarioConfig,
+    gains: &FeedbackGains,
+    keep: &[&str],
+) -> ScenarioConfig {
     let mut c = cfg.clone();
     if !keep.is_empty() {
         c.controllers.retain(|k| keep.contains(&k.name()));
@@ -94,7 +98,7 @@ pub fn learn(
 
 /// Every plant seed a learning run of `cfg` uses: its plant seed, and with `vary_seed` the
 /// seed of every iteration.
-pub fn learning_seeds(cfg: &ScenarioConfig) -> BTreeSet<u64> {
+pub(crate) fn learning_seeds(cfg: &ScenarioConfig) -> BTreeSet<u64> {
     let mut out = BTreeSet::from([cfg.plant.seed]);
     if let Some(l) = &cfg.learning {
         if l.vary_seed {
@@ -108,12 +112,12 @@ pub fn learning_seeds(cfg: &ScenarioConfig) -> BTreeSet<u64> {
 }
 
 /// The plant seeds of the first `n` held-out plants.
-pub fn held_out_seeds(sweep: &SweepConfig, n: usize) -> Vec<u64> {
+pub(crate) fn held_out_seeds(sweep: &SweepConfig, n: usize) -> Vec<u64> {
     (0..n).map(|i| held_out_seed(sweep, i)).collect()
 }
 
 /// Fails when a held-out plant seed is also a learning seed.
-pub fn check_disjoint(held_out: &[u64], learning: &BTreeSet<u64>) -> Result<()> {
+pub(crate) fn check_disjoint(held_out: &[u64], learning: &BTreeSet<u64>) -> Result<()> {
     match held_out.iter().position(|s| learning.contains(s)) {
         Some(i) => Err(Error::Config(format!(
             "held-out plant {} has seed {}, which a learning run also uses; choose another [sweep] seed",

@@ -18,25 +18,27 @@ mod held_out;
 mod learn;
 mod sensitivity;
 
-pub use held_out::{
-    baseline_fractions, fractions, held_out, held_out_csv, held_out_seed, judge_runs, with_extras,
-    Extras, HeldOutSet, PlantRecord, JUDGED, NOT_JUDGED, REFERENCE_CONTROLLERS,
-};
-pub use learn::{check_disjoint, held_out_seeds, learn, learning_seeds, with_gains, PaperConfigs};
-pub use sensitivity::{
-    apply, judge_variant, sensitivity, set_torque_limits, starts_from_baseline, variants, Edit,
-    Stop, Variant, VariantOutcome, HARDWARE_VARIANT, PAPER_JOINTS,
+pub(crate) use held_out::{baseline_fractions, judge_runs, with_extras, JUDGED, NOT_JUDGED};
+pub use held_out::{fractions, held_out, held_out_csv, Extras, HeldOutSet, PlantRecord};
+#[cfg(test)]
+use learn::with_gains;
+pub(crate) use learn::{check_disjoint, held_out_seeds, learning_seeds};
+pub use learn::{learn, PaperConfigs};
+pub use sensitivity::{apply, sensitivity, variants, Edit, Stop};
+pub(crate) use sensitivity::{
+    set_torque_limits, starts_from_baseline, Variant, VariantOutcome, HARDWARE_VARIANT,
+    PAPER_JOINTS,
 };
 
 /// Held-out plants the reproduction evaluates.
-pub const HELD_OUT_PLANTS: usize = 200;
+pub(crate) const HELD_OUT_PLANTS: usize = 200;
 
 /// The controllers the claims compare (computed torque is left out of the held-out runs).
 const CLAIMED: [&str; 3] = ["PD", "PDR", "PDRF"];
 
 /// The torque limits of the "realistic limits" variant and claim 4's limited runs [N m],
 /// joint 1 then joint 2 (docs/metrics.md#held-out-plants-and-sensitivity says why).
-pub const TORQUE_LIMITS: [f64; 2] = [50.0, 15.0];
+pub(crate) const TORQUE_LIMITS: [f64; 2] = [50.0, 15.0];
 
 #[cfg(test)]
 mod tests {

@@ -36,7 +36,7 @@ pub enum Edit {
 }
 
 /// The name of the hardware-like variant, whose verdicts the claims table shows as a column.
-pub const HARDWARE_VARIANT: &str =
+pub(crate) const HARDWARE_VARIANT: &str =
     "hardware-like sampling: 1 kHz, 1 ms delay, 2^17 counts/rev, velocity filtered at 100 Hz";
 
 /// A variant of the open choices: a label and the edit.
@@ -75,7 +75,7 @@ pub fn variants() -> Vec<Variant> {
 
 /// Sets a torque limit on every joint of a plant configuration (joints named as in
 /// `names`, limits in the same order).
-pub fn set_torque_limits(plant: &mut PlantConfig, names: &[String], limits: &[f64]) {
+pub(crate) fn set_torque_limits(plant: &mut PlantConfig, names: &[String], limits: &[f64]) {
     let joints = &mut plant.perturbation.joints;
     for (name, lim) in names.iter().zip(limits) {
         JointPerturbation::entry(joints, name).torque_limit = Some(*lim);
@@ -83,7 +83,7 @@ pub fn set_torque_limits(plant: &mut PlantConfig, names: &[String], limits: &[f6
 }
 
 /// The joint names of the paper arm's plant, in order.
-pub const PAPER_JOINTS: [&str; 2] = ["joint1", "joint2"];
+pub(crate) const PAPER_JOINTS: [&str; 2] = ["joint1", "joint2"];
 
 /// Applies an edit to the three scenarios.
 pub fn apply(cfgs: &mut PaperConfigs, edit: &Edit) -> Result<()> {
@@ -169,7 +169,7 @@ fn sinusoidal_es(learn: &ScenarioConfig) -> bool {
 /// unedited scenarios') learns, so that it can start from the baseline's result
 /// ([`continued_learning`]): another plant seed when the seeds go unused ([`seeds_unused`]),
 /// or more iterations with the sinusoidal extremum seeking and no stopping rule.
-pub fn starts_from_baseline(base: &PaperConfigs, v: &Variant) -> bool {
+pub(crate) fn starts_from_baseline(base: &PaperConfigs, v: &Variant) -> bool {
     let Some(l) = base.learn.0.learning.as_ref() else {
         return false;
     };
@@ -252,7 +252,7 @@ pub(super) fn finish_learning(
 /// Re-learns and re-judges under one variant. With `baseline`, the checkpoint of the
 /// learning on the unedited scenarios, a variant that provably repeats some of it starts
 /// from there (the same numbers, bit for bit, as learning it from scratch).
-pub fn judge_variant(
+pub(crate) fn judge_variant(
     base: &PaperConfigs,
     v: &Variant,
     baseline: Option<&Checkpoint>,

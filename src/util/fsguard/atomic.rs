@@ -17,7 +17,7 @@ static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 /// lies inside one of `inputs` (compared after resolving symbolic links) even with `force`.
 /// The temporary file has a short name of its own (a long target name still works) and is
 /// removed when anything fails.
-pub fn write_file_atomic(
+pub(crate) fn write_file_atomic(
     path: &Path,
     bytes: &[u8],
     force: bool,

@@ -7,7 +7,7 @@ use super::{clip, read_input, GuardError, MAX_STATE_BYTES};
 
 /// 64-bit FNV-1a, a simple stable hash for fingerprints (not for security).
 #[derive(Debug, Clone, Copy)]
-pub struct Fnv64(u64);
+pub(crate) struct Fnv64(u64);
 
 impl Default for Fnv64 {
     fn default() -> Self {
@@ -27,12 +27,13 @@ impl Fnv64 {
         }
     }
 
+    #[cfg(test)]
     pub fn finish(&self) -> u64 {
         self.0
     }
 
     /// The hash as 16 hexadecimal digits.
-    pub fn hex(&self) -> String {
+    pub(crate) fn hex(&self) -> String {
         format!("{:016x}", self.0)
     }
 }
@@ -41,7 +42,7 @@ impl Fnv64 {
 /// its bytes), as 16 hexadecimal digits. Paths do not enter it: moving a project keeps its
 /// fingerprint, editing any byte of any file changes it. Each file is read through
 /// [`read_input`] with the [`MAX_STATE_BYTES`] cap.
-pub fn fingerprint_files(files: &[&Path]) -> Result<String, GuardError> {
+pub(crate) fn fingerprint_files(files: &[&Path]) -> Result<String, GuardError> {
     let mut h = Fnv64::new();
     for f in files {
         let bytes = read_input(f, "input", MAX_STATE_BYTES)?;
@@ -78,7 +79,7 @@ pub fn seal(v: serde_json::Value) -> String {
 /// the integrity key removed; refused, saying why, when it is not JSON, has no integrity
 /// hash (an older version's file, or one not written by the tool) or was edited after the
 /// tool wrote it. Layout alone (re-indenting) is not an edit.
-pub fn unseal(path: &Path, text: &str, what: &str) -> Result<serde_json::Value, String> {
+pub(crate) fn unseal(path: &Path, text: &str, what: &str) -> Result<serde_json::Value, String> {
     let start_over = "pass --force to start over";
     let mut v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
         format!(

@@ -26,7 +26,7 @@ pub(super) fn kind_of(ft: &std::fs::FileType) -> &'static str {
 /// Checks, without opening it, that `path` (after resolving symbolic links) is a regular
 /// file of at most `max_bytes`; returns its size. For files another library opens itself
 /// (MuJoCo's model loader).
-pub fn check_input(path: &Path, what: &str, max_bytes: u64) -> Result<u64, GuardError> {
+pub(crate) fn check_input(path: &Path, what: &str, max_bytes: u64) -> Result<u64, GuardError> {
     let md = std::fs::metadata(path).map_err(|e| GuardError::Read {
         what: what.to_string(),
         path: path.to_path_buf(),
@@ -55,7 +55,7 @@ pub fn check_input(path: &Path, what: &str, max_bytes: u64) -> Result<u64, Guard
 /// `max_bytes` (checked on the metadata, and again while reading at most `max_bytes + 1`
 /// bytes, so a file that grows cannot take memory). `what` names the file in messages
 /// ("scenario", "model", ...).
-pub fn read_input(path: &Path, what: &str, max_bytes: u64) -> Result<Vec<u8>, GuardError> {
+pub(crate) fn read_input(path: &Path, what: &str, max_bytes: u64) -> Result<Vec<u8>, GuardError> {
     let size = check_input(path, what, max_bytes)?;
     let read_err = |e| GuardError::Read {
         what: what.to_string(),
@@ -88,7 +88,11 @@ pub fn read_input(path: &Path, what: &str, max_bytes: u64) -> Result<Vec<u8>, Gu
 }
 
 /// [`read_input`] for text files.
-pub fn read_input_text(path: &Path, what: &str, max_bytes: u64) -> Result<String, GuardError> {
+pub(crate) fn read_input_text(
+    path: &Path,
+    what: &str,
+    max_bytes: u64,
+) -> Result<String, GuardError> {
     String::from_utf8(read_input(path, what, max_bytes)?).map_err(|_| GuardError::NotText {
         what: what.to_string(),
         path: path.to_path_buf(),
@@ -142,7 +146,7 @@ fn relation(out: &Path, input: &Path, input_is_dir: bool) -> Option<Relation> {
 /// input file, after resolving symbolic links on both sides; an output inside an input
 /// folder is allowed. Give the working directory among `inputs` to refuse `.` and its
 /// parents. The message names both paths as the user gave them.
-pub fn check_output_vs_inputs(out: &Path, inputs: &[&Path]) -> Result<(), GuardError> {
+pub(crate) fn check_output_vs_inputs(out: &Path, inputs: &[&Path]) -> Result<(), GuardError> {
     let write_err = |e| GuardError::Write {
         path: out.to_path_buf(),
         source: e,

@@ -59,7 +59,7 @@ pub fn cap_count(flag: &str, value: u64, max: u64) -> Result<u64, GuardError> {
 }
 
 /// Caps a rate the user gives (frames per second, ...): finite, > 0 and at most `max`.
-pub fn cap_positive_f64(flag: &str, value: f64, max: f64) -> Result<f64, GuardError> {
+pub(crate) fn cap_positive_f64(flag: &str, value: f64, max: f64) -> Result<f64, GuardError> {
     if !(value.is_finite() && value > 0.0 && value <= max) {
         return Err(GuardError::Rate {
             flag: flag.into(),

@@ -12,7 +12,7 @@ use super::{clip, read_input_text};
 
 /// The staging path of output `target`: `.NAME.partial-PID` beside it, NAME cut so that the
 /// whole name fits in 255 bytes (a long valid target name still works).
-pub fn staging_path_for(target: &Path) -> PathBuf {
+pub(crate) fn staging_path_for(target: &Path) -> PathBuf {
     let name = target
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
@@ -30,7 +30,7 @@ pub fn staging_path_for(target: &Path) -> PathBuf {
 
 /// The process id a staging name carries (`….partial-PID`, `….partial-PID.old`,
 /// `.cobot-track-PID-N.tmp`).
-pub fn staging_pid(name: &str) -> Option<u32> {
+pub(crate) fn staging_pid(name: &str) -> Option<u32> {
     if let Some(i) = name.rfind(".partial-") {
         let rest = &name[i + ".partial-".len()..];
         let rest = rest.strip_suffix(".old").unwrap_or(rest);
@@ -40,18 +40,9 @@ pub fn staging_pid(name: &str) -> Option<u32> {
     rest.split_once('-')?.0.parse().ok()
 }
 
-/// Whether process `pid` is alive; `true` when it cannot be told (no /proc), so that
-/// nothing is removed on a guess.
-pub fn pid_alive(pid: u32) -> bool {
-    if !Path::new("/proc/self").exists() {
-        return true;
-    }
-    pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists()
-}
-
 /// Every staging-named entry of `dir` (see [`staging_pid`]) with its state, sorted by
 /// name. Entries of other names are never looked at.
-pub fn staging_entries(dir: &Path) -> Vec<(PathBuf, StagingState)> {
+pub(crate) fn staging_entries(dir: &Path) -> Vec<(PathBuf, StagingState)> {
     let Ok(rd) = std::fs::read_dir(dir) else {
         return Vec::new();
     };
@@ -71,7 +62,8 @@ pub fn staging_entries(dir: &Path) -> Vec<(PathBuf, StagingState)> {
 /// Staging entries in `dir` whose marker proves them abandoned ([`staging_state`]), to
 /// remove before writing a new output there. A folder without a valid marker is never
 /// among them, whatever its name.
-pub fn stale_staging(dir: &Path) -> Vec<PathBuf> {
+#[cfg(test)]
+pub(crate) fn stale_staging(dir: &Path) -> Vec<PathBuf> {
     staging_entries(dir)
         .into_iter()
         .filter(|(_, st)| matches!(st, StagingState::Abandoned(_)))
@@ -80,14 +72,14 @@ pub fn stale_staging(dir: &Path) -> Vec<PathBuf> {
 }
 
 /// Removes the staging folder `p` if its marker still proves it abandoned.
-pub fn remove_abandoned(p: &Path) -> bool {
+pub(crate) fn remove_abandoned(p: &Path) -> bool {
     matches!(staging_state(p), StagingState::Abandoned(_)) && std::fs::remove_dir_all(p).is_ok()
 }
 
 /// Name of the marker file the tool writes into every staging folder it creates.
-pub const STAGING_MARKER_NAME: &str = ".cobot-track-staging";
+pub(crate) const STAGING_MARKER_NAME: &str = ".cobot-track-staging";
 /// The `format` field of a staging marker.
-pub const STAGING_MARKER_FORMAT: &str = "cobot-track-staging/1";
+pub(crate) const STAGING_MARKER_FORMAT: &str = "cobot-track-staging/1";
 /// Most bytes of a staging marker the tool reads back.
 const MAX_MARKER_BYTES: u64 = 4096;
 
@@ -95,7 +87,7 @@ const MAX_MARKER_BYTES: u64 = 4096;
 /// prove the folder abandoned (its process is gone) before removing it.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct StagingMarker {
+pub(crate) struct StagingMarker {
     /// Always [`STAGING_MARKER_FORMAT`].
     pub format: String,
     /// A random id of the run (one per process), 16 hexadecimal digits.
@@ -156,7 +148,7 @@ pub(super) fn this_process() -> Option<&'static StagingMarker> {
 
 /// Creates the staging folder `dir` (its parent must exist) with the marker of this
 /// process inside. Without /proc the folder gets no marker: it is never removed as stale.
-pub fn create_staging_dir(dir: &Path) -> std::io::Result<()> {
+pub(crate) fn create_staging_dir(dir: &Path) -> std::io::Result<()> {
     std::fs::create_dir(dir)?;
     let Some(me) = this_process() else {
         return Ok(());
@@ -182,7 +174,7 @@ pub fn create_staging_dir(dir: &Path) -> std::io::Result<()> {
 /// Records that the tool has just written into the staging folder `dir`: the marker's
 /// modification time becomes now. Cleanup never removes a folder holding anything newer than
 /// its marker ([`staging_state`]), so a file the user puts into abandoned staging survives.
-pub fn touch_staging_marker(dir: &Path) {
+pub(crate) fn touch_staging_marker(dir: &Path) {
     if let Ok(f) = std::fs::OpenOptions::new()
         .write(true)
         .open(dir.join(STAGING_MARKER_NAME))
@@ -225,7 +217,7 @@ fn newer_than(dir: &Path, since: std::time::SystemTime) -> Result<Option<PathBuf
 
 /// What a staging-named entry is, judged by its marker.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum StagingState {
+pub(crate) enum StagingState {
     /// Its marker proves it the tool's and its process gone: it may be removed.
     Abandoned(StagingMarker),
     /// Its marker names a process that is still running (this one included).
@@ -236,7 +228,7 @@ pub enum StagingState {
 
 /// Reads the marker of `dir`: a real folder (not a symbolic link) holding a regular file
 /// [`STAGING_MARKER_NAME`] (not a symbolic link) that parses as a marker of this format.
-pub fn read_staging_marker(dir: &Path) -> Result<StagingMarker, String> {
+pub(crate) fn read_staging_marker(dir: &Path) -> Result<StagingMarker, String> {
     let md = std::fs::symlink_metadata(dir).map_err(|e| e.to_string())?;
     if !md.file_type().is_dir() {
         return Err(format!("it is {}", kind_of(&md.file_type())));
@@ -259,7 +251,7 @@ pub fn read_staging_marker(dir: &Path) -> Result<StagingMarker, String> {
 /// Judges the staging entry `path` by its marker: abandoned only when it was written on
 /// this host and boot, in this pid namespace, by a process that is gone (or whose pid now
 /// belongs to a process started at another time).
-pub fn staging_state(path: &Path) -> StagingState {
+pub(crate) fn staging_state(path: &Path) -> StagingState {
     let m = match read_staging_marker(path) {
         Ok(m) => m,
         Err(why) => return StagingState::Unproved(why),

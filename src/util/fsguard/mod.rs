@@ -33,26 +33,29 @@ mod tests;
 
 use std::path::{Path, PathBuf};
 
-pub use atomic::write_file_atomic;
-pub use fingerprint::{fingerprint_files, seal, unseal, Fnv64, INTEGRITY_KEY};
-pub use input::{check_input, check_output_vs_inputs, read_input, read_input_text, resolve};
+pub(crate) use atomic::write_file_atomic;
+pub(crate) use fingerprint::{fingerprint_files, unseal, Fnv64};
+pub use fingerprint::{seal, INTEGRITY_KEY};
+pub use input::resolve;
+pub(crate) use input::{check_input, check_output_vs_inputs, read_input, read_input_text};
+pub(crate) use limits::cap_positive_f64;
 pub use limits::{
-    cap_count, cap_positive_f64, MAX_BODIES, MAX_FPS, MAX_FRAMES, MAX_GEOMS, MAX_IMAGE_SIDE,
-    MAX_ITERATIONS, MAX_JOINTS, MAX_MODEL_BYTES, MAX_MODEL_TOTAL_BYTES, MAX_NAME_LEN, MAX_REPEAT,
-    MAX_SAMPLES, MAX_SCENARIO_BYTES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES, MAX_THREADS,
+    cap_count, MAX_BODIES, MAX_FPS, MAX_FRAMES, MAX_GEOMS, MAX_IMAGE_SIDE, MAX_ITERATIONS,
+    MAX_JOINTS, MAX_MODEL_BYTES, MAX_MODEL_TOTAL_BYTES, MAX_NAME_LEN, MAX_REPEAT, MAX_SAMPLES,
+    MAX_SCENARIO_BYTES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES, MAX_THREADS,
 };
-pub use marker::{
-    create_staging_dir, pid_alive, read_staging_marker, remove_abandoned, staging_entries,
-    staging_path_for, staging_pid, staging_state, stale_staging, touch_staging_marker,
-    StagingMarker, StagingState, STAGING_MARKER_FORMAT, STAGING_MARKER_NAME,
-};
-pub use output_dir::{
-    content_hash, may_replace_dir, read_manifest, write_manifest, Manifest, MANIFEST_NAME,
-    TOOL_NAME,
-};
-pub use staging::{cleanup_staging, critical, exit_after_cleanup, stopping, StagingGuard};
 #[cfg(test)]
-pub(crate) use staging::{reset_stopping, test_lock};
+pub(crate) use marker::stale_staging;
+pub(crate) use marker::{
+    create_staging_dir, read_staging_marker, remove_abandoned, staging_entries, staging_path_for,
+    staging_state, touch_staging_marker, StagingState, STAGING_MARKER_NAME,
+};
+pub use output_dir::MANIFEST_NAME;
+pub(crate) use output_dir::{may_replace_dir, write_manifest};
+pub use staging::stopping;
+#[cfg(test)]
+pub(crate) use staging::{cleanup_staging, reset_stopping, test_lock};
+pub(crate) use staging::{critical, exit_after_cleanup, StagingGuard};
 
 /// How an output path meets an input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

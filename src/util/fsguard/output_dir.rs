@@ -12,12 +12,12 @@ use super::{clip, read_input_text, Fnv64, GuardError, MAX_SMALL_STATE_BYTES};
 /// Name of the manifest written into every output folder.
 pub const MANIFEST_NAME: &str = ".cobot-track-output";
 /// The `tool` field of a manifest.
-pub const TOOL_NAME: &str = "cobot-track";
+pub(crate) const TOOL_NAME: &str = "cobot-track";
 
 /// What the manifest of an output folder records.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Manifest {
+pub(crate) struct Manifest {
     /// Always [`TOOL_NAME`].
     pub tool: String,
     /// The version of the tool that wrote the folder.
@@ -37,7 +37,7 @@ pub struct Manifest {
 /// The content hash a manifest records for a file: `fnv1a64:` and 16 hexadecimal digits of
 /// 64-bit FNV-1a over the file's length and bytes. It detects edits, not a forger: it is
 /// not a cryptographic hash. A symbolic link or anything but a regular file is an error.
-pub fn content_hash(path: &Path) -> std::io::Result<String> {
+pub(crate) fn content_hash(path: &Path) -> std::io::Result<String> {
     let md = std::fs::symlink_metadata(path)?;
     if !md.file_type().is_file() {
         return Err(std::io::Error::other("not a regular file"));
@@ -86,7 +86,7 @@ fn list_entries(dir: &Path) -> std::io::Result<Vec<String>> {
 
 /// Writes the manifest into `dir`, listing everything in it now: call it on the complete
 /// staging folder, just before it is moved into place.
-pub fn write_manifest(dir: &Path, command: &str) -> Result<(), GuardError> {
+pub(crate) fn write_manifest(dir: &Path, command: &str) -> Result<(), GuardError> {
     let entries = list_entries(dir).map_err(|e| GuardError::Read {
         what: "output folder".into(),
         path: dir.to_path_buf(),
@@ -117,7 +117,7 @@ pub fn write_manifest(dir: &Path, command: &str) -> Result<(), GuardError> {
 }
 
 /// The manifest of `dir`, `None` when it has none.
-pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>, GuardError> {
+pub(crate) fn read_manifest(dir: &Path) -> Result<Option<Manifest>, GuardError> {
     let p = dir.join(MANIFEST_NAME);
     match std::fs::symlink_metadata(&p) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -176,7 +176,7 @@ fn first_few(v: &[String]) -> String {
 /// for an empty folder or one the tool wrote (its manifest lists every entry), and an
 /// error saying why for anything else: a file, a folder without a manifest, or a folder the
 /// user has added files to.
-pub fn may_replace_dir(dir: &Path) -> Result<bool, GuardError> {
+pub(crate) fn may_replace_dir(dir: &Path) -> Result<bool, GuardError> {
     let md = match std::fs::symlink_metadata(dir) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
         Err(e) => {

@@ -20,7 +20,7 @@ pub(super) fn registry() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
 /// the guard. A path already renamed into place is gone from its staging name, so a
 /// cleanup that runs in between removes nothing.
 #[derive(Debug)]
-pub struct StagingGuard {
+pub(crate) struct StagingGuard {
     path: PathBuf,
 }
 
@@ -31,6 +31,7 @@ impl StagingGuard {
         StagingGuard { path }
     }
 
+    #[cfg(test)]
     pub fn path(&self) -> &Path {
         &self.path
     }
@@ -52,7 +53,7 @@ static CRITICAL: Mutex<()> = Mutex::new(());
 /// Runs `f` with cleanups held off (they wait for it to end). For the few file-system
 /// steps that must not be cut in two: committing an output, creating a staging path (check
 /// [`stopping`] inside, so that nothing is created after a cleanup).
-pub fn critical<T>(f: impl FnOnce() -> T) -> T {
+pub(crate) fn critical<T>(f: impl FnOnce() -> T) -> T {
     let _held = CRITICAL.lock().unwrap_or_else(|e| e.into_inner());
     f()
 }
@@ -75,7 +76,8 @@ fn remove_path(p: &Path) -> bool {
 /// Removes every registered staging path (for the SIGINT/SIGTERM handler, before it exits)
 /// and raises [`stopping`]. Returns how many paths were removed. Waits for a
 /// [`critical`] section to end first.
-pub fn cleanup_staging() -> usize {
+#[cfg(test)]
+pub(crate) fn cleanup_staging() -> usize {
     let _held = CRITICAL.lock().unwrap_or_else(|e| e.into_inner());
     cleanup_locked()
 }
@@ -114,7 +116,7 @@ extern "C" {
 /// Removes the registered staging, then ends the process with `code` (130 after SIGINT).
 /// Cleanups wait for a running [`critical`] section, and the lock is kept until the end, so
 /// no output is half moved into place.
-pub fn exit_after_cleanup(code: i32) -> ! {
+pub(crate) fn exit_after_cleanup(code: i32) -> ! {
     let _held = CRITICAL.lock().unwrap_or_else(|e| e.into_inner());
     cleanup_locked();
     let _ = std::io::stdout().flush();

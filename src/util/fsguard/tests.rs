@@ -4,6 +4,8 @@ use super::*;
 use std::time::{Duration, Instant};
 
 use super::marker::this_process;
+use super::marker::{staging_pid, StagingMarker};
+use super::output_dir::{content_hash, read_manifest, TOOL_NAME};
 use super::staging::registry;
 use super::test_lock as lock;
 
