@@ -10,8 +10,8 @@ mod stop;
 
 pub use crate::config::learning::GainsFile;
 pub use crate::config::learning::LearningConfig;
-pub(crate) use checkpoint::{checkpoint_path, Checkpoint, CostSettings};
-pub use checkpoint::{parse_checkpoint, read_checkpoint, write_checkpoint, LearnRow};
+pub(crate) use checkpoint::{checkpoint_path, CostSettings};
+pub use checkpoint::{parse_checkpoint, read_checkpoint, write_checkpoint, Checkpoint, LearnRow};
 pub use cost::{CostObserver, EffortPrice};
 pub(crate) use cost::{Evaluation, PlantScore};
 pub(crate) use learner::LearnPlant;

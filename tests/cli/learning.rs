@@ -3,22 +3,15 @@
 use std::path::Path;
 
 use crate::common::{assert_clean_failure, root, run_in};
+use crate::learner::{learner_from, shortened, straight_and_resumed, Resumed};
 use cobot_track::control::FeedbackGains;
 use cobot_track::learning::{read_checkpoint, Learner};
 use cobot_track::scenario::{Scenario, ScenarioConfig};
 use cobot_track::tune::{Scheme, SpsaConfig};
 
-fn learner_from(cfg: &ScenarioConfig, dir: &Path) -> Learner {
-    Learner::new(cfg.build(dir).unwrap()).unwrap()
-}
-
 /// The paper's learning scenario with a shorter iteration, for the tests that need many runs.
 fn short(iterations: u64, tf: f64) -> (ScenarioConfig, std::path::PathBuf) {
-    let (mut cfg, dir) = ScenarioConfig::load(&root("scenarios/paper_learn.toml")).unwrap();
-    cfg.duration = tf;
-    cfg.metrics.steady_state_window = None;
-    cfg.learning.as_mut().unwrap().iterations = iterations;
-    (cfg, dir)
+    shortened("scenarios/paper_learn.toml", iterations, tf)
 }
 
 #[test]
@@ -58,24 +51,13 @@ fn paper_learning_cuts_the_cost_below_a_fifth_and_beats_the_nominal_gains() {
 #[test]
 fn a_resumed_run_ends_with_the_same_gains_as_an_uninterrupted_one() {
     let (cfg, dir) = short(30, 1.0);
-    let mut straight = learner_from(&cfg, &dir);
-    while straight.done() < 30 {
-        straight.step().unwrap();
-    }
-    let mut first = learner_from(&cfg, &dir);
-    while first.done() < 13 {
-        first.step().unwrap();
-    }
     // Through the serialised form, as a checkpoint file would carry it.
-    let text = serde_json::to_string(&first.checkpoint()).unwrap();
-    drop(first);
-    let mut resumed = learner_from(&cfg, &dir);
-    resumed
-        .restore(serde_json::from_str(&text).unwrap())
-        .unwrap();
-    while resumed.done() < 30 {
-        resumed.step().unwrap();
-    }
+    let Resumed {
+        straight,
+        resumed,
+        text,
+        ..
+    } = straight_and_resumed(&cfg, &dir, 13, 30);
     assert_eq!(
         toml::to_string(&straight.gains_file()).unwrap(),
         toml::to_string(&resumed.gains_file()).unwrap()
@@ -109,28 +91,16 @@ fn short_spsa(iterations: u64, tf: f64) -> (ScenarioConfig, std::path::PathBuf) 
 #[test]
 fn an_spsa_run_resumed_between_its_plus_and_minus_runs_ends_like_an_uninterrupted_one() {
     let (cfg, dir) = short_spsa(30, 1.0);
-    let mut straight = learner_from(&cfg, &dir);
-    while straight.done() < 30 {
-        straight.step().unwrap();
-    }
-    let mut first = learner_from(&cfg, &dir);
-    while first.done() < 13 {
-        first.step().unwrap();
-    }
-    let cp = first.checkpoint();
+    let Resumed {
+        straight,
+        resumed,
+        checkpoint: cp,
+        ..
+    } = straight_and_resumed(&cfg, &dir, 13, 30);
     assert!(
         cp.state.pending.is_some(),
         "cut after a + run: its cost waits for the - run"
     );
-    let text = serde_json::to_string(&cp).unwrap();
-    drop(first);
-    let mut resumed = learner_from(&cfg, &dir);
-    resumed
-        .restore(serde_json::from_str(&text).unwrap())
-        .unwrap();
-    while resumed.done() < 30 {
-        resumed.step().unwrap();
-    }
     assert_eq!(
         toml::to_string(&straight.gains_file()).unwrap(),
         toml::to_string(&resumed.gains_file()).unwrap()

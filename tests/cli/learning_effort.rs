@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::common::root;
+use crate::learner::{learn_all, learner_from, shortened};
 use cobot_track::config::learning::{BoundSide, GainsFile, Stopped};
 use cobot_track::control::FeedbackGains;
 use cobot_track::learning::Learner;
@@ -14,23 +15,9 @@ fn load(rel: &str) -> (ScenarioConfig, PathBuf) {
     ScenarioConfig::load(&root(rel)).unwrap()
 }
 
-fn learner_from(cfg: &ScenarioConfig, dir: &Path) -> Learner {
-    Learner::new(cfg.build(dir).unwrap()).unwrap()
-}
-
-fn learn_all(l: &mut Learner, total: u64) {
-    while l.done() < total && !l.should_stop() {
-        l.step().unwrap();
-    }
-}
-
 /// The effort scenario with a short iteration and budget.
 fn short_effort(iterations: u64, tf: f64) -> (ScenarioConfig, PathBuf) {
-    let (mut cfg, dir) = load("scenarios/paper_learn_effort.toml");
-    cfg.duration = tf;
-    cfg.metrics.steady_state_window = None;
-    cfg.learning.as_mut().unwrap().iterations = iterations;
-    (cfg, dir)
+    shortened("scenarios/paper_learn_effort.toml", iterations, tf)
 }
 
 #[test]

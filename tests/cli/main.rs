@@ -13,6 +13,7 @@ mod cli_run;
 mod example;
 mod external;
 mod heldout;
+mod learner;
 mod learning;
 mod learning_effort;
 mod learning_many;

@@ -2,16 +2,10 @@
 //! the MuJoCo plant, their checkpoints, the scheme chosen when none is named, bad settings,
 //! and `study tuners`.
 
-use std::path::Path;
-
 use crate::common::{assert_clean_failure, root, run, run_in};
+use crate::learner::{learner_from, straight_and_resumed, Resumed};
 use cobot_track::config::learning::{recommended_scheme, CmaesConfig, LearnScheme};
-use cobot_track::learning::Learner;
 use cobot_track::scenario::ScenarioConfig;
-
-fn learner_from(cfg: &ScenarioConfig, dir: &Path) -> Learner {
-    Learner::new(cfg.build(dir).unwrap()).unwrap()
-}
 
 /// The paper's learning scenario, 0.5 s episodes, learned by `scheme` in the same box.
 fn short(scheme: LearnScheme, iterations: u64) -> (ScenarioConfig, std::path::PathBuf) {
@@ -33,23 +27,9 @@ fn short(scheme: LearnScheme, iterations: u64) -> (ScenarioConfig, std::path::Pa
 fn cmaes_and_bo_resumed_from_a_checkpoint_end_like_an_uninterrupted_run() {
     for scheme in [LearnScheme::Cmaes, LearnScheme::Bo] {
         let (cfg, dir) = short(scheme, 20);
-        let mut straight = learner_from(&cfg, &dir);
-        while straight.done() < 20 {
-            straight.step().unwrap();
-        }
-        let mut first = learner_from(&cfg, &dir);
-        while first.done() < 11 {
-            first.step().unwrap();
-        }
-        let text = serde_json::to_string(&first.checkpoint()).unwrap();
-        drop(first);
-        let mut resumed = learner_from(&cfg, &dir);
-        resumed
-            .restore(serde_json::from_str(&text).unwrap())
-            .unwrap();
-        while resumed.done() < 20 {
-            resumed.step().unwrap();
-        }
+        let Resumed {
+            straight, resumed, ..
+        } = straight_and_resumed(&cfg, &dir, 11, 20);
         assert_eq!(straight.csv(), resumed.csv(), "{scheme:?}");
         assert_eq!(straight.tuner().state(), resumed.tuner().state());
         let g = straight.gains_file();

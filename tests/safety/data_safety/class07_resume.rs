@@ -1,25 +1,9 @@
 //! Data safety, class 7: resuming after an input changed.
 
-use std::path::Path;
 
 use super::harness::*;
 
 pub fn cases() -> Vec<Case> {
-    let sweep_full = |d: &Path| {
-        tool_ok(
-            d,
-            &[
-                "sweep",
-                "w.toml",
-                "--samples",
-                "8",
-                "--threads",
-                "1",
-                "--out",
-                "full",
-            ],
-        )
-    };
     let first_half = |rows: Vec<String>| {
         let mut v = vec![rows[0].clone()];
         v.extend(rows[1..].iter().filter(|l| sample_of(l) < 4).cloned());

@@ -7,21 +7,6 @@ use super::harness::*;
 pub fn cases() -> Vec<Case> {
     let tamper =
         |f: fn(&mut serde_json::Value)| move |d: &Path| edit_sealed(d, "res.checkpoint.json", f);
-    let sweep_full = |d: &Path| {
-        tool_ok(
-            d,
-            &[
-                "sweep",
-                "w.toml",
-                "--samples",
-                "8",
-                "--threads",
-                "1",
-                "--out",
-                "full",
-            ],
-        )
-    };
     let resume_sweep = [
         "sweep",
         "w.toml",

@@ -132,6 +132,23 @@ pub fn strings(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
 
+/// Set-up: the 8-sample sweep of `w.toml` on one thread, complete, into `full/`.
+pub fn sweep_full(dir: &Path) -> Result<(), String> {
+    tool_ok(
+        dir,
+        &[
+            "sweep",
+            "w.toml",
+            "--samples",
+            "8",
+            "--threads",
+            "1",
+            "--out",
+            "full",
+        ],
+    )
+}
+
 /// A set-up step that runs the binary and needs it to succeed.
 pub fn tool_ok(dir: &Path, args: &[&str]) -> Result<(), String> {
     let o = run_tool(dir, &strings(args), Duration::from_secs(120));
