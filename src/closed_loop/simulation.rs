@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::{Plant, State};
 use crate::control::{Controller, Sample};
 use crate::reference::Trajectory;
-use crate::util::error::{Error, Result};
+use crate::util::error::{DivergenceReason, Error, Result};
 
 /// What one control step did. `q`, `qd` are the true state at `t`; `tau_cmd` is what the
 /// controller asked for, `tau` what the plant applied over [t, t + period).
@@ -42,7 +42,8 @@ pub struct RunOptions {
     pub angle_limit: f64,
 }
 
-/// Where and why a run stopped early.
+/// Where and why a run stopped early; `reason` is a [`DivergenceReason`]'s message (the
+/// text the metrics files and the Python front carry).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Divergence {
     pub time: f64,
@@ -126,12 +127,12 @@ fn closed_loop(
                 warnings: warnings(plant),
                 diverged: Some(Divergence {
                     time: t,
-                    reason: format!(
-                        "joint {} reached {} (beyond the angle limit {})",
-                        j + 1,
-                        crate::util::validate::show_fixed(truth.q[j], 3),
-                        crate::util::validate::show(opts.angle_limit)
-                    ),
+                    reason: DivergenceReason::AngleLimit {
+                        joint: j + 1,
+                        position: truth.q[j],
+                        limit: opts.angle_limit,
+                    }
+                    .to_string(),
                 }),
             });
         }
@@ -142,10 +143,10 @@ fn closed_loop(
                 warnings: warnings(plant),
                 diverged: Some(Divergence {
                     time: t,
-                    reason: format!(
-                        "the reference is not finite here (check {})",
-                        reference.keys_to_check()
-                    ),
+                    reason: DivergenceReason::NonFiniteReference {
+                        keys: reference.keys_to_check(),
+                    }
+                    .to_string(),
                 }),
             });
         }
@@ -162,7 +163,10 @@ fn closed_loop(
                 Error::Diverged { time, reason } => Ok(Outcome {
                     steps: k,
                     warnings: warnings(plant),
-                    diverged: Some(Divergence { time, reason }),
+                    diverged: Some(Divergence {
+                        time,
+                        reason: reason.to_string(),
+                    }),
                 }),
                 other => Err(other),
             };

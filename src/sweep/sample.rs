@@ -103,12 +103,13 @@ impl SweepConfig {
             for (which, v) in ends {
                 let mut c = cfg.clone();
                 apply(&mut c.plant, &p.target, v).map_err(err)?;
-                c.build(dir).map_err(|e| match e {
-                    Error::Config(m) => err(format!(
-                        "{key} at its {which} end {}: {m}",
-                        crate::util::validate::show(v)
-                    )),
-                    other => other,
+                c.build(dir).map_err(|e| {
+                    e.map_config(|m| {
+                        format!(
+                            "{key} at its {which} end {}: {m}",
+                            crate::util::validate::show(v)
+                        )
+                    })
                 })?;
             }
         }
@@ -288,10 +289,8 @@ pub fn sweep_uncertainty(
     let mut points = Vec::new();
     let mut first = None;
     for (which, plant) in ["low", "high", "largest-magnitude"].iter().zip(&ends) {
-        let prefix = |e: Error| match e {
-            Error::Config(m) => err(format!("[sweep] at the {which} end of its ranges: {m}")),
-            other => other,
-        };
+        let prefix =
+            |e: Error| e.map_config(|m| format!("[sweep] at the {which} end of its ranges: {m}"));
         let built = plant
             .build_arm_with(dir, &cfg.arm.joints, &cfg.load)
             .map_err(prefix)?;

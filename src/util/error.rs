@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+pub use crate::util::core_error::{CoreError, DivergenceReason};
+
 /// Everything that can go wrong in the library, each variant naming the file, key or value
 /// at fault so that a user can fix the input without reading code.
 #[derive(Debug, thiserror::Error)]
@@ -27,6 +29,10 @@ pub enum Error {
         message: String,
     },
 
+    /// A typed failed check of the core (a vector's length, a value's sign, an inertia).
+    #[error(transparent)]
+    Core(#[from] CoreError),
+
     #[error("invalid model: {0}")]
     Model(String),
 
@@ -37,7 +43,10 @@ pub enum Error {
     Config(String),
 
     #[error("simulation diverged at t = {time:.4} s: {reason}")]
-    Diverged { time: f64, reason: String },
+    Diverged {
+        time: f64,
+        reason: DivergenceReason,
+    },
 
     #[error("{0}")]
     Usage(String),
@@ -207,6 +216,21 @@ impl Error {
     /// arguments, an interrupted or inconsistent run).
     pub fn msg(m: impl Into<String>) -> Self {
         Error::Usage(m.into())
+    }
+}
+
+impl Error {
+    /// A configuration error (an `Error::Config`, or an `Error::Core` reported as one) with
+    /// its message rewritten by `f` (a key or a file put before it), as an `Error::Config`;
+    /// any other error as it is.
+    pub fn map_config(self, f: impl FnOnce(String) -> String) -> Self {
+        match self {
+            Error::Config(m) => Error::Config(f(m)),
+            Error::Core(c) if c.layer() == crate::util::core_error::Layer::Config => {
+                Error::Config(f(c.message()))
+            }
+            other => other,
+        }
     }
 }
 

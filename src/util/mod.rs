@@ -1,6 +1,7 @@
 //! The foundation: typed errors, number checks and formatting, seeds, atomic and guarded
 //! file output, and statistics. Uses nothing else of the crate.
 
+pub mod core_error;
 pub mod error;
 pub mod fsguard;
 pub mod output;

@@ -2,6 +2,7 @@
 //! states, files read back). Every message names the key, the entry (counted from 1, like
 //! the joints) and the value, and says what is allowed.
 
+use crate::util::core_error::{CoreError, Entry, Layer};
 use crate::util::error::{Error, Result};
 
 /// What sign a value must have.
@@ -24,14 +25,6 @@ impl Sign {
                 Sign::Positive => v > 0.0,
             }
     }
-
-    fn describe(self) -> &'static str {
-        match self {
-            Sign::Any => "a finite number",
-            Sign::NonNegative => "a finite number >= 0",
-            Sign::Positive => "a finite number > 0",
-        }
-    }
 }
 
 /// Which error a failed check becomes: a configuration key or a state given at run time.
@@ -41,10 +34,24 @@ pub enum Kind {
     State,
 }
 
-fn fail(kind: Kind, msg: String) -> Error {
-    match kind {
-        Kind::Config => Error::Config(msg),
-        Kind::State => Error::State(msg),
+impl From<Kind> for Layer {
+    fn from(k: Kind) -> Self {
+        match k {
+            Kind::Config => Layer::Config,
+            Kind::State => Layer::State,
+        }
+    }
+}
+
+/// The error a failed check becomes: for now the `Error::Config` / `Error::State` holding the
+/// typed error's message (the same text), because callers elsewhere put keys and file names
+/// before such messages by matching `Error::Config(m)`; once they all go through
+/// [`Error::map_config`], this becomes `Error::Core(e)`.
+fn fail(e: CoreError) -> Error {
+    match e.layer() {
+        Layer::Config => Error::Config(e.message()),
+        Layer::State => Error::State(e.message()),
+        Layer::Model => Error::Model(e.message()),
     }
 }
 
@@ -85,10 +92,12 @@ pub fn number(key: &str, v: f64, sign: Sign) -> Result<f64> {
     if sign.admits(v) {
         Ok(v)
     } else {
-        Err(config(format!(
-            "{key} = {}: must be {}",
-            show(v),
-            sign.describe()
+        Err(fail(CoreError::not_admitted(
+            Layer::Config,
+            key,
+            None,
+            v,
+            sign,
         )))
     }
 }
@@ -99,12 +108,13 @@ pub fn at_least(key: &str, v: f64, min: f64, strict: bool) -> Result<()> {
     if ok {
         Ok(())
     } else {
-        let rel = if strict { ">" } else { ">=" };
-        Err(config(format!(
-            "{key} = {}: must be a finite number {rel} {}",
-            show(v),
-            show(min)
-        )))
+        Err(fail(CoreError::BelowMinimum {
+            layer: Layer::Config,
+            key: key.to_string(),
+            value: v,
+            min,
+            strict,
+        }))
     }
 }
 
@@ -112,30 +122,35 @@ pub fn at_least(key: &str, v: f64, min: f64, strict: bool) -> Result<()> {
 pub fn vector(key: &str, v: &[f64], n: Option<usize>, sign: Sign, kind: Kind) -> Result<()> {
     if let Some(n) = n {
         if v.is_empty() && n > 0 {
-            return Err(fail(
-                kind,
-                format!("{key} is missing: give one number per joint ({n})"),
-            ));
+            return Err(fail(CoreError::Missing {
+                layer: kind.into(),
+                what: key.to_string(),
+                expected: n,
+            }));
         }
         if v.len() != n {
-            return Err(fail(
-                kind,
-                format!("{key} has {} entries but the arm has {n} joints", v.len()),
-            ));
+            return Err(fail(CoreError::DimensionMismatch {
+                layer: kind.into(),
+                what: key.to_string(),
+                expected: n,
+                got: v.len(),
+            }));
         }
     }
     if let Some(i) = v.iter().position(|x| !sign.admits(*x)) {
         // Joints count from 1 in every message, as in the CSV headers and the metrics.
-        let which = if n.is_some() { "joint" } else { "entry" };
-        return Err(fail(
-            kind,
-            format!(
-                "{key}, {which} {} = {}: must be {}",
-                i + 1,
-                show(v[i]),
-                sign.describe()
-            ),
-        ));
+        let at = if n.is_some() {
+            Entry::Joint(i + 1)
+        } else {
+            Entry::Item(i + 1)
+        };
+        return Err(fail(CoreError::not_admitted(
+            kind.into(),
+            key,
+            Some(at),
+            v[i],
+            sign,
+        )));
     }
     Ok(())
 }

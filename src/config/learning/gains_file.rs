@@ -268,7 +268,7 @@ impl GainsFile {
 
 /// The message of a configuration error, without the variant's prefix.
 fn plain(e: Error) -> String {
-    match e {
+    match e.map_config(|m| m) {
         Error::Config(m) => m,
         other => other.to_string(),
     }

@@ -2,7 +2,7 @@
 
 use mujoco_rs::mujoco_c::mjtWarning;
 
-use crate::util::error::{Error, Result};
+use crate::util::error::{DivergenceReason, Error, Result};
 
 use super::MujocoPlant;
 
@@ -49,7 +49,7 @@ impl MujocoPlant {
                 self.warnings_seen[k] = w[k].number;
                 return Err(Error::Diverged {
                     time: t,
-                    reason: format!("MuJoCo warning: {what}"),
+                    reason: DivergenceReason::MujocoWarning(what),
                 });
             }
         }
@@ -58,7 +58,7 @@ impl MujocoPlant {
         if qpos.iter().chain(qvel.iter()).any(|v| !v.is_finite()) {
             return Err(Error::Diverged {
                 time: t,
-                reason: "non-finite state".into(),
+                reason: DivergenceReason::NonFiniteState,
             });
         }
         Ok(())

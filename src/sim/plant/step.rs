@@ -2,7 +2,7 @@
 
 use crate::closed_loop::disturbance::{normal, rng};
 use crate::sim::{Plant, State};
-use crate::util::error::{Error, Result};
+use crate::util::error::{DivergenceReason, Error, Result};
 use crate::util::seeds::STREAM_SENSOR;
 use crate::util::validate::{Kind, Sign};
 
@@ -79,10 +79,7 @@ impl Plant for MujocoPlant {
         if let Some(i) = tau.iter().position(|v| !v.is_finite()) {
             return Err(Error::Diverged {
                 time: self.data.time(),
-                reason: format!(
-                    "the controller commanded a non-finite torque on joint {}",
-                    i + 1
-                ),
+                reason: DivergenceReason::NonFiniteTorque { joint: i + 1 },
             });
         }
         for i in 0..tau.len() {
