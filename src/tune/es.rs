@@ -38,16 +38,7 @@ impl ExtremumSeeking {
         let max_step = cfg.max_step.clone().unwrap_or(default_step);
         check_vec(&format!("{K}.max_step"), &max_step, n, true)?;
         Ok(ExtremumSeeking {
-            state: EsState {
-                iteration: 0,
-                theta: vec![0.0; n],
-                mean: None,
-                first_cost: None,
-                best_cost: None,
-                best_gains: None,
-                pending: None,
-                search: None,
-            },
+            state: EsState::fresh(n),
             cfg,
             names: names.to_vec(),
             nominal,

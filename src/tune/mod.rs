@@ -105,6 +105,22 @@ pub struct EsState {
     pub search: Option<SearchState>,
 }
 
+impl EsState {
+    /// The state of a search over `n` gains that has not run yet.
+    pub(crate) fn fresh(n: usize) -> Self {
+        EsState {
+            iteration: 0,
+            theta: vec![0.0; n],
+            mean: None,
+            first_cost: None,
+            best_cost: None,
+            best_gains: None,
+            pending: None,
+            search: None,
+        }
+    }
+}
+
 /// What one update did.
 #[derive(Debug, Clone)]
 pub struct EsStep {

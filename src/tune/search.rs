@@ -116,6 +116,20 @@ impl BoxSearch {
             .collect()
     }
 
+    /// The checks every search's settings share under `key` (the divergence penalty, the
+    /// start gains inside their box), then [`Self::unit_start`].
+    fn checked_start(
+        key: &str,
+        penalty: f64,
+        nominal: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+    ) -> Result<Vec<f64>> {
+        check_penalty(key, penalty)?;
+        check_box(key, nominal, lo, hi)?;
+        Ok(Self::unit_start(nominal, lo, hi))
+    }
+
     /// The tuner around a search; the box `[lo, hi]` must be checked
     /// ([`crate::config::learning::LearningConfig::gain_box`]).
     fn with_core(
@@ -134,16 +148,7 @@ impl BoxSearch {
             penalty: report.divergence_penalty,
             core,
             report,
-            state: EsState {
-                iteration: 0,
-                theta: vec![0.0; n],
-                mean: None,
-                first_cost: None,
-                best_cost: None,
-                best_gains: None,
-                pending: None,
-                search: None,
-            },
+            state: EsState::fresh(n),
         };
         s.sync();
         s
@@ -160,9 +165,7 @@ impl BoxSearch {
         seed: u64,
     ) -> Result<Self> {
         const K: &str = "learning.cmaes";
-        check_penalty(K, cfg.divergence_penalty)?;
-        check_box(K, &nominal, &lo, &hi)?;
-        let u0 = Self::unit_start(&nominal, &lo, &hi);
+        let u0 = Self::checked_start(K, cfg.divergence_penalty, &nominal, &lo, &hi)?;
         let n = u0.len();
         let (zero, one) = (vec![0.0; n], vec![1.0; n]);
         let seed = cfg.seed.unwrap_or(seed);
@@ -202,9 +205,7 @@ impl BoxSearch {
         seed: u64,
     ) -> Result<Self> {
         const K: &str = "learning.bo";
-        check_penalty(K, cfg.divergence_penalty)?;
-        check_box(K, &nominal, &lo, &hi)?;
-        let u0 = Self::unit_start(&nominal, &lo, &hi);
+        let u0 = Self::checked_start(K, cfg.divergence_penalty, &nominal, &lo, &hi)?;
         let n = u0.len();
         let initial = cfg.initial.unwrap_or(n + 1);
         if initial as u64 > budget {
