@@ -326,30 +326,67 @@ impl PerturbationConfig {
     /// and list expanded to one entry per body or joint.
     pub fn expanded(&self, bodies: &Names, joints: &Names) -> Result<Self> {
         let mut out = self.clone();
-        out.bodies = expand_names(
-            "plant.perturbation.bodies",
-            ("body", "bodies"),
-            &self.bodies,
-            |b| (b.body.as_str(), b.bodies.as_slice()),
-            |b, n| {
-                b.body = n;
-                b.bodies.clear();
-            },
+        (out.bodies, out.joints) = expand_tables(
+            "plant.perturbation",
+            (&self.bodies, &self.joints),
             bodies,
-        )?;
-        out.joints = expand_names(
-            "plant.perturbation.joints",
-            ("joint", "joints"),
-            &self.joints,
-            |j| (j.joint.as_str(), j.joints.as_slice()),
-            |j, n| {
-                j.joint = n;
-                j.joints.clear();
-            },
             joints,
         )?;
         Ok(out)
     }
+}
+
+/// An entry of a per-body or per-joint table: the one name it gives (`body = "..."`) and the
+/// names it lists (`bodies = [...]`).
+pub trait NamedEntry: Clone {
+    fn names(&self) -> (&str, &[String]);
+    /// The entry made to name `name` alone.
+    fn name_one(&mut self, name: String);
+}
+
+/// [`NamedEntry`] for a table entry type with the one-name field `$one` and the list `$many`.
+macro_rules! named_entry {
+    ($t:ty, $one:ident, $many:ident) => {
+        impl $crate::config::plant::NamedEntry for $t {
+            fn names(&self) -> (&str, &[String]) {
+                (self.$one.as_str(), self.$many.as_slice())
+            }
+            fn name_one(&mut self, name: String) {
+                self.$one = name;
+                self.$many.clear();
+            }
+        }
+    };
+}
+pub(crate) use named_entry;
+
+named_entry!(BodyPerturbation, body, bodies);
+named_entry!(JointPerturbation, joint, joints);
+
+/// The `bodies` and `joints` arrays of `table` expanded by [`expand_names`], bodies first.
+pub fn expand_tables<B: NamedEntry, J: NamedEntry>(
+    table: &str,
+    (b, j): (&[B], &[J]),
+    bodies: &Names,
+    joints: &Names,
+) -> Result<(Vec<B>, Vec<J>)> {
+    let b = expand_names(
+        &format!("{table}.bodies"),
+        ("body", "bodies"),
+        b,
+        B::names,
+        B::name_one,
+        bodies,
+    )?;
+    let j = expand_names(
+        &format!("{table}.joints"),
+        ("joint", "joints"),
+        j,
+        J::names,
+        J::name_one,
+        joints,
+    )?;
+    Ok((b, j))
 }
 
 /// A payload rigidly fixed to a body (by default the last one, the tip link).

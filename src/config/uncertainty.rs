@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::plant::{expand_names, Names};
+use super::plant::{expand_tables, named_entry, Names};
 use crate::util::error::Result;
 
 /// Reads an optional `[lo, hi]`: exactly two numbers.
@@ -118,28 +118,11 @@ impl UncertaintyConfig {
     /// covered twice refused, as in `[[plant.perturbation.bodies]]`).
     pub fn expanded(&self, bodies: &Names, joints: &Names) -> Result<Self> {
         let mut out = self.clone();
-        out.bodies = expand_names(
-            "uncertainty.bodies",
-            ("body", "bodies"),
-            &self.bodies,
-            |b| (b.body.as_str(), b.bodies.as_slice()),
-            |b, n| {
-                b.body = n;
-                b.bodies.clear();
-            },
-            bodies,
-        )?;
-        out.joints = expand_names(
-            "uncertainty.joints",
-            ("joint", "joints"),
-            &self.joints,
-            |j| (j.joint.as_str(), j.joints.as_slice()),
-            |j, n| {
-                j.joint = n;
-                j.joints.clear();
-            },
-            joints,
-        )?;
+        (out.bodies, out.joints) =
+            expand_tables("uncertainty", (&self.bodies, &self.joints), bodies, joints)?;
         Ok(out)
     }
 }
+
+named_entry!(BodyUncertainty, body, bodies);
+named_entry!(JointUncertainty, joint, joints);
