@@ -43,10 +43,7 @@ pub enum Error {
     Config(String),
 
     #[error("simulation diverged at t = {time:.4} s: {reason}")]
-    Diverged {
-        time: f64,
-        reason: DivergenceReason,
-    },
+    Diverged { time: f64, reason: DivergenceReason },
 
     #[error("{0}")]
     Usage(String),
