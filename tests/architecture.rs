@@ -380,9 +380,7 @@ fn lines_without_tests(text: &str) -> usize {
 
 /// The files still over 500 lines, each with the length it may not exceed: the list only
 /// shrinks (split a file, then drop its row); no other file may grow past 500.
-const STILL_LONG: [(&str, usize); 9] = [
-    ("scenario/mod.rs", 918),
-    ("pipeline/study.rs", 851),
+const STILL_LONG: [(&str, usize); 7] = [
     ("pipeline/model.rs", 624),
     ("dynamics/urdf.rs", 619),
     ("control/external.rs", 616),
