@@ -406,3 +406,174 @@ fn no_source_file_is_longer_than_500_lines() {
         );
     }
 }
+
+/// The string literals of a Rust source text, each with its line: comments, char literals
+/// and lifetimes skipped, escapes kept as written, raw strings (`r#"..."#`) read whole.
+fn string_literals(text: &str) -> Vec<(usize, String)> {
+    let c: Vec<char> = text.chars().collect();
+    let mut out = Vec::new();
+    let (mut i, mut line) = (0, 1);
+    while i < c.len() {
+        match c[i] {
+            '\n' => line += 1,
+            '/' if c.get(i + 1) == Some(&'/') => {
+                while i < c.len() && c[i] != '\n' {
+                    i += 1;
+                }
+                continue;
+            }
+            '/' if c.get(i + 1) == Some(&'*') => {
+                while i + 1 < c.len() && !(c[i] == '*' && c[i + 1] == '/') {
+                    line += usize::from(c[i] == '\n');
+                    i += 1;
+                }
+                i += 2;
+                continue;
+            }
+            '\'' if c.get(i + 1) == Some(&'\\') => {
+                i += 2;
+                while i < c.len() && c[i] != '\'' {
+                    i += 1;
+                }
+            }
+            '\'' if c.get(i + 2) == Some(&'\'') => i += 2,
+            'r' if (c.get(i + 1) == Some(&'"') || c.get(i + 1) == Some(&'#'))
+                && (i == 0 || !(c[i - 1].is_alphanumeric() || c[i - 1] == '_')) =>
+            {
+                let mut j = i + 1;
+                let mut hashes = 0;
+                while c.get(j) == Some(&'#') {
+                    hashes += 1;
+                    j += 1;
+                }
+                if c.get(j) == Some(&'"') {
+                    let close: String = std::iter::once('"')
+                        .chain(std::iter::repeat_n('#', hashes))
+                        .collect();
+                    let rest: String = c[j + 1..].iter().collect();
+                    let end = rest.find(&close).unwrap_or(rest.len());
+                    let body = rest[..end].to_string();
+                    let start = line;
+                    line += body.matches('\n').count();
+                    i = j + 1 + body.chars().count() + close.chars().count();
+                    out.push((start, body));
+                    continue;
+                }
+            }
+            '"' => {
+                let start = line;
+                let mut body = String::new();
+                i += 1;
+                while i < c.len() && c[i] != '"' {
+                    if c[i] == '\\' && i + 1 < c.len() {
+                        body.push(c[i]);
+                        i += 1;
+                    }
+                    line += usize::from(c[i] == '\n');
+                    body.push(c[i]);
+                    i += 1;
+                }
+                out.push((start, body));
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    out
+}
+
+/// Whether a text holds a command-line flag: `--` and a lowercase letter.
+fn names_a_flag(s: &str) -> Option<String> {
+    let b = s.as_bytes();
+    (0..b.len().saturating_sub(2))
+        .find(|&k| b[k] == b'-' && b[k + 1] == b'-' && b[k + 2].is_ascii_lowercase())
+        .map(|k| {
+            s[k..]
+                .chars()
+                .take_while(|ch| *ch == '-' || ch.is_ascii_alphanumeric())
+                .collect()
+        })
+}
+
+/// Literals under `src/` (the binary aside) that may hold `--x` although it is no message:
+/// (file, the flag, why).
+const FLAG_TEXT_ALLOWED: [(&str, &str, &str); 7] = [
+    (
+        "pipeline/bench.rs",
+        "--no-video",
+        "the benchmark runs the binary as a child process: its arguments",
+    ),
+    ("pipeline/bench.rs", "--force", "ditto"),
+    ("pipeline/bench.rs", "--out", "ditto"),
+    ("pipeline/bench.rs", "--scenarios", "ditto"),
+    (
+        "pipeline/heldout.rs",
+        "--out",
+        "a whole command line of the tool (`cobot-track run THIS_FILE --out DIR`) in the header \
+         of a written scenario file: the program's usage, part of the reproduction's outputs",
+    ),
+    (
+        "pipeline/reproduce.rs",
+        "--out",
+        "a whole command line (`cobot-track study --out DIR`) in the reproduction's report",
+    ),
+    (
+        "present/tables.rs",
+        "--out",
+        "a whole command line (`cobot-track study --out DIR`) in the report's tables",
+    ),
+];
+
+/// The text of a file before its first `#[cfg(test)]` module (tests may name flags).
+fn without_test_modules(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().collect();
+    let end = (0..lines.len())
+        .find(|&i| {
+            let next = lines.get(i + 1).map(|l| l.trim_start()).unwrap_or("");
+            lines[i].trim_start() == "#[cfg(test)]"
+                && (next.starts_with("mod ") || next.starts_with("pub(crate) mod "))
+        })
+        .unwrap_or(lines.len());
+    lines[..end].join("\n")
+}
+
+#[test]
+fn library_messages_name_no_command_line_flag() {
+    let mut found = Vec::new();
+    for f in rust_files(&src()) {
+        let name = f.strip_prefix(src()).unwrap().display().to_string();
+        if name.starts_with("bin/") || name.ends_with("tests.rs") || name.contains("/tests/") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&f).unwrap();
+        let code = without_test_modules(&text);
+        for (line, lit) in string_literals(&code) {
+            if let Some(flag) = names_a_flag(&lit) {
+                if !FLAG_TEXT_ALLOWED
+                    .iter()
+                    .any(|(p, fl, _)| *p == name && *fl == flag)
+                {
+                    found.push(format!("{name}:{line}: {flag} in \"{lit}\""));
+                }
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "library strings name command-line flags (name the option with util::opt::Opt; the \
+         binary spells it): {found:#?}"
+    );
+    // The reading works: a flag in a string is found, one in a comment or a char is not.
+    let sample =
+        "// pass --force\nlet c = '\"'; let s = \"pass --force\"; let r = r#\"a --resume\"#;";
+    let lits: Vec<String> = string_literals(sample)
+        .into_iter()
+        .map(|(_, s)| s)
+        .collect();
+    assert_eq!(lits, ["pass --force", "a --resume"]);
+    assert_eq!(
+        names_a_flag("x --joint-map y").as_deref(),
+        Some("--joint-map")
+    );
+    assert_eq!(names_a_flag("a -- b --{} --1"), None);
+}

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::util::error::{Error, Result};
+use crate::util::opt::Opt;
 
 /// Distribution of a swept parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -58,7 +59,12 @@ pub struct Shard {
 impl Shard {
     /// Parses `I/K`.
     pub fn parse(s: &str) -> Result<Self> {
-        let bad = || Error::Config(format!("--shard {s}: expected I/K with 0 <= I < K"));
+        let bad = || {
+            Error::Config(format!(
+                "{opt_shard} {s}: expected I/K with 0 <= I < K",
+                opt_shard = Opt::Shard
+            ))
+        };
         let (a, b) = s.split_once('/').ok_or_else(bad)?;
         let (index, count): (usize, usize) = (
             a.trim().parse().map_err(|_| bad())?,

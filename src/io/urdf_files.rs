@@ -15,6 +15,7 @@ use quick_xml::events::Event;
 use quick_xml::Reader;
 
 use crate::util::error::{Error, Result};
+use crate::util::opt::Opt;
 
 pub use crate::config::load::{LoadOptions, NoticeSink};
 
@@ -124,7 +125,10 @@ fn drop_notices(path: &Path, dropped: &[(Dropped, String)], roots: &[PathBuf]) -
 /// The package folders searched, or what to give when there were none.
 fn searched(roots: &[PathBuf]) -> String {
     if roots.is_empty() {
-        return "; no package folders given (give --package-path or set ROS_PACKAGE_PATH)".into();
+        return format!(
+            "; no package folders given (give {} or set ROS_PACKAGE_PATH)",
+            Opt::PackagePath
+        );
     }
     let mut list: Vec<String> = roots
         .iter()
@@ -395,6 +399,7 @@ mod tests {
         let dir = tmp.path().join("urdf");
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("r.urdf");
+        crate::util::opt::spell_as_flags_in_tests();
         // Without search folders both package meshes drop their elements.
         let p = prepare_urdf(&path, URDF, &LoadOptions::default()).unwrap();
         assert!(!p.text.contains("package://"), "{}", p.text);

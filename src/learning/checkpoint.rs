@@ -13,6 +13,7 @@ use crate::util::fsguard::MAX_ITERATIONS;
 use crate::util::validate::show;
 
 use super::Learner;
+use crate::util::opt::Opt;
 
 /// JSON has no infinities or NaN; a checkpoint must carry them exactly (an iteration that
 /// diverged before any finite cost scores infinity). Non-finite values travel as strings.
@@ -121,16 +122,18 @@ impl Learner {
             .or_else(|| cp.state.search.as_ref().map(|s| s.scheme()));
         if let Some(t) = theirs.filter(|t| *t != self.scheme) {
             return Err(Error::Config(format!(
-                "the checkpoint was written by scheme = \"{}\", and the scenario now uses \"{}\": another tuner's state cannot be continued (pass --force to start over)",
+                "the checkpoint was written by scheme = \"{}\", and the scenario now uses \"{}\": another tuner's state cannot be continued (pass {opt_force} to start over)",
                 t.name(),
-                self.scheme.name()
+                self.scheme.name(),
+                opt_force = Opt::Force
             )));
         }
         if let Some(old) = &cp.settings {
             let now = self.cost_settings();
             let change = |k: &str, a: String, b: String| {
                 Err(Error::Config(format!(
-                    "the checkpoint was learned with learning.{k} = {a}, the scenario now has {b}: its costs are of another objective (pass --force to start over)"
+                    "the checkpoint was learned with learning.{k} = {a}, the scenario now has {b}: its costs are of another objective (pass {opt_force} to start over)",
+                    opt_force = Opt::Force
                 )))
             };
             if old.effort_weight.to_bits() != now.effort_weight.to_bits() {
@@ -149,8 +152,9 @@ impl Learner {
         }
         if cp.fingerprint != self.fingerprint {
             return Err(Error::Config(format!(
-                "the checkpoint does not match the scenario: {} (pass --force to start over)",
-                describe_change(&cp.inputs, &self.inputs)
+                "the checkpoint does not match the scenario: {} (pass {opt_force} to start over)",
+                describe_change(&cp.inputs, &self.inputs),
+                opt_force = Opt::Force
             )));
         }
         self.check_checkpoint(&cp)?;

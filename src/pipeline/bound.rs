@@ -21,6 +21,7 @@ use crate::scenario::{ControllerRun, Scenario};
 use crate::sim::uncertainty::missing_uncertainty;
 use crate::sim::Plant;
 use crate::util::error::{Context, Error, Result};
+use crate::util::opt::Opt;
 use crate::util::output::Staging;
 
 /// The kappa values of the sweep when none are given.
@@ -34,15 +35,17 @@ pub const INERTIA_SAMPLES: usize = 4096;
 pub fn check_kappas(kappas: &[f64]) -> Result<()> {
     if kappas.is_empty() || kappas.len() > MAX_KAPPAS {
         return Err(Error::Config(format!(
-            "--kappa: {} values; give 1 to {MAX_KAPPAS}",
-            kappas.len()
+            "{opt_kappa}: {} values; give 1 to {MAX_KAPPAS}",
+            kappas.len(),
+            opt_kappa = Opt::Kappa
         )));
     }
     for (i, k) in kappas.iter().enumerate() {
         if !(k.is_finite() && *k > 0.0) {
             return Err(Error::Config(format!(
-                "--kappa: value {} = {k}: kappa must be finite and > 0",
-                i + 1
+                "{opt_kappa}: value {} = {k}: kappa must be finite and > 0",
+                i + 1,
+                opt_kappa = Opt::Kappa
             )));
         }
     }

@@ -14,6 +14,7 @@ use crate::study::golden::{
 };
 use crate::util::error::{Context, Error, Result};
 use crate::util::fsguard::{self, MAX_SMALL_STATE_BYTES};
+use crate::util::opt::Opt;
 
 /// Options of a check.
 #[derive(Debug, Clone, Default)]
@@ -53,8 +54,9 @@ pub fn read_golden(path: &Path, scenario: &str) -> Result<serde_json::Value> {
         .map_err(Error::from)
         .with_context(|| {
             format!(
-                "reading golden file {} (create it with --update)",
-                path.display()
+                "reading golden file {} (create it with {opt_update})",
+                path.display(),
+                opt_update = Opt::Update
             )
         })?;
     let doc: serde_json::Value = serde_json::from_str(&text)
@@ -73,8 +75,9 @@ fn check_replace(path: &Path, force: bool, what: &str, ours: impl Fn(&str) -> bo
     let text = fsguard::read_input_text(path, what, MAX_SMALL_STATE_BYTES).unwrap_or_default();
     if !ours(&text) {
         bail!(
-            "{} exists and is not a {what} the tool wrote (pass --force to replace it)",
-            path.display()
+            "{} exists and is not a {what} the tool wrote (pass {opt_force} to replace it)",
+            path.display(),
+            opt_force = Opt::Force
         );
     }
     Ok(())

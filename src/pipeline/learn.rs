@@ -12,6 +12,7 @@ use crate::present::figures::{self, Figure};
 use crate::scenario::Scenario;
 use crate::util::error::{Context, Result};
 use crate::util::fsguard::{self, MAX_ITERATIONS};
+use crate::util::opt::Opt;
 use crate::util::output::Staging;
 
 /// Options of a learning run.
@@ -27,9 +28,12 @@ pub struct LearnOptions {
 fn check_iterations(opts: &LearnOptions) -> Result<()> {
     if let Some(n) = opts.iterations {
         if n == 0 {
-            bail!("--iterations 0: at least one iteration is needed");
+            bail!(
+                "{opt_iterations} 0: at least one iteration is needed",
+                opt_iterations = Opt::Iterations
+            );
         }
-        fsguard::cap_count("--iterations", n, MAX_ITERATIONS)?;
+        fsguard::cap_count(&Opt::Iterations.to_string(), n, MAX_ITERATIONS)?;
     }
     Ok(())
 }
@@ -75,9 +79,11 @@ pub fn learn_into_on(
     let total = opts.iterations.unwrap_or(learner.config().iterations);
     if total < learner.done() {
         bail!(
-            "--iterations {total}: the checkpoint {} is already at iteration {}; give at least that many, or leave out --resume to start over",
+            "{opt_iterations} {total}: the checkpoint {} is already at iteration {}; give at least that many, or leave out {opt_resume} to start over",
             checkpoint.display(),
-            learner.done()
+            learner.done(),
+            opt_iterations = Opt::Iterations,
+            opt_resume = Opt::Resume
         );
     }
     if opts.resume {
@@ -122,9 +128,10 @@ fn iterate(learner: &mut Learner, total: u64, checkpoint: Option<&Path>) -> Resu
                 Some(cp) => {
                     write_checkpoint(cp, &learner.checkpoint())?;
                     errln!(
-                        "interrupted at iteration {}; checkpoint written to {} (continue with --resume)",
+                        "interrupted at iteration {}; checkpoint written to {} (continue with {opt_resume})",
                         learner.done(),
-                        cp.display()
+                        cp.display(),
+                        opt_resume = Opt::Resume
                     );
                 }
                 None => errln!("interrupted at iteration {}", learner.done()),
@@ -202,8 +209,10 @@ pub fn resumable_output(
     fsguard::check_output_vs_inputs(&checkpoint, &refs(inputs))?;
     if checkpoint.exists() && !resume && !force {
         bail!(
-            "a checkpoint {} exists: pass --resume to continue it or --force to start over",
-            checkpoint.display()
+            "a checkpoint {} exists: pass {opt_resume} to continue it or {opt_force} to start over",
+            checkpoint.display(),
+            opt_resume = Opt::Resume,
+            opt_force = Opt::Force
         );
     }
     let staging = Staging::create(out, force, command, &refs(inputs))?;
@@ -267,19 +276,25 @@ pub struct ParetoPoint {
 fn check_rhos(rhos: &[f64]) -> Result<()> {
     if rhos.is_empty() || rhos.len() > MAX_PARETO_POINTS {
         bail!(
-            "--pareto: {} values; give 1 to {MAX_PARETO_POINTS}, comma-separated",
-            rhos.len()
+            "{opt_pareto}: {} values; give 1 to {MAX_PARETO_POINTS}, comma-separated",
+            rhos.len(),
+            opt_pareto = Opt::Pareto
         );
     }
     for (i, r) in rhos.iter().enumerate() {
         if !(r.is_finite() && *r >= 0.0) {
             bail!(
-                "--pareto, value {} = {r}: rho must be a finite number >= 0",
-                i + 1
+                "{opt_pareto}, value {} = {r}: rho must be a finite number >= 0",
+                i + 1,
+                opt_pareto = Opt::Pareto
             );
         }
         if rhos[..i].iter().any(|x| x.to_bits() == r.to_bits()) {
-            bail!("--pareto, value {} = {r}: given twice", i + 1);
+            bail!(
+                "{opt_pareto}, value {} = {r}: given twice",
+                i + 1,
+                opt_pareto = Opt::Pareto
+            );
         }
     }
     Ok(())
@@ -349,7 +364,10 @@ fn pareto_point(
     let g = learner.gains_file();
     let ev = learner.evaluate_parts(&g.final_gains)?;
     let (Some(tracking), Some(effort)) = (ev.tracking, ev.effort) else {
-        bail!("--pareto, rho = {rho}: the learned gains diverge without dither");
+        bail!(
+            "{opt_pareto}, rho = {rho}: the learned gains diverge without dither",
+            opt_pareto = Opt::Pareto
+        );
     };
     let inside = g
         .position
@@ -385,7 +403,11 @@ pub fn pareto(
     check_iterations(opts)?;
     check_rhos(rhos)?;
     if opts.resume {
-        bail!("--resume: a Pareto study is not resumable; run it again (with --force)");
+        bail!(
+            "{opt_resume}: a Pareto study is not resumable; run it again (with {opt_force})",
+            opt_resume = Opt::Resume,
+            opt_force = Opt::Force
+        );
     }
     let sc = super::run::load_scenario(scenario, load)?;
     let inputs = super::run::inputs_of(scenario, &sc);

@@ -11,6 +11,7 @@ use super::{refs, Outcome};
 use crate::present::figures::{self, colour, Figure, Panel, Series};
 use crate::study::margins::{margins, ControllerMargins, Grid};
 use crate::util::error::Result;
+use crate::util::opt::Opt;
 use crate::util::output::Staging;
 
 /// Options of `study margins`.
@@ -26,7 +27,11 @@ pub struct MarginsOptions {
 /// `cobot-track study margins`: runs the sweep and writes `out/margins/`.
 pub fn study_margins(out: &Path, opts: &MarginsOptions) -> Result<Outcome> {
     if let Some(t) = opts.threads {
-        crate::util::fsguard::cap_count("--threads", t as u64, crate::util::fsguard::MAX_THREADS)?;
+        crate::util::fsguard::cap_count(
+            &Opt::Threads.to_string(),
+            t as u64,
+            crate::util::fsguard::MAX_THREADS,
+        )?;
     }
     let inputs = vec![opts.scenarios.clone()];
     let staging = Staging::create(out, opts.force, "study margins", &refs(&inputs))?;

@@ -10,17 +10,18 @@ use crate::sim::render::{render_run, RenderOptions, RenderSummary};
 use crate::sim::Plant;
 use crate::util::error::{Context, Result};
 use crate::util::fsguard::{self, MAX_FPS, MAX_FRAMES, MAX_IMAGE_SIDE};
+use crate::util::opt::Opt;
 use crate::util::output::Staging;
 use crate::util::validate::show;
 
 /// Checks the frame rate and size of a render against their caps.
 pub fn render_options(fps: f64, width: u32, height: u32) -> Result<RenderOptions> {
-    fsguard::cap_positive_f64("--fps", fps, MAX_FPS)?;
-    for (flag, v) in [("--width", width), ("--height", height)] {
+    fsguard::cap_positive_f64(&Opt::Fps.to_string(), fps, MAX_FPS)?;
+    for (flag, v) in [(Opt::Width, width), (Opt::Height, height)] {
         if v == 0 {
             bail!("{flag} 0: a frame needs at least one pixel");
         }
-        fsguard::cap_count(flag, u64::from(v), MAX_IMAGE_SIDE)?;
+        fsguard::cap_count(&flag.to_string(), u64::from(v), MAX_IMAGE_SIDE)?;
     }
     Ok(RenderOptions { width, height, fps })
 }
@@ -38,26 +39,29 @@ pub fn render(
     let Some(k) = sc.controller_index(controller) else {
         let names: Vec<&str> = sc.controllers.iter().map(|(n, _)| n.as_str()).collect();
         bail!(
-            "--controller {}: the scenario has {}",
+            "{opt_controller} {}: the scenario has {}",
             fsguard::clip(controller, 60),
-            names.join(", ")
+            names.join(", "),
+            opt_controller = Opt::Controller
         );
     };
     // Frames between control steps would repeat the same logged state.
     let rate = 1.0 / sc.plant.control_period();
     if opts.fps > rate * (1.0 + 1e-9) {
         bail!(
-            "--fps {}: at most {} (the control rate, 1 / plant.control_period)",
+            "{opt_fps} {}: at most {} (the control rate, 1 / plant.control_period)",
             show(opts.fps),
-            show(rate)
+            show(rate),
+            opt_fps = Opt::Fps
         );
     }
     let frames = (sc.options.duration * opts.fps).floor() + 1.0;
     if frames > MAX_FRAMES as f64 {
         bail!(
-            "--fps {}: {} s would take {frames} frames; at most {MAX_FRAMES} (lower --fps)",
+            "{opt_fps} {}: {} s would take {frames} frames; at most {MAX_FRAMES} (lower {opt_fps})",
             show(opts.fps),
-            show(sc.options.duration)
+            show(sc.options.duration),
+            opt_fps = Opt::Fps
         );
     }
     let inputs = super::run::inputs_of(scenario, &sc);

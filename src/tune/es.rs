@@ -6,6 +6,7 @@ use super::checks::{check_common, check_vec, K};
 use super::schemes::{Kind, Sinusoid, Spsa};
 use super::{CostSignal, EsConfig, LearnScheme, Parametrization, Scheme};
 use super::{DitherReport, EsState, EsStep, SpsaReport, Tuner, TunerReport};
+use crate::util::opt::Opt;
 
 /// Extremum seeking over a flat gain vector.
 #[derive(Debug, Clone)]
@@ -142,9 +143,10 @@ impl ExtremumSeeking {
     pub fn restore(&mut self, s: EsState) -> Result<()> {
         if let Some(other) = &s.search {
             return Err(Error::Config(format!(
-                "the checkpoint was written by scheme = \"{}\", and this learning uses \"{}\": resume with the scheme it was started with, or pass --force to start over",
+                "the checkpoint was written by scheme = \"{}\", and this learning uses \"{}\": resume with the scheme it was started with, or pass {opt_force} to start over",
                 other.scheme().name(),
-                self.scheme_name().name()
+                self.scheme_name().name(),
+                opt_force = Opt::Force
             )));
         }
         if s.theta.len() != self.nominal.len() {

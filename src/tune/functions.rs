@@ -11,6 +11,7 @@ use super::bo::Bo;
 use super::cmaes::Cmaes;
 use crate::config::learning::LearnScheme;
 use crate::util::error::{Error, Result};
+use crate::util::opt::Opt;
 
 /// A test function.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -91,9 +92,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn run_function(r: &FunctionRun) -> Result<FunctionResult> {
     let n = r.dim;
     if n == 0 || n > 1000 || r.budget == 0 || r.seeds == 0 || r.seeds > 1000 {
-        return Err(Error::Config(
-            "--dim (1..=1000), --budget and --seeds (1..=1000) must be at least 1".into(),
-        ));
+        return Err(Error::Config(format!(
+            "{} (1..=1000), {} and {} (1..=1000) must be at least 1",
+            Opt::Dim,
+            Opt::Budget,
+            Opt::Seeds
+        )));
     }
     if !(r.lower < r.upper && r.lower <= r.x0 && r.x0 <= r.upper) {
         return Err(Error::Config(format!(
@@ -103,14 +107,17 @@ pub fn run_function(r: &FunctionRun) -> Result<FunctionResult> {
     }
     if !(r.sigma0.is_finite() && r.sigma0 > 0.0) {
         return Err(Error::Config(format!(
-            "--sigma0 = {}: must be a finite number > 0",
-            r.sigma0
+            "{opt_sigma0} = {}: must be a finite number > 0",
+            r.sigma0,
+            opt_sigma0 = Opt::Sigma0
         )));
     }
     if r.population.is_some_and(|p| p < 2) || r.initial == 0 {
-        return Err(Error::Config(
-            "--population must be at least 2 and --initial at least 1".into(),
-        ));
+        return Err(Error::Config(format!(
+            "{} must be at least 2 and {} at least 1",
+            Opt::Population,
+            Opt::Initial
+        )));
     }
     let (lo, hi, x0) = (vec![r.lower; n], vec![r.upper; n], vec![r.x0; n]);
     let mut evals = Vec::new();
@@ -149,8 +156,9 @@ pub fn run_function(r: &FunctionRun) -> Result<FunctionResult> {
             }
             other => {
                 return Err(Error::Config(format!(
-                    "--scheme {}: the function checks run cmaes or bo",
-                    other.name()
+                    "{opt_scheme} {}: the function checks run cmaes or bo",
+                    other.name(),
+                    opt_scheme = Opt::Scheme
                 )))
             }
         }

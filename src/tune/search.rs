@@ -15,6 +15,7 @@ use super::cmaes::{Cmaes, CmaesState};
 use super::{EsState, EsStep, Tuner, TunerReport};
 use crate::config::learning::{BoConfig, CmaesConfig, CostSignal, LearnScheme, Parametrization};
 use crate::util::error::{Error, Result};
+use crate::util::opt::Opt;
 
 /// The scheme-specific part of a checkpoint of CMA-ES or Bayesian optimisation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -331,9 +332,10 @@ impl Tuner for BoxSearch {
         let theirs = s.search.as_ref().map(SearchState::scheme);
         if theirs != Some(mine) {
             return Err(Error::Config(format!(
-                "the checkpoint was written by scheme = \"{}\", and this learning uses \"{}\": resume with the scheme it was started with, or pass --force to start over",
+                "the checkpoint was written by scheme = \"{}\", and this learning uses \"{}\": resume with the scheme it was started with, or pass {opt_force} to start over",
                 theirs.map_or("es\" or \"spsa", |t| t.name()),
-                mine.name()
+                mine.name(),
+                opt_force = Opt::Force
             )));
         }
         if s.theta.len() != self.nominal.len() {

@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 
 use crate::util::error::{Error, Result};
 use crate::util::fsguard::{self, StagingGuard};
+use crate::util::opt::Opt;
 
 /// A staging folder that becomes `target` on [`Staging::commit`].
 pub struct Staging {
@@ -118,8 +119,9 @@ fn check_existing(target: &Path, abs: &Path, force: bool) -> Result<()> {
     fsguard::may_replace_dir(target)?;
     if !force {
         return Err(Error::Usage(format!(
-            "output folder {} exists and is not empty (pass --force to replace it)",
-            target.display()
+            "output folder {} exists and is not empty (pass {opt_force} to replace it)",
+            target.display(),
+            opt_force = Opt::Force
         )));
     }
     Ok(())

@@ -233,6 +233,8 @@ fn bad_bound_inputs_are_refused_with_a_clear_message() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("\"derived\""), "{e}");
+    // The hint names the option as the command line spells it.
+    cobot_track::util::opt::spell_options_with(|o| format!("--{}", o.name().replace('_', "-")));
     for ks in [&[1.0, -2.0][..], &[], &[f64::NAN]] {
         let e = check_kappas(ks).unwrap_err().to_string();
         assert!(e.contains("--kappa"), "{e}");

@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 use cobot_track::util::fsguard;
+use cobot_track::util::opt::Opt;
 
 /// Most characters of an error line; longer ones are cut (the cut is marked).
 const MAX_MESSAGE: usize = 400;
@@ -54,6 +55,12 @@ pub(crate) fn usage_error(e: &clap::Error) -> ExitCode {
         fsguard::clip(first.trim_start_matches("error: "), MAX_MESSAGE)
     );
     ExitCode::from(2)
+}
+
+/// How the library's messages name an option on the command line: as its flag
+/// (`Opt::JointMap` -> `--joint-map`), so a hint says what to type.
+pub(crate) fn flag(o: Opt) -> String {
+    format!("--{}", o.name().replace('_', "-"))
 }
 
 /// Prints one `error:` line, its length capped.

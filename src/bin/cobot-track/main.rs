@@ -17,9 +17,11 @@ use cobot_track::pipeline::{self, Outcome};
 
 use args::Cli;
 use dispatch::dispatch;
-use errors::{listed, one_line_panics, print_error, usage_error};
+use errors::{flag, listed, one_line_panics, print_error, usage_error};
 
 fn main() -> ExitCode {
+    // The library's messages name options as the flags a user types.
+    cobot_track::util::opt::spell_options_with(flag);
     // Signals are answered from the start: during set-up and runs they remove the staging
     // and end the process; learning and sweep loops stop at a checkpoint.
     pipeline::install_interrupt_handler();

@@ -8,6 +8,7 @@ use crate::dynamics::{tree, Body, Dynamics, TreeModel};
 use crate::util::error::Result;
 
 use super::{max_abs_diff, State};
+use crate::util::opt::Opt;
 
 /// Relative tolerance below which two parameters or results count as equal.
 const SAME: f64 = 1e-9;
@@ -167,7 +168,7 @@ pub(super) fn breakdown(
             "masses, inertias or kinematics: with the plant's armature H still differs by {rest_h:.3e} \
              and the bias by {rest_bias:.3e}; bodies that differ: {}",
             if !whole {
-                "not compared on a reduced arm (--joints)".into()
+                format!("not compared on a reduced arm ({})", Opt::Joints)
             } else if names.is_empty() {
                 "none".into()
             } else {

@@ -15,6 +15,7 @@ use crate::scenario::pair_tables;
 use crate::sim::MujocoReference;
 use crate::util::error::{Context, Error, Result};
 use crate::util::fsguard;
+use crate::util::opt::Opt;
 use crate::util::validate::{vector, Kind, Sign};
 
 mod compare;
@@ -133,7 +134,7 @@ fn nominal(path: &Path, armature: &[f64], load: &LoadOptions) -> Result<(TreeMod
         .context("loading the nominal model")?;
     if !armature.is_empty() {
         vector(
-            "--armature",
+            &Opt::Armature.to_string(),
             armature,
             Some(file.chain.dof()),
             Sign::NonNegative,
@@ -194,7 +195,7 @@ fn paired_nominal(
     let chain = UrdfModel::from_tree_bodies(&full.name, bodies);
     if !armature.is_empty() {
         vector(
-            "--armature",
+            &Opt::Armature.to_string(),
             armature,
             Some(chain.dof()),
             Sign::NonNegative,
@@ -217,14 +218,21 @@ pub fn arm_flags(joints: &[String], pairs: &[String]) -> Result<ArmConfig> {
     };
     for pair in pairs {
         let Some((n, p)) = pair.split_once('=') else {
-            bail!("--joint-map {pair}: give NOMINAL=PLANT pairs");
+            bail!(
+                "{opt_joint_map} {pair}: give NOMINAL=PLANT pairs",
+                opt_joint_map = Opt::JointMap
+            );
         };
         if arm
             .joint_map
             .insert(n.trim().into(), p.trim().into())
             .is_some()
         {
-            bail!("--joint-map: nominal joint '{}' is given twice", n.trim());
+            bail!(
+                "{opt_joint_map}: nominal joint '{}' is given twice",
+                n.trim(),
+                opt_joint_map = Opt::JointMap
+            );
         }
     }
     Ok(arm)
@@ -289,7 +297,14 @@ pub fn model_states(
     load: &LoadOptions,
 ) -> Result<serde_json::Value> {
     if !arm.is_empty() {
-        bail!("--joints and --joint-map need the MuJoCo side (--plant FILE or --mujoco), which --states does not take");
+        bail!(
+            "{} and {} need the MuJoCo side ({} FILE or {}), which {} does not take",
+            Opt::Joints,
+            Opt::JointMap,
+            Opt::Plant,
+            Opt::Mujoco,
+            Opt::States
+        );
     }
     let (m, _) = nominal(nominal_file, armature, load)?;
     let text = fsguard::read_input_text(file, "states file", fsguard::MAX_STATE_BYTES)?;
@@ -332,7 +347,13 @@ pub fn model(
 ) -> Result<serde_json::Value> {
     let Some(file) = mujoco else {
         if !arm.is_empty() {
-            bail!("--joints and --joint-map need the MuJoCo side (--plant FILE or --mujoco)");
+            bail!(
+                "{} and {} need the MuJoCo side ({} FILE or {})",
+                Opt::Joints,
+                Opt::JointMap,
+                Opt::Plant,
+                Opt::Mujoco
+            );
         }
         let (m, notices) = nominal(nominal_file, armature, load)?;
         let mut out = evaluate(&m, s)?;
@@ -401,8 +422,8 @@ pub fn model(
 fn flag_words(e: Error) -> Error {
     match e {
         Error::Config(m) => Error::Config(
-            m.replace("arm.joint_map", "--joint-map")
-                .replace("arm.joints", "--joints"),
+            m.replace("arm.joint_map", &Opt::JointMap.to_string())
+                .replace("arm.joints", &Opt::Joints.to_string()),
         ),
         other => other,
     }

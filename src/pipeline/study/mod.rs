@@ -25,6 +25,7 @@ use crate::config::learning::{LearnScheme, LearningConfig};
 use crate::config::scenario::ScenarioConfig;
 use crate::learning::Learner;
 use crate::util::error::{Context, Error, Result};
+use crate::util::opt::Opt;
 use crate::util::output::Staging;
 
 /// One benchmark problem: an arm and the scenario it learns on.
@@ -214,41 +215,62 @@ use runs::{load_arm, run_one, variant};
 use stats::{held_out, summarise};
 
 fn check_options(opts: &StudyOptions) -> Result<()> {
-    crate::util::fsguard::cap_count("--seeds", opts.seeds, 1000)?;
+    crate::util::fsguard::cap_count(&Opt::Seeds.to_string(), opts.seeds, 1000)?;
     crate::util::fsguard::cap_count(
-        "--budget",
+        &Opt::Budget.to_string(),
         opts.budget,
         crate::util::fsguard::MAX_ITERATIONS,
     )?;
-    crate::util::fsguard::cap_count("--held-out", opts.held_out, 10_000)?;
+    crate::util::fsguard::cap_count(&Opt::HeldOut.to_string(), opts.held_out, 10_000)?;
     if let Some(t) = opts.threads {
-        crate::util::fsguard::cap_count("--threads", t as u64, crate::util::fsguard::MAX_THREADS)?;
+        crate::util::fsguard::cap_count(
+            &Opt::Threads.to_string(),
+            t as u64,
+            crate::util::fsguard::MAX_THREADS,
+        )?;
         if t == 0 {
-            bail!("--threads 0: at least one worker thread");
+            bail!(
+                "{opt_threads} 0: at least one worker thread",
+                opt_threads = Opt::Threads
+            );
         }
     }
     if opts.seeds == 0 || opts.budget == 0 || opts.held_out == 0 {
-        bail!("--seeds, --budget and --held-out must be at least 1");
+        bail!(
+            "{opt_seeds}, {opt_budget} and {opt_held_out} must be at least 1",
+            opt_seeds = Opt::Seeds,
+            opt_budget = Opt::Budget,
+            opt_held_out = Opt::HeldOut
+        );
     }
     if opts.schemes.is_empty() {
-        bail!("--schemes: name at least one of es, spsa, cmaes, bo");
+        bail!(
+            "{opt_schemes}: name at least one of es, spsa, cmaes, bo",
+            opt_schemes = Opt::Schemes
+        );
     }
     if let Some(s) = (1..opts.schemes.len()).find(|&i| opts.schemes[..i].contains(&opts.schemes[i]))
     {
-        bail!("--schemes: {} is named twice", opts.schemes[s].name());
+        bail!(
+            "{opt_schemes}: {} is named twice",
+            opts.schemes[s].name(),
+            opt_schemes = Opt::Schemes
+        );
     }
     if let Some(i) = (1..opts.arms.len()).find(|&i| opts.arms[..i].contains(&opts.arms[i])) {
         bail!(
-            "--arms: {} is named twice",
-            crate::util::fsguard::clip(&opts.arms[i], 40)
+            "{opt_arms}: {} is named twice",
+            crate::util::fsguard::clip(&opts.arms[i], 40),
+            opt_arms = Opt::Arms
         );
     }
     for a in &opts.arms {
         if !PROBLEMS.iter().any(|p| p.arm == a) {
             bail!(
-                "--arms: unknown arm '{}': must be one of {}",
+                "{opt_arms}: unknown arm '{}': must be one of {}",
                 crate::util::fsguard::clip(a, 40),
-                PROBLEMS.map(|p| p.arm).join(", ")
+                PROBLEMS.map(|p| p.arm).join(", "),
+                opt_arms = Opt::Arms
             );
         }
     }
@@ -321,10 +343,11 @@ pub fn study_tuners(out: &Path, opts: &StudyOptions, load: &LoadOptions) -> Resu
             cfg.learning = Some(variant(a, s, 1, opts.budget)?);
             Learner::new(cfg.build(&a.dir)?).with_context(|| {
                 format!(
-                    "{} with scheme {} and --budget {}",
+                    "{} with scheme {} and {opt_budget} {}",
                     a.problem.arm,
                     s.name(),
-                    opts.budget
+                    opts.budget,
+                    opt_budget = Opt::Budget
                 )
             })?;
         }

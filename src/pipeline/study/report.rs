@@ -10,6 +10,7 @@ use crate::util::output::Staging;
 use plotters::style::RGBColor;
 
 use super::Row;
+use crate::util::opt::Opt;
 
 pub(super) fn write_results(staging: &Staging, rows: &[Row]) -> Result<()> {
     staging.write("tuners.json", serde_json::to_string_pretty(rows)? + "\n")?;
@@ -62,7 +63,7 @@ pub fn render_from(files: &[PathBuf], out: &Path, force: bool) -> Result<Outcome
         }
     }
     if rows.is_empty() {
-        bail!("--from: the files hold no rows");
+        bail!("{opt_from}: the files hold no rows", opt_from = Opt::From);
     }
     let staging = Staging::create(out, force, "study tuners", &refs(files))?;
     write_results(&staging, &rows)?;

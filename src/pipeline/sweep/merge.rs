@@ -10,6 +10,7 @@ use crate::present::tables;
 use crate::sweep::{self as mc, RowsSpec, SampleRow};
 use crate::util::error::{Context, Error, Result};
 use crate::util::fsguard::{self, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES};
+use crate::util::opt::Opt;
 use crate::util::output::Staging;
 
 use super::{write_sweep, SweepMeta};
@@ -85,9 +86,10 @@ pub fn merge(shards: &[PathBuf], out: &Path, force: bool) -> Result<PathBuf> {
                 }
                 bail!(
                     "{} belongs to another sweep than {} ({why}): rerun the stale shards \
-                     (sweep --keep-current recomputes them)",
+                     (sweep {opt_keep_current} recomputes them)",
                     d.display(),
-                    shards[0].display()
+                    shards[0].display(),
+                    opt_keep_current = Opt::KeepCurrent
                 );
             }
         }

@@ -28,6 +28,7 @@ use crate::util::error::{Context, Error, Result};
 use crate::util::fsguard::{
     self, MAX_SAMPLES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES, MAX_THREADS,
 };
+use crate::util::opt::Opt;
 use crate::util::output::{write_atomic, Staging};
 
 mod merge;
@@ -235,12 +236,15 @@ struct Plan {
 
 fn plan(scenario: &Path, opts: &SweepOptions, load: &LoadOptions) -> Result<Plan> {
     if let Some(t) = opts.threads {
-        fsguard::cap_count("--threads", t as u64, MAX_THREADS)?;
+        fsguard::cap_count(&Opt::Threads.to_string(), t as u64, MAX_THREADS)?;
     }
     if opts.samples == 0 {
-        bail!("--samples 0: at least one sample is needed");
+        bail!(
+            "{opt_samples} 0: at least one sample is needed",
+            opt_samples = Opt::Samples
+        );
     }
-    fsguard::cap_count("--samples", opts.samples as u64, MAX_SAMPLES)?;
+    fsguard::cap_count(&Opt::Samples.to_string(), opts.samples as u64, MAX_SAMPLES)?;
     let (cfg, dir) = super::run::load_config(scenario, load).context("loading the scenario")?;
     let sw = cfg
         .sweep
@@ -258,8 +262,10 @@ fn plan(scenario: &Path, opts: &SweepOptions, load: &LoadOptions) -> Result<Plan
         .div_ceil(shard.count);
     if per_shard > MAX_SAMPLES_PER_RUN {
         bail!(
-            "--samples {}: this run would do {per_shard} samples; at most {MAX_SAMPLES_PER_RUN} per run (split the sweep with --shard I/K)",
-            opts.samples
+            "{opt_samples} {}: this run would do {per_shard} samples; at most {MAX_SAMPLES_PER_RUN} per run (split the sweep with {opt_shard} I/K)",
+            opts.samples,
+            opt_samples = Opt::Samples,
+            opt_shard = Opt::Shard
         );
     }
     let prints = input_prints(&cfg, &dir)?;
@@ -297,8 +303,9 @@ fn resume_rows(checkpoint: &Path, p: &Plan) -> Result<Vec<SampleRow>> {
     let why = cp.meta.differences(meta);
     if !why.is_empty() {
         bail!(
-            "the checkpoint {} belongs to another sweep: {why} (pass --force to start over)",
-            checkpoint.display()
+            "the checkpoint {} belongs to another sweep: {why} (pass {opt_force} to start over)",
+            checkpoint.display(),
+            opt_force = Opt::Force
         );
     }
     let spec = RowsSpec {
@@ -371,8 +378,9 @@ pub fn sweep(
             fsguard::seal(serde_json::to_value(&cp)?).as_bytes(),
         )?;
         errln!(
-            "interrupted; checkpoint written to {} (continue with --resume)",
-            checkpoint.display()
+            "interrupted; checkpoint written to {} (continue with {opt_resume})",
+            checkpoint.display(),
+            opt_resume = Opt::Resume
         );
         return Ok(Outcome::Interrupted);
     }

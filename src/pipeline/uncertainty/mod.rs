@@ -23,6 +23,7 @@ use crate::control::{DerivedInputs, FeedbackGains};
 use crate::scenario::Scenario;
 use crate::sim::Plant;
 use crate::util::error::{Context, Error, Result};
+use crate::util::opt::Opt;
 use crate::util::output::Staging;
 
 mod plants;
@@ -377,7 +378,8 @@ pub fn uncertainty_study_with(
 pub fn check_plants(plants: usize) -> Result<()> {
     if plants == 0 || plants > MAX_PLANTS {
         return Err(Error::Config(format!(
-            "--plants {plants}: give 1 to {MAX_PLANTS} plants per set"
+            "{opt_plants} {plants}: give 1 to {MAX_PLANTS} plants per set",
+            opt_plants = Opt::Plants
         )));
     }
     Ok(())
@@ -395,7 +397,11 @@ pub fn study_uncertainty(
 ) -> Result<Outcome> {
     check_plants(plants)?;
     if let Some(t) = threads {
-        crate::util::fsguard::cap_count("--threads", t as u64, crate::util::fsguard::MAX_THREADS)?;
+        crate::util::fsguard::cap_count(
+            &Opt::Threads.to_string(),
+            t as u64,
+            crate::util::fsguard::MAX_THREADS,
+        )?;
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use super::{clip, read_input, GuardError, MAX_STATE_BYTES};
+use crate::util::opt::Opt;
 
 /// 64-bit FNV-1a, a simple stable hash for fingerprints (not for security).
 #[derive(Debug, Clone, Copy)]
@@ -79,7 +80,7 @@ pub fn seal(v: serde_json::Value) -> String {
 /// hash (an older version's file, or one not written by the tool) or was edited after the
 /// tool wrote it. Layout alone (re-indenting) is not an edit.
 pub fn unseal(path: &Path, text: &str, what: &str) -> Result<serde_json::Value, String> {
-    let start_over = "pass --force to start over";
+    let start_over = format!("pass {} to start over", Opt::Force);
     let mut v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
         format!(
             "{}: not a {what}: {}",
@@ -143,6 +144,7 @@ mod seal_tests {
             ),
             "{e}"
         );
+        crate::util::opt::spell_as_flags_in_tests();
         let e = unseal(p, &serde_json::to_string(&v).unwrap(), "sweep checkpoint").unwrap_err();
         assert!(
             e.contains("has no integrity hash") && e.contains("--force"),

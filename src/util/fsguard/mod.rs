@@ -31,6 +31,7 @@ mod staging;
 #[cfg(test)]
 mod tests;
 
+use crate::util::opt::Opt;
 use std::path::{Path, PathBuf};
 
 pub use atomic::write_file_atomic;
@@ -103,7 +104,7 @@ pub enum GuardError {
         relation: Relation,
     },
 
-    #[error("{} exists (pass --force to replace it)", path.display())]
+    #[error("{} exists (pass {} to replace it)", path.display(), Opt::Force)]
     Exists { path: PathBuf },
 
     #[error("{} exists and is not {expected}", path.display())]
@@ -115,7 +116,7 @@ pub enum GuardError {
     #[error("output folder {} was not written by cobot-track: {reason}; remove it or choose another folder", path.display())]
     NotOurs { path: PathBuf, reason: String },
 
-    #[error("output folder {} was written by cobot-track but holds work of yours: {reason}; it is not replaced, even with --force: move those files away or choose another folder", path.display())]
+    #[error("output folder {} was written by cobot-track but holds work of yours: {reason}; it is not replaced, even with {}: move those files away or choose another folder", path.display(), Opt::Force)]
     UserEdits { path: PathBuf, reason: String },
 
     #[error("output folder {} was written by an older cobot-track whose manifest has no content hashes, so edits to its files cannot be ruled out: move it away or delete it yourself, then run again", path.display())]

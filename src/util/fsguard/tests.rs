@@ -207,6 +207,7 @@ fn single_files_are_atomic_and_never_replace_inputs() {
     let out = d.path().join("inv.json");
     write_file_atomic(&out, b"1", false, &inputs).unwrap();
     assert_eq!(std::fs::read(&out).unwrap(), b"1");
+    crate::util::opt::spell_as_flags_in_tests();
     let e = write_file_atomic(&out, b"2", false, &inputs).unwrap_err();
     assert!(matches!(e, GuardError::Exists { .. }), "{e}");
     assert!(e.to_string().contains("--force"));
