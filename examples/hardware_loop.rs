@@ -33,7 +33,7 @@ fn run() -> Result<(), cobot_track::Error> {
         .nth(1)
         .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/models/two_link.urdf").into());
     let file = UrdfModel::from_urdf_file(Path::new(&urdf))?;
-    let nominal: Arc<dyn Dynamics> = Arc::new(TreeModel::from_urdf_model(&file, &[])?);
+    let nominal = Arc::new(Nominal::Tree(TreeModel::from_urdf_model(&file, &[])?));
     let n = nominal.dof();
 
     // The reference: a sine on every joint; the cost weights of the iteration cost.
@@ -115,14 +115,14 @@ fn run_episode(
 /// A stand-in for the real arm: `scale` times the nominal inertia and bias, semi-implicit
 /// Euler at the control period.
 struct StandInArm {
-    model: Arc<dyn Dynamics>,
+    model: Arc<Nominal>,
     scale: f64,
     q: DVector<f64>,
     qd: DVector<f64>,
 }
 
 impl StandInArm {
-    fn new(model: Arc<dyn Dynamics>, scale: f64) -> Self {
+    fn new(model: Arc<Nominal>, scale: f64) -> Self {
         let n = model.dof();
         StandInArm {
             model,

@@ -110,7 +110,9 @@ pub mod prelude {
     pub use crate::control::{
         ComputedTorque, Controller, Pd, Pdr, RobustBound, Sample, UncertaintyBound,
     };
-    pub use crate::dynamics::{Dynamics, TreeData, TreeModel, TwoLink, UrdfModel};
+    pub use crate::dynamics::{
+        Dynamics, Nominal, NominalData, TreeData, TreeModel, TwoLink, UrdfModel,
+    };
     pub use crate::reference::{Sines, Step, Trajectory, Waypoints};
     /// The nominal model of a compiled MJCF file (MuJoCo reads it).
     #[cfg(feature = "mujoco")]

@@ -2,7 +2,7 @@
 
 use std::sync::{Arc, Mutex};
 
-use cobot_track::dynamics::{Dynamics, ModelTorqueArgs, Workspace};
+use cobot_track::dynamics::{Dynamics, ModelTorqueArgs, Nominal, NominalData};
 use nalgebra::{DMatrix, DVector};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -56,13 +56,13 @@ pub fn array2<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64
 /// numpy in, numpy out. Every vector has one entry per joint, in the order of `joints`.
 #[pyclass(module = "cobot_track", name = "Model", frozen)]
 pub struct Model {
-    pub dynamics: Arc<dyn Dynamics>,
-    ws: Mutex<Workspace>,
+    pub dynamics: Arc<Nominal>,
+    ws: Mutex<NominalData>,
 }
 
 impl Model {
-    pub fn new(dynamics: Arc<dyn Dynamics>) -> Self {
-        let ws = Mutex::new(dynamics.workspace());
+    pub fn new(dynamics: Arc<Nominal>) -> Self {
+        let ws = Mutex::new(dynamics.make_data());
         Model { dynamics, ws }
     }
 
@@ -88,8 +88,8 @@ impl Model {
     /// The nominal viscous damping D, its diagonal (N,) [N m s/rad or N s/m].
     #[getter]
     fn damping<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let d = self.dynamics.damping();
-        let v: Vec<f64> = (0..d.nrows()).map(|i| d[(i, i)]).collect();
+        let mut v = vec![0.0; self.dynamics.dof()];
+        self.dynamics.damping_into(&mut v);
         array1(py, &v)
     }
 

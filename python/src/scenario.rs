@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use cobot_track::config::scenario::ScenarioConfig;
+use cobot_track::dynamics::Dynamics as _;
 use cobot_track::learning::Learner;
 use cobot_track::util::output::Staging;
 use cobot_track::sim::inventory::inventory;

@@ -18,14 +18,14 @@ use rand::Rng;
 use super::laws::UncertaintyBound;
 use super::FeedbackGains;
 use crate::config::controller::DerivedRecord;
-use crate::dynamics::{Dynamics, TreeModel, UrdfModel};
+use crate::dynamics::{Dynamics, Nominal, TreeModel, UrdfModel};
 use crate::util::error::{Error, Result};
 
 /// `H(q) a + Gamma(q; qd, v) + G(q)`: the rigid-body torque with the Christoffel
 /// factorization of C. The bias `b(q, w) = Gamma(q; w, w) + G(q)` is quadratic in `w`, so
 /// `Gamma(q; qd, v) = (b(q, qd + v) - b(q, qd - v)) / 4` (polarization). Damping excluded.
-pub fn christoffel_torque(
-    d: &dyn Dynamics,
+pub fn christoffel_torque<D: Dynamics + ?Sized>(
+    d: &D,
     q: &DVector<f64>,
     qd: &DVector<f64>,
     v: &DVector<f64>,
@@ -62,7 +62,7 @@ struct Param {
 /// difference between the nominal model torque the controller uses and its Christoffel form
 /// (zero when the nominal C is the Christoffel one).
 pub struct DerivedBound {
-    nominal: Arc<dyn Dynamics>,
+    nominal: Arc<Nominal>,
     params: Vec<Param>,
     /// Friction loss plus disturbance bound per joint [N m].
     constant: Vec<f64>,
@@ -118,11 +118,7 @@ fn push_range(
 impl DerivedBound {
     /// Builds the bound for the nominal chain (`nominal` is the controller's model of the
     /// same arm) and the derived ranges.
-    pub fn new(
-        chain: &UrdfModel,
-        nominal: Arc<dyn Dynamics>,
-        record: &DerivedRecord,
-    ) -> Result<Self> {
+    pub fn new(chain: &UrdfModel, nominal: Arc<Nominal>, record: &DerivedRecord) -> Result<Self> {
         let n = chain.bodies.len();
         let mut params = Vec::new();
         for b in &record.bodies {
@@ -319,7 +315,11 @@ pub fn ultimate_bound(
 
 /// Smallest and largest eigenvalue of `H(q)` over `samples` configurations drawn uniformly
 /// from the boxes `ranges` (one per joint) with a fixed stream, plus the box's centre.
-pub fn inertia_eigen_range(d: &dyn Dynamics, ranges: &[(f64, f64)], samples: usize) -> (f64, f64) {
+pub fn inertia_eigen_range<D: Dynamics + ?Sized>(
+    d: &D,
+    ranges: &[(f64, f64)],
+    samples: usize,
+) -> (f64, f64) {
     let mut r = crate::util::seeds::rng(0, crate::util::seeds::STREAM_INERTIA_SAMPLES);
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;

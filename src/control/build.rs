@@ -11,8 +11,8 @@ use crate::config::controller::{
     BoundSpec, ControllerConfig, DerivedRecord, GainRule, InertiaFloor, PerJoint, WhichGains,
 };
 use crate::config::learning::GainsFile;
-use crate::dynamics::Dynamics;
 use crate::dynamics::UrdfModel;
+use crate::dynamics::{Dynamics, Nominal};
 use crate::util::error::{Error, Result};
 use crate::util::validate::{self, Kind, Sign};
 
@@ -31,7 +31,7 @@ pub type RobustParts = (Vec<f64>, Vec<f64>, RobustBound);
 /// The bound of a PDR / PDRF declaration.
 fn robust_bound(
     key: &str,
-    nominal: &Arc<dyn Dynamics>,
+    nominal: &Arc<Nominal>,
     bound: &BoundSpec,
     derived: Option<DerivedInputs>,
     each: impl Fn(&str, &PerJoint, Sign) -> Result<Vec<f64>>,
@@ -71,7 +71,7 @@ fn robust_bound(
 /// Checks the robust part of PDR / PDRF: S, kappa and the bound.
 fn robust_terms(
     key: &str,
-    nominal: &Arc<dyn Dynamics>,
+    nominal: &Arc<Nominal>,
     s: &[f64],
     kappa: &PerJoint,
     bound: &BoundSpec,
@@ -114,7 +114,7 @@ pub fn rule_gains(
     key: &str,
     rule: &GainRule,
     inertia_scaled: bool,
-    nominal: &dyn Dynamics,
+    nominal: &Nominal,
     q0: &[f64],
 ) -> Result<FeedbackGains> {
     let w = rule.bandwidth;
@@ -158,7 +158,7 @@ pub const LIGHT_JOINT_FRACTION: f64 = 0.01;
 fn rule_inertias(
     key: &str,
     rule: &GainRule,
-    nominal: &dyn Dynamics,
+    nominal: &Nominal,
     q0: &[f64],
 ) -> Result<(Vec<f64>, Vec<f64>)> {
     let n = nominal.dof();
@@ -201,7 +201,7 @@ fn rule_inertias(
 pub fn rule_notes(
     key: &str,
     rule: &GainRule,
-    nominal: &dyn Dynamics,
+    nominal: &Nominal,
     q0: &[f64],
     names: &[String],
 ) -> Vec<String> {
@@ -312,7 +312,7 @@ impl ControllerConfig {
     pub fn with_rule_gains(
         &self,
         key: &str,
-        nominal: &dyn Dynamics,
+        nominal: &Nominal,
         q0: &[f64],
     ) -> Result<ControllerConfig> {
         let key = format!("{key} ({})", self.name());
@@ -332,7 +332,7 @@ impl ControllerConfig {
     }
 
     /// The notes of its bandwidth rule ([`rule_notes`]); none for numbers or computed torque.
-    pub fn rule_notes(&self, key: &str, nominal: &dyn Dynamics, q0: &[f64]) -> Vec<String> {
+    pub fn rule_notes(&self, key: &str, nominal: &Nominal, q0: &[f64]) -> Vec<String> {
         match self {
             ControllerConfig::Pd { gains: Some(r), .. }
             | ControllerConfig::Pdr { gains: Some(r), .. } => rule_notes(
@@ -351,7 +351,7 @@ impl ControllerConfig {
     /// `bound = "derived"` needs [`ControllerConfig::build_with`].
     pub fn build(
         &self,
-        nominal: Arc<dyn Dynamics>,
+        nominal: Arc<Nominal>,
         key: &str,
         base: &Path,
     ) -> Result<Box<dyn Controller>> {
@@ -362,7 +362,7 @@ impl ControllerConfig {
     /// (`None` for the other controllers), checked as [`ControllerConfig::build_with`] does.
     pub fn robust_parts(
         &self,
-        nominal: &Arc<dyn Dynamics>,
+        nominal: &Arc<Nominal>,
         key: &str,
         derived: Option<DerivedInputs>,
     ) -> Result<Option<RobustParts>> {
@@ -383,7 +383,7 @@ impl ControllerConfig {
     /// [`ControllerConfig::build`], with what a derived bound is derived from.
     pub fn build_with(
         &self,
-        nominal: Arc<dyn Dynamics>,
+        nominal: Arc<Nominal>,
         key: &str,
         base: &Path,
         derived: Option<DerivedInputs>,
@@ -471,7 +471,7 @@ fn external_controller(
     command: &[String],
     (timeout, start_timeout): (Option<f64>, Option<f64>),
     base: &Path,
-    nominal: &Arc<dyn Dynamics>,
+    nominal: &Arc<Nominal>,
 ) -> Result<Box<dyn Controller>> {
     #[cfg(unix)]
     {
@@ -548,7 +548,7 @@ mod tests {
 
     #[test]
     fn a_bandwidth_rule_scales_by_the_inertia_each_joint_sees() {
-        let arm = TwoLink::new(TwoLinkParams::paper());
+        let arm = Nominal::TwoLink(TwoLink::new(TwoLinkParams::paper()));
         let q0 = [0.3, -0.8];
         let h = arm.mass_matrix(&nalgebra::DVector::from_column_slice(&q0));
         let c = pd(vec![], vec![], Some(RULE))
@@ -578,7 +578,7 @@ mod tests {
 
     #[test]
     fn an_inertia_floor_raises_light_joints_and_says_so() {
-        let arm = TwoLink::new(TwoLinkParams::paper());
+        let arm = Nominal::TwoLink(TwoLink::new(TwoLinkParams::paper()));
         let q0 = [0.3, -0.8];
         let h = arm.mass_matrix(&nalgebra::DVector::from_column_slice(&q0));
         let (heavy, light) = (h[(0, 0)], h[(1, 1)]);
@@ -635,7 +635,7 @@ mod tests {
 
     #[test]
     fn rules_and_numbers_are_checked() {
-        let arm = TwoLink::new(TwoLinkParams::paper());
+        let arm = Nominal::TwoLink(TwoLink::new(TwoLinkParams::paper()));
         let q0 = [0.0, 0.0];
         let err = |c: ControllerConfig| c.with_rule_gains("c", &arm, &q0).unwrap_err().to_string();
         for (w, z, needle) in [

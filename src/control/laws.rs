@@ -5,7 +5,7 @@ use std::sync::Arc;
 use super::bound::RobustBound;
 use super::{Controller, FeedbackGains, Sample};
 use crate::dynamics::wide::multiversion;
-use crate::dynamics::{Dynamics, ModelTorqueArgs, Workspace};
+use crate::dynamics::{Dynamics, ModelTorqueArgs, Nominal, NominalData};
 use crate::util::error::Result;
 
 /// Traditional PD, the paper's baseline:
@@ -15,19 +15,16 @@ use crate::util::error::Result;
 /// The paper's comparison runs it without gravity compensation.
 pub struct Pd {
     gains: FeedbackGains,
-    gravity: Option<Arc<dyn Dynamics>>,
-    ws: Option<Workspace>,
+    gravity: Option<Arc<Nominal>>,
+    ws: Option<NominalData>,
 }
 
 impl Pd {
     /// `nominal` is used only for gravity compensation.
-    pub fn new(
-        gains: FeedbackGains,
-        gravity_compensation: Option<Arc<dyn Dynamics>>,
-    ) -> Result<Self> {
+    pub fn new(gains: FeedbackGains, gravity_compensation: Option<Arc<Nominal>>) -> Result<Self> {
         let n = gains.kp.len();
         gains.check("pd", n)?;
-        let ws = gravity_compensation.as_ref().map(|d| d.workspace());
+        let ws = gravity_compensation.as_ref().map(|d| d.make_data());
         Ok(Pd {
             gains,
             gravity: gravity_compensation,
@@ -103,14 +100,14 @@ impl UncertaintyBound {
 /// `d = d(q, qd, t)`; `S = diag(lambda)` is the slope matrix. With learned gains (extremum
 /// seeking) the same law is the paper's PDRF. See docs/control.md#robust-pd-pdr.
 pub struct Pdr {
-    nominal: Arc<dyn Dynamics>,
+    nominal: Arc<Nominal>,
     gains: FeedbackGains,
     /// Diagonal of the slope matrix S of the sliding variable [1/s].
     lambda: Vec<f64>,
     /// Robust gain of each joint.
     kappa: Vec<f64>,
     bound: RobustBound,
-    ws: Workspace,
+    ws: NominalData,
     /// Reference velocity, acceleration and sliding variable, reused every step.
     qd_r: Vec<f64>,
     qdd_r: Vec<f64>,
@@ -121,7 +118,7 @@ pub struct Pdr {
 
 impl Pdr {
     pub fn new(
-        nominal: Arc<dyn Dynamics>,
+        nominal: Arc<Nominal>,
         gains: FeedbackGains,
         lambda: Vec<f64>,
         kappa: Vec<f64>,
@@ -131,7 +128,7 @@ impl Pdr {
         gains.check("pdr", n)?;
         super::check_positive_vec("pdr.s", &lambda, n)?;
         super::check_positive_vec("pdr.kappa", &kappa, n)?;
-        let ws = nominal.workspace();
+        let ws = nominal.make_data();
         Ok(Pdr {
             nominal,
             gains,
@@ -268,18 +265,18 @@ impl Controller for Pdr {
 ///
 /// `tau = H^(q) (qdd_ref - Kd e_dot - Kp e) + C^(q, qd) qd + G^(q) + D^ qd`
 pub struct ComputedTorque {
-    nominal: Arc<dyn Dynamics>,
+    nominal: Arc<Nominal>,
     gains: FeedbackGains,
-    ws: Workspace,
+    ws: NominalData,
     /// The commanded acceleration `qdd_ref - Kd e_dot - Kp e`, reused every step.
     acc: Vec<f64>,
 }
 
 impl ComputedTorque {
-    pub fn new(nominal: Arc<dyn Dynamics>, gains: FeedbackGains) -> Result<Self> {
+    pub fn new(nominal: Arc<Nominal>, gains: FeedbackGains) -> Result<Self> {
         let n = nominal.dof();
         gains.check("computed_torque", n)?;
-        let ws = nominal.workspace();
+        let ws = nominal.make_data();
         Ok(ComputedTorque {
             nominal,
             gains,
@@ -327,8 +324,8 @@ mod tests {
         DVector::from_vec(tau)
     }
 
-    fn nominal() -> Arc<dyn Dynamics> {
-        Arc::new(TwoLink::new(TwoLinkParams::paper()))
+    fn nominal() -> Arc<Nominal> {
+        Arc::new(Nominal::TwoLink(TwoLink::new(TwoLinkParams::paper())))
     }
 
     fn sample() -> Sample {

@@ -20,7 +20,7 @@ use nalgebra::{
 
 use super::spatial::{cross_force, cross_force_bar, cross_motion, inertia};
 use super::urdf::{JointKind, UrdfModel};
-use super::{Dynamics, GRAVITY};
+use super::{Dynamics, ModelTorqueArgs, GRAVITY};
 use crate::util::error::Result;
 use std::path::Path;
 
@@ -121,17 +121,9 @@ impl SerialChain {
     }
 }
 
-impl Dynamics for SerialChain {
-    fn dof(&self) -> usize {
-        self.model.dof()
-    }
-
-    fn joint_names(&self) -> Vec<String> {
-        self.model.bodies.iter().map(|b| b.joint.clone()).collect()
-    }
-
-    fn mass_matrix(&self, q: &DVector<f64>) -> DMatrix<f64> {
-        let n = self.dof();
+impl SerialChain {
+    fn h(&self, q: &DVector<f64>) -> DMatrix<f64> {
+        let n = self.model.dof();
         let kin = self.kin(q, None);
         // Composite inertias: world-frame spatial inertias simply add up the subtree.
         let mut ic = kin.i.clone();
@@ -153,8 +145,8 @@ impl Dynamics for SerialChain {
         h
     }
 
-    fn coriolis_matrix(&self, q: &DVector<f64>, qd: &DVector<f64>) -> DMatrix<f64> {
-        let n = self.dof();
+    fn c(&self, q: &DVector<f64>, qd: &DVector<f64>) -> DMatrix<f64> {
+        let n = self.model.dof();
         let kin = self.kin(q, Some(qd));
         let sdot: Vec<Vector6<f64>> = (0..n).map(|j| cross_motion(&kin.v[j]) * kin.s[j]).collect();
         let mut c = DMatrix::zeros(n, n);
@@ -174,19 +166,15 @@ impl Dynamics for SerialChain {
         c
     }
 
-    fn gravity(&self, q: &DVector<f64>) -> DVector<f64> {
-        self.bias(q, &DVector::zeros(self.dof()))
-    }
-
-    fn damping(&self) -> DMatrix<f64> {
+    fn d(&self) -> DMatrix<f64> {
         DMatrix::from_diagonal(&DVector::from_iterator(
-            self.dof(),
+            self.model.dof(),
             self.model.bodies.iter().map(|b| b.damping),
         ))
     }
 
-    fn bias(&self, q: &DVector<f64>, qd: &DVector<f64>) -> DVector<f64> {
-        let n = self.dof();
+    fn b(&self, q: &DVector<f64>, qd: &DVector<f64>) -> DVector<f64> {
+        let n = self.model.dof();
         let kin = self.kin(q, Some(qd));
         let mut a: Vec<Vector6<f64>> = Vec::with_capacity(n);
         let mut f: Vec<Vector6<f64>> = Vec::with_capacity(n);
@@ -210,4 +198,62 @@ impl Dynamics for SerialChain {
         }
         tau
     }
+}
+
+/// The trait on the world-frame matrices above, each quantity the same expression as
+/// before the trait had a data type (G is the bias at rest, the model torque and the inertia
+/// form come from the matrices).
+impl Dynamics for SerialChain {
+    type Data = ();
+
+    fn make_data(&self) {}
+
+    fn dof(&self) -> usize {
+        self.model.dof()
+    }
+
+    fn joint_names(&self) -> Vec<String> {
+        self.model.bodies.iter().map(|b| b.joint.clone()).collect()
+    }
+
+    fn damping_into(&self, out: &mut [f64]) {
+        for (o, b) in out.iter_mut().zip(&self.model.bodies) {
+            *o = b.damping;
+        }
+    }
+
+    fn mass_matrix_into(&self, _: &mut (), q: &[f64], h: &mut DMatrix<f64>) {
+        h.copy_from(&self.h(&dv(q)));
+    }
+
+    fn coriolis_matrix_into(&self, _: &mut (), q: &[f64], qd: &[f64], c: &mut DMatrix<f64>) {
+        c.copy_from(&self.c(&dv(q), &dv(qd)));
+    }
+
+    fn gravity_into(&self, _: &mut (), q: &[f64], out: &mut [f64]) {
+        let g = self.b(&dv(q), &DVector::zeros(self.model.dof()));
+        out.copy_from_slice(g.as_slice());
+    }
+
+    fn bias_into(&self, _: &mut (), q: &[f64], qd: &[f64], out: &mut [f64]) {
+        out.copy_from_slice(self.b(&dv(q), &dv(qd)).as_slice());
+    }
+
+    fn inertia_form_into(&self, _: &mut (), q: &[f64], s: &[f64]) -> f64 {
+        let s = dv(s);
+        s.dot(&(self.h(&dv(q)) * &s))
+    }
+
+    fn model_torque_into(&self, _: &mut (), x: ModelTorqueArgs, out: &mut [f64]) {
+        let (q, qd) = (dv(x.q), dv(x.qd));
+        let t = self.h(&q) * dv(x.a)
+            + self.c(&q, &qd) * dv(x.v)
+            + self.b(&q, &DVector::zeros(self.model.dof()))
+            + self.d() * &qd;
+        out.copy_from_slice(t.as_slice());
+    }
+}
+
+fn dv(x: &[f64]) -> DVector<f64> {
+    DVector::from_column_slice(x)
 }

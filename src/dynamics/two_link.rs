@@ -14,10 +14,10 @@
 
 use std::path::Path;
 
-use nalgebra::{DMatrix, DVector, Matrix2, Vector2, Vector3};
+use nalgebra::{DMatrix, Matrix2, Vector2, Vector3};
 
 use super::urdf::{JointKind, UrdfModel};
-use super::{Dynamics, ModelTorqueArgs, Workspace, GRAVITY};
+use super::{Dynamics, ModelTorqueArgs, GRAVITY};
 use crate::util::error::{Error, Result};
 
 /// Parameters of the planar 2-link arm (paper Table 1 symbols).
@@ -203,11 +203,15 @@ impl TwoLink {
     }
 }
 
-fn v2(x: &DVector<f64>) -> Vector2<f64> {
+fn v2(x: &[f64]) -> Vector2<f64> {
     Vector2::new(x[0], x[1])
 }
 
 impl Dynamics for TwoLink {
+    type Data = ();
+
+    fn make_data(&self) {}
+
     fn dof(&self) -> usize {
         2
     }
@@ -216,61 +220,69 @@ impl Dynamics for TwoLink {
         self.names.to_vec()
     }
 
-    fn mass_matrix(&self, q: &DVector<f64>) -> DMatrix<f64> {
-        let h = self.h2(&v2(q));
-        DMatrix::from_column_slice(2, 2, h.as_slice())
+    fn damping_into(&self, out: &mut [f64]) {
+        out.copy_from_slice(&[self.p.s1, self.p.s2]);
     }
 
-    fn coriolis_matrix(&self, q: &DVector<f64>, qd: &DVector<f64>) -> DMatrix<f64> {
-        let c = self.c2(&v2(q), &v2(qd));
-        DMatrix::from_column_slice(2, 2, c.as_slice())
+    fn mass_matrix_into(&self, _: &mut (), q: &[f64], h: &mut DMatrix<f64>) {
+        h.copy_from(&self.h2(&v2(q)));
     }
 
-    fn gravity(&self, q: &DVector<f64>) -> DVector<f64> {
-        let g = self.g2(&v2(q));
-        DVector::from_column_slice(g.as_slice())
+    fn coriolis_matrix_into(&self, _: &mut (), q: &[f64], qd: &[f64], c: &mut DMatrix<f64>) {
+        c.copy_from(&self.c2(&v2(q), &v2(qd)));
     }
 
-    fn damping(&self) -> DMatrix<f64> {
-        DMatrix::from_diagonal(&DVector::from_vec(vec![self.p.s1, self.p.s2]))
+    fn gravity_into(&self, _: &mut (), q: &[f64], out: &mut [f64]) {
+        out.copy_from_slice(self.g2(&v2(q)).as_slice());
     }
 
-    fn inertia_form(&self, q: &DVector<f64>, s: &DVector<f64>) -> f64 {
+    fn bias_into(&self, _: &mut (), q: &[f64], qd: &[f64], out: &mut [f64]) {
+        let (q2, qd2) = (v2(q), v2(qd));
+        let b = self.c2(&q2, &qd2) * qd2 + self.g2(&q2);
+        out.copy_from_slice(b.as_slice());
+    }
+
+    fn inertia_form_into(&self, _: &mut (), q: &[f64], s: &[f64]) -> f64 {
         let s2 = v2(s);
         s2.dot(&(self.h2(&v2(q)) * s2))
     }
 
-    fn model_torque_into(&self, _ws: &mut Workspace, x: ModelTorqueArgs, out: &mut [f64]) {
-        let s2 = |v: &[f64]| Vector2::new(v[0], v[1]);
-        let (q2, qd2) = (s2(x.q), s2(x.qd));
-        let t = self.h2(&q2) * s2(x.a)
-            + self.c2(&q2, &qd2) * s2(x.v)
+    fn model_torque_into(&self, _: &mut (), x: ModelTorqueArgs, out: &mut [f64]) {
+        let (q2, qd2) = (v2(x.q), v2(x.qd));
+        let t = self.h2(&q2) * v2(x.a)
+            + self.c2(&q2, &qd2) * v2(x.v)
             + self.g2(&q2)
             + Vector2::new(self.p.s1 * qd2[0], self.p.s2 * qd2[1]);
         out.copy_from_slice(t.as_slice());
     }
+}
 
-    fn gravity_into(&self, _ws: &mut Workspace, q: &[f64], out: &mut [f64]) {
-        out.copy_from_slice(self.g2(&Vector2::new(q[0], q[1])).as_slice());
-    }
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DVector;
 
-    fn inertia_form_into(&self, _ws: &mut Workspace, q: &[f64], s: &[f64]) -> f64 {
-        let s2 = Vector2::new(s[0], s[1]);
-        s2.dot(&(self.h2(&Vector2::new(q[0], q[1])) * s2))
-    }
-
-    fn model_torque(
-        &self,
-        q: &DVector<f64>,
-        qd: &DVector<f64>,
-        v: &DVector<f64>,
-        a: &DVector<f64>,
-    ) -> DVector<f64> {
-        let (q2, qd2) = (v2(q), v2(qd));
-        let t = self.h2(&q2) * v2(a)
-            + self.c2(&q2, &qd2) * v2(v)
-            + self.g2(&q2)
-            + Vector2::new(self.p.s1 * qd2[0], self.p.s2 * qd2[1]);
-        DVector::from_column_slice(t.as_slice())
+    /// The closed form's bias `C qd + G` in 2-vectors gives the bits of the matrix form it
+    /// replaced (`DMatrix C * DVector qd + DVector G`).
+    #[test]
+    fn bias_equals_the_matrix_form_bit_for_bit() {
+        let m = TwoLink::new(TwoLinkParams::paper());
+        let mut out = [0.0; 2];
+        for k in 0..2000 {
+            let t = k as f64 * 0.37;
+            let q = [t.sin() * 3.0, (1.3 * t).cos() * 2.0];
+            let qd = [(0.7 * t).cos() * 5.0, (2.1 * t).sin() * 4.0 - 1.0];
+            let (qv, qdv) = (
+                DVector::from_column_slice(&q),
+                DVector::from_column_slice(&qd),
+            );
+            let c = DMatrix::from_column_slice(2, 2, m.c2(&v2(&q), &v2(&qd)).as_slice());
+            let g = DVector::from_column_slice(m.g2(&v2(&q)).as_slice());
+            let want = c * &qdv + g;
+            m.bias_into(&mut (), &q, &qd, &mut out);
+            assert_eq!(out[0].to_bits(), want[0].to_bits());
+            assert_eq!(out[1].to_bits(), want[1].to_bits());
+            assert_eq!(m.bias(&qv, &qdv), want);
+        }
     }
 }

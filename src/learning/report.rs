@@ -4,6 +4,7 @@ use serde::Serialize;
 
 use crate::config::learning::{GainPosition, Risk, StopRule, Stopped};
 use crate::control::FeedbackGains;
+use crate::dynamics::Dynamics;
 use crate::sim::Plant;
 use crate::tune::TunerReport;
 

@@ -154,14 +154,14 @@ pub fn bench(
 /// Time per call of the nominal model torque `H a + C v + G + D qd` at seeded random
 /// states, through the workspace the controllers use [ns].
 fn model_torque_ns(sc: &Scenario, calls: usize) -> f64 {
-    use crate::dynamics::ModelTorqueArgs;
+    use crate::dynamics::{Dynamics, ModelTorqueArgs};
     use rand::Rng;
     let n = sc.nominal.dof();
     let mut rng = crate::util::seeds::rng(1, 0);
     let states: Vec<[Vec<f64>; 4]> = (0..64)
         .map(|_| std::array::from_fn(|_| (0..n).map(|_| rng.gen_range(-1.5..1.5)).collect()))
         .collect();
-    let mut ws = sc.nominal.workspace();
+    let mut ws = sc.nominal.make_data();
     let mut tau = vec![0.0; n];
     let mut sink = 0.0;
     let t0 = std::time::Instant::now();

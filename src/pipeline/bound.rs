@@ -15,7 +15,7 @@ use crate::config::controller::{BoundSpec, ControllerConfig, PerJoint};
 use crate::config::scenario::ScenarioConfig;
 use crate::control::bound::{inertia_eigen_range, ultimate_bound, violation_fractions};
 use crate::control::{DerivedInputs, FeedbackGains, RobustBound};
-use crate::dynamics::JointKind;
+use crate::dynamics::{Dynamics, JointKind};
 use crate::present::figures::{self, Figure};
 use crate::scenario::{ControllerRun, Scenario};
 use crate::sim::uncertainty::missing_uncertainty;

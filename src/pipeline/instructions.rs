@@ -22,6 +22,7 @@ use std::path::Path;
 use serde_json::json;
 
 use crate::closed_loop::RunLog;
+use crate::dynamics::Dynamics;
 use crate::learning::Learner;
 use crate::scenario::Scenario;
 use crate::sim::Plant;
@@ -47,7 +48,7 @@ fn count_closed_loop(sc: &mut Scenario, k: usize, log: &mut RunLog) -> Result<()
 fn count_model_torque(sc: &Scenario, states: &[[Vec<f64>; 4]], calls: usize) -> f64 {
     use crate::dynamics::ModelTorqueArgs;
     let n = sc.nominal.dof();
-    let mut ws = sc.nominal.workspace();
+    let mut ws = sc.nominal.make_data();
     let mut tau = vec![0.0; n];
     let mut sink = 0.0;
     for k in 0..calls {

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use crate::config::controller::FeedbackGains;
 use crate::config::scenario::ScenarioConfig;
+use crate::dynamics::Dynamics;
 use crate::learning::Learner;
 use crate::present::report::Block;
 use crate::scenario::ControllerRun;

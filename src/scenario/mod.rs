@@ -12,7 +12,7 @@ use crate::control::Controller;
 use crate::control::DerivedInputs;
 use crate::dynamics::pairing::{pair_joints, Joints, Pairing};
 use crate::dynamics::reduce::reduce;
-use crate::dynamics::{Dynamics, JointKind, Mimic, TreeModel, TwoLink, UrdfModel};
+use crate::dynamics::{Dynamics, JointKind, Mimic, Nominal, TreeModel, TwoLink, UrdfModel};
 use crate::reference::Trajectory;
 use crate::sim::{MujocoPlant, Plant};
 use crate::util::error::{Error, Result};
@@ -216,7 +216,7 @@ pub struct Scenario {
     pub chain: UrdfModel,
     /// How the nominal joints were paired with the plant's.
     pub pairing: Pairing,
-    pub nominal: Arc<dyn Dynamics>,
+    pub nominal: Arc<Nominal>,
     pub reference: Box<dyn Trajectory>,
     pub controllers: Vec<(String, Box<dyn Controller>)>,
     /// The ranges `bound = "derived"` covers, from the scenario's `[uncertainty]` (or, for a
@@ -364,7 +364,7 @@ impl ScenarioConfig {
         &self,
         dir: &Path,
         plant: &MujocoPlant,
-    ) -> Result<(UrdfModel, Arc<dyn Dynamics>, Pairing)> {
+    ) -> Result<(UrdfModel, Arc<Nominal>, Pairing)> {
         let urdf = dir.join(&self.nominal.model);
         // A device, FIFO or folder is refused as such before its name is looked at.
         crate::util::fsguard::check_input(
@@ -405,10 +405,10 @@ impl ScenarioConfig {
                 b.armature = v;
             }
         }
-        let nominal: Arc<dyn Dynamics> = match self.nominal.dynamics {
-            NominalKind::Tree => {
-                Arc::new(TreeModel::from_urdf_model(&chain, &[])?.with_gravity(gravity))
-            }
+        let nominal: Arc<Nominal> = match self.nominal.dynamics {
+            NominalKind::Tree => Arc::new(Nominal::Tree(
+                TreeModel::from_urdf_model(&chain, &[])?.with_gravity(gravity),
+            )),
             NominalKind::ClosedForm => {
                 if gravity != nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY) {
                     return Err(cfg(format!(
@@ -421,14 +421,14 @@ impl ScenarioConfig {
                         "nominal.armature: the closed-form 2-link model has no armature (use dynamics = \"chain\", or set armature to zeros for an MJCF that has some)".into(),
                     ));
                 }
-                Arc::new(TwoLink::from_chain(&chain, &urdf)?)
+                Arc::new(Nominal::TwoLink(TwoLink::from_chain(&chain, &urdf)?))
             }
         };
         Ok((chain, nominal, pairing))
     }
 
     /// Nominal and plant must be the same arm: same joints, same order.
-    fn check_pairing(&self, nominal: &dyn Dynamics, plant: &MujocoPlant, dir: &Path) -> Result<()> {
+    fn check_pairing(&self, nominal: &Nominal, plant: &MujocoPlant, dir: &Path) -> Result<()> {
         let n = plant.dof();
         if nominal.dof() != n {
             return Err(cfg(format!(
@@ -601,7 +601,7 @@ impl ScenarioConfig {
     #[allow(clippy::type_complexity)]
     fn build_controllers(
         &self,
-        nominal: &Arc<dyn Dynamics>,
+        nominal: &Arc<Nominal>,
         dir: &Path,
         q0: &[f64],
         chain: &UrdfModel,

@@ -9,14 +9,15 @@ use crate::common::root;
 use cobot_track::control::{
     ComputedTorque, Controller, FeedbackGains, Pd, Pdr, Sample, UncertaintyBound,
 };
-use cobot_track::dynamics::{Dynamics, TreeModel, UrdfModel};
+use cobot_track::dynamics::{Nominal, TreeModel, UrdfModel};
 use nalgebra::DVector;
 
 fn controllers(urdf: &str) -> (usize, Vec<Box<dyn Controller>>) {
     let chain = UrdfModel::from_urdf_file(&root(urdf)).unwrap();
     let n = chain.dof();
-    let nominal: Arc<dyn Dynamics> =
-        Arc::new(TreeModel::from_urdf_model(&chain, &vec![0.05; n]).unwrap());
+    let nominal = Arc::new(Nominal::Tree(
+        TreeModel::from_urdf_model(&chain, &vec![0.05; n]).unwrap(),
+    ));
     let g = FeedbackGains {
         kp: vec![100.0; n],
         kd: vec![20.0; n],

@@ -13,7 +13,7 @@ use cobot_track::config::controller::{
 use cobot_track::config::scenario::ScenarioConfig;
 use cobot_track::control::bound::christoffel_torque;
 use cobot_track::control::DerivedBound;
-use cobot_track::dynamics::{Dynamics, TreeModel, TwoLink, UrdfModel};
+use cobot_track::dynamics::{Dynamics, Nominal, TreeModel, TwoLink, UrdfModel};
 use cobot_track::pipeline::bound::{analyse, check_kappas};
 use cobot_track::scenario::Scenario;
 
@@ -74,7 +74,7 @@ fn draw_plant(
 }
 
 /// `|Xi_i| <= d_i` at random states for plants drawn from the box, `Xi = tau^ - tau_true - Xi_ext`.
-fn check_covers(chain: &UrdfModel, nominal: Arc<dyn Dynamics>, states: usize) {
+fn check_covers(chain: &UrdfModel, nominal: Arc<Nominal>, states: usize) {
     let rec = record(chain);
     let bound = DerivedBound::new(chain, nominal.clone(), &rec).unwrap();
     let n = chain.bodies.len();
@@ -117,12 +117,18 @@ fn check_covers(chain: &UrdfModel, nominal: Arc<dyn Dynamics>, states: usize) {
 fn the_derived_bound_covers_xi_for_every_plant_in_the_declared_box() {
     let urdf = root("models/two_link.urdf");
     let chain = UrdfModel::from_urdf_file(&urdf).unwrap();
-    let closed: Arc<dyn Dynamics> = Arc::new(TwoLink::from_chain(&chain, &urdf).unwrap());
+    let closed = Arc::new(Nominal::TwoLink(
+        TwoLink::from_chain(&chain, &urdf).unwrap(),
+    ));
     check_covers(&chain, closed, 2000);
-    let tree: Arc<dyn Dynamics> = Arc::new(TreeModel::from_urdf_model(&chain, &[]).unwrap());
+    let tree = Arc::new(Nominal::Tree(
+        TreeModel::from_urdf_model(&chain, &[]).unwrap(),
+    ));
     check_covers(&chain, tree, 1000);
     let arm7 = UrdfModel::from_urdf_file(&root("tests/models/arm7.urdf")).unwrap();
-    let tree7: Arc<dyn Dynamics> = Arc::new(TreeModel::from_urdf_model(&arm7, &[]).unwrap());
+    let tree7 = Arc::new(Nominal::Tree(
+        TreeModel::from_urdf_model(&arm7, &[]).unwrap(),
+    ));
     check_covers(&arm7, tree7, 1000);
 }
 

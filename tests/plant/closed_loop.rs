@@ -4,6 +4,7 @@
 use crate::common::root;
 use cobot_track::config::controller::PerJoint;
 use cobot_track::control::{BoundConfig, ControllerConfig};
+use cobot_track::dynamics::Dynamics;
 use cobot_track::scenario::{ControllerRun, Scenario, ScenarioConfig};
 use cobot_track::sim::PerturbationConfig;
 use cobot_track::sim::Plant;

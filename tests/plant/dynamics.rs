@@ -100,7 +100,7 @@ fn coriolis_matrix_times_qd_is_the_velocity_product_torque() {
 }
 
 /// `H_dot` by central differences along `q(t) = q + t qd`.
-fn h_dot(d: &dyn Dynamics, q: &DVector<f64>, qd: &DVector<f64>) -> DMatrix<f64> {
+fn h_dot<D: Dynamics>(d: &D, q: &DVector<f64>, qd: &DVector<f64>) -> DMatrix<f64> {
     let eps = 1e-6;
     (d.mass_matrix(&(q + qd * eps)) - d.mass_matrix(&(q - qd * eps))) / (2.0 * eps)
 }
@@ -138,7 +138,7 @@ proptest! {
 
     #[test]
     fn h_is_symmetric_positive_definite((q, _qd) in state(4)) {
-        for d in [&spatial_chain() as &dyn Dynamics, &two_link_chain()] {
+        for d in [&spatial_chain(), &two_link_chain()] {
             let n = d.dof();
             let h = d.mass_matrix(&DVector::from_vec(q[..n].to_vec()));
             prop_assert!(max_abs(&(&h - h.transpose())) <= 1e-14 * max_abs(&h));
@@ -149,7 +149,7 @@ proptest! {
 
     #[test]
     fn h_dot_minus_two_c_is_skew((q, qd) in state(4)) {
-        for d in [&spatial_chain() as &dyn Dynamics, &two_link_chain()] {
+        for d in [&spatial_chain(), &two_link_chain()] {
             let n = d.dof();
             let q = DVector::from_vec(q[..n].to_vec());
             let qd = DVector::from_vec(qd[..n].to_vec());
