@@ -16,7 +16,9 @@ pub enum Nominal {
     Tree(TreeModel),
 }
 
-/// Scratch space of a [`Nominal`] (its kind's [`Dynamics::Data`]).
+/// Scratch space of a [`Nominal`] (its kind's [`Dynamics::Data`]). Made once per user and
+/// kept inline (boxing the tree's data would add an indirection to every call).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum NominalData {
     /// The closed form needs none.
