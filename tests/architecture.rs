@@ -380,14 +380,12 @@ fn lines_without_tests(text: &str) -> usize {
 
 /// The files still over 500 lines, each with the length it may not exceed: the list only
 /// shrinks (split a file, then drop its row); no other file may grow past 500.
-const STILL_LONG: [(&str, usize); 9] = [
+const STILL_LONG: [(&str, usize); 7] = [
     ("scenario/mod.rs", 918),
     ("pipeline/study.rs", 851),
     ("pipeline/model.rs", 624),
     ("dynamics/urdf.rs", 619),
-    ("control/external.rs", 616),
     ("pipeline/uncertainty.rs", 569),
-    ("control/build.rs", 517),
     ("pipeline/sweep.rs", 516),
     ("sim/mjcf_nominal.rs", 504),
 ];
