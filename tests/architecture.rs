@@ -378,33 +378,22 @@ fn lines_without_tests(text: &str) -> usize {
     lines.len()
 }
 
-/// The files still over 500 lines, each with the length it may not exceed: the list only
-/// shrinks (split a file, then drop its row); no other file may grow past 500.
-const STILL_LONG: [(&str, usize); 2] = [("control/external.rs", 616), ("control/build.rs", 517)];
-
+/// Every source file of the library and the binary is at most 500 lines, its test module
+/// aside: a file that grows past it is split by concern.
 #[test]
 fn no_source_file_is_longer_than_500_lines() {
     let mut long = Vec::new();
+    let mut counted = 0;
     for f in rust_files(&src()) {
         let name = f.strip_prefix(src()).unwrap().display().to_string();
         let n = lines_without_tests(&std::fs::read_to_string(&f).unwrap());
-        let allowed = STILL_LONG
-            .iter()
-            .find(|(p, _)| *p == name)
-            .map_or(500, |(_, n)| *n);
-        if n > allowed {
-            long.push(format!("{name}: {n} lines (at most {allowed})"));
+        counted += 1;
+        if n > 500 {
+            long.push(format!("{name}: {n} lines"));
         }
     }
+    assert!(counted > 100, "only {counted} files read under src/");
     assert!(long.is_empty(), "split by concern: {long:?}");
-    // Every listed file exists and is still long (a split file leaves the list).
-    for (p, _) in STILL_LONG {
-        let text = std::fs::read_to_string(src().join(p)).unwrap_or_default();
-        assert!(
-            lines_without_tests(&text) > 500,
-            "{p} is 500 lines or fewer now (or gone): drop it from STILL_LONG"
-        );
-    }
 }
 
 /// The string literals of a Rust source text, each with its line: comments, char literals

@@ -9,7 +9,7 @@ use crate::closed_loop::{simulate, Divergence, JointUnit, Observer, Outcome, Run
 use crate::config::controller::DerivedRecord;
 use crate::control::Controller;
 use crate::dynamics::pairing::Pairing;
-use crate::dynamics::{Dynamics, JointKind, UrdfModel};
+use crate::dynamics::{Dynamics, JointKind, Nominal, UrdfModel};
 use crate::reference::Trajectory;
 use crate::sim::{MujocoPlant, Plant};
 use crate::util::error::{Error, Result};
@@ -45,7 +45,7 @@ pub struct Scenario {
     pub chain: UrdfModel,
     /// How the nominal joints were paired with the plant's.
     pub pairing: Pairing,
-    pub nominal: Arc<dyn Dynamics>,
+    pub nominal: Arc<Nominal>,
     pub reference: Box<dyn Trajectory>,
     pub controllers: Vec<(String, Box<dyn Controller>)>,
     /// The ranges `bound = "derived"` covers, from the scenario's `[uncertainty]` (or, for a
