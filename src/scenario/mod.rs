@@ -9,7 +9,7 @@ use crate::closed_loop::{simulate, Divergence, JointUnit, Observer, Outcome, Run
 use crate::config::controller::DerivedRecord;
 use crate::control::Controller;
 use crate::dynamics::pairing::Pairing;
-use crate::dynamics::{Dynamics, JointKind, Nominal, UrdfModel};
+use crate::dynamics::{JointKind, Nominal, UrdfModel};
 use crate::reference::Trajectory;
 use crate::sim::{MujocoPlant, Plant};
 use crate::util::error::{Error, Result};
