@@ -1,6 +1,7 @@
 //! The library's errors as Python exceptions of the `cobot_track.Error` hierarchy (defined
 //! in cobot_track/errors.py), each with the tool's message, as the command line prints it.
 
+use cobot_track::util::core_error::Layer;
 use cobot_track::Error;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -34,6 +35,11 @@ fn class_of(e: &Error) -> &'static str {
         Error::Io { .. } | Error::Write { .. } => "IoError",
         Error::Urdf { .. } | Error::MujocoLoad { .. } | Error::Model(_) => "ModelError",
         Error::State(_) => "StateError",
+        Error::Core(c) => match c.layer() {
+            Layer::Model => "ModelError",
+            Layer::State => "StateError",
+            Layer::Config => "ConfigError",
+        },
         Error::Controller { .. } => "ControllerError",
         Error::Diverged { .. } => "DivergedError",
         _ => "ConfigError",

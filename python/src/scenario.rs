@@ -50,10 +50,8 @@ impl Source {
             c.name = "scenario".into();
         }
         let label = self.label();
-        c.build(&dir).map_err(|e| match e {
-            Error::Config(m) => Error::Config(format!("{label}: {m}")),
-            other => other,
-        })
+        c.build(&dir)
+            .map_err(|e| e.map_config(|m| format!("{label}: {m}")))
     }
 }
 

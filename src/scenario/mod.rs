@@ -79,10 +79,7 @@ fn cfg_err(msg: String) -> Error {
 
 /// `key: ` before a configuration error's message.
 fn prefix_error(key: &str, e: Error) -> Error {
-    match e {
-        Error::Config(m) => Error::Config(format!("{key}: {m}")),
-        other => other,
-    }
+    e.map_config(|m| format!("{key}: {m}"))
 }
 
 impl Scenario {
@@ -95,10 +92,8 @@ impl Scenario {
     pub fn from_file_with(path: &Path, load: &crate::io::urdf_files::LoadOptions) -> Result<Self> {
         let (mut c, dir) = ScenarioConfig::load(path)?;
         c.load = load.clone();
-        c.build(&dir).map_err(|e| match e {
-            Error::Config(m) => Error::Config(format!("{}: {m}", path.display())),
-            other => other,
-        })
+        c.build(&dir)
+            .map_err(|e| e.map_config(|m| format!("{}: {m}", path.display())))
     }
 
     /// Index of the controller named `name`.

@@ -43,16 +43,11 @@ impl From<Kind> for Layer {
     }
 }
 
-/// The error a failed check becomes: for now the `Error::Config` / `Error::State` holding the
-/// typed error's message (the same text), because callers elsewhere put keys and file names
-/// before such messages by matching `Error::Config(m)`; once they all go through
-/// [`Error::map_config`], this becomes `Error::Core(e)`.
+/// The error a failed check becomes: the typed error itself, as `Error::Core` (callers that
+/// put a key or a file name before a configuration message do so through
+/// [`Error::map_config`]).
 fn fail(e: CoreError) -> Error {
-    match e.layer() {
-        Layer::Config => Error::Config(e.message()),
-        Layer::State => Error::State(e.message()),
-        Layer::Model => Error::Model(e.message()),
-    }
+    Error::Core(e)
 }
 
 /// How far [rad or m] a start pose may lie outside a joint's range and still be accepted:

@@ -49,11 +49,8 @@ fn robust_bound(
                      build the controller through its scenario"
                 )));
             };
-            let b =
-                DerivedBound::new(inp.chain, nominal.clone(), inp.record).map_err(|e| match e {
-                    Error::Config(m) => Error::Config(format!("{key}.{m}")),
-                    other => other,
-                })?;
+            let b = DerivedBound::new(inp.chain, nominal.clone(), inp.record)
+                .map_err(|e| e.map_config(|m| format!("{key}.{m}")))?;
             if b.is_zero() {
                 return Err(Error::Config(format!(
                     "{key}.bound = \"derived\": the declared uncertainty is empty (every range \

@@ -84,6 +84,7 @@ use super::spatial::skew;
 use super::urdf::{check_inertia, JointKind, UrdfModel};
 use super::wide::Lanes;
 use super::GRAVITY;
+use crate::util::core_error::{CoreError, Layer};
 use crate::util::error::{Error, Result};
 
 pub use self::coriolis::coriolis_matrix;
@@ -286,7 +287,8 @@ impl TreeModel {
                     "{what}: non-finite origin or centre of mass"
                 )));
             }
-            check_inertia(&what, &b.inertia).map_err(model_err)?;
+            check_inertia(&b.inertia)
+                .map_err(|r| CoreError::bad_inertia(Layer::Model, what.clone(), r))?;
             let inertia = (b.inertia + b.inertia.transpose()) * 0.5;
             let rot0 = b.origin.rotation.to_rotation_matrix().into_inner();
             let k = skew(&b.axis);

@@ -12,6 +12,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
+use crate::util::core_error::InertiaProblem;
 use crate::util::error::{Error, Result};
 
 mod topology;
@@ -117,27 +118,21 @@ fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
 }
 
 /// Checks a rotational inertia: finite, symmetric by construction, principal moments
-/// non-negative and obeying the triangle inequality (A + B >= C), as MuJoCo demands.
-pub fn check_inertia(what: &str, i: &Matrix3<f64>) -> std::result::Result<(), String> {
+/// non-negative and obeying the triangle inequality (A + B >= C), as MuJoCo demands. The
+/// problem found is typed ([`InertiaProblem`]); callers name the body and the kind of input.
+pub fn check_inertia(i: &Matrix3<f64>) -> std::result::Result<(), InertiaProblem> {
     if i.iter().any(|v| !v.is_finite()) {
-        return Err(format!("{what}: inertia has a non-finite entry"));
+        return Err(InertiaProblem::NonFinite);
     }
     let eig = i.symmetric_eigenvalues();
     let mut m = [eig[0], eig[1], eig[2]];
     m.sort_by(f64::total_cmp);
     let scale = m[2].abs().max(1e-12);
     if m[0] < -1e-12 * scale {
-        return Err(format!(
-            "{what}: inertia has a negative principal moment {:.6e} kg m^2",
-            m[0]
-        ));
+        return Err(InertiaProblem::NegativeMoment(m[0]));
     }
     if m[0] + m[1] < m[2] * (1.0 - 1e-9) {
-        return Err(format!(
-            "{what}: principal moments {:.6e}, {:.6e}, {:.6e} kg m^2 break the triangle inequality \
-             (A + B >= C)",
-            m[0], m[1], m[2]
-        ));
+        return Err(InertiaProblem::Triangle(m));
     }
     Ok(())
 }
@@ -193,7 +188,7 @@ fn link_inertial(path: &Path, link: &urdf_rs::Link) -> Result<Inertial> {
     let local = Matrix3::new(
         t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
     );
-    check_inertia(&format!("link '{}'", link.name), &local).map_err(|m| urdf_err(path, m))?;
+    check_inertia(&local).map_err(|r| urdf_err(path, format!("link '{}': {r}", link.name)))?;
     let o = pose(&inl.origin);
     let r = o.rotation.to_rotation_matrix();
     Ok(Inertial {

@@ -420,11 +420,8 @@ pub fn model(
 /// A scenario key in a library message, as the `model` command spells its flag: the joints
 /// and the joint map come from `--joints` and `--joint-map` here, not from `[arm]`.
 fn flag_words(e: Error) -> Error {
-    match e {
-        Error::Config(m) => Error::Config(
-            m.replace("arm.joint_map", &Opt::JointMap.to_string())
-                .replace("arm.joints", &Opt::Joints.to_string()),
-        ),
-        other => other,
-    }
+    e.map_config(|m| {
+        m.replace("arm.joint_map", &Opt::JointMap.to_string())
+            .replace("arm.joints", &Opt::Joints.to_string())
+    })
 }

@@ -15,6 +15,7 @@ use crate::config::plant::{
 use crate::dynamics::urdf::check_inertia;
 use crate::io::urdf_files::LoadOptions;
 use crate::sim::arm::JointTable;
+use crate::util::core_error::{CoreError, Layer};
 use crate::util::error::{Error, Result};
 use crate::util::validate::{at_least as check_num, config as cfg_err, Kind, Sign};
 
@@ -293,7 +294,8 @@ pub(super) fn add_payload(
         check_num(&format!("{key}.inertia[{a}]"), pl.inertia[a], 0.0, false)?;
     }
     let pi = Matrix3::from_diagonal(&Vector3::from(pl.inertia));
-    check_inertia(&format!("{key}.inertia"), &pi).map_err(cfg_err)?;
+    check_inertia(&pi)
+        .map_err(|r| CoreError::bad_inertia(Layer::Config, format!("{key}.inertia"), r))?;
     // The payload's centre and inertia in the moving body's frame.
     let rot = pose.rotation.to_rotation_matrix();
     let pi = rot.matrix() * pi * rot.matrix().transpose();
@@ -343,8 +345,8 @@ pub(super) fn check_moving_bodies(m: &MjModel) -> Result<()> {
                 i + 1
             )));
         }
-        check_inertia(&format!("body '{name}'"), &body_inertia_matrix(m, b))
-            .map_err(Error::Model)?;
+        check_inertia(&body_inertia_matrix(m, b))
+            .map_err(|r| CoreError::bad_inertia(Layer::Model, format!("body '{name}'"), r))?;
     }
     Ok(())
 }

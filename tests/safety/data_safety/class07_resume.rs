@@ -1,6 +1,5 @@
 //! Data safety, class 7: resuming after an input changed.
 
-
 use super::harness::*;
 
 pub fn cases() -> Vec<Case> {
