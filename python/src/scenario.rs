@@ -10,7 +10,6 @@ use cobot_track::util::output::Staging;
 use cobot_track::sim::inventory::inventory;
 use cobot_track::sim::Plant as _;
 use cobot_track::scenario::{ControllerRun, Scenario};
-use cobot_track::Error;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};

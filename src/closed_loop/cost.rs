@@ -41,7 +41,14 @@ impl IterationCost {
     }
 
     /// [`IterationCost::add`] on slices.
-    pub fn add_step(&mut self, q: &[f64], q_ref: &[f64], qd: &[f64], qd_ref: &[f64], tau: &[f64]) {
+    pub(crate) fn add_step(
+        &mut self,
+        q: &[f64],
+        q_ref: &[f64],
+        qd: &[f64],
+        qd_ref: &[f64],
+        tau: &[f64],
+    ) {
         let mut acc = 0.0;
         for j in 0..q.len() {
             let e = q[j] - q_ref[j];

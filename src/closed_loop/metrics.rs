@@ -45,7 +45,7 @@ pub struct JointMetrics {
 
 /// Step-response figures of one signal (python-control's step_info definitions, see the
 /// module doc). `t` and `y` start at the step time.
-pub fn step_response(
+pub(crate) fn step_response(
     t: &[f64],
     y: &[f64],
     t_step: f64,
@@ -82,7 +82,7 @@ pub fn step_response(
 }
 
 /// Metrics of every joint of a run. `ss_window` is the length of the final window [s].
-pub fn joint_metrics(
+pub(crate) fn joint_metrics(
     log: &RunLog,
     period: f64,
     ss_window: f64,

@@ -30,7 +30,7 @@ pub struct Quantiser {
 
 impl Quantiser {
     /// From counts per revolution (`slide[j] == false`) or per metre (`slide[j] == true`).
-    pub fn from_counts(counts: &[f64], slide: &[bool]) -> Self {
+    pub(crate) fn from_counts(counts: &[f64], slide: &[bool]) -> Self {
         let delta = counts
             .iter()
             .zip(slide)
@@ -39,13 +39,8 @@ impl Quantiser {
         Quantiser { delta }
     }
 
-    /// Resolution of joint j [rad or m].
-    pub fn resolution(&self, j: usize) -> f64 {
-        self.delta[j]
-    }
-
     /// `q_s = delta round(q / delta)` for joint j.
-    pub fn quantise(&self, j: usize, q: f64) -> f64 {
+    pub(crate) fn quantise(&self, j: usize, q: f64) -> f64 {
         let d = self.delta[j];
         if d > 0.0 {
             d * (q / d).round()
@@ -135,7 +130,7 @@ impl DelayLine {
     }
 
     /// Delay in physics steps.
-    pub fn delay_steps(&self) -> u64 {
+    pub(crate) fn delay_steps(&self) -> u64 {
         self.delay_steps
     }
 
@@ -270,7 +265,7 @@ impl Sampling {
     }
 
     /// The delay in seconds for a timestep `dt` (0 without one).
-    pub fn delay_s(&self, dt: f64) -> f64 {
+    pub(crate) fn delay_s(&self, dt: f64) -> f64 {
         self.delay
             .as_ref()
             .map_or(0.0, |d| d.delay_steps() as f64 * dt)
@@ -338,7 +333,7 @@ mod tests {
     #[test]
     fn the_quantiser_rounds_to_the_nearest_count_within_half_a_count() {
         let q = Quantiser::from_counts(&[4.0, 1000.0, 0.0], &[false, true, false]);
-        assert_eq!(q.resolution(0), PI / 2.0);
+        assert_eq!(q.delta[0], PI / 2.0);
         assert_eq!(q.quantise(0, 0.7), 0.0);
         assert_eq!(q.quantise(0, 0.8), PI / 2.0);
         assert_eq!(q.quantise(0, -2.3), -PI / 2.0);
@@ -350,7 +345,7 @@ mod tests {
         for i in 0..1000 {
             let x = -3.0 + 0.006_123 * i as f64;
             let e = f.quantise(0, x) - x;
-            assert!(e.abs() <= 0.5 * f.resolution(0) * (1.0 + 1e-12), "{x}: {e}");
+            assert!(e.abs() <= 0.5 * f.delta[0] * (1.0 + 1e-12), "{x}: {e}");
         }
     }
 

@@ -66,7 +66,7 @@ pub struct Outcome {
 }
 
 /// Number of control steps in `duration`.
-pub fn step_count(duration: f64, period: f64) -> usize {
+pub(crate) fn step_count(duration: f64, period: f64) -> usize {
     (duration / period).round() as usize
 }
 
@@ -209,7 +209,7 @@ pub enum JointUnit {
 
 impl JointUnit {
     /// SI unit of a position: rad or m.
-    pub fn si(self) -> &'static str {
+    pub(crate) fn si(self) -> &'static str {
         match self {
             JointUnit::Angle => "rad",
             JointUnit::Length => "m",
@@ -225,7 +225,7 @@ impl JointUnit {
     }
 
     /// Factor from the SI unit to the display unit.
-    pub fn display_scale(self) -> f64 {
+    pub(crate) fn display_scale(self) -> f64 {
         match self {
             JointUnit::Angle => 180.0 / std::f64::consts::PI,
             JointUnit::Length => 1000.0,
@@ -275,7 +275,7 @@ impl RunLog {
 
     /// [`RunLog::with_capacity`], failing with an error naming the bytes when memory cannot
     /// be had, instead of aborting the process.
-    pub fn try_with_capacity(n: usize, steps: usize) -> Result<Self> {
+    pub(crate) fn try_with_capacity(n: usize, steps: usize) -> Result<Self> {
         let oom = |_| {
             Error::Config(format!(
                 "a run log of {steps} control steps x {n} joints needs {} MiB, which cannot be \

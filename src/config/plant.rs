@@ -84,7 +84,7 @@ pub struct SamplingConfig {
 
 impl SamplingConfig {
     /// No delay, no quantisation, measured velocity: the loop as without `[plant.sampling]`.
-    pub fn is_ideal(&self) -> bool {
+    pub(crate) fn is_ideal(&self) -> bool {
         *self == SamplingConfig::default()
     }
 }
@@ -127,7 +127,7 @@ pub enum VelocitySource {
 }
 
 impl VelocitySource {
-    pub fn is_measured(&self) -> bool {
+    pub(crate) fn is_measured(&self) -> bool {
         *self == VelocitySource::Measured
     }
 }
@@ -243,7 +243,7 @@ pub struct Names<'a> {
 /// is refused: a wildcard plus an exception would silently drop the wildcard's other values
 /// for that name, so an exception is written by listing the others instead of `"*"`. Tables
 /// without a wildcard or a list are returned as they are (their own checks name their keys).
-pub fn expand_names<T: Clone>(
+pub(crate) fn expand_names<T: Clone>(
     table: &str,
     (field, fields): (&str, &str),
     entries: &[T],
@@ -338,7 +338,7 @@ impl PerturbationConfig {
 
 /// An entry of a per-body or per-joint table: the one name it gives (`body = "..."`) and the
 /// names it lists (`bodies = [...]`).
-pub trait NamedEntry: Clone {
+pub(crate) trait NamedEntry: Clone {
     fn names(&self) -> (&str, &[String]);
     /// The entry made to name `name` alone.
     fn name_one(&mut self, name: String);
@@ -364,7 +364,7 @@ named_entry!(BodyPerturbation, body, bodies);
 named_entry!(JointPerturbation, joint, joints);
 
 /// The `bodies` and `joints` arrays of `table` expanded by [`expand_names`], bodies first.
-pub fn expand_tables<B: NamedEntry, J: NamedEntry>(
+pub(crate) fn expand_tables<B: NamedEntry, J: NamedEntry>(
     table: &str,
     (b, j): (&[B], &[J]),
     bodies: &Names,
@@ -457,7 +457,7 @@ pub struct SensorNoiseConfig {
 impl PlantConfig {
     /// Whether the plant draws random numbers (sensor noise, a noise disturbance): the only
     /// uses of `seed`, so a plant without them runs the same whatever its seed.
-    pub fn has_random_streams(&self) -> bool {
+    pub(crate) fn has_random_streams(&self) -> bool {
         let p = &self.perturbation;
         p.sensor_noise.is_some()
             || p.disturbance
@@ -466,7 +466,7 @@ impl PlantConfig {
     }
 
     /// The model path resolved against the folder of the file that declared it.
-    pub fn model_path(&self, base: &Path) -> PathBuf {
+    pub(crate) fn model_path(&self, base: &Path) -> PathBuf {
         base.join(&self.model)
     }
 }

@@ -180,7 +180,7 @@ impl DerivedBound {
     }
 
     /// True when nothing is uncertain: the bound is zero everywhere.
-    pub fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         self.params.is_empty() && self.constant.iter().all(|c| *c == 0.0)
     }
 
@@ -315,7 +315,7 @@ pub fn ultimate_bound(
 
 /// Smallest and largest eigenvalue of `H(q)` over `samples` configurations drawn uniformly
 /// from the boxes `ranges` (one per joint) with a fixed stream, plus the box's centre.
-pub fn inertia_eigen_range<D: Dynamics + ?Sized>(
+pub(crate) fn inertia_eigen_range<D: Dynamics + ?Sized>(
     d: &D,
     ranges: &[(f64, f64)],
     samples: usize,
@@ -341,11 +341,11 @@ pub fn inertia_eigen_range<D: Dynamics + ?Sized>(
 /// How far `|xi_i|` may exceed `d_i` before a step counts as a violation [N m]: rounding in
 /// `Xi = tau^ - tau_plant - Xi_ext`, a difference of torques computed two ways, reaches
 /// 1e-15 N m where nothing is uncertain (`d_i` = 0 on a joint no declared range reaches).
-pub const VIOLATION_TOLERANCE: f64 = 1e-9;
+pub(crate) const VIOLATION_TOLERANCE: f64 = 1e-9;
 
 /// Per joint and overall (any joint) fraction of steps where `|xi_i| > d_i` (by more than
 /// [`VIOLATION_TOLERANCE`]); `xi`, `d` row-major, `n` entries per step.
-pub fn violation_fractions(xi: &[f64], d: &[f64], n: usize) -> (Vec<f64>, f64) {
+pub(crate) fn violation_fractions(xi: &[f64], d: &[f64], n: usize) -> (Vec<f64>, f64) {
     let steps = xi.len() / n.max(1);
     let mut per = vec![0usize; n];
     let mut any = 0usize;

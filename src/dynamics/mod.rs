@@ -158,7 +158,7 @@ pub struct ModelTorqueArgs<'a> {
 }
 
 /// Checks a user-supplied state against the arm: lengths and finiteness.
-pub fn check_state<D: Dynamics + ?Sized>(dyns: &D, q: &[f64], qd: &[f64]) -> Result<()> {
+pub(crate) fn check_state<D: Dynamics + ?Sized>(dyns: &D, q: &[f64], qd: &[f64]) -> Result<()> {
     vector("q", q, Some(dyns.dof()), Sign::Any, Kind::State)?;
     vector("qd", qd, Some(dyns.dof()), Sign::Any, Kind::State)
 }

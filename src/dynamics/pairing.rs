@@ -98,7 +98,7 @@ fn check_map(map: &BTreeMap<String, String>, nom: Joints, plant: Joints) -> Resu
 /// Pairs the nominal joints `nom` with the plant joints `plant`, of which `controlled` (plant
 /// indices, root first) are driven; `mimics` are the nominal mimic joints and `plant_value`
 /// the initial position of each plant joint.
-pub fn pair_joints(
+pub(crate) fn pair_joints(
     nom: Joints,
     plant: Joints,
     controlled: &[usize],

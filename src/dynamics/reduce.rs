@@ -15,7 +15,7 @@ use super::urdf::JointKind;
 use crate::util::error::{Error, Result};
 
 /// Pose of body `b`'s frame in its parent's frame with its joint at `q`.
-pub fn joint_pose(b: &Body, q: f64) -> Isometry3<f64> {
+pub(crate) fn joint_pose(b: &Body, q: f64) -> Isometry3<f64> {
     let motion = match b.kind {
         JointKind::Revolute => {
             let axis = Unit::new_normalize(b.axis);
@@ -34,7 +34,7 @@ pub fn joint_pose(b: &Body, q: f64) -> Isometry3<f64> {
 
 /// Adds a rigid mass (`mass`, `com`, `inertia` about its COM, in a frame whose pose in the
 /// target's frame is `t`) to the target body's inertial parameters.
-pub fn add_inertia(
+pub(crate) fn add_inertia(
     target: (&mut f64, &mut Vector3<f64>, &mut Matrix3<f64>),
     mass: f64,
     com: &Vector3<f64>,
@@ -138,7 +138,7 @@ pub fn chains(bodies: &[Body]) -> Vec<Vec<usize>> {
 }
 
 /// [`chains`] of a tree given by its parent indices.
-pub fn chains_of(parents: &[Option<usize>]) -> Vec<Vec<usize>> {
+pub(crate) fn chains_of(parents: &[Option<usize>]) -> Vec<Vec<usize>> {
     let n = parents.len();
     let mut has_child = vec![false; n];
     for p in parents.iter().flatten() {
@@ -162,7 +162,7 @@ pub fn chains_of(parents: &[Option<usize>]) -> Vec<Vec<usize>> {
 }
 
 /// Whether the tree is one serial chain (every body's parent is the one before it).
-pub fn is_chain(parents: &[Option<usize>]) -> bool {
+pub(crate) fn is_chain(parents: &[Option<usize>]) -> bool {
     parents
         .iter()
         .enumerate()
@@ -171,7 +171,7 @@ pub fn is_chain(parents: &[Option<usize>]) -> bool {
 
 /// The chains of a tree in a message: the common trunk as `first..last`, then each branch
 /// (`joint1..joint7 + finger_joint1; joint1..joint7 + finger_joint2`).
-pub fn describe_chains(chains: &[Vec<String>]) -> String {
+pub(crate) fn describe_chains(chains: &[Vec<String>]) -> String {
     let span = |s: &[String]| match s {
         [] => String::new(),
         [one] => one.clone(),

@@ -26,19 +26,19 @@ fn split(v: &Vector6<f64>) -> (Vector3<f64>, Vector3<f64>) {
 }
 
 /// Motion cross-product matrix `v x` (acts on motion vectors).
-pub fn cross_motion(v: &Vector6<f64>) -> Matrix6<f64> {
+pub(crate) fn cross_motion(v: &Vector6<f64>) -> Matrix6<f64> {
     let (w, u) = split(v);
     blocks(skew(&w), Matrix3::zeros(), skew(&u), skew(&w))
 }
 
 /// Force cross-product matrix `v x*` (acts on force vectors); equals `-(v x)^T`.
-pub fn cross_force(v: &Vector6<f64>) -> Matrix6<f64> {
+pub(crate) fn cross_force(v: &Vector6<f64>) -> Matrix6<f64> {
     let (w, u) = split(v);
     blocks(skew(&w), skew(&u), Matrix3::zeros(), skew(&w))
 }
 
 /// The matrix `f xbar` with `(f xbar) v = v x* f`; it is skew-symmetric.
-pub fn cross_force_bar(f: &Vector6<f64>) -> Matrix6<f64> {
+pub(crate) fn cross_force_bar(f: &Vector6<f64>) -> Matrix6<f64> {
     let (n, fl) = split(f);
     blocks(-skew(&n), -skew(&fl), -skew(&fl), Matrix3::zeros())
 }

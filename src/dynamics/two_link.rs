@@ -193,7 +193,7 @@ impl TwoLink {
     }
 
     /// G(q) as a fixed-size vector.
-    pub fn g2(&self, q: &Vector2<f64>) -> Vector2<f64> {
+    pub(crate) fn g2(&self, q: &Vector2<f64>) -> Vector2<f64> {
         let p = &self.p;
         let c12 = (q[0] + q[1]).cos();
         Vector2::new(

@@ -168,7 +168,7 @@ fn resolve_mesh(uri: &str, dir: &Path, roots: &[PathBuf]) -> std::result::Result
 
 /// A URDF rewritten for MuJoCo's importer, and what was changed.
 #[derive(Debug, Clone)]
-pub struct PreparedUrdf {
+pub(crate) struct PreparedUrdf {
     pub text: String,
     /// One line per dropped element or resolved package, for the user.
     pub notices: Vec<String>,
@@ -250,7 +250,7 @@ fn apply_edits(text: &str, mut edits: Vec<Edit>) -> String {
 }
 
 /// Rewrites the URDF at `path` (its text `text`) for loading from memory.
-pub fn prepare_urdf(path: &Path, text: &str, load: &LoadOptions) -> Result<PreparedUrdf> {
+pub(crate) fn prepare_urdf(path: &Path, text: &str, load: &LoadOptions) -> Result<PreparedUrdf> {
     crate::dynamics::urdf::check_urdf_counts(path, text)?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut files = Vec::new();

@@ -20,7 +20,7 @@ use crate::util::opt::Opt;
 mod any_f64 {
     use serde::{Deserialize, Deserializer, Serializer};
 
-    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    pub(crate) fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
         if v.is_finite() {
             s.serialize_f64(*v)
         } else {
@@ -35,7 +35,7 @@ mod any_f64 {
         Text(String),
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         match Repr::deserialize(d)? {
             Repr::Num(v) => Ok(v),
             Repr::Text(t) => t.parse().map_err(serde::de::Error::custom),
@@ -336,7 +336,7 @@ fn check_row(
 }
 
 /// Where `learn --out DIR` keeps its checkpoint: `DIR.checkpoint.json`, beside the folder.
-pub fn checkpoint_path(out: &Path) -> PathBuf {
+pub(crate) fn checkpoint_path(out: &Path) -> PathBuf {
     // `file_name` ignores a trailing slash: `res/` keeps its checkpoint beside it too.
     let name = out
         .file_name()

@@ -91,7 +91,7 @@ impl Learner {
     /// command line's `--iterations`): CMA-ES's population and Bayesian optimisation's
     /// initial design are checked against it. Everything else, SPSA's schedule and the
     /// resume fingerprint included, follows the scenario.
-    pub fn with_budget(sc: Scenario, budget: Option<u64>) -> Result<Self> {
+    pub(crate) fn with_budget(sc: Scenario, budget: Option<u64>) -> Result<Self> {
         let cfg = sc
             .config
             .learning
@@ -281,7 +281,7 @@ impl Learner {
     }
 
     /// The rule that stops learning (the scenario's `stop`) or judges it (the default).
-    pub fn stop_rule(&self) -> StopRule {
+    pub(crate) fn stop_rule(&self) -> StopRule {
         self.cfg.stop.unwrap_or_default()
     }
 

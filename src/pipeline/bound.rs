@@ -27,9 +27,9 @@ use crate::util::output::Staging;
 /// The kappa values of the sweep when none are given.
 pub const DEFAULT_KAPPAS: [f64; 5] = [0.5, 2.0, 8.0, 32.0, 128.0];
 /// At most this many kappa values.
-pub const MAX_KAPPAS: usize = 64;
+pub(crate) const MAX_KAPPAS: usize = 64;
 /// Configurations sampled for H's eigenvalue range (plus the centre of the box).
-pub const INERTIA_SAMPLES: usize = 4096;
+pub(crate) const INERTIA_SAMPLES: usize = 4096;
 
 /// Checks a kappa list: 1 to [`MAX_KAPPAS`] entries, each finite and > 0.
 pub fn check_kappas(kappas: &[f64]) -> Result<()> {
@@ -385,7 +385,7 @@ fn sweep_figures(name: &str, points: &[SweepPoint]) -> Vec<(String, Figure)> {
 }
 
 /// Runs the analysis of each scenario and writes `prefix`bound.json and `prefix`figures/.
-pub fn write_bound(
+pub(crate) fn write_bound(
     staging: &Staging,
     prefix: &str,
     entries: Vec<(Value, Vec<(String, Figure)>)>,
@@ -428,7 +428,7 @@ pub fn bound(
 
 /// One line per run and per kappa; a run that diverged says so, with its time, before
 /// anything measured on the steps it had.
-pub fn print_summary(doc: &Value) {
+pub(crate) fn print_summary(doc: &Value) {
     let name = doc["scenario"].as_str().unwrap_or("");
     let pct = |f: &Value| 100.0 * f["overall"].as_f64().unwrap_or(f64::NAN);
     for r in doc["runs"].as_array().into_iter().flatten() {

@@ -126,7 +126,7 @@ const PAIRS: [(&str, &str); 5] = [
 
 /// One metric of one pair over one set's plants.
 #[derive(Debug, Clone, serde::Serialize)]
-pub struct PairedRow {
+pub(crate) struct PairedRow {
     pub set: String,
     pub a: String,
     pub b: String,
@@ -144,7 +144,10 @@ pub struct PairedRow {
 /// Paired statistics of every pair and metric over a set's plants (docs/metrics.md); a
 /// pair and metric that no plant records (a controller or reference the set does not run)
 /// gives no row.
-pub fn paired_rows(set: &str, records: &[crate::study::verdicts::PlantRecord]) -> Vec<PairedRow> {
+pub(crate) fn paired_rows(
+    set: &str,
+    records: &[crate::study::verdicts::PlantRecord],
+) -> Vec<PairedRow> {
     let get = |r: &crate::study::verdicts::PlantRecord, key: &str| {
         r.metrics.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
     };
@@ -179,7 +182,7 @@ pub fn paired_rows(set: &str, records: &[crate::study::verdicts::PlantRecord]) -
 }
 
 /// The paired statistics as a Markdown table.
-pub fn paired_markdown(rows: &[PairedRow]) -> String {
+pub(crate) fn paired_markdown(rows: &[PairedRow]) -> String {
     use crate::study::claims::sig3;
     let mut s = String::from(
         "Paired over each set's plants (the same plant for both controllers): the median of \

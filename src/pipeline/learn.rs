@@ -41,7 +41,7 @@ fn check_iterations(opts: &LearnOptions) -> Result<()> {
 /// Learns on the built scenario `sc`; writes learning.csv, gains.toml, the resolved scenario
 /// and figures under `prefix` in the staging folder. Returns `None` when interrupted (after
 /// writing a checkpoint).
-pub fn learn_into(
+pub(crate) fn learn_into(
     sc: Scenario,
     staging: &Staging,
     prefix: &str,
@@ -53,7 +53,7 @@ pub fn learn_into(
 
 /// [`learn_into`] with the plants scored on `threads` worker threads (`None`: one per
 /// core); the results are the same at any thread count.
-pub fn learn_into_on(
+pub(crate) fn learn_into_on(
     sc: Scenario,
     staging: &Staging,
     prefix: &str,
@@ -152,7 +152,7 @@ fn iterate(learner: &mut Learner, total: u64, checkpoint: Option<&Path>) -> Resu
 }
 
 /// The figures of a learning run.
-pub fn learning_figures(rows: &[LearnRow]) -> Vec<(String, Figure)> {
+pub(crate) fn learning_figures(rows: &[LearnRow]) -> Vec<(String, Figure)> {
     vec![
         ("cost".into(), figures::learning_cost(rows, true)),
         ("cost_linear".into(), figures::learning_cost(rows, false)),
@@ -162,7 +162,7 @@ pub fn learning_figures(rows: &[LearnRow]) -> Vec<(String, Figure)> {
 
 /// Sums up a learning run: costs and gains, why it stopped, whether it converged, and
 /// where each gain sits in its box.
-pub fn print_learning(l: &Learner) {
+pub(crate) fn print_learning(l: &Learner) {
     let g = l.gains_file();
     outln!(
         "learned over {} iterations: Q {:.4} -> {:.4} ({:.1} % of the first); final Kp = {:?}, Kd = {:?}; best Q {:.4}",
@@ -198,7 +198,7 @@ pub fn print_learning(l: &Learner) {
 /// The checkpoint path and staging folder of a resumable command (`command` names it in
 /// the output's manifest); refuses to silently start over when a checkpoint exists, and
 /// refuses an output folder or checkpoint that is, holds or lies inside one of `inputs`.
-pub fn resumable_output(
+pub(crate) fn resumable_output(
     out: &Path,
     resume: bool,
     force: bool,
@@ -256,11 +256,11 @@ pub fn learn_on(
 }
 
 /// Most values of `--pareto`.
-pub const MAX_PARETO_POINTS: usize = 32;
+pub(crate) const MAX_PARETO_POINTS: usize = 32;
 
 /// One point of a Pareto study: the gains learned at one `rho`, scored without dither.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ParetoPoint {
+pub(crate) struct ParetoPoint {
     pub rho: f64,
     pub iterations: u64,
     pub stopped: crate::config::learning::Stopped,

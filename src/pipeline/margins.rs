@@ -45,7 +45,7 @@ pub fn study_margins(out: &Path, opts: &MarginsOptions) -> Result<Outcome> {
 
 /// Runs the margins sweep of the paper scenarios in `scenarios` and writes margins/ into
 /// `staging`; returns the table.
-pub fn write_margins(
+pub(crate) fn write_margins(
     staging: &Staging,
     scenarios: &Path,
     grid: &Grid,

@@ -66,7 +66,7 @@ pub enum Outcome {
 
 impl Outcome {
     /// `Diverged` when any of these runs diverged, `Done` otherwise.
-    pub fn from_runs<'a>(runs: impl IntoIterator<Item = &'a ControllerRun>) -> Self {
+    pub(crate) fn from_runs<'a>(runs: impl IntoIterator<Item = &'a ControllerRun>) -> Self {
         let names: Vec<String> = runs
             .into_iter()
             .filter(|r| r.diverged.is_some())
@@ -81,7 +81,7 @@ impl Outcome {
 }
 
 /// Set by SIGINT / SIGTERM; long loops check it between iterations.
-pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+pub(crate) static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 /// How many [`Graceful`] sections are running.
 static GRACEFUL: AtomicUsize = AtomicUsize::new(0);

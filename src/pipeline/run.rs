@@ -14,7 +14,7 @@ use crate::util::fsguard;
 use crate::util::output::Staging;
 
 /// What one scenario run left behind, for reports and renders.
-pub struct RunOutput {
+pub(crate) struct RunOutput {
     pub scenario: Scenario,
     pub runs: Vec<ControllerRun>,
     pub inventory: Inventory,
@@ -44,7 +44,7 @@ pub(crate) fn load_config(
 }
 
 /// Loads and builds a scenario file, with the file named in errors.
-pub fn load_scenario(path: &Path, load: &LoadOptions) -> Result<Scenario> {
+pub(crate) fn load_scenario(path: &Path, load: &LoadOptions) -> Result<Scenario> {
     let sc = Scenario::from_file_with(path, load).context("loading the scenario")?;
     for n in &sc.notes {
         errln!("warning: {n}");
@@ -54,7 +54,7 @@ pub fn load_scenario(path: &Path, load: &LoadOptions) -> Result<Scenario> {
 
 /// Runs a built scenario and writes its outputs under `prefix` in the staging folder:
 /// metrics, logs, the resolved scenario, the inventory, figures and a report.
-pub fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<RunOutput> {
+pub(crate) fn run_into(mut sc: Scenario, staging: &Staging, prefix: &str) -> Result<RunOutput> {
     if sc.pairing.renamed() || sc.pairing.rows.iter().any(|r| !r.controlled) {
         errp!("joint pairing:\n{}", sc.pairing.table());
     }
@@ -114,7 +114,7 @@ pub fn write_runs(
 }
 
 /// The files a built scenario read, for the checks of the outputs.
-pub fn inputs_of(path: &Path, sc: &Scenario) -> Vec<PathBuf> {
+pub(crate) fn inputs_of(path: &Path, sc: &Scenario) -> Vec<PathBuf> {
     super::scenario_inputs(path, &sc.config, &sc.dir)
 }
 

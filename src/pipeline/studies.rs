@@ -45,7 +45,7 @@ const REFERENCES: [(&str, &str); 2] = [
 const UNCERTAINTY_PLANTS: usize = 100;
 
 /// What the study judges beyond the nominal plant.
-pub struct Beyond {
+pub(crate) struct Beyond {
     cfgs: PaperConfigs,
     sets: Vec<verdicts::HeldOutSet>,
     variants: Vec<verdicts::Variant>,
@@ -58,7 +58,7 @@ type Judged = Vec<verdicts::PlantRecord>;
 impl Beyond {
     /// Loads what it needs and checks, before any work, that no held-out plant that draws
     /// from its seed shares that seed with a learning run.
-    pub fn plan(scenarios: &Path, load: &LoadOptions) -> Result<Self> {
+    pub(crate) fn plan(scenarios: &Path, load: &LoadOptions) -> Result<Self> {
         let mut cfgs = PaperConfigs::load(scenarios)?;
         for c in [&mut cfgs.learn, &mut cfgs.step, &mut cfgs.sine] {
             c.0.load = load.clone();
@@ -389,7 +389,7 @@ fn write_references(refs: &[(String, Vec<ControllerRun>)], staging: &Staging) ->
 }
 
 /// `sensitivity.json`: per variant, the learned gains and the verdicts.
-pub fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
+pub(crate) fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
     serde_json::Value::Array(
         outcomes
             .iter()
@@ -404,7 +404,7 @@ pub fn sensitivity_document(outcomes: &[VariantOutcome]) -> serde_json::Value {
 /// The studies that need no learned gains, into the same folder: the sampled-data margins
 /// (the full grid) and the bound from declared uncertainty; the report's blocks that link
 /// every study's files.
-pub fn sampled_and_uncertainty(
+pub(crate) fn sampled_and_uncertainty(
     scenarios: &Path,
     staging: &Staging,
     load: &LoadOptions,

@@ -9,7 +9,7 @@ use crate::study::claims::Claim;
 
 /// A piece of a report.
 #[derive(Debug, Clone)]
-pub enum Block {
+pub(crate) enum Block {
     Heading(u8, String),
     Para(String),
     Table {

@@ -89,7 +89,10 @@ impl Scenario {
     }
 
     /// [`Scenario::from_file`], its model files loaded with `load`.
-    pub fn from_file_with(path: &Path, load: &crate::io::urdf_files::LoadOptions) -> Result<Self> {
+    pub(crate) fn from_file_with(
+        path: &Path,
+        load: &crate::io::urdf_files::LoadOptions,
+    ) -> Result<Self> {
         let (mut c, dir) = ScenarioConfig::load(path)?;
         c.load = load.clone();
         c.build(&dir)

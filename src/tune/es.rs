@@ -62,7 +62,7 @@ impl ExtremumSeeking {
 
     /// Whether the dither frequencies were listed in the scenario (not chosen by the tool,
     /// and not SPSA).
-    pub fn frequencies_listed(&self) -> bool {
+    pub(crate) fn frequencies_listed(&self) -> bool {
         matches!(&self.kind, Kind::Sinusoid(s) if !s.auto)
     }
 

@@ -159,7 +159,7 @@ pub enum CoreError {
 
 impl CoreError {
     /// The value at `key` (its `index`-th entry when given) not admitted by `sign`.
-    pub fn not_admitted(
+    pub(crate) fn not_admitted(
         layer: Layer,
         key: &str,
         index: Option<Entry>,
@@ -190,7 +190,11 @@ impl CoreError {
     }
 
     /// A bad inertia of `body` (named as in the message: `link 'wrist'`, `body 'b1'`).
-    pub fn bad_inertia(layer: Layer, body: impl Into<String>, reason: InertiaProblem) -> Self {
+    pub(crate) fn bad_inertia(
+        layer: Layer,
+        body: impl Into<String>,
+        reason: InertiaProblem,
+    ) -> Self {
         CoreError::BadInertia {
             layer,
             body: body.into(),

@@ -83,14 +83,14 @@ impl Error {
 
     /// A TOML error as one line: file, line, column, the table and key at fault, the
     /// message and the offending line's text (long values and lines clipped).
-    pub fn from_toml(path: &std::path::Path, text: &str, e: &toml::de::Error) -> Self {
+    pub(crate) fn from_toml(path: &std::path::Path, text: &str, e: &toml::de::Error) -> Self {
         Self::from_toml_with_key(path, text, e, None)
     }
 
     /// [`Self::from_toml`] with the table and key at fault when the caller found them
     /// (`controllers[1].kappa`): an error inside an internally tagged table points at the
     /// header of the table's array, not at the key.
-    pub fn from_toml_with_key(
+    pub(crate) fn from_toml_with_key(
         path: &std::path::Path,
         text: &str,
         e: &toml::de::Error,
@@ -178,7 +178,7 @@ pub(crate) fn toml_header(line: &str) -> Option<(String, bool)> {
 /// Where byte `offset` of a TOML text lies: the table it is in (`controllers[1]`, counting
 /// arrays of tables from 0 as in the messages of the tool's checks) and the key of its line
 /// when the line is `key = value`.
-pub fn toml_location(text: &str, offset: usize) -> (Option<String>, Option<String>) {
+pub(crate) fn toml_location(text: &str, offset: usize) -> (Option<String>, Option<String>) {
     let upto = &text[..floor_char(text, offset)];
     let line_start = upto.rfind('\n').map(|i| i + 1).unwrap_or(0);
     let line_end = text[line_start..]

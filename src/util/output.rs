@@ -44,7 +44,7 @@ fn refuse(target: &Path, why: &str) -> Error {
 /// Writes a file atomically through a short-named temporary sibling renamed into place (the
 /// temporary file is registered for the signal handler and removed when anything fails).
 /// Replaces an existing file: for the tool's own state files (checkpoints).
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+pub(crate) fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     fsguard::write_file_atomic(path, contents, true, &[]).map_err(Error::from)
 }
 
@@ -68,7 +68,7 @@ fn check_parents(target: &Path, dir: &Path) -> Result<()> {
 /// Where an output folder `target` really is: an absolute path with a file name, symbolic
 /// links of its parents resolved. `.`, `..`, `/` and any folder holding the current
 /// directory are refused: replacing them would delete the user's work. Nothing is created.
-pub fn resolve_target(target: &Path) -> Result<PathBuf> {
+pub(crate) fn resolve_target(target: &Path) -> Result<PathBuf> {
     let name = match target.components().next_back() {
         Some(std::path::Component::Normal(n)) => n.to_owned(),
         _ => return Err(refuse(target, "name a folder of its own (not ., .. or /)")),

@@ -52,7 +52,7 @@ fn fail(e: CoreError) -> Error {
 
 /// How far [rad or m] a start pose may lie outside a joint's range and still be accepted:
 /// round-off only (a range written in degrees and converted, say), never a real excursion.
-pub const START_RANGE_TOLERANCE: f64 = 1e-9;
+pub(crate) const START_RANGE_TOLERANCE: f64 = 1e-9;
 
 /// A value as it appears in a message, an inventory or a report: plain between 1e-4 and
 /// 1e6, in exponent form beyond (`1e308`, not 309 digits; `2.5e-7`, not a row of zeros).
@@ -68,7 +68,7 @@ pub fn show(v: f64) -> String {
 
 /// [`show`] with `digits` decimals in plain form (`0.500000`), for tables that line
 /// numbers up; beyond 1e6 or below 1e-4 the same exponent form with `digits` decimals.
-pub fn show_fixed(v: f64, digits: usize) -> String {
+pub(crate) fn show_fixed(v: f64, digits: usize) -> String {
     let a = v.abs();
     if v.is_finite() && (a >= 1e6 || (a != 0.0 && a < 1e-4)) {
         format!("{v:.digits$e}")
@@ -98,7 +98,7 @@ pub fn number(key: &str, v: f64, sign: Sign) -> Result<f64> {
 }
 
 /// Checks `v` is finite and `>= min` (or `> min` when `strict`).
-pub fn at_least(key: &str, v: f64, min: f64, strict: bool) -> Result<()> {
+pub(crate) fn at_least(key: &str, v: f64, min: f64, strict: bool) -> Result<()> {
     let ok = v.is_finite() && if strict { v > min } else { v >= min };
     if ok {
         Ok(())

@@ -30,7 +30,7 @@ pub struct DerivedInputs<'a> {
 }
 
 /// The slopes S, the robust gains kappa and the bound of a PDR / PDRF declaration.
-pub type RobustParts = (Vec<f64>, Vec<f64>, RobustBound);
+pub(crate) type RobustParts = (Vec<f64>, Vec<f64>, RobustBound);
 
 /// The bound of a PDR / PDRF declaration.
 fn robust_bound(
@@ -101,7 +101,7 @@ impl ControllerConfig {
     /// The declaration with `kp`/`kd` filled in from its `gains` rule, if it has one, on the
     /// nominal model at the start pose `q0` (the rule stays beside the numbers, so the
     /// resolved scenario records both). Errors when neither or a disagreeing pair is given.
-    pub fn with_rule_gains(
+    pub(crate) fn with_rule_gains(
         &self,
         key: &str,
         nominal: &Nominal,
@@ -173,7 +173,7 @@ impl ControllerConfig {
     }
 
     /// [`ControllerConfig::build`], with what a derived bound is derived from.
-    pub fn build_with(
+    pub(crate) fn build_with(
         &self,
         nominal: Arc<Nominal>,
         key: &str,

@@ -9,9 +9,9 @@ use crate::util::validate;
 
 /// Largest bandwidth a gain rule accepts [rad/s] (a 1 ms control period cannot realise more
 /// than a few hundred; the cap only stops absurd values).
-pub const MAX_BANDWIDTH: f64 = 1e4;
+pub(crate) const MAX_BANDWIDTH: f64 = 1e4;
 /// Largest damping ratio a gain rule accepts.
-pub const MAX_DAMPING_RATIO: f64 = 100.0;
+pub(crate) const MAX_DAMPING_RATIO: f64 = 100.0;
 
 /// The gains a bandwidth rule gives (docs/control.md#gains-from-a-bandwidth). With
 /// `m_i = H_ii(q0)`, the nominal inertia joint i sees at the start pose, armature included:
@@ -62,7 +62,7 @@ pub fn rule_gains(
 /// A joint whose inertia is below this fraction of the largest diagonal entry of H, with no
 /// floor, is warned about: its stiffness from the rule is too small to hold it against
 /// gravity and friction errors.
-pub const LIGHT_JOINT_FRACTION: f64 = 0.01;
+pub(crate) const LIGHT_JOINT_FRACTION: f64 = 0.01;
 
 /// The inertia each joint sees at `q0` (`H_ii`, checked positive) and the one the rule uses
 /// (raised to `rule.inertia_floor`, checked).

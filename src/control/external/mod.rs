@@ -33,9 +33,9 @@ use crate::util::error::{Error, Result};
 /// The protocol this side speaks.
 pub const PROTOCOL: &str = "cobot-track/1";
 /// Default longest wait for one frame's answer [s].
-pub const DEFAULT_TIMEOUT: f64 = 1.0;
+pub(crate) const DEFAULT_TIMEOUT: f64 = 1.0;
 /// Default longest wait for the handshake's answer, start-up included [s].
-pub const DEFAULT_START_TIMEOUT: f64 = 30.0;
+pub(crate) const DEFAULT_START_TIMEOUT: f64 = 30.0;
 /// How much of the process's stderr an error message quotes (its end) [bytes].
 const STDERR_TAIL: usize = 2000;
 /// Longest handshake answer read [bytes].

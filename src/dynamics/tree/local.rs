@@ -55,7 +55,7 @@ pub(crate) struct Xform {
 }
 
 impl Xform {
-    pub fn identity() -> Self {
+    pub(crate) fn identity() -> Self {
         Xform {
             e: Matrix3::identity(),
             r: Vector3::zeros(),
@@ -73,7 +73,7 @@ impl Xform {
     /// A force vector given in C, expressed in P (the transpose of the motion transform):
     /// `(E^T n + r x E^T f, E^T f)`.
     #[inline(always)]
-    pub fn force_in_parent(&self, f: &Vector6<f64>) -> Vector6<f64> {
+    pub(crate) fn force_in_parent(&self, f: &Vector6<f64>) -> Vector6<f64> {
         let fp = self.e.tr_mul(&lin(f));
         let np = self.e.tr_mul(&ang(f)) + self.r.cross(&fp);
         join(&np, &fp)
@@ -115,7 +115,7 @@ impl BodyInertia {
     }
 
     /// From mass, centre of mass and rotational inertia about the centre of mass.
-    pub fn from_com(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) -> Self {
+    pub(crate) fn from_com(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) -> Self {
         BodyInertia {
             m,
             h: c * m,
@@ -142,7 +142,7 @@ impl BodyInertia {
 
     /// The inertia expressed in the parent frame of `x` (`X^T I X`).
     #[inline(always)]
-    pub fn in_parent(&self, x: &Xform) -> BodyInertia {
+    pub(crate) fn in_parent(&self, x: &Xform) -> BodyInertia {
         let r = &x.r;
         // Rotate into the parent's axes (still about the child origin), then move the
         // reference point from the child origin (at r) to the parent origin.

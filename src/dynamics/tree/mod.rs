@@ -425,13 +425,13 @@ impl TreeData {
     }
 
     /// World orientation of body `i`'s frame at the `q` of the last [`forward_kinematics`].
-    pub fn body_rotation(&self, i: usize) -> &Matrix3<f64> {
+    pub(crate) fn body_rotation(&self, i: usize) -> &Matrix3<f64> {
         &self.world_rot[i]
     }
 
     /// World position of body `i`'s frame origin at the `q` of the last
     /// [`forward_kinematics`].
-    pub fn body_position(&self, i: usize) -> &Vector3<f64> {
+    pub(crate) fn body_position(&self, i: usize) -> &Vector3<f64> {
         &self.world_pos[i]
     }
 

@@ -109,7 +109,7 @@ pub(crate) struct PXform {
 }
 
 impl PXform {
-    pub const IDENTITY: PXform = PXform {
+    pub(crate) const IDENTITY: PXform = PXform {
         cols: [
             [1.0, 0.0, 0.0, 0.0],
             [0.0, 1.0, 0.0, 0.0],
@@ -133,7 +133,7 @@ impl PXform {
 
     /// From the columns of `E` and `r`.
     #[inline(always)]
-    pub fn from_columns<L: Lanes>(c: [L; 3], r: L) -> Self {
+    pub(crate) fn from_columns<L: Lanes>(c: [L; 3], r: L) -> Self {
         let rows = L::transpose(c);
         PXform {
             cols: [c[0].st(), c[1].st(), c[2].st()],
@@ -144,7 +144,7 @@ impl PXform {
 
     /// The same transform as an [`Xform`].
     #[inline(always)]
-    pub fn unpacked(self) -> Xform {
+    pub(crate) fn unpacked(self) -> Xform {
         let c = &self.cols;
         Xform {
             e: Matrix3::new(
@@ -164,7 +164,7 @@ impl PXform {
 
     /// `(E^T n + r x E^T f, E^T f)` of the force vector `f` in memory.
     #[inline(always)]
-    pub fn force_in_parent<L: Lanes>(&self, f: &S6) -> R6<L> {
+    pub(crate) fn force_in_parent<L: Lanes>(&self, f: &S6) -> R6<L> {
         let rows = ld3::<L>(&self.rows);
         let fp = mat_vec_mem(&rows, &f.1);
         (mat_vec_mem(&rows, &f.0).add(cross(L::ld(&self.r), fp)), fp)

@@ -23,7 +23,7 @@ use topology::{mimics, walk, Topology};
 /// `${...}` substitution in an attribute value or a text (comments do not count), with its
 /// line (from 1). A `xmlns:xacro` declaration alone is not a use: many plain URDFs (Drake's,
 /// say) carry it. Text that is not well-formed XML is left to the URDF parser's message.
-pub fn xacro_use(text: &str) -> Option<(String, usize)> {
+pub(crate) fn xacro_use(text: &str) -> Option<(String, usize)> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(text);
     let line_at = |at: usize| {
@@ -59,7 +59,7 @@ pub fn xacro_use(text: &str) -> Option<(String, usize)> {
 
 /// The message refusing a URDF's text that uses xacro ([`xacro_use`]); `None` when it
 /// does not.
-pub fn xacro_refusal(text: &str) -> Option<String> {
+pub(crate) fn xacro_refusal(text: &str) -> Option<String> {
     xacro_use(text).map(|(what, line)| {
         format!(
             "uses xacro (the {what} at line {line}): expand it to a URDF first (`xacro FILE > arm.urdf`, from ROS) and give that"
@@ -120,7 +120,7 @@ fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
 /// Checks a rotational inertia: finite, symmetric by construction, principal moments
 /// non-negative and obeying the triangle inequality (A + B >= C), as MuJoCo demands. The
 /// problem found is typed ([`InertiaProblem`]); callers name the body and the kind of input.
-pub fn check_inertia(i: &Matrix3<f64>) -> std::result::Result<(), InertiaProblem> {
+pub(crate) fn check_inertia(i: &Matrix3<f64>) -> std::result::Result<(), InertiaProblem> {
     if i.iter().any(|v| !v.is_finite()) {
         return Err(InertiaProblem::NonFinite);
     }
@@ -204,7 +204,7 @@ fn link_inertial(path: &Path, link: &urdf_rs::Link) -> Result<Inertial> {
 /// into memory: urdf-rs and MuJoCo's importer take gigabytes for 100,000 links. The counting
 /// pass holds no more than one element at a time; malformed XML is left to the parser's own
 /// message.
-pub fn check_urdf_counts(path: &Path, text: &str) -> Result<()> {
+pub(crate) fn check_urdf_counts(path: &Path, text: &str) -> Result<()> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(text);
     let (mut depth, mut links, mut joints) = (0usize, 0u64, 0u64);
@@ -249,7 +249,7 @@ impl UrdfModel {
     }
 
     /// Fails unless the moving joints are one serial chain without mimic joints.
-    pub fn require_chain(&self, path: &Path, mimics: &[Mimic]) -> Result<()> {
+    pub(crate) fn require_chain(&self, path: &Path, mimics: &[Mimic]) -> Result<()> {
         if let Some(m) = mimics.first() {
             return Err(urdf_err(
                 path,
@@ -274,7 +274,7 @@ impl UrdfModel {
     }
 
     /// The root-to-leaf chains of joint names, in a message.
-    pub fn describe_chains(&self) -> String {
+    pub(crate) fn describe_chains(&self) -> String {
         let bodies = self.tree_bodies();
         let names: Vec<Vec<String>> = crate::dynamics::reduce::chains(&bodies)
             .into_iter()
@@ -284,12 +284,12 @@ impl UrdfModel {
     }
 
     /// The bodies as plain tree descriptors.
-    pub fn tree_bodies(&self) -> Vec<Body> {
+    pub(crate) fn tree_bodies(&self) -> Vec<Body> {
         self.bodies.clone()
     }
 
     /// A chain model of plain tree descriptors (the inverse of [`UrdfModel::tree_bodies`]).
-    pub fn from_tree_bodies(name: &str, bodies: Vec<Body>) -> Self {
+    pub(crate) fn from_tree_bodies(name: &str, bodies: Vec<Body>) -> Self {
         UrdfModel {
             name: name.to_string(),
             bodies,
@@ -298,7 +298,7 @@ impl UrdfModel {
 
     /// Reads and checks a URDF file whose moving joints may form a tree and include mimic
     /// joints; returns the model and its mimic joints.
-    pub fn read_tree_file(path: &Path) -> Result<(Self, Vec<Mimic>)> {
+    pub(crate) fn read_tree_file(path: &Path) -> Result<(Self, Vec<Mimic>)> {
         let text = crate::util::fsguard::read_input_text(
             path,
             "URDF",
@@ -330,7 +330,7 @@ impl UrdfModel {
     }
 
     /// Parses URDF text of a tree with its mimic joints.
-    pub fn tree_from_urdf_str(text: &str, path: &Path) -> Result<(Self, Vec<Mimic>)> {
+    pub(crate) fn tree_from_urdf_str(text: &str, path: &Path) -> Result<(Self, Vec<Mimic>)> {
         check_urdf_counts(path, text)?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| urdf_err(path, e.to_string()))?;
         Self::from_robot(&robot, path)

@@ -30,7 +30,7 @@ use crate::util::output::Staging;
 
 /// One benchmark problem: an arm and the scenario it learns on.
 #[derive(Debug, Clone, Copy)]
-pub struct Problem {
+pub(crate) struct Problem {
     /// The arm's name in `tuners.json`.
     pub arm: &'static str,
     /// The scenario file, in the scenarios folder.
@@ -40,7 +40,7 @@ pub struct Problem {
 }
 
 /// The three problems of the benchmark.
-pub const PROBLEMS: [Problem; 3] = [
+pub(crate) const PROBLEMS: [Problem; 3] = [
     Problem {
         arm: "paper-2link",
         scenario: "paper_learn.toml",

@@ -38,7 +38,7 @@ pub use merge::merge;
 /// What a sweep shard records beside its samples, for merging and resuming.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SweepMeta {
+pub(crate) struct SweepMeta {
     pub scenario: String,
     /// Of the scenario's settings and of the content of every file it reads.
     pub fingerprint: String,
@@ -114,7 +114,7 @@ impl SweepMeta {
 /// (JSON cannot).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SweepCheckpoint {
+pub(crate) struct SweepCheckpoint {
     pub meta: SweepMeta,
     pub samples_csv: String,
 }

@@ -33,9 +33,9 @@ use plants::{dims, draw, drawn_plant};
 /// The out-of-range plants come from the declared box widened about its centre by this
 /// factor (each half-width times 2; physical limits kept: scales > 0, the rest >= 0), with the
 /// declared box itself excluded.
-pub const OUT_OF_RANGE_FACTOR: f64 = 2.0;
+pub(crate) const OUT_OF_RANGE_FACTOR: f64 = 2.0;
 /// Most plants per set.
-pub const MAX_PLANTS: usize = 10_000;
+pub(crate) const MAX_PLANTS: usize = 10_000;
 /// Plants per set when none are given.
 pub const DEFAULT_PLANTS: usize = 100;
 /// Smallest scale an out-of-range plant is given (a body needs a positive mass).
@@ -321,7 +321,7 @@ pub fn uncertainty_study(
 }
 
 /// [`uncertainty_study`], the scenario's model files loaded with `load`.
-pub fn uncertainty_study_with(
+pub(crate) fn uncertainty_study_with(
     staging: &Staging,
     prefix: &str,
     scenario: &Path,
@@ -375,7 +375,7 @@ pub fn uncertainty_study_with(
 }
 
 /// Checks a plant count: 1 to [`MAX_PLANTS`].
-pub fn check_plants(plants: usize) -> Result<()> {
+pub(crate) fn check_plants(plants: usize) -> Result<()> {
     if plants == 0 || plants > MAX_PLANTS {
         return Err(Error::Config(format!(
             "{opt_plants} {plants}: give 1 to {MAX_PLANTS} plants per set",

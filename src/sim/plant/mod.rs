@@ -104,13 +104,8 @@ impl PlantConfig {
     }
 
     /// Builds the plant controlling the joints `joints` (named as in the model file; empty:
-    /// all moving joints, which must then form one chain).
-    pub fn build_arm(&self, base: &Path, joints: &[String]) -> Result<MujocoPlant> {
-        MujocoPlant::new(self.clone(), base, joints, &LoadOptions::default())
-    }
-
-    /// [`PlantConfig::build_arm`], its model file loaded with `load`.
-    pub fn build_arm_with(
+    /// all moving joints, which must then form one chain), its model file loaded with `load`.
+    pub(crate) fn build_arm_with(
         &self,
         base: &Path,
         joints: &[String],

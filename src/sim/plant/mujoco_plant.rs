@@ -148,7 +148,7 @@ impl MujocoPlant {
     }
 
     /// qpos address of each arm joint.
-    pub fn qpos_addresses(&self) -> &[usize] {
+    pub(crate) fn qpos_addresses(&self) -> &[usize] {
         &self.qpos_adr
     }
 
@@ -175,7 +175,7 @@ impl MujocoPlant {
     }
 
     /// The model file's values before perturbation.
-    pub fn file_values(&self) -> &FileValues {
+    pub(crate) fn file_values(&self) -> &FileValues {
         &self.file
     }
 
@@ -216,7 +216,7 @@ impl MujocoPlant {
 
     /// Holds the uncontrolled joints at keyframe `name` from now on: every reset puts them at
     /// its `qpos` and the actuators that stay on at its `ctrl`.
-    pub fn hold_keyframe(&mut self, key: &str, name: &str) -> Result<()> {
+    pub(crate) fn hold_keyframe(&mut self, key: &str, name: &str) -> Result<()> {
         self.keyframe(key, name)?;
         let m = &self.model;
         let k = (0..m.nkey() as usize)

@@ -76,7 +76,7 @@ impl MujocoReference {
     }
 
     /// [`MujocoReference::load`] with `load`'s package folders and notice sink.
-    pub fn load_with(path: &Path, load: &LoadOptions) -> Result<Self> {
+    pub(crate) fn load_with(path: &Path, load: &LoadOptions) -> Result<Self> {
         let (model, _) = dynamics_model(path, load)?;
         let table = JointTable::read(&model);
         let ids = table.select_all(path)?;
@@ -95,13 +95,13 @@ impl MujocoReference {
     }
 
     /// Compiles `path` with the arm joints `joints` (empty: all, as one chain); the others
-    /// stay at the model's `qpos0`.
-    pub fn load_arm(path: &Path, joints: &[String]) -> Result<Self> {
-        Self::load_arm_with(path, joints, &LoadOptions::default())
-    }
-
-    /// [`MujocoReference::load_arm`] with `load`'s package folders and notice sink.
-    pub fn load_arm_with(path: &Path, joints: &[String], load: &LoadOptions) -> Result<Self> {
+    /// stay at the model's `qpos0`. Model files are loaded with `load`'s package folders and
+    /// notice sink.
+    pub(crate) fn load_arm_with(
+        path: &Path,
+        joints: &[String],
+        load: &LoadOptions,
+    ) -> Result<Self> {
         let (model, _) = dynamics_model(path, load)?;
         let (table, arm) = arm_joints(&model, path, joints)?;
         Ok(MujocoReference {

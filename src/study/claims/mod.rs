@@ -24,10 +24,10 @@ pub use evaluate::{
 pub use record::{sig3, wilson, Claim, HeldOut, Reading, VariantVerdict};
 
 /// Where claim 4 splits a run: the start-up transient before, the tracking after [s].
-pub const START_UP_S: f64 = 0.5;
+pub(crate) const START_UP_S: f64 = 0.5;
 
 /// The end window of claim 4's third reading [s]: the last seconds of the run.
-pub const LAST_S: f64 = 2.0;
+pub(crate) const LAST_S: f64 = 2.0;
 
 #[cfg(test)]
 mod tests {

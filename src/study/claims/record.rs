@@ -19,7 +19,7 @@ pub struct HeldOut {
 
 impl HeldOut {
     /// `k` of `n` plants; `None` for no plants.
-    pub fn from_counts(k: usize, n: usize) -> Option<HeldOut> {
+    pub(crate) fn from_counts(k: usize, n: usize) -> Option<HeldOut> {
         (n > 0).then(|| HeldOut {
             fraction: k as f64 / n as f64,
             ci95: wilson(k, n),
