@@ -1,7 +1,7 @@
 //! The scenario's perturbed MuJoCo plant, for users who write their own loop.
 
-use cobot_track::sim::{Plant as _, State};
 use cobot_track::scenario::Scenario;
+use cobot_track::sim::{Plant as _, State};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
