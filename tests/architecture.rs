@@ -1,5 +1,6 @@
 //! The layout stays as documented: the module graph of `src/` is acyclic and layered, only
-//! the plant and the renderer touch MuJoCo, and no function grows past 120 lines.
+//! the plant and the renderer touch MuJoCo, no function grows past 120 lines, no file past
+//! 500, no library message names a command-line flag, and the public API only shrinks.
 //! (Read from the source text, so a change that breaks a rule fails here.)
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -565,4 +566,104 @@ fn library_messages_name_no_command_line_flag() {
         Some("--joint-map")
     );
     assert_eq!(names_a_flag("a -- b --{} --1"), None);
+}
+
+/// The library's `pub` declarations (functions, types, traits, constants, modules; not
+/// fields or re-exports), each as (file under src/, name). The binary is not the library.
+fn public_declarations() -> Vec<(String, String)> {
+    const KINDS: [&str; 9] = [
+        "const fn ",
+        "unsafe fn ",
+        "fn ",
+        "struct ",
+        "enum ",
+        "trait ",
+        "const ",
+        "type ",
+        "mod ",
+    ];
+    let mut out = Vec::new();
+    for f in rust_files(&src()) {
+        let name = f.strip_prefix(src()).unwrap().display().to_string();
+        if name.starts_with("bin/") {
+            continue;
+        }
+        for line in std::fs::read_to_string(&f).unwrap().lines() {
+            let Some(rest) = line.trim_start().strip_prefix("pub ") else {
+                continue;
+            };
+            if let Some(k) = KINDS.iter().find(|k| rest.starts_with(*k)) {
+                let ident: String = rest[k.len()..]
+                    .chars()
+                    .take_while(|c| c.is_alphanumeric() || *c == '_')
+                    .collect();
+                out.push((name.clone(), ident));
+            }
+        }
+    }
+    out
+}
+
+/// Every word of what uses the library from outside: the tests, the examples, the binary,
+/// the Python front, the README and docs/.
+fn words_used_outside() -> BTreeSet<String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files: Vec<PathBuf> = ["tests", "examples", "src/bin", "python/src"]
+        .iter()
+        .flat_map(|d| rust_files(&root.join(d)))
+        .collect();
+    files.push(root.join("README.md"));
+    for e in std::fs::read_dir(root.join("docs")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "md") {
+            files.push(p);
+        }
+    }
+    let mut words = BTreeSet::new();
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        for w in text.split(|c: char| !(c.is_alphanumeric() || c == '_')) {
+            if !w.is_empty() {
+                words.insert(w.to_string());
+            }
+        }
+    }
+    words
+}
+
+/// The public declarations no test, example, binary, Python front or doc names: kept public
+/// because a public item's signature shows them (a config struct's field types, a trait's
+/// argument types). The number may only fall: a new public item is one a user needs, named
+/// by a test or a doc; anything else is `pub(crate)`.
+const PUBLIC_BUT_UNNAMED: usize = 103;
+/// All public declarations of the library; may only fall.
+const PUBLIC_DECLARATIONS: usize = 720;
+
+#[test]
+fn the_public_api_is_what_users_name() {
+    let decls = public_declarations();
+    let words = words_used_outside();
+    let unnamed: Vec<String> = decls
+        .iter()
+        .filter(|(_, n)| !words.contains(n))
+        .map(|(f, n)| format!("{f}: {n}"))
+        .collect();
+    println!(
+        "{} public declarations, {} not named outside src/",
+        decls.len(),
+        unnamed.len()
+    );
+    assert!(decls.len() > 100, "the scan found only {}", decls.len());
+    assert!(
+        decls.len() <= PUBLIC_DECLARATIONS,
+        "{} public declarations, at most {PUBLIC_DECLARATIONS}: make what users need not \
+         pub(crate)",
+        decls.len()
+    );
+    assert!(
+        unnamed.len() <= PUBLIC_BUT_UNNAMED,
+        "{} public declarations nothing outside the library names (at most \
+         {PUBLIC_BUT_UNNAMED}); make them pub(crate): {unnamed:?}",
+        unnamed.len()
+    );
 }

@@ -40,7 +40,7 @@ pub fn write_held_out_plant(
             crate::study::verdicts::HELD_OUT_PLANTS - 1
         );
     }
-    let set = HeldOutSet::load("held-out", set_file)?;
+    let set = HeldOutSet::load("held-out", set_file, load)?;
     let (cfg, dir) =
         super::run::load_config(on, load).with_context(|| format!("loading {}", on.display()))?;
     let values = set.sweep.draw(index);

@@ -14,6 +14,8 @@ use crate::util::error::Result;
 use crate::util::opt::Opt;
 use crate::util::output::Staging;
 
+use super::LoadOptions;
+
 /// Options of `study margins`.
 #[derive(Debug, Clone)]
 pub struct MarginsOptions {
@@ -24,8 +26,9 @@ pub struct MarginsOptions {
     pub force: bool,
 }
 
-/// `cobot-track study margins`: runs the sweep and writes `out/margins/`.
-pub fn study_margins(out: &Path, opts: &MarginsOptions) -> Result<Outcome> {
+/// `cobot-track study margins`: runs the sweep and writes `out/margins/`; the scenarios'
+/// model files are loaded with `load`.
+pub fn study_margins(out: &Path, opts: &MarginsOptions, load: &LoadOptions) -> Result<Outcome> {
     if let Some(t) = opts.threads {
         crate::util::fsguard::cap_count(
             &Opt::Threads.to_string(),
@@ -36,7 +39,7 @@ pub fn study_margins(out: &Path, opts: &MarginsOptions) -> Result<Outcome> {
     let inputs = vec![opts.scenarios.clone()];
     let staging = Staging::create(out, opts.force, "study margins", &refs(&inputs))?;
     let grid = Grid::new(opts.quick);
-    let md = write_margins(&staging, &opts.scenarios, &grid, opts.threads)?;
+    let md = write_margins(&staging, &opts.scenarios, &grid, opts.threads, load)?;
     let dir = staging.commit()?;
     out!("{md}");
     outln!("wrote {}", dir.join("margins").display());
@@ -50,8 +53,9 @@ pub(crate) fn write_margins(
     scenarios: &Path,
     grid: &Grid,
     threads: Option<usize>,
+    load: &LoadOptions,
 ) -> Result<String> {
-    let m = margins(scenarios, grid, threads)?;
+    let m = margins(scenarios, grid, threads, load)?;
     staging.write(
         "margins/margins.json",
         serde_json::to_string_pretty(&m)? + "\n",

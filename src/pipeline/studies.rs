@@ -65,7 +65,7 @@ impl Beyond {
         }
         let sets = HELD_OUT_SETS
             .iter()
-            .map(|(name, file, _)| verdicts::HeldOutSet::load(name, &scenarios.join(file)))
+            .map(|(name, file, _)| verdicts::HeldOutSet::load(name, &scenarios.join(file), load))
             .collect::<Result<Vec<_>>>()?;
         let variants = verdicts::variants();
         let mut learning = verdicts::learning_seeds(&cfgs.learn.0);
@@ -411,7 +411,7 @@ pub(crate) fn sampled_and_uncertainty(
 ) -> Result<Vec<Block>> {
     outln!("== sampled-data margins (docs/sampled_data.md)");
     let grid = crate::study::margins::Grid::new(false);
-    super::margins::write_margins(staging, scenarios, &grid, None)?;
+    super::margins::write_margins(staging, scenarios, &grid, None, load)?;
     outln!("== the derived bound on plants inside and outside the declared uncertainty");
     let sine = scenarios.join("paper_sine.toml");
     super::uncertainty::uncertainty_study_with(

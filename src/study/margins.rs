@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::config::controller::ControllerConfig;
+use crate::config::load::LoadOptions;
 use crate::config::plant::{EncoderCounts, VelocitySource};
 use crate::config::scenario::ScenarioConfig;
 use crate::scenario::Scenario;
@@ -204,16 +205,19 @@ fn worst(a: Option<Option<f64>>, b: Option<f64>) -> Option<Option<f64>> {
 }
 
 /// Runs the study on the paper scenarios in `scenarios`, with at most `threads` worker
-/// threads (the numbers do not depend on the count: each run builds its own plant).
+/// threads (the numbers do not depend on the count: each run builds its own plant); their
+/// model files are loaded with `load`.
 pub fn margins(
     scenarios: &Path,
     grid: &Grid,
     threads: Option<usize>,
+    load: &LoadOptions,
 ) -> Result<BTreeMap<String, ControllerMargins>> {
     let papers: Vec<Paper> = PAPER_SCENARIOS
         .iter()
         .map(|(name, file)| {
-            let (cfg, dir) = ScenarioConfig::load(&scenarios.join(file))?;
+            let (mut cfg, dir) = ScenarioConfig::load(&scenarios.join(file))?;
+            cfg.load = load.clone();
             Ok(Paper {
                 name: name.to_string(),
                 cfg,

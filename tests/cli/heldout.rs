@@ -8,7 +8,12 @@ use cobot_track::config::learning::GainsFile;
 use cobot_track::study::verdicts::{held_out, held_out_csv, Extras, HeldOutSet, PaperConfigs};
 
 fn set(name: &str, file: &str) -> HeldOutSet {
-    HeldOutSet::load(name, &root(&format!("scenarios/{file}"))).unwrap()
+    HeldOutSet::load(
+        name,
+        &root(&format!("scenarios/{file}")),
+        &Default::default(),
+    )
+    .unwrap()
 }
 
 #[test]

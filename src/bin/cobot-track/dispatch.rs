@@ -85,6 +85,7 @@ fn cmd_study(a: &StudyArgs, load: &LoadOptions) -> Result<Outcome> {
                 threads: m.threads,
                 force: m.force,
             },
+            load,
         )?),
         StudyCommand::Uncertainty(u) => Ok(pipeline::uncertainty::study_uncertainty(
             &u.scenario,

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use crate::config::controller::{ControllerConfig, FeedbackGains};
+use crate::config::load::LoadOptions;
 use crate::config::scenario::ScenarioConfig;
 use crate::config::sweep::SweepConfig;
 use crate::scenario::ControllerRun;
@@ -31,10 +32,12 @@ pub struct HeldOutSet {
 }
 
 impl HeldOutSet {
-    /// Loads a set from a scenario file with a `[sweep]` table.
-    pub fn load(name: &str, path: &Path) -> Result<Self> {
-        let (cfg, dir) =
+    /// Loads a set from a scenario file with a `[sweep]` table; its model files are loaded
+    /// with `load` (package folders, notices).
+    pub fn load(name: &str, path: &Path, load: &LoadOptions) -> Result<Self> {
+        let (mut cfg, dir) =
             ScenarioConfig::load(path).with_context(|| format!("loading {}", path.display()))?;
+        cfg.load = load.clone();
         let sweep = cfg
             .sweep
             .clone()

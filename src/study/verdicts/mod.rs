@@ -108,7 +108,12 @@ mod tests {
     #[test]
     fn held_out_fractions_are_the_same_on_one_and_two_threads() {
         let cfgs = paper();
-        let set = HeldOutSet::load("ood", &cfgs.sine.1.join("paper_heldout_ood.toml")).unwrap();
+        let set = HeldOutSet::load(
+            "ood",
+            &cfgs.sine.1.join("paper_heldout_ood.toml"),
+            &Default::default(),
+        )
+        .unwrap();
         let text = std::fs::read_to_string(cfgs.sine.1.join("paper_gains.toml")).unwrap();
         let file: crate::config::learning::GainsFile = toml::from_str(&text).unwrap();
         let on = |t: usize| {
