@@ -59,7 +59,7 @@ pub struct SimWarning {
 
 /// How a run ended.
 #[derive(Debug, Clone)]
-pub struct Outcome {
+pub struct RunOutcome {
     pub steps: usize,
     pub diverged: Option<Divergence>,
     pub warnings: Vec<SimWarning>,
@@ -78,7 +78,7 @@ pub fn simulate(
     reference: &dyn Trajectory,
     opts: &RunOptions,
     obs: &mut dyn Observer,
-) -> Result<Outcome> {
+) -> Result<RunOutcome> {
     let n = plant.dof();
     if reference.dof() != n {
         return Err(Error::Config(format!(
@@ -104,7 +104,7 @@ fn closed_loop(
     reference: &dyn Trajectory,
     opts: &RunOptions,
     obs: &mut dyn Observer,
-) -> Result<Outcome> {
+) -> Result<RunOutcome> {
     let n = plant.dof();
     let period = plant.control_period();
     let steps = step_count(opts.duration, period);
@@ -122,7 +122,7 @@ fn closed_loop(
         let t = k as f64 * period;
         plant.sense(&mut truth, &mut m);
         if let Some(j) = truth.q.iter().position(|q| q.abs() > opts.angle_limit) {
-            return Ok(Outcome {
+            return Ok(RunOutcome {
                 steps: k,
                 warnings: warnings(plant),
                 diverged: Some(Divergence {
@@ -138,7 +138,7 @@ fn closed_loop(
         }
         reference.eval(t, &mut qr, &mut qdr, &mut qddr);
         if qr.iter().chain(&qdr).chain(&qddr).any(|v| !v.is_finite()) {
-            return Ok(Outcome {
+            return Ok(RunOutcome {
                 steps: k,
                 warnings: warnings(plant),
                 diverged: Some(Divergence {
@@ -160,7 +160,7 @@ fn closed_loop(
         let v = if want_v { ctrl.lyapunov(&x) } else { None };
         if let Err(e) = plant.apply(&tau, &mut applied) {
             return match e {
-                Error::Diverged { time, reason } => Ok(Outcome {
+                Error::Diverged { time, reason } => Ok(RunOutcome {
                     steps: k,
                     warnings: warnings(plant),
                     diverged: Some(Divergence {
@@ -182,7 +182,7 @@ fn closed_loop(
             lyapunov: v,
         });
     }
-    Ok(Outcome {
+    Ok(RunOutcome {
         steps,
         diverged: None,
         warnings: warnings(plant),

@@ -13,7 +13,8 @@ use std::collections::BTreeMap;
 
 use super::urdf::Mimic;
 use crate::config::scenario::JointPair;
-use crate::util::error::{Error, Result};
+use crate::util::error::Result;
+use crate::util::validate::config as cfg;
 
 /// One side's joints: names, the joint above each (`None`: the world), in depth-first order.
 #[derive(Debug, Clone, Copy)]
@@ -64,10 +65,6 @@ impl Pairing {
         }
         out
     }
-}
-
-fn cfg(m: String) -> Error {
-    Error::Config(m)
 }
 
 /// Checks the map against both sides: names that exist, one-to-one.

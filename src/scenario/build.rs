@@ -184,7 +184,7 @@ impl ScenarioConfig {
                 }
                 if chain.bodies.iter().any(|b| b.armature != 0.0) {
                     return Err(cfg(
-                        "nominal.armature: the closed-form 2-link model has no armature (use dynamics = \"chain\", or set armature to zeros for an MJCF that has some)".into(),
+                        "nominal.armature: the closed-form 2-link model has no armature (use dynamics = \"chain\", or set armature to zeros for an MJCF that has some)",
                     ));
                 }
                 Arc::new(Nominal::TwoLink(TwoLink::from_chain(&chain, &urdf)?))
@@ -277,7 +277,7 @@ impl ScenarioConfig {
         };
         let q = match (&i.keyframe, i.q.is_empty()) {
             (Some(name), true) => plant.keyframe("initial.keyframe", name)?,
-            (Some(_), false) => return Err(cfg("initial: give q or keyframe, not both".into())),
+            (Some(_), false) => return Err(cfg("initial: give q or keyframe, not both")),
             // An `[initial]` without q (empty, or qd alone) starts at the reference's start,
             // as no table does.
             (None, true) => reference.initial_position(),
@@ -374,9 +374,7 @@ impl ScenarioConfig {
         record: Option<&DerivedRecord>,
     ) -> Result<(Vec<(String, Box<dyn Controller>)>, Vec<ControllerConfig>)> {
         if self.controllers.is_empty() {
-            return Err(cfg(
-                "controllers: the scenario declares no controller".into()
-            ));
+            return Err(cfg("controllers: the scenario declares no controller"));
         }
         let mut controllers: Vec<(String, Box<dyn Controller>)> = Vec::new();
         let mut declared = Vec::new();

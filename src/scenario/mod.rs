@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::closed_loop::metrics::{joint_metrics, JointMetrics};
-use crate::closed_loop::{simulate, Divergence, JointUnit, Observer, Outcome, RunLog, RunOptions};
+use crate::closed_loop::{
+    simulate, Divergence, JointUnit, Observer, RunLog, RunOptions, RunOutcome,
+};
 use crate::config::controller::DerivedRecord;
 use crate::control::Controller;
 use crate::dynamics::pairing::Pairing;
@@ -13,6 +15,7 @@ use crate::dynamics::{JointKind, Nominal, UrdfModel};
 use crate::reference::Trajectory;
 use crate::sim::{MujocoPlant, Plant};
 use crate::util::error::{Error, Result};
+use crate::util::validate::config as cfg;
 
 pub use crate::config::scenario::{
     ArmConfig, InitialConfig, JointPair, MetricsConfig, NominalConfig, NominalKind, Provenance,
@@ -69,14 +72,6 @@ pub struct ControllerRun {
     pub metrics: Vec<JointMetrics>,
 }
 
-fn cfg(msg: String) -> Error {
-    Error::Config(msg)
-}
-
-fn cfg_err(msg: String) -> Error {
-    Error::Config(msg)
-}
-
 /// `key: ` before a configuration error's message.
 fn prefix_error(key: &str, e: Error) -> Error {
     e.map_config(|m| format!("{key}: {m}"))
@@ -123,7 +118,7 @@ impl Scenario {
 
     /// Runs controller `k` once from the initial state (the plant is reset first), feeding
     /// every control step to `obs`. The one way every command closes the loop.
-    pub fn simulate(&mut self, k: usize, obs: &mut dyn Observer) -> Result<Outcome> {
+    pub fn simulate(&mut self, k: usize, obs: &mut dyn Observer) -> Result<RunOutcome> {
         let (_, ctrl) = &mut self.controllers[k];
         simulate(
             &mut self.plant,

@@ -8,7 +8,8 @@ use crate::util::error::Result;
 
 use serde::{Deserialize, Serialize};
 
-use super::{cfg_err, ScenarioConfig};
+use super::ScenarioConfig;
+use crate::util::validate::config as cfg_err;
 
 /// One part of what a checkpoint or a sweep shard is tied to: the scenario's settings, or
 /// the content of one file it reads. Paths do not enter it, so a project moved elsewhere
