@@ -408,12 +408,14 @@ until [[ $(task_state "$victim") == CANCELLED ]]; do
 done
 checkpoint="$run2/shards/1.checkpoint.json"
 [[ ! -e $run2/shards/1 ]] || fail_job "$array2" "the cancelled task completed its shard"
+victim_started_over=0
 if [[ -f $checkpoint ]]; then
     log "task $victim: CANCELLED, checkpoint $(basename "$checkpoint") written"
 else
     # Cancelled before its first sample finished: nothing to keep, the requeued task starts
     # its shard over (the merge must still be identical).
     log "task $victim: CANCELLED before a sample finished (no checkpoint); the requeue starts over"
+    victim_started_over=1
 fi
 # A cancelled task fails the afterok dependency on the array for good: Slurm 22.05 leaves
 # the merge DependencyNeverSatisfied even once the requeued task has succeeded. The pending
@@ -448,7 +450,14 @@ resumed_check() { # TASK WHAT: the task's log shows WHAT, then a resume from mid
     fi
     log "task $task (restarts: $(field Restarts "$(job_lines "$task")")): $resumed of $per_shard, then finished"
 }
-resumed_check "$victim" 'interrupted; checkpoint written'
+if ((victim_started_over)); then
+    # No checkpoint to resume from (checked above): the requeued run's log is a fresh run's.
+    grep -q "resuming with" "$(field StdOut "$(job_lines "$victim")")" &&
+        fail_job "$array2" "task $victim resumed, but no checkpoint was written"
+    log "task $victim ran its shard again from the start"
+else
+    resumed_check "$victim" 'interrupted; checkpoint written'
+fi
 resumed_check "$warned" 'time limit near: requeueing'
 same_result "$tmp/single" "$run2/merged"
 

@@ -31,6 +31,11 @@
 //! present: the same PDR law and extremum-seeking tuner can then run inside a user's own
 //! control loop on a real arm.
 
+// Without the `mujoco` feature the crate-internal helpers that only the simulator's layers
+// call (seeds of the plant's streams, the staging of outputs, config checks of the plant)
+// are compiled but unused; they are not part of the core's API.
+#![cfg_attr(not(feature = "mujoco"), allow(dead_code))]
+
 /// `println!` that never panics: with stdout closed (`cobot-track run .. | head -1`) the line
 /// is dropped and the command goes on to write its results, instead of a panic that loses
 /// the run. Every line the library prints goes through these four.

@@ -2,6 +2,7 @@
 //! in cobot_track/errors.py), each with the tool's message, as the command line prints it.
 
 use cobot_track::util::core_error::Layer;
+use cobot_track::util::opt::Opt;
 use cobot_track::Error;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -64,6 +65,16 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
 }
 
 /// The library's hints name command-line flags; from Python, the arguments that do the same.
+/// How the library's messages name an option from Python: `force=True`, the argument of
+/// `save` and the other writers; the options only the command line has (a golden file's
+/// `--update`, `--threads`) keep their flag, since that is where they are given.
+pub fn spell_option(o: Opt) -> String {
+    match o {
+        Opt::Force => "force=True".into(),
+        o => format!("--{}", o.name().replace('_', "-")),
+    }
+}
+
 pub fn for_python(msg: String) -> String {
     msg.replace("pass --force", "pass force=True").replace(
         "(create it with --update)",

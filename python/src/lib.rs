@@ -43,9 +43,8 @@ fn mujoco_version() -> String {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    // The library's hints name options as the command line spells them, the same words the
-    // package has always shown; `errors::for_python` rewrites those a Python argument does.
-    cobot_track::util::opt::spell_options_with(|o| format!("--{}", o.name().replace('_', "-")));
+    // The library's hints name options in the package's terms (`errors::spell_option`).
+    cobot_track::util::opt::spell_options_with(errors::spell_option);
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(loads, m)?)?;
     m.add_function(wrap_pyfunction!(mujoco_version, m)?)?;

@@ -247,7 +247,9 @@ pub struct DerivedBody {
     pub body: String,
     /// Index of the body in the nominal chain (from 0).
     pub index: usize,
+    #[serde(deserialize_with = "super::arrays::exactly")]
     pub mass_scale: [f64; 2],
+    #[serde(deserialize_with = "super::arrays::exactly")]
     pub inertia_scale: [f64; 2],
 }
 
@@ -257,8 +259,10 @@ pub struct DerivedBody {
 pub struct DerivedJoint {
     pub joint: String,
     /// Range of the true viscous damping [N m s/rad].
+    #[serde(deserialize_with = "super::arrays::exactly")]
     pub damping: [f64; 2],
     /// Range of the true armature [kg m^2].
+    #[serde(deserialize_with = "super::arrays::exactly")]
     pub armature: [f64; 2],
     /// Largest Coulomb friction (MuJoCo frictionloss) [N m].
     pub frictionloss: f64,

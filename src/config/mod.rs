@@ -2,6 +2,7 @@
 //! rejected). The bottom of the module graph: these types depend on nothing but the error
 //! type; the domain modules above check them and `build()` the runtime objects.
 
+pub(crate) mod arrays;
 pub mod controller;
 pub mod learning;
 pub mod load;

@@ -173,7 +173,7 @@ pub struct BodyPerturbation {
     #[serde(default = "one")]
     pub inertia_scale: f64,
     /// Added to the centre of mass, body frame [m].
-    #[serde(default)]
+    #[serde(default, deserialize_with = "super::arrays::exactly")]
     pub com_shift: [f64; 3],
 }
 
@@ -398,10 +398,11 @@ pub struct PayloadConfig {
     /// Mass [kg].
     pub mass: f64,
     /// Position of the payload's centre of mass in the body frame [m].
+    #[serde(deserialize_with = "super::arrays::exactly")]
     pub offset: [f64; 3],
     /// Principal inertia of the payload about its own centre, body axes [kg m^2]; default a
     /// point mass.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "super::arrays::exactly")]
     pub inertia: [f64; 3],
 }
 

@@ -179,6 +179,13 @@ fn pair_chain(
                     let under =
                         prev.map_or("the root".to_string(), |p| format!("'{}'", nom.names[p]));
                     let names: Vec<&str> = cands.iter().map(|&i| nom.names[i].as_str()).collect();
+                    if names.is_empty() {
+                        return Err(cfg(format!(
+                            "arm: cannot pair plant joint '{}' by position: no unpaired joint of the nominal model is left under {under}; give [arm] joint_map = {{ NOMINAL = \"{}\" }} naming its partner, or leave it out of [arm] joints",
+                            plant.names[c],
+                            plant.names[c]
+                        )));
+                    }
                     return Err(cfg(format!(
                         "arm: cannot pair plant joint '{}' by position: the nominal model has {} unpaired joints under {under} ({}); give [arm] joint_map = {{ NOMINAL = \"{}\" }}",
                         plant.names[c],

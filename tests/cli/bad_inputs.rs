@@ -379,6 +379,16 @@ fn cases() -> Vec<Case> {
             "payload.mass = -0.2",
         ),
         scenario_case(
+            "payload offset of four numbers",
+            edit("offset = [0.278, 0.0, 0.0]", "offset = [0.278, 0.0, 0.0, 99.0]"),
+            "give 3 numbers; got 4 numbers",
+        ),
+        scenario_case(
+            "payload inertia of six numbers",
+            edit("mass = 0.2\n", "mass = 0.2\ninertia = [0.01, 0.01, 0.01, 5.0, 0.0, 0.0]\n"),
+            "give 3 numbers; got 6 numbers",
+        ),
+        scenario_case(
             "unknown disturbance kind",
             edit("kind = \"sine\"", "kind = \"square\""),
             "square",

@@ -166,8 +166,9 @@ fn paired_nominal(
             .context("loading the nominal model")?;
         (f.chain, Vec::new(), f.gravity, f.notices)
     } else {
-        let (full, mimics) =
-            UrdfModel::read_tree_file(urdf).context("loading the nominal model")?;
+        let (full, mimics) = UrdfModel::read_tree_file(urdf)
+            .map_err(flag_words)
+            .context("loading the nominal model")?;
         let g = nalgebra::Vector3::new(0.0, 0.0, -crate::dynamics::GRAVITY);
         (full, mimics, g, Vec::new())
     };
@@ -417,11 +418,45 @@ pub fn model(
     Ok(out)
 }
 
+/// `[arm] joint_map = { NOMINAL = "j" }` in a message as the flag's form,
+/// `--joint-map NOMINAL=j`.
+fn map_table_as_flag(m: &str) -> String {
+    const HEAD: &str = "[arm] joint_map = { NOMINAL = \"";
+    let Some(i) = m.find(HEAD) else {
+        return m.to_string();
+    };
+    let rest = &m[i + HEAD.len()..];
+    let Some(j) = rest.find("\" }") else {
+        return m.to_string();
+    };
+    format!(
+        "{}{} NOMINAL={}{}",
+        &m[..i],
+        Opt::JointMap,
+        &rest[..j],
+        &rest[j + 3..]
+    )
+}
+
 /// A scenario key in a library message, as the `model` command spells its flag: the joints
 /// and the joint map come from `--joints` and `--joint-map` here, not from `[arm]`.
 fn flag_words(e: Error) -> Error {
-    e.map_config(|m| {
-        m.replace("arm.joint_map", &Opt::JointMap.to_string())
+    let words = |m: String| {
+        map_table_as_flag(&m)
+            .replace(
+                "[arm] joints = [...]",
+                &format!("{} J1,J2,...", Opt::Joints),
+            )
+            .replace("[arm] joint_map", &Opt::JointMap.to_string())
+            .replace("arm.joint_map", &Opt::JointMap.to_string())
+            .replace("[arm] joints", &Opt::Joints.to_string())
             .replace("arm.joints", &Opt::Joints.to_string())
-    })
+    };
+    match e {
+        Error::Urdf { path, message } => Error::Urdf {
+            path,
+            message: words(message),
+        },
+        e => e.map_config(words),
+    }
 }
