@@ -635,7 +635,7 @@ fn words_used_outside() -> BTreeSet<String> {
 /// because a public item's signature shows them (a config struct's field types, a trait's
 /// argument types). The number may only fall: a new public item is one a user needs, named
 /// by a test or a doc; anything else is `pub(crate)`.
-const PUBLIC_BUT_UNNAMED: usize = 103;
+const PUBLIC_BUT_UNNAMED: usize = 101;
 /// All public declarations of the library; may only fall.
 const PUBLIC_DECLARATIONS: usize = 720;
 
