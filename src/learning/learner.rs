@@ -18,7 +18,6 @@ use super::cost::run_plant;
 use super::{
     stop_rule_holds, CostSettings, EffortPrice, Evaluation, LearnRow, LearningConfig, PlantScore,
 };
-use crate::util::opt::Opt;
 
 /// A learning plant: its sweep index, plant seed and drawn values (`learning.json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -178,11 +177,7 @@ impl Learner {
     /// Scores the plants on `threads` worker threads (default: rayon's global pool). The
     /// results do not depend on it: each plant runs alone and they combine in plant order.
     pub fn set_threads(&mut self, threads: usize) -> Result<()> {
-        crate::util::fsguard::cap_count(
-            &Opt::Threads.to_string(),
-            threads as u64,
-            crate::util::fsguard::MAX_THREADS,
-        )?;
+        crate::util::fsguard::cap_threads(threads)?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()

@@ -11,7 +11,6 @@ use super::{refs, Outcome};
 use crate::present::figures::{self, colour, Figure, Panel, Series};
 use crate::study::margins::{margins, ControllerMargins, Grid};
 use crate::util::error::Result;
-use crate::util::opt::Opt;
 use crate::util::output::Staging;
 
 use super::LoadOptions;
@@ -30,11 +29,7 @@ pub struct MarginsOptions {
 /// model files are loaded with `load`.
 pub fn study_margins(out: &Path, opts: &MarginsOptions, load: &LoadOptions) -> Result<Outcome> {
     if let Some(t) = opts.threads {
-        crate::util::fsguard::cap_count(
-            &Opt::Threads.to_string(),
-            t as u64,
-            crate::util::fsguard::MAX_THREADS,
-        )?;
+        crate::util::fsguard::cap_threads(t)?;
     }
     let inputs = vec![opts.scenarios.clone()];
     let staging = Staging::create(out, opts.force, "study margins", &refs(&inputs))?;

@@ -223,11 +223,7 @@ fn check_options(opts: &StudyOptions) -> Result<()> {
     )?;
     crate::util::fsguard::cap_count(&Opt::HeldOut.to_string(), opts.held_out, 10_000)?;
     if let Some(t) = opts.threads {
-        crate::util::fsguard::cap_count(
-            &Opt::Threads.to_string(),
-            t as u64,
-            crate::util::fsguard::MAX_THREADS,
-        )?;
+        crate::util::fsguard::cap_threads(t)?;
         if t == 0 {
             bail!(
                 "{opt_threads} 0: at least one worker thread",

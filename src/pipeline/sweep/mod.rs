@@ -25,9 +25,7 @@ use crate::scenario::{combined_print, describe_change, input_prints, InputPrint}
 use crate::sim::Plant;
 use crate::sweep::{self as mc, RowsSpec, SampleRow, MAX_SAMPLES_PER_RUN};
 use crate::util::error::{Context, Error, Result};
-use crate::util::fsguard::{
-    self, MAX_SAMPLES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES, MAX_THREADS,
-};
+use crate::util::fsguard::{self, MAX_SAMPLES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES};
 use crate::util::opt::Opt;
 use crate::util::output::{write_atomic, Staging};
 
@@ -236,7 +234,7 @@ struct Plan {
 
 fn plan(scenario: &Path, opts: &SweepOptions, load: &LoadOptions) -> Result<Plan> {
     if let Some(t) = opts.threads {
-        fsguard::cap_count(&Opt::Threads.to_string(), t as u64, MAX_THREADS)?;
+        fsguard::cap_threads(t)?;
     }
     if opts.samples == 0 {
         bail!(

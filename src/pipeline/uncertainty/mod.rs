@@ -397,11 +397,7 @@ pub fn study_uncertainty(
 ) -> Result<Outcome> {
     check_plants(plants)?;
     if let Some(t) = threads {
-        crate::util::fsguard::cap_count(
-            &Opt::Threads.to_string(),
-            t as u64,
-            crate::util::fsguard::MAX_THREADS,
-        )?;
+        crate::util::fsguard::cap_threads(t)?;
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))

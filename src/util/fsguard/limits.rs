@@ -58,6 +58,16 @@ pub fn cap_count(flag: &str, value: u64, max: u64) -> Result<u64, GuardError> {
     Ok(value)
 }
 
+/// Caps a worker-thread count the user gives (the `threads` option) at [`MAX_THREADS`].
+pub(crate) fn cap_threads(threads: usize) -> Result<(), GuardError> {
+    cap_count(
+        &crate::util::opt::Opt::Threads.to_string(),
+        threads as u64,
+        MAX_THREADS,
+    )
+    .map(|_| ())
+}
+
 /// Caps a rate the user gives (frames per second, ...): finite, > 0 and at most `max`.
 pub(crate) fn cap_positive_f64(flag: &str, value: f64, max: f64) -> Result<f64, GuardError> {
     if !(value.is_finite() && value > 0.0 && value <= max) {

@@ -39,12 +39,12 @@ pub(crate) use fingerprint::{fingerprint_files, unseal, Fnv64};
 pub use fingerprint::{seal, INTEGRITY_KEY};
 pub use input::resolve;
 pub(crate) use input::{check_input, check_output_vs_inputs, read_input, read_input_text};
-pub(crate) use limits::cap_positive_f64;
 pub use limits::{
     cap_count, MAX_BODIES, MAX_FPS, MAX_FRAMES, MAX_GEOMS, MAX_IMAGE_SIDE, MAX_ITERATIONS,
     MAX_JOINTS, MAX_MODEL_BYTES, MAX_MODEL_TOTAL_BYTES, MAX_NAME_LEN, MAX_REPEAT, MAX_SAMPLES,
     MAX_SCENARIO_BYTES, MAX_SMALL_STATE_BYTES, MAX_STATE_BYTES, MAX_THREADS,
 };
+pub(crate) use limits::{cap_positive_f64, cap_threads};
 #[cfg(test)]
 pub(crate) use marker::stale_staging;
 pub(crate) use marker::{
